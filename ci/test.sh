@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# The project's test command (README): sets up what the tests need on a fresh
+# machine, then runs the whole suite.
+#  - Mesa lavapipe (software Vulkan) so the GPU tests run headless;
+#  - HEXPACK_REQUIRE_GPU=1 so a missing adapter fails the GPU tests instead
+#    of skipping them.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || ! ldconfig -p | grep -q 'libvulkan.so.1 '; then
+    echo "ci/test.sh: installing Mesa lavapipe (mesa-vulkan-drivers, libvulkan1)"
+    SUDO=""
+    if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
+fi
+
+export HEXPACK_REQUIRE_GPU="${HEXPACK_REQUIRE_GPU:-1}"
+# Mesa's window-system probes complain without a runtime dir; give them one.
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
+    XDG_RUNTIME_DIR="$(mktemp -d)"
+    export XDG_RUNTIME_DIR
+fi
+
+cargo test --locked "$@"

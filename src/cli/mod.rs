@@ -1,0 +1,273 @@
+//! Command-line front end. Errors are reported as one `error:` line (with
+//! causes) on stderr and a non-zero exit code; nothing is written on failure.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use glam::DVec3;
+use hexpack::field::{DirectionSpec, Field, FieldGrid, SizeSpec};
+use hexpack::geometry::{shapes, write_stl_binary, FeatureOptions, Geometry, GeometryOptions, SurfaceOptions};
+use hexpack::pipeline::Stage;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "hexpack", version, about = "Fully automatic hex-dominant meshing by packing rectangular solid cells")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print a summary of a surface: triangles, volume, shells, features.
+    Info {
+        /// Input surface (.stl binary or ASCII, .obj).
+        input: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        geometry: GeometryArgs,
+    },
+    /// Mesh a closed surface into a hex-dominant volume mesh.
+    Mesh {
+        /// Input surface (.stl binary or ASCII, .obj).
+        input: PathBuf,
+        /// Output mesh file (format from the extension).
+        #[arg(short, long)]
+        output: PathBuf,
+        #[command(flatten)]
+        field: FieldArgs,
+        #[command(flatten)]
+        geometry: GeometryArgs,
+    },
+    /// Run the pipeline on the built-in demo part (the paper's mechanical part).
+    Demo {
+        /// Write the demo part's surface as binary STL to this path.
+        #[arg(long)]
+        export_stl: Option<PathBuf>,
+        #[command(flatten)]
+        field: FieldArgs,
+    },
+    /// Show the GPU adapter hexpack would use and run a smoke kernel on it.
+    GpuInfo,
+}
+
+#[derive(Args, Clone)]
+struct GeometryArgs {
+    /// Dihedral angle (degrees) above which an edge is a feature edge.
+    #[arg(long, default_value_t = 30.0)]
+    feature_angle: f64,
+    /// Vertices closer than this fraction of the bbox diagonal are welded.
+    #[arg(long, default_value_t = 1e-7)]
+    weld_tolerance: f64,
+}
+
+impl GeometryArgs {
+    fn options(&self) -> Result<GeometryOptions> {
+        if !(self.feature_angle > 0.0 && self.feature_angle < 180.0) {
+            bail!("--feature-angle must be between 0 and 180 degrees, got {}", self.feature_angle);
+        }
+        if !(self.weld_tolerance >= 0.0 && self.weld_tolerance < 1e-2) {
+            bail!("--weld-tolerance must be in [0, 0.01), got {}", self.weld_tolerance);
+        }
+        Ok(GeometryOptions {
+            surface: SurfaceOptions {
+                weld_tolerance: self.weld_tolerance,
+            },
+            features: FeatureOptions {
+                feature_angle_deg: self.feature_angle,
+                ..FeatureOptions::default()
+            },
+        })
+    }
+}
+
+#[derive(Args, Clone)]
+struct FieldArgs {
+    /// Desired edge length d (default: about --nodes nodes).
+    #[arg(long)]
+    size: Option<f64>,
+    /// Target node count when --size is not given.
+    #[arg(long, default_value_t = 2000)]
+    nodes: u32,
+    /// Graded edge length: 'X0,Y0,Z0=D0;X1,Y1,Z1=D1', linear between the two points.
+    #[arg(long)]
+    size_grade: Option<String>,
+    /// Directionality: boundary | global[:UX,UY,UZ,VX,VY,VZ] | cylindrical[:PX,PY,PZ,AX,AY,AZ].
+    #[arg(long, default_value = "boundary")]
+    direction: String,
+}
+
+impl FieldArgs {
+    fn specs(&self) -> Result<(DirectionSpec, SizeSpec)> {
+        let direction: DirectionSpec = self
+            .direction
+            .parse()
+            .with_context(|| format!("invalid --direction '{}'", self.direction))?;
+        let size = match (&self.size_grade, self.size) {
+            (Some(g), None) => SizeSpec::parse_grade(g).with_context(|| format!("invalid --size-grade '{g}'"))?,
+            (Some(_), Some(_)) => bail!("give either --size or --size-grade, not both"),
+            (None, Some(d)) if d > 0.0 && d.is_finite() => SizeSpec::Uniform(d),
+            (None, Some(d)) => bail!("--size must be a positive number, got {d}"),
+            (None, None) => {
+                if self.nodes == 0 {
+                    bail!("--nodes must be at least 1");
+                }
+                SizeSpec::Auto { nodes: self.nodes }
+            }
+        };
+        Ok((direction, size))
+    }
+}
+
+/// Parses the command line, runs it, and maps errors to an exit code.
+pub fn run() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli.command) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(cmd: Command) -> Result<ExitCode> {
+    match cmd {
+        Command::Info { input, json, geometry } => {
+            let g = Geometry::load(&input, &geometry.options()?)?;
+            let summary = g.summary();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&summary)?);
+            } else {
+                print!("{summary}");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Mesh {
+            input,
+            output,
+            field,
+            geometry,
+        } => {
+            let specs = field.specs()?;
+            let t0 = Instant::now();
+            let g = Geometry::load(&input, &geometry.options()?)?;
+            report_geometry(&g, t0);
+            let field = build_field(&g, specs);
+            let missing = Stage::first_missing().expect("a stage is missing in this build");
+            let _ = field;
+            bail!(
+                "the {missing} stage is not implemented in this build yet; {} was not written",
+                output.display()
+            )
+        }
+        Command::Demo { export_stl, field } => {
+            let specs = field.specs()?;
+            let part = shapes::MechanicalPart::default();
+            let t0 = Instant::now();
+            let soup = part.soup();
+            if let Some(path) = &export_stl {
+                write_atomic(path, |w| write_stl_binary(&soup.corners, w).map_err(Into::into))?;
+                println!("wrote the demo part to {}", path.display());
+            }
+            let g = Geometry::from_soup(&soup, &GeometryOptions::default())?;
+            println!(
+                "demo: the paper's mechanical part (plate {w} x {w} x {h}, cylinder r {r} to z {t}; exact volume {v:.4})",
+                w = 2.0 * part.half_width,
+                h = part.plate_height,
+                r = part.radius,
+                t = part.top,
+                v = part.exact_volume()
+            );
+            report_geometry(&g, t0);
+            let _field = build_field(&g, specs);
+            println!("stages in this build:");
+            for s in Stage::ALL {
+                println!("  [{}] {s}", if s.implemented() { "x" } else { " " });
+            }
+            if let Some(m) = Stage::first_missing() {
+                println!("the pipeline stops before the {m} stage, which is not implemented yet");
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::GpuInfo => {
+            let ctx = hexpack::gpu::GpuContext::new(hexpack::gpu::AdapterChoice::Any)?;
+            println!("adapter: {}", ctx.describe());
+            println!(
+                "max storage binding: {} MiB",
+                ctx.limits.max_storage_buffer_binding_size / (1 << 20)
+            );
+            let out = ctx.smoke(&[1.0, 2.0, 3.0])?;
+            if out != [3.0, 5.0, 7.0] {
+                bail!("the smoke kernel returned {out:?}, expected [3, 5, 7]");
+            }
+            println!("smoke kernel: ok");
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+fn report_geometry(g: &Geometry, t0: Instant) {
+    let s = g.summary();
+    println!(
+        "surface: {} triangles, volume {:.4}, {} shell(s), {} corners, {} feature curves ({} closed), {} patches  [{:.2} s]",
+        s.triangles,
+        s.volume,
+        s.shells,
+        s.corners,
+        s.feature_curves,
+        s.closed_curves,
+        s.patches,
+        t0.elapsed().as_secs_f64()
+    );
+    for w in &s.warnings {
+        println!("warning: {w}");
+    }
+}
+
+fn build_field(g: &Geometry, (direction, size): (DirectionSpec, SizeSpec)) -> Field {
+    let t0 = Instant::now();
+    let field = Field::from_specs(g, &direction, &size);
+    let bbox = g.surface.bbox();
+    let grid = FieldGrid::sample(&field, bbox.expanded(field.size.max()), field.size.min() / 2.0, 1 << 22);
+    let c = bbox.centre();
+    let m = field.at(c);
+    println!(
+        "field: {:?}, edge length {:.4}..{:.4}; background grid {}x{}x{} at {:.4}  [{:.2} s]",
+        direction,
+        field.size.min(),
+        field.size.max(),
+        grid.dims[0],
+        grid.dims[1],
+        grid.dims[2],
+        grid.spacing,
+        t0.elapsed().as_secs_f64()
+    );
+    let f = |v: DVec3| format!("({:.3}, {:.3}, {:.3})", v.x, v.y, v.z);
+    println!("field at bbox centre: u {} v {} w {} d {:.4}", f(m.frame.u), f(m.frame.v), f(m.frame.w), m.size);
+    field
+}
+
+/// Writes through a temporary file in the same folder and renames it into
+/// place, so a failure never leaves a half-written file.
+fn write_atomic(path: &Path, write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<()>) -> Result<()> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().context("the output path has no file name")?;
+    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    let result = (|| {
+        let file = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        let mut w = std::io::BufWriter::new(file);
+        write(&mut w)?;
+        w.flush()?;
+        w.get_ref().sync_all()?;
+        std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}

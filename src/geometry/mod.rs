@@ -1,0 +1,148 @@
+//! Geometry stage: read a closed triangulated surface, validate it, and find
+//! its features (corners, feature curves, patches). Also the surface queries
+//! (closest point, normal, inside/outside) the later stages sample.
+//!
+//! Data flow: file -> [`TriangleSoup`] -> [`Surface`] -> [`Features`], then
+//! [`SurfaceQuery`] / [`SegmentIndex`] for the field and packing stages.
+
+mod bvh;
+mod error;
+mod features;
+mod io;
+mod primitives;
+mod query;
+pub mod shapes;
+mod summary;
+mod surface;
+
+pub use bvh::{Bvh, Nearest};
+pub use error::{DegenerateReport, EdgeReport, Pt, SourceKind, SurfaceError, TriSource};
+pub use features::{FeatureCurve, FeatureOptions, FeatureSegment, Features, Patch};
+pub use io::{parse_obj, parse_stl, parse_stl_ascii, read_surface, write_stl_binary, TriangleSoup};
+pub use primitives::{closest_on_segment, closest_on_triangle, TriClosest, TriRegion};
+pub use query::{SegmentHit, SegmentIndex, SurfacePoint, SurfaceQuery};
+pub use summary::{CurveSummary, PatchSummary, ShellSummary, SurfaceSummary};
+pub use surface::{Edge, Shell, Surface, SurfaceOptions};
+
+use glam::DVec3;
+use std::path::Path;
+
+/// An axis-aligned bounding box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    pub min: DVec3,
+    pub max: DVec3,
+}
+
+impl Aabb {
+    /// The empty box (union identity).
+    pub const EMPTY: Aabb = Aabb {
+        min: DVec3::splat(f64::INFINITY),
+        max: DVec3::splat(f64::NEG_INFINITY),
+    };
+
+    /// Smallest box holding the points.
+    pub fn from_points(points: impl IntoIterator<Item = DVec3>) -> Self {
+        points.into_iter().fold(Self::EMPTY, |b, p| Aabb {
+            min: b.min.min(p),
+            max: b.max.max(p),
+        })
+    }
+
+    /// Smallest box holding both.
+    pub fn union(&self, o: &Aabb) -> Aabb {
+        Aabb {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
+    }
+
+    /// Centre point.
+    pub fn centre(&self) -> DVec3 {
+        (self.min + self.max) * 0.5
+    }
+
+    /// Edge lengths.
+    pub fn extent(&self) -> DVec3 {
+        self.max - self.min
+    }
+
+    /// Length of the diagonal.
+    pub fn diagonal(&self) -> f64 {
+        self.extent().length()
+    }
+
+    /// Index of the longest axis.
+    pub fn longest_axis(&self) -> usize {
+        let e = self.extent();
+        if e.x >= e.y && e.x >= e.z {
+            0
+        } else if e.y >= e.z {
+            1
+        } else {
+            2
+        }
+    }
+
+    /// Squared distance from `p` to the box (0 inside).
+    pub fn distance2(&self, p: DVec3) -> f64 {
+        let d = (self.min - p).max(p - self.max).max(DVec3::ZERO);
+        d.length_squared()
+    }
+
+    /// True when the boxes intersect (touching counts).
+    pub fn overlaps(&self, o: &Aabb) -> bool {
+        self.min.cmple(o.max).all() && o.min.cmple(self.max).all()
+    }
+
+    /// The box grown by `margin` on every side.
+    pub fn expanded(&self, margin: f64) -> Aabb {
+        Aabb {
+            min: self.min - DVec3::splat(margin),
+            max: self.max + DVec3::splat(margin),
+        }
+    }
+}
+
+/// Options of the whole geometry stage.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GeometryOptions {
+    pub surface: SurfaceOptions,
+    pub features: FeatureOptions,
+}
+
+/// The output of the geometry stage: a validated surface and its features.
+#[derive(Clone, Debug)]
+pub struct Geometry {
+    pub surface: Surface,
+    pub features: Features,
+}
+
+impl Geometry {
+    /// Validates a soup and detects its features.
+    pub fn from_soup(soup: &TriangleSoup, opts: &GeometryOptions) -> Result<Self, SurfaceError> {
+        let surface = Surface::from_soup(soup, &opts.surface)?;
+        let features = Features::detect(&surface, opts.features);
+        Ok(Self { surface, features })
+    }
+
+    /// Reads, validates and analyses a surface file.
+    pub fn load(path: &Path, opts: &GeometryOptions) -> Result<Self, SurfaceError> {
+        Self::from_soup(&read_surface(path)?, opts)
+    }
+
+    /// Builds the query structure for later stages.
+    pub fn query(&self) -> SurfaceQuery {
+        SurfaceQuery::new(&self.surface, &self.features)
+    }
+
+    /// Builds the nearest-feature-edge index for later stages.
+    pub fn segment_index(&self) -> SegmentIndex {
+        SegmentIndex::new(self.features.segments(&self.surface))
+    }
+
+    /// Summary for `hexpack info`.
+    pub fn summary(&self) -> SurfaceSummary {
+        SurfaceSummary::of(self)
+    }
+}

@@ -1,0 +1,186 @@
+//! GPU access through wgpu (Vulkan): device creation with the adapter's own
+//! limits, and a smoke kernel proving the compute path end to end.
+//!
+//! The packing kernels (a later stage) build on [`GpuContext`]. Absence of an
+//! adapter is an ordinary error ([`GpuError::NoAdapter`]), so callers can fall
+//! back to the CPU path with a message.
+
+use std::borrow::Cow;
+use wgpu::util::DeviceExt;
+
+/// Workgroup size of the 1-D kernels (must match `@workgroup_size` in wgsl/).
+pub const WORKGROUP_SIZE: u32 = 64;
+
+/// WGSL sources, embedded at build time (one file per kernel family).
+pub mod shaders {
+    /// Smoke kernel: out = 2 in + 1.
+    pub const SMOKE: &str = include_str!("../../wgsl/smoke.wgsl");
+    /// Shared field-grid types and lookup.
+    pub const FIELD_GRID: &str = include_str!("../../wgsl/shared/field_grid.wgsl");
+    /// Every shader with its file name, for validation tests.
+    pub const ALL: &[(&str, &str)] = &[("smoke.wgsl", SMOKE), ("shared/field_grid.wgsl", FIELD_GRID)];
+}
+
+/// Why the GPU path is unavailable or failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum GpuError {
+    #[error("no GPU adapter found ({0})")]
+    NoAdapter(String),
+    #[error("could not create a device on {adapter}: {message}")]
+    Device { adapter: String, message: String },
+    #[error("GPU execution failed: {0}")]
+    Execution(String),
+}
+
+/// Which adapters are acceptable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AdapterChoice {
+    /// Any adapter, software ones (lavapipe) included.
+    Any,
+    /// Only a hardware GPU (discrete or integrated).
+    HardwareOnly,
+}
+
+/// A device and queue with what we know about the adapter.
+pub struct GpuContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+}
+
+impl GpuContext {
+    /// Opens the best Vulkan adapter acceptable under `choice`, requesting
+    /// the adapter's own limits (wgpu's defaults cap storage bindings at
+    /// 128 MiB, too little for large cell counts).
+    pub fn new(choice: AdapterChoice) -> Result<Self, GpuError> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+            backends: wgpu::Backends::VULKAN,
+            ..wgpu::InstanceDescriptor::new_without_display_handle()
+        });
+        let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::VULKAN));
+        let rank = |a: &wgpu::Adapter| match a.get_info().device_type {
+            wgpu::DeviceType::DiscreteGpu => 0,
+            wgpu::DeviceType::IntegratedGpu => 1,
+            wgpu::DeviceType::VirtualGpu => 2,
+            wgpu::DeviceType::Cpu => 3,
+            wgpu::DeviceType::Other => 4,
+        };
+        let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+        let adapter = adapters
+            .into_iter()
+            .filter(|a| choice == AdapterChoice::Any || rank(a) <= 1)
+            .min_by_key(|a| rank(a))
+            .ok_or_else(|| {
+                GpuError::NoAdapter(if names.is_empty() {
+                    "no Vulkan driver; install mesa-vulkan-drivers for the software adapter".into()
+                } else {
+                    format!("only software adapters: {}", names.join(", "))
+                })
+            })?;
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("hexpack"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| GpuError::Device {
+            adapter: info.name.clone(),
+            message: e.to_string(),
+        })?;
+        Ok(Self {
+            device,
+            queue,
+            info,
+            limits,
+        })
+    }
+
+    /// One line naming the adapter, for logs.
+    pub fn describe(&self) -> String {
+        format!("{} ({:?}, {:?}, driver {})", self.info.name, self.info.device_type, self.info.backend, self.info.driver_info)
+    }
+
+    /// Runs the smoke kernel: returns `2 x + 1` for each input.
+    pub fn smoke(&self, input: &[f32]) -> Result<Vec<f32>, GpuError> {
+        if input.is_empty() {
+            return Ok(Vec::new());
+        }
+        let d = &self.device;
+        let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("smoke"),
+            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(shaders::SMOKE)),
+        });
+        let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("smoke"),
+            layout: None,
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let bytes = (input.len() * 4) as u64;
+        let src = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("smoke-in"),
+            contents: bytemuck::cast_slice(input),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let dst = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("smoke-out"),
+            size: bytes,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let staging = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("smoke-staging"),
+            size: bytes,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("smoke"),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: src.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: dst.as_entire_binding(),
+                },
+            ],
+        });
+        let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("smoke") });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("smoke"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups((input.len() as u32).div_ceil(WORKGROUP_SIZE), 1, 1);
+        }
+        enc.copy_buffer_to_buffer(&dst, 0, &staging, 0, bytes);
+        self.queue.submit([enc.finish()]);
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        d.poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Execution(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| GpuError::Execution(e.to_string()))?
+            .map_err(|e| GpuError::Execution(e.to_string()))?;
+        let view = staging
+            .get_mapped_range(..)
+            .map_err(|e| GpuError::Execution(e.to_string()))?;
+        let out = bytemuck::cast_slice::<u8, f32>(&view).to_vec();
+        drop(view);
+        staging.unmap();
+        Ok(out)
+    }
+}

@@ -1,0 +1,13 @@
+//! hexpack: fully automatic hex-dominant meshing by packing rectangular solid
+//! cells (Yamakawa and Shimada, IJNME 2003).
+//!
+//! The pipeline is one stage per module, data flowing one way:
+//! [`geometry`] (read and validate the surface, find features) ->
+//! [`field`] (directionality and size M(x) = R(x) S(x)) -> packing ->
+//! tetmesh -> hexdom -> quality / io. Stages that have not landed yet are
+//! listed by [`pipeline::Stage`].
+
+pub mod field;
+pub mod geometry;
+pub mod gpu;
+pub mod pipeline;

@@ -1,0 +1,7 @@
+//! The `hexpack` command line: `info`, `mesh`, `demo`, `gpu-info`.
+
+mod cli;
+
+fn main() -> std::process::ExitCode {
+    cli::run()
+}

@@ -1,0 +1,161 @@
+//! Field tests (paper Section 5): the boundary rule gives the box frame inside
+//! a box, a radial u near a cylinder's side, and graded sizes hit their ends.
+
+use glam::DVec3;
+use hexpack::field::{DirectionSpec, Field, FieldGrid, Frame, SizeSpec};
+use hexpack::geometry::{shapes, Geometry, GeometryOptions};
+use std::path::PathBuf;
+
+fn geometry(soup: hexpack::geometry::TriangleSoup) -> Geometry {
+    Geometry::from_soup(&soup, &GeometryOptions::default()).unwrap()
+}
+
+/// Deterministic pseudo-random numbers in [0, 1).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn in_box(&mut self, min: DVec3, max: DVec3) -> DVec3 {
+        DVec3::new(self.next(), self.next(), self.next()) * (max - min) + min
+    }
+}
+
+fn assert_orthonormal(f: &Frame) {
+    for (a, b) in [(f.u, f.v), (f.v, f.w), (f.w, f.u)] {
+        assert!(a.dot(b).abs() < 1e-9);
+    }
+    for a in [f.u, f.v, f.w] {
+        assert!((a.length() - 1.0).abs() < 1e-9);
+    }
+    assert!((f.u.cross(f.v) - f.w).length() < 1e-9, "right-handed");
+}
+
+#[test]
+fn boundary_frame_inside_a_box_is_the_box_frame() {
+    let g = geometry(shapes::cuboid(DVec3::ZERO, DVec3::new(4.0, 2.0, 1.0)));
+    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(0.25));
+    let mut rng = Lcg(7);
+    for _ in 0..2000 {
+        let p = rng.in_box(DVec3::splat(1e-3), DVec3::new(4.0, 2.0, 1.0) - 1e-3);
+        let f = field.direction.at(p);
+        assert_orthonormal(&f);
+        assert!(f.cube_angle_deg(&Frame::IDENTITY) < 1e-6, "at {p}: {f:?}");
+    }
+    // On the surface too (packing samples there).
+    for p in [DVec3::new(2.0, 0.0, 0.5), DVec3::new(4.0, 1.0, 1.0), DVec3::new(0.0, 0.0, 0.0)] {
+        assert!(field.direction.at(p).cube_angle_deg(&Frame::IDENTITY) < 1e-6);
+    }
+}
+
+#[test]
+fn boundary_frame_in_the_l_bracket_is_axis_aligned() {
+    let g = geometry(shapes::l_bracket());
+    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(1.0));
+    let q = g.query();
+    let mut rng = Lcg(11);
+    let bbox = g.surface.bbox();
+    let mut n = 0;
+    while n < 1000 {
+        let p = rng.in_box(bbox.min, bbox.max);
+        if !q.is_inside(p) {
+            continue;
+        }
+        n += 1;
+        assert!(field.direction.at(p).cube_angle_deg(&Frame::IDENTITY) < 1e-6, "at {p}");
+    }
+}
+
+fn check_radial_near_cylinder(g: &Geometry) {
+    let field = Field::from_specs(g, &DirectionSpec::Boundary, &SizeSpec::Uniform(1.0));
+    for k in 0..48 {
+        let a = std::f64::consts::TAU * (k as f64 + 0.37) / 48.0;
+        for (r, z) in [(4.0, 8.0), (4.2, 11.0), (3.8, 13.5)] {
+            let p = DVec3::new(r * a.cos(), r * a.sin(), z);
+            let f = field.direction.at(p);
+            assert_orthonormal(&f);
+            let radial = DVec3::new(a.cos(), a.sin(), 0.0);
+            assert!(f.u.dot(radial).abs() > 0.999, "u not radial at {p}: {:?}", f.u);
+            let tangent = DVec3::new(-a.sin(), a.cos(), 0.0);
+            assert!(f.v.dot(tangent).abs() > 0.999, "v not circumferential at {p}: {:?}", f.v);
+            assert!(f.w.z.abs() > 0.999, "w not axial at {p}: {:?}", f.w);
+        }
+    }
+}
+
+#[test]
+fn boundary_u_is_radial_near_the_cylinder_side() {
+    check_radial_near_cylinder(&geometry(shapes::MechanicalPart::default().soup()));
+    let shared = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/geometry/mechanical_part.stl");
+    if shared.exists() {
+        check_radial_near_cylinder(&Geometry::load(&shared, &GeometryOptions::default()).unwrap());
+    }
+}
+
+#[test]
+fn boundary_frame_without_suitable_edges_uses_a_world_axis() {
+    // A sphere has no feature edges: v falls back to the world axis least
+    // aligned with u, projected.
+    let g = geometry(shapes::sphere(DVec3::ZERO, 2.0, 3));
+    assert!(g.features.curves.is_empty());
+    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(0.5));
+    let p = DVec3::new(0.0, 0.0, 1.5);
+    let f = field.direction.at(p);
+    assert_orthonormal(&f);
+    assert!(f.u.z.abs() > 0.99);
+    // u is nearly z, so the least aligned axis is x or y.
+    assert!(f.v.x.abs().max(f.v.y.abs()) > 0.99, "{f:?}");
+}
+
+#[test]
+fn graded_size_hits_both_ends() {
+    let g = geometry(shapes::MechanicalPart::default().soup());
+    let grade = SizeSpec::parse_grade("0,0,5.5=0.5;0,0,16=1.0").unwrap();
+    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &grade);
+    assert_eq!(field.at(DVec3::new(2.0, 1.0, 5.5)).size, 0.5);
+    assert_eq!(field.at(DVec3::new(-1.0, 3.0, 16.0)).size, 1.0);
+    assert_eq!(field.at(DVec3::new(9.0, 9.0, 1.0)).size, 0.5);
+    assert!((field.at(DVec3::new(0.0, 0.0, 10.75)).size - 0.75).abs() < 1e-12);
+    // The background grid reproduces the ends (nodes lie on z = 5.5 and 16
+    // only by chance, so compare at nodes and check the interpolation bounds).
+    let bbox = g.surface.bbox();
+    let grid = FieldGrid::sample(&field, bbox, 0.25, 1 << 22);
+    assert!((grid.size_at(DVec3::new(0.0, 0.0, 0.0)) - 0.5).abs() < 1e-6);
+    assert!((grid.size_at(DVec3::new(0.0, 0.0, 16.0)) - 1.0).abs() < 0.25 / 10.5 * 0.5 + 1e-6);
+}
+
+#[test]
+fn cylindrical_field_aligns_with_the_axis() {
+    let g = geometry(shapes::MechanicalPart::default().soup());
+    let field = Field::from_specs(
+        &g,
+        &"cylindrical:0,0,0,0,0,1".parse().unwrap(),
+        &SizeSpec::Auto { nodes: 2000 },
+    );
+    let f = field.at(DVec3::new(3.0, 3.0, 10.0)).frame;
+    assert!((f.u - DVec3::new(1.0, 1.0, 0.0).normalize()).length() < 1e-12);
+    assert!((f.w - DVec3::Z).length() < 1e-12);
+    let d = field.size.at(DVec3::ZERO);
+    assert!((d.powi(3) * 2000.0 - g.surface.volume()).abs() < 1e-6);
+}
+
+#[test]
+fn background_grid_matches_the_field_at_its_nodes() {
+    let g = geometry(shapes::MechanicalPart::default().soup());
+    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(1.0));
+    let grid = FieldGrid::sample(&field, g.surface.bbox(), 0.5, 1 << 20);
+    let mut rng = Lcg(3);
+    for _ in 0..300 {
+        let i = (rng.next() * grid.nodes.len() as f64) as usize;
+        let x = i as u32 % grid.dims[0];
+        let y = (i as u32 / grid.dims[0]) % grid.dims[1];
+        let z = i as u32 / (grid.dims[0] * grid.dims[1]);
+        let p = grid.origin + DVec3::new(x as f64, y as f64, z as f64) * grid.spacing;
+        let exact = field.at(p);
+        let sampled = grid.at(p);
+        assert!(exact.frame.cube_angle_deg(&sampled.frame) < 1e-3);
+        assert!((exact.size - sampled.size).abs() < 1e-6);
+    }
+    assert_eq!(grid.as_bytes().len(), grid.nodes.len() * 32);
+}
