@@ -154,11 +154,17 @@ impl SurfaceQuery {
         }
     }
 
+    /// The closest surface point and whether `p` is strictly inside the domain.
+    pub fn project(&self, p: DVec3) -> (SurfacePoint, bool) {
+        let sp = self.closest(p);
+        let inside = sp.distance > 0.0 && (p - sp.point).dot(self.pseudonormal(&sp)) < 0.0;
+        (sp, inside)
+    }
+
     /// Signed distance: negative inside the domain, positive outside.
     pub fn signed_distance(&self, p: DVec3) -> f64 {
-        let sp = self.closest(p);
-        let side = (p - sp.point).dot(self.pseudonormal(&sp));
-        if side < 0.0 {
+        let (sp, inside) = self.project(p);
+        if inside {
             -sp.distance
         } else {
             sp.distance
@@ -167,8 +173,7 @@ impl SurfaceQuery {
 
     /// True when `p` is strictly inside the domain.
     pub fn is_inside(&self, p: DVec3) -> bool {
-        let sp = self.closest(p);
-        sp.distance > 0.0 && (p - sp.point).dot(self.pseudonormal(&sp)) < 0.0
+        self.project(p).1
     }
 }
 
