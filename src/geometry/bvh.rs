@@ -27,6 +27,8 @@ struct Node {
 pub struct Bvh {
     nodes: Vec<Node>,
     prims: Vec<u32>,
+    /// Box of each entry of `prims`, in the same order (leaf-local culling).
+    prim_boxes: Vec<Aabb>,
 }
 
 /// Result of a nearest query.
@@ -46,6 +48,7 @@ impl Bvh {
         let mut bvh = Bvh {
             nodes: Vec::with_capacity(2 * boxes.len() / LEAF_SIZE + 1),
             prims: (0..boxes.len() as u32).collect(),
+            prim_boxes: Vec::new(),
         };
         if boxes.is_empty() {
             return bvh;
@@ -70,7 +73,7 @@ impl Bvh {
             }
             let cb = Aabb::from_points(ids.iter().map(|&i| centroids[i as usize]));
             let axis = cb.longest_axis();
-            let mid = (hi - lo) / 2;
+            let mid = sah_split(ids, boxes, &centroids, &cb, axis);
             ids.select_nth_unstable_by(mid, |&a, &b| {
                 let (ca, cb) = (centroids[a as usize][axis], centroids[b as usize][axis]);
                 ca.total_cmp(&cb).then(a.cmp(&b))
@@ -91,6 +94,7 @@ impl Bvh {
             stack.push((left + 1, lo + mid, hi));
             stack.push((left, lo, lo + mid));
         }
+        bvh.prim_boxes = bvh.prims.iter().map(|&i| boxes[i as usize]).collect();
         bvh
     }
 
@@ -120,15 +124,24 @@ impl Bvh {
         }
         let mut best: Option<Nearest<T>> = None;
         let mut best_d2 = max_dist2;
-        let mut stack: Vec<(u32, f64)> = Vec::with_capacity(64);
-        stack.push((0, self.nodes[0].bounds.distance2(p)));
-        while let Some((n, d2)) = stack.pop() {
+        // Depth is at most log2(n / LEAF_SIZE) + 1 for median-bounded splits;
+        // 64 entries hold any tree this build makes.
+        let mut stack = [(0u32, 0.0f64); 64];
+        let mut top = 1;
+        stack[0] = (0, self.nodes[0].bounds.distance2(p));
+        while top > 0 {
+            top -= 1;
+            let (n, d2) = stack[top];
             if d2 >= best_d2 {
                 continue;
             }
             let node = self.nodes[n as usize];
             if node.count > 0 {
-                for &prim in &self.prims[node.first as usize..(node.first + node.count) as usize] {
+                let range = node.first as usize..(node.first + node.count) as usize;
+                for (&prim, bounds) in self.prims[range.clone()].iter().zip(&self.prim_boxes[range]) {
+                    if bounds.distance2(p) >= best_d2 {
+                        continue;
+                    }
                     if let Some((d2, data)) = dist(prim) {
                         let better = match best {
                             None => d2 < best_d2,
@@ -146,12 +159,14 @@ impl Bvh {
             let dl = self.nodes[l as usize].bounds.distance2(p);
             let dr = self.nodes[r as usize].bounds.distance2(p);
             // Push the farther child first so the nearer is visited first.
-            if dl <= dr {
-                stack.push((r, dr));
-                stack.push((l, dl));
-            } else {
-                stack.push((l, dl));
-                stack.push((r, dr));
+            let (near, far) = if dl <= dr { ((l, dl), (r, dr)) } else { ((r, dr), (l, dl)) };
+            if far.1 < best_d2 {
+                stack[top] = far;
+                top += 1;
+            }
+            if near.1 < best_d2 {
+                stack[top] = near;
+                top += 1;
             }
         }
         best
@@ -169,13 +184,101 @@ impl Bvh {
                 continue;
             }
             if node.count > 0 {
-                for &prim in &self.prims[node.first as usize..(node.first + node.count) as usize] {
-                    visit(prim);
+                let range = node.first as usize..(node.first + node.count) as usize;
+                for (&prim, bounds) in self.prims[range.clone()].iter().zip(&self.prim_boxes[range]) {
+                    if bounds.overlaps(query) {
+                        visit(prim);
+                    }
                 }
             } else {
                 stack.push(node.first + 1);
                 stack.push(node.first);
             }
         }
+    }
+}
+
+/// Number of bins of the surface-area-heuristic split.
+const SAH_BINS: usize = 16;
+
+/// Chooses how many of `ids` (ordered by centroid along `axis`) go to the
+/// left child: the binned surface-area heuristic, bounded to keep every child
+/// at least a quarter of its parent so the depth stays logarithmic.
+fn sah_split(ids: &[u32], boxes: &[Aabb], centroids: &[DVec3], cb: &Aabb, axis: usize) -> usize {
+    let n = ids.len();
+    let (lo, hi) = (cb.min[axis], cb.max[axis]);
+    if hi <= lo {
+        return n / 2;
+    }
+    let mut counts = [0usize; SAH_BINS];
+    let mut bounds = [Aabb::EMPTY; SAH_BINS];
+    let bin = |c: f64| (((c - lo) / (hi - lo) * SAH_BINS as f64) as usize).min(SAH_BINS - 1);
+    for &i in ids {
+        let b = bin(centroids[i as usize][axis]);
+        counts[b] += 1;
+        bounds[b] = bounds[b].union(&boxes[i as usize]);
+    }
+    let area = |b: &Aabb| {
+        let e = b.extent().max(DVec3::ZERO);
+        e.x * e.y + e.y * e.z + e.z * e.x
+    };
+    let mut best = (f64::INFINITY, n / 2);
+    let mut left = (0usize, Aabb::EMPTY);
+    for split in 1..SAH_BINS {
+        left.0 += counts[split - 1];
+        left.1 = left.1.union(&bounds[split - 1]);
+        let (mut rc, mut rb) = (0usize, Aabb::EMPTY);
+        for k in split..SAH_BINS {
+            rc += counts[k];
+            rb = rb.union(&bounds[k]);
+        }
+        if left.0 < n / 4 || rc < n / 4 {
+            continue;
+        }
+        let cost = area(&left.1) * left.0 as f64 + area(&rb) * rc as f64;
+        if cost < best.0 {
+            best = (cost, left.0);
+        }
+    }
+    best.1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn boxes(n: usize, seed: u64) -> Vec<Aabb> {
+        let mut s = seed;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        (0..n)
+            .map(|_| {
+                let c = DVec3::new(rnd(), rnd(), rnd()) * 10.0;
+                let h = DVec3::new(rnd(), rnd(), rnd()) * 0.3;
+                Aabb { min: c - h, max: c + h }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn nearest_and_overlap_match_brute_force() {
+        let b = boxes(2000, 5);
+        let bvh = Bvh::build(&b);
+        let probes = boxes(200, 17);
+        for q in &probes {
+            let p = q.centre();
+            let got = bvh.nearest(p, f64::INFINITY, |i| Some((b[i as usize].distance2(p), ()))).unwrap();
+            let want = (0..b.len()).map(|i| b[i].distance2(p)).fold(f64::INFINITY, f64::min);
+            assert_eq!(got.dist2, want);
+            let mut hits = Vec::new();
+            bvh.overlapping(q, |i| hits.push(i));
+            hits.sort_unstable();
+            let brute: Vec<u32> = (0..b.len() as u32).filter(|&i| b[i as usize].overlaps(q)).collect();
+            assert_eq!(hits, brute);
+        }
+        // A filter that rejects everything finds nothing.
+        assert!(bvh.nearest(DVec3::ZERO, f64::INFINITY, |_| None::<(f64, ())>).is_none());
     }
 }
