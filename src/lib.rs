@@ -10,4 +10,6 @@
 pub mod field;
 pub mod geometry;
 pub mod gpu;
+pub mod io;
+pub mod packing;
 pub mod pipeline;

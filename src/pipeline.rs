@@ -32,7 +32,7 @@ impl Stage {
 
     /// True when this build implements the stage.
     pub fn implemented(self) -> bool {
-        matches!(self, Stage::Geometry | Stage::Field)
+        matches!(self, Stage::Geometry | Stage::Field | Stage::Packing)
     }
 
     /// The first stage this build lacks, if any.

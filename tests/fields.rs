@@ -137,7 +137,9 @@ fn cylindrical_field_aligns_with_the_axis() {
     assert!((f.u - DVec3::new(1.0, 1.0, 0.0).normalize()).length() < 1e-12);
     assert!((f.w - DVec3::Z).length() < 1e-12);
     let d = field.size.at(DVec3::ZERO);
-    assert!((d.powi(3) * 2000.0 - g.surface.volume()).abs() < 1e-6);
+    let v = g.surface.volume();
+    // Surface nodes count too, so d is larger than the volume-only estimate.
+    assert!(d > (v / 2000.0).cbrt() && d < 1.5 * (v / 2000.0).cbrt(), "auto size {d}");
 }
 
 #[test]

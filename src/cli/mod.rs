@@ -6,9 +6,10 @@ use clap::{Args, Parser, Subcommand};
 use glam::DVec3;
 use hexpack::field::{DirectionSpec, Field, FieldGrid, SizeSpec};
 use hexpack::geometry::{shapes, write_stl_binary, FeatureOptions, Geometry, GeometryOptions, SurfaceOptions};
+use hexpack::packing::metrics::PackingMetrics;
+use hexpack::packing::{pack, PackOptions, Packing, Progress};
 use hexpack::pipeline::Stage;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -38,6 +39,24 @@ enum Command {
         /// Output mesh file (format from the extension).
         #[arg(short, long)]
         output: PathBuf,
+        #[command(flatten)]
+        field: FieldArgs,
+        #[command(flatten)]
+        geometry: GeometryArgs,
+    },
+    /// Pack cells (paper Section 6) and write them as .vtu for ParaView.
+    Pack {
+        /// Input surface (.stl binary or ASCII, .obj).
+        input: PathBuf,
+        /// Output .vtu file with the cell centres, kinds and frames.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Write the packing figures and the convergence history as JSON.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Iteration cap per stage.
+        #[arg(long, default_value_t = 500)]
+        max_iterations: u32,
         #[command(flatten)]
         field: FieldArgs,
         #[command(flatten)]
@@ -165,13 +184,44 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 output.display()
             )
         }
+        Command::Pack {
+            input,
+            output,
+            report,
+            max_iterations,
+            field,
+            geometry,
+        } => {
+            let specs = field.specs()?;
+            let t0 = Instant::now();
+            let g = Geometry::load(&input, &geometry.options()?)?;
+            report_geometry(&g, t0);
+            let field = build_field(&g, specs);
+            let opts = PackOptions {
+                max_iterations,
+                ..PackOptions::default()
+            };
+            let packing = run_packing(&g, &field, &opts);
+            hexpack::io::write_atomic(&output, |w| hexpack::io::vtu::write_cells(&packing.cells, w))?;
+            println!("wrote {} cells to {}", packing.cells.len(), output.display());
+            if let Some(path) = report {
+                let metrics = PackingMetrics::measure(&packing, &g.query());
+                let json = serde_json::json!({
+                    "metrics": metrics,
+                    "stages": packing.stages,
+                    "history": packing.history,
+                });
+                hexpack::io::write_atomic(&path, |w| serde_json::to_writer_pretty(w, &json).map_err(Into::into))?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Demo { export_stl, field } => {
             let specs = field.specs()?;
             let part = shapes::MechanicalPart::default();
             let t0 = Instant::now();
             let soup = part.soup();
             if let Some(path) = &export_stl {
-                write_atomic(path, |w| write_stl_binary(&soup.corners, w).map_err(Into::into))?;
+                hexpack::io::write_atomic(path, |w| write_stl_binary(&soup.corners, w))?;
                 println!("wrote the demo part to {}", path.display());
             }
             let g = Geometry::from_soup(&soup, &GeometryOptions::default())?;
@@ -209,6 +259,64 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Runs the packing stage with a one-line progress display on stderr and
+/// prints the per-stage summary and the packing figures.
+fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Packing {
+    let t0 = Instant::now();
+    let mut last = Instant::now();
+    let packing = pack(g, field, opts, &mut |p| match p {
+        Progress::StageStart { stage, cells } => {
+            eprintln!("packing {stage:?}: {cells} cells");
+        }
+        Progress::Iteration {
+            stage,
+            iteration,
+            max,
+            mean_speed,
+            cells,
+        } => {
+            if last.elapsed().as_millis() > 200 {
+                last = Instant::now();
+                eprint!("\r  {stage:?} iteration {iteration:>4} (cap {max})  cells {cells:>8}  mean speed {mean_speed:.2e}   ");
+            }
+        }
+    });
+    eprintln!();
+    for s in &packing.stages {
+        println!(
+            "packing {:<8?} {:>4} iterations ({}), seeded {}, +{} -{}, {} cells  [{:.2} s]",
+            s.stage,
+            s.iterations,
+            if s.converged { "converged" } else { "cap" },
+            s.seeded,
+            s.added,
+            s.removed,
+            s.cells,
+            s.seconds
+        );
+    }
+    let m = PackingMetrics::measure(&packing, &g.query());
+    println!(
+        "packing: {} cells ({} corner, {} edge, {} face, {} interior), {} iterations  [{:.2} s]",
+        m.cells,
+        m.corners,
+        m.edges,
+        m.faces,
+        m.interior,
+        m.iterations,
+        t0.elapsed().as_secs_f64()
+    );
+    println!(
+        "packing: median 6-NN distance {:.3} d, closest pair {:.3} d, interior lattice regularity {:.1}%, surface offset {:.1e}, interior outside {}",
+        m.median_nn,
+        m.min_pair,
+        100.0 * m.regular_fraction,
+        m.max_surface_offset,
+        m.interior_outside
+    );
+    packing
 }
 
 fn report_geometry(g: &Geometry, t0: Instant) {
@@ -250,24 +358,4 @@ fn build_field(g: &Geometry, (direction, size): (DirectionSpec, SizeSpec)) -> Fi
     let f = |v: DVec3| format!("({:.3}, {:.3}, {:.3})", v.x, v.y, v.z);
     println!("field at bbox centre: u {} v {} w {} d {:.4}", f(m.frame.u), f(m.frame.v), f(m.frame.w), m.size);
     field
-}
-
-/// Writes through a temporary file in the same folder and renames it into
-/// place, so a failure never leaves a half-written file.
-fn write_atomic(path: &Path, write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<()>) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().context("the output path has no file name")?;
-    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
-    let result = (|| {
-        let file = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-        let mut w = std::io::BufWriter::new(file);
-        write(&mut w)?;
-        w.flush()?;
-        w.get_ref().sync_all()?;
-        std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
 }

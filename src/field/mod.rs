@@ -226,7 +226,7 @@ impl Field {
         };
         let size = match *size {
             SizeSpec::Uniform(d) => Size::Uniform(d),
-            SizeSpec::Auto { nodes } => Size::Uniform(auto_size(geometry.surface.volume(), nodes)),
+            SizeSpec::Auto { nodes } => Size::Uniform(auto_size(geometry, nodes)),
             SizeSpec::Graded {
                 from,
                 from_size,
@@ -243,9 +243,27 @@ impl Field {
     }
 }
 
-/// Edge length giving about `nodes` cells of volume d^3 in a domain of volume `volume`.
-pub fn auto_size(volume: f64, nodes: u32) -> f64 {
-    (volume / nodes.max(1) as f64).cbrt()
+/// Edge length giving about `nodes` nodes in a part: the lattice count of a
+/// box, V/d^3 + A/(2 d^2) + L/(4 d), generalised with the part's volume V,
+/// surface area A and total feature-curve length L (exact for a box whose
+/// sides are multiples of d), solved for d by bisection.
+pub fn auto_size(geometry: &Geometry, nodes: u32) -> f64 {
+    let v = geometry.surface.volume();
+    let a = geometry.surface.area();
+    let l: f64 = geometry.features.curves.iter().map(|c| c.length).sum();
+    let corners = geometry.features.corners.len() as f64;
+    let count = |d: f64| v / d.powi(3) + a / (2.0 * d * d) + l / (4.0 * d) + corners / 8.0;
+    let target = nodes.max(1) as f64;
+    let (mut lo, mut hi) = (1e-9 * v.cbrt().max(1e-300), 10.0 * v.cbrt().max(1e-300));
+    for _ in 0..200 {
+        let mid = (lo * hi).sqrt();
+        if count(mid) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (lo * hi).sqrt()
 }
 
 #[cfg(test)]

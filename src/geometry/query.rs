@@ -44,6 +44,10 @@ pub struct SurfaceQuery {
     vertex_pseudo: Vec<DVec3>,
     /// Smooth per-corner normals within patches.
     corner_normals: Vec<DVec3>,
+    /// Per triangle, whether each local edge is a feature edge.
+    feature_edge: Vec<[bool; 3]>,
+    /// Per vertex, whether it lies on a feature edge.
+    feature_vertex: Vec<bool>,
     bvh: Bvh,
     bbox: Aabb,
 }
@@ -74,6 +78,18 @@ impl SurfaceQuery {
                 vertex_pseudo[tri[k] as usize] += face_normals[t] * angle;
             }
         }
+        let feature_edge: Vec<[bool; 3]> = surface
+            .tri_edges
+            .iter()
+            .map(|te| te.map(|e| features.is_feature[e as usize]))
+            .collect();
+        let mut feature_vertex = vec![false; surface.vertices.len()];
+        for (e, edge) in surface.edges.iter().enumerate() {
+            if features.is_feature[e] {
+                feature_vertex[edge.v[0] as usize] = true;
+                feature_vertex[edge.v[1] as usize] = true;
+            }
+        }
         let boxes: Vec<Aabb> = (0..nt as u32)
             .map(|t| Aabb::from_points(surface.corners(t)))
             .collect();
@@ -85,6 +101,8 @@ impl SurfaceQuery {
             edge_pseudo,
             vertex_pseudo,
             corner_normals: features.corner_normals.clone(),
+            feature_edge,
+            feature_vertex,
             bvh: Bvh::build(&boxes),
             bbox: surface.bbox(),
         }
@@ -116,6 +134,39 @@ impl SurfaceQuery {
             bary: hit.data.bary,
             region: hit.data.region,
             distance: hit.dist2.sqrt(),
+        }
+    }
+
+    /// The closest point to `p` on one patch.
+    pub fn closest_in_patch(&self, p: DVec3, patch: u32) -> SurfacePoint {
+        let hit = self
+            .bvh
+            .nearest(p, f64::INFINITY, |t| {
+                if self.patch_of[t as usize] != patch {
+                    return None;
+                }
+                let [a, b, c] = self.corners(t);
+                let r = closest_on_triangle(p, a, b, c);
+                Some((r.point.distance_squared(p), r))
+            })
+            .expect("every patch has triangles");
+        SurfacePoint {
+            point: hit.data.point,
+            triangle: hit.prim,
+            bary: hit.data.bary,
+            region: hit.data.region,
+            distance: hit.dist2.sqrt(),
+        }
+    }
+
+    /// True when a surface point lies on a feature edge or feature vertex,
+    /// i.e. on the boundary of its patch.
+    pub fn on_feature(&self, sp: &SurfacePoint) -> bool {
+        let t = sp.triangle as usize;
+        match sp.region {
+            TriRegion::Face => false,
+            TriRegion::Edge(k) => self.feature_edge[t][k as usize],
+            TriRegion::Vertex(k) => self.feature_vertex[self.triangles[t][k as usize] as usize],
         }
     }
 

@@ -1,0 +1,142 @@
+//! Uniform-grid neighbour search (counting sort of cells into buckets), the
+//! same structure the GPU path builds with a prefix scan.
+//!
+//! Buckets are cubes of side `h` (at least the interaction reach), so all
+//! neighbours of a point lie in its 27 surrounding buckets. Within a bucket,
+//! cells keep ascending index order (a stable counting sort), so every
+//! gather visits candidates in a reproducible order.
+
+use glam::DVec3;
+
+/// Cells bucketed on a regular grid.
+#[derive(Clone, Debug, Default)]
+pub struct UniformGrid {
+    origin: DVec3,
+    h: f64,
+    dims: [i64; 3],
+    /// `start[b]..start[b + 1]` indexes `items` for bucket `b`.
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl UniformGrid {
+    /// Buckets `points` (only those with `active[i]`, or all when `active`
+    /// is empty) into cubes of side `h`.
+    pub fn build(points: &[DVec3], active: &[bool], h: f64) -> Self {
+        let use_all = active.is_empty();
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for (i, p) in points.iter().enumerate() {
+            if use_all || active[i] {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
+        }
+        if lo.x > hi.x {
+            return Self::default();
+        }
+        let h = h.max(1e-12);
+        let dims = [
+            ((hi.x - lo.x) / h).floor() as i64 + 1,
+            ((hi.y - lo.y) / h).floor() as i64 + 1,
+            ((hi.z - lo.z) / h).floor() as i64 + 1,
+        ];
+        let nb = (dims[0] * dims[1] * dims[2]) as usize;
+        let mut grid = UniformGrid {
+            origin: lo,
+            h,
+            dims,
+            start: vec![0; nb + 1],
+            items: Vec::new(),
+        };
+        let mut keys = Vec::with_capacity(points.len());
+        for (i, p) in points.iter().enumerate() {
+            if use_all || active[i] {
+                let b = grid.bucket_of(*p);
+                keys.push((b, i as u32));
+                grid.start[b + 1] += 1;
+            }
+        }
+        for b in 0..nb {
+            grid.start[b + 1] += grid.start[b];
+        }
+        let mut fill = grid.start.clone();
+        grid.items = vec![0; keys.len()];
+        for (b, i) in keys {
+            grid.items[fill[b] as usize] = i;
+            fill[b] += 1;
+        }
+        grid
+    }
+
+    fn coord(&self, p: DVec3) -> [i64; 3] {
+        let c = ((p - self.origin) / self.h).floor();
+        [
+            (c.x as i64).clamp(0, self.dims[0] - 1),
+            (c.y as i64).clamp(0, self.dims[1] - 1),
+            (c.z as i64).clamp(0, self.dims[2] - 1),
+        ]
+    }
+
+    fn bucket_of(&self, p: DVec3) -> usize {
+        let c = self.coord(p);
+        (c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])) as usize
+    }
+
+    /// Calls `visit(j)` for every bucketed cell in the 27 buckets around `p`
+    /// (a superset of the cells within `h` of `p`), in a fixed order.
+    pub fn for_each_candidate(&self, p: DVec3, mut visit: impl FnMut(u32)) {
+        if self.items.is_empty() {
+            return;
+        }
+        let c = ((p - self.origin) / self.h).floor();
+        let c = [c.x as i64, c.y as i64, c.z as i64];
+        for z in (c[2] - 1).max(0)..=(c[2] + 1).min(self.dims[2] - 1) {
+            for y in (c[1] - 1).max(0)..=(c[1] + 1).min(self.dims[1] - 1) {
+                let row = self.dims[0] * (y + self.dims[1] * z);
+                let x0 = (c[0] - 1).max(0);
+                let x1 = (c[0] + 1).min(self.dims[0] - 1);
+                if x0 > x1 {
+                    continue;
+                }
+                let (b0, b1) = ((row + x0) as usize, (row + x1) as usize);
+                for &j in &self.items[self.start[b0] as usize..self.start[b1 + 1] as usize] {
+                    visit(j);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn candidates_cover_all_neighbours() {
+        let mut s = 3u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pts: Vec<DVec3> = (0..3000).map(|_| DVec3::new(rnd(), rnd(), rnd()) * 10.0 - 5.0).collect();
+        let h = 0.9;
+        let grid = UniformGrid::build(&pts, &[], h);
+        for p in pts.iter().step_by(7) {
+            let mut got = Vec::new();
+            grid.for_each_candidate(*p, |j| got.push(j));
+            let within: Vec<u32> = (0..pts.len() as u32).filter(|&j| pts[j as usize].distance(*p) < h).collect();
+            for j in within {
+                assert!(got.contains(&j));
+            }
+            let mut sorted = got.clone();
+            sorted.sort_unstable();
+            sorted.dedup();
+            assert_eq!(sorted.len(), got.len(), "no duplicates");
+        }
+        // Points outside the bucketed box see the border buckets only.
+        let mut n = 0;
+        grid.for_each_candidate(DVec3::splat(100.0), |_| n += 1);
+        assert_eq!(n, 0);
+    }
+}

@@ -1,0 +1,280 @@
+//! The cell model of paper Section 6, as one specified set of functions that
+//! the CPU path, the GPU kernels and the Warp reference all compute.
+//!
+//! A cell centred at x with frame R = (u v w) and edge length d carries
+//! - a main bubble of diameter d at x;
+//! - eight sub-bubbles of diameter (sqrt(3) - 1) d at the cell corners
+//!   x + R (+-d/2, +-d/2, +-d/2), each touching the main bubble (BCC).
+//!
+//! Between bubbles A (a main bubble) and B (main or sub) with radii rA, rB:
+//! w = |xB - xA| / (rA + rB),
+//! f(w) = k (1.25 w^3 - 2.375 w^2 + 1.125) for 0 <= w <= 1.5, else 0,
+//! acting on A along (xA - xB) / |xA - xB| (repulsive for w < 1, attractive
+//! for 1 < w < 1.5). Sub-bubbles push main bubbles but never each other, and
+//! never receive force; a cell's own sub-bubbles are not counted (their
+//! pushes cancel by symmetry).
+//!
+//! Equation of motion: m x'' = F - c x' (Section 6), integrated with
+//! semi-implicit Euler: v += dt (F - c v) / m; x += dt v.
+//!
+//! Scaling choice (the paper leaves k, m, c free): the spring constant of a
+//! cell is k d (d its own edge length). Then a displacement of a fixed
+//! fraction of d produces an acceleration proportional to d, so every cell
+//! has the same natural frequency whatever its size, and one time step suits
+//! a graded packing. See [`Dynamics`] for the numbers and their reasons.
+
+use crate::field::Frame;
+use glam::DVec3;
+
+/// Sub-bubble diameter in units of the cell edge length: sqrt(3) - 1.
+pub const SUB_DIAMETER: f64 = 0.732_050_807_568_877_2;
+
+/// Interaction cut-off: no force where w > 1.5.
+pub const W_MAX: f64 = 1.5;
+
+/// Centre-to-centre distance, in units of max(dA, dB), beyond which two
+/// cells cannot interact: a sub-bubble of B lies sqrt(3)/2 dB from B's
+/// centre and reaches 1.5 (dA/2 + SUB_DIAMETER dB/2) beyond it; both are at
+/// most (1.5 (1 + SUB_DIAMETER) + sqrt(3)) / 2 = 2.165 max(dA, dB).
+pub const REACH: f64 = 2.165_063_509_461_097;
+
+/// The inter-bubble force magnitude f(w)/k (Section 6).
+#[inline]
+pub fn bubble_force(w: f64) -> f64 {
+    if (0.0..=W_MAX).contains(&w) {
+        (1.25 * w - 2.375) * w * w + 1.125
+    } else {
+        0.0
+    }
+}
+
+/// The corners of the unit cube (+-1, +-1, +-1), in a fixed order.
+pub const CORNERS: [DVec3; 8] = [
+    DVec3::new(-1.0, -1.0, -1.0),
+    DVec3::new(1.0, -1.0, -1.0),
+    DVec3::new(-1.0, 1.0, -1.0),
+    DVec3::new(1.0, 1.0, -1.0),
+    DVec3::new(-1.0, -1.0, 1.0),
+    DVec3::new(1.0, -1.0, 1.0),
+    DVec3::new(-1.0, 1.0, 1.0),
+    DVec3::new(1.0, 1.0, 1.0),
+];
+
+/// How the sub-bubble interaction between two cells is applied.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum ForceModel {
+    /// Literally Section 6: A's main bubble is pushed by B's sub-bubbles,
+    /// and nothing pushes back on B. Where neighbouring cells have different
+    /// orientations (the boundary-aligned field rotates around a cylinder and
+    /// switches faces at medial surfaces) the pair force is not reciprocal:
+    /// a pair of cells rotated by theta feels a net force ~theta and drifts,
+    /// so cells stream through the packing, clump and leave holes.
+    Paper,
+    /// The same interaction with Newton's third law: the push of B's
+    /// sub-bubbles on A, minus the push of A's sub-bubbles on B, halved.
+    /// This is identical to [`ForceModel::Paper`] whenever A and B share an
+    /// orientation (the corner set is point-symmetric, so the two pushes are
+    /// opposite), keeping the paper's lattice equilibrium and stiffness; where
+    /// orientations differ it conserves momentum and derives from a pair
+    /// potential, so the damped system settles. The default.
+    Reciprocal,
+}
+
+/// Push (divided by k) on a main bubble of size `d_recv` at offset `rel`
+/// from the centre of a cell of size `d_own` and frame `f_own`, by that
+/// cell's eight sub-bubbles. Corners are summed in [`CORNERS`] order.
+#[inline]
+fn sub_push(rel: DVec3, d_recv: f64, d_own: f64, f_own: &Frame) -> DVec3 {
+    let q = DVec3::new(rel.dot(f_own.u), rel.dot(f_own.v), rel.dot(f_own.w));
+    let half = 0.5 * d_own;
+    let rsum = 0.5 * d_recv + 0.5 * SUB_DIAMETER * d_own;
+    let lim2 = (W_MAX * rsum) * (W_MAX * rsum);
+    let mut local = DVec3::ZERO;
+    for c in CORNERS {
+        let diff = q - c * half;
+        let l2 = diff.length_squared();
+        if l2 >= lim2 || l2 == 0.0 {
+            continue;
+        }
+        let l = l2.sqrt();
+        local += diff * (bubble_force(l / rsum) / l);
+    }
+    f_own.u * local.x + f_own.v * local.y + f_own.w * local.z
+}
+
+/// Force (divided by k) on the main bubble of cell A (centre `xa`, size
+/// `da`, frame `fa`) from cell B: B's main bubble plus the sub-bubble term
+/// of `model`. Summation order is fixed, so results are reproducible.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn pair_force(model: ForceModel, xa: DVec3, da: f64, fa: &Frame, xb: DVec3, db: f64, fb: &Frame) -> DVec3 {
+    let rel = xa - xb;
+    let dist2 = rel.length_squared();
+    let reach = REACH * da.max(db);
+    if dist2 >= reach * reach || dist2 == 0.0 {
+        return DVec3::ZERO;
+    }
+    let dist = dist2.sqrt();
+    let f = bubble_force(dist / (0.5 * da + 0.5 * db));
+    let main = rel * (f / dist);
+    match model {
+        ForceModel::Paper => main + sub_push(rel, da, db, fb),
+        ForceModel::Reciprocal => main + (sub_push(rel, da, db, fb) - sub_push(-rel, db, da, fa)) * 0.5,
+    }
+}
+
+/// Mass, damping and time step of the simulation (units: cell edge length
+/// d for distance, the natural period for time).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Dynamics {
+    /// Spring constant per unit cell size (force = k d f(w)).
+    pub k: f64,
+    /// Mass of a cell.
+    pub mass: f64,
+    /// Damping coefficient c.
+    pub damping: f64,
+    /// Time step.
+    pub dt: f64,
+    /// Sub-bubble interaction form.
+    pub model: ForceModel,
+    /// Largest displacement per step, as a fraction of d. The system is not
+    /// conservative (sub-bubbles push without being pushed, and frames jump
+    /// where the boundary-aligned field switches faces at medial surfaces),
+    /// so energy can be injected locally; the cap keeps such cells from
+    /// running away without touching the normal, slower motion.
+    pub max_step: f64,
+}
+
+impl Default for Dynamics {
+    /// k = m = 1. A cell in a lattice is held by its 6 face neighbours
+    /// (stiffness |f'(1)| = 1 each, in units of k) and by the corner
+    /// sub-bubbles of its 26 neighbours (stiffness 1/(rA + rB) ~ 1.15 each);
+    /// the measured stiffest mode of a perturbed lattice has
+    /// omega^2 ~ 25 k / m. Semi-implicit Euler with damping is the heavy-ball
+    /// iteration dx' = (1 - c dt / m) dx + (dt^2 / m) F, stable for
+    /// omega^2 dt^2 < 2 (2 - c dt / m); dt = 0.2 and c = 1.25 give momentum
+    /// 0.75 and omega^2 dt^2 = 1.0, well inside the bound, while the
+    /// momentum speeds up the slow, long-wavelength modes that a purely
+    /// overdamped (gradient) relaxation would take thousands of steps for.
+    fn default() -> Self {
+        Self {
+            k: 1.0,
+            mass: 1.0,
+            damping: 1.25,
+            dt: 0.2,
+            max_step: 0.1,
+            model: ForceModel::Reciprocal,
+        }
+    }
+}
+
+impl Dynamics {
+    /// One semi-implicit Euler step of m x'' = F - c x'. `force` is the sum
+    /// of [`pair_force`] terms (already divided by k), `size` the cell's d.
+    /// Returns the new (position, velocity).
+    #[inline]
+    pub fn step(&self, x: DVec3, v: DVec3, force: DVec3, size: f64) -> (DVec3, DVec3) {
+        let accel = (force * (self.k * size) - v * self.damping) / self.mass;
+        let mut v = v + accel * self.dt;
+        let limit = self.max_step * size / self.dt;
+        if v.length_squared() > limit * limit {
+            v *= limit / v.length();
+        }
+        (x + v * self.dt, v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn force_curve_has_the_paper_values() {
+        assert_eq!(bubble_force(0.0), 1.125);
+        assert!(bubble_force(1.0).abs() < 1e-15);
+        assert!(bubble_force(1.5).abs() < 1e-15);
+        assert_eq!(bubble_force(1.6), 0.0);
+        assert!(bubble_force(1.25) < 0.0);
+        assert!(bubble_force(0.5) > 0.0);
+    }
+
+    #[test]
+    fn a_cubic_lattice_is_in_equilibrium() {
+        let f = Frame::IDENTITY;
+        let d = 0.7;
+        let mut total = DVec3::ZERO;
+        let mut n = 0;
+        for i in -3..=3 {
+            for j in -3..=3 {
+                for k in -3..=3 {
+                    if (i, j, k) == (0, 0, 0) {
+                        continue;
+                    }
+                    let xb = DVec3::new(i as f64, j as f64, k as f64) * d;
+                    let pf = pair_force(ForceModel::Paper, DVec3::ZERO, d, &f, xb, d, &f);
+                    let pr = pair_force(ForceModel::Reciprocal, DVec3::ZERO, d, &f, xb, d, &f);
+                    assert!((pf - pr).length() < 1e-14);
+                    if pf != DVec3::ZERO {
+                        n += 1;
+                    }
+                    total += pf;
+                }
+            }
+        }
+        assert!(total.length() < 1e-12, "net force {total}");
+        assert!(n >= 12, "the 12 edge neighbours at sqrt(2) d attract");
+        // Face neighbours at exactly d exert no main-bubble force.
+        let _ = n;
+        assert!(bubble_force(d / d).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_displaced_cell_is_pulled_back() {
+        let f = Frame::IDENTITY;
+        let d = 1.0;
+        let shift = DVec3::new(0.1, 0.0, 0.0);
+        let mut total = DVec3::ZERO;
+        for i in -3..=3 {
+            for j in -3..=3 {
+                for k in -3..=3 {
+                    if (i, j, k) != (0, 0, 0) {
+                        total += pair_force(ForceModel::Paper, shift, d, &f, DVec3::new(i as f64, j as f64, k as f64), d, &f);
+                    }
+                }
+            }
+        }
+        assert!(total.x < 0.0 && total.y.abs() < 1e-12 && total.z.abs() < 1e-12, "{total}");
+    }
+
+    #[test]
+    fn reach_bounds_every_interaction() {
+        // Just beyond the reach nothing interacts, for any orientation.
+        let f = Frame::from_uv(DVec3::new(1.0, 1.0, 1.0), DVec3::new(-1.0, 1.0, 0.0));
+        for dir in [DVec3::X, DVec3::new(1.0, 1.0, 1.0).normalize(), DVec3::new(0.3, -0.2, 0.9).normalize()] {
+            let out = pair_force(ForceModel::Reciprocal, DVec3::ZERO, 1.0, &f, dir * (REACH * 1.001), 1.0, &f);
+            assert_eq!(out, DVec3::ZERO);
+        }
+        let corner = DVec3::new(1.0, 1.0, 1.0).normalize();
+        let frame = Frame::IDENTITY;
+        // Along a body diagonal the sub-bubble reaches almost exactly REACH.
+        assert!(pair_force(ForceModel::Paper, DVec3::ZERO, 1.0, &frame, corner * (REACH * 0.99), 1.0, &frame) != DVec3::ZERO);
+    }
+}
+
+#[cfg(test)]
+mod reciprocity {
+    use super::*;
+
+    #[test]
+    fn reciprocal_model_conserves_momentum_and_paper_does_not() {
+        let fa = Frame::IDENTITY;
+        let fb = Frame::from_uv(DVec3::new(1.0, 0.4, 0.0), DVec3::new(-0.4, 1.0, 0.1));
+        let (xa, xb) = (DVec3::ZERO, DVec3::new(0.9, 0.2, 0.1));
+        let fab = pair_force(ForceModel::Reciprocal, xa, 1.0, &fa, xb, 1.0, &fb);
+        let fba = pair_force(ForceModel::Reciprocal, xb, 1.0, &fb, xa, 1.0, &fa);
+        assert!((fab + fba).length() < 1e-14);
+        let pab = pair_force(ForceModel::Paper, xa, 1.0, &fa, xb, 1.0, &fb);
+        let pba = pair_force(ForceModel::Paper, xb, 1.0, &fb, xa, 1.0, &fa);
+        assert!((pab + pba).length() > 1e-3, "rotated frames make the paper's pair self-propel");
+    }
+}

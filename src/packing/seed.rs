@@ -1,0 +1,260 @@
+//! Initial placement and growth of cells: corners, equal-size spacing along
+//! curves, and lattice growth on patches and in the interior.
+//!
+//! Growth is breadth-first from the cells already placed: a cell proposes
+//! new cells one edge length d away along its frame axes (the two axes most
+//! tangent to the patch on a face, all six in the interior); a proposal is
+//! accepted where it lands on the right patch (or inside the domain, clear of
+//! the surface) and no cell is closer than `accept_spacing` times the mean
+//! size. The result is a lattice seeded from M, which the simulation then
+//! relaxes. The same growth fills sparse regions during population control.
+
+use super::sim::{Constraint, Sim};
+use super::CellKind;
+use glam::DVec3;
+use std::collections::{HashMap, VecDeque};
+
+/// A spatial hash for proximity tests while cells are being added.
+struct Proximity {
+    h: f64,
+    buckets: HashMap<[i64; 3], Vec<u32>>,
+}
+
+impl Proximity {
+    fn new(sim: &Sim, h: f64) -> Self {
+        let mut p = Proximity {
+            h,
+            buckets: HashMap::new(),
+        };
+        for i in 0..sim.x.len() {
+            p.insert(sim.x[i], i as u32);
+        }
+        p
+    }
+
+    fn key(&self, x: DVec3) -> [i64; 3] {
+        let c = (x / self.h).floor();
+        [c.x as i64, c.y as i64, c.z as i64]
+    }
+
+    fn insert(&mut self, x: DVec3, i: u32) {
+        let k = self.key(x);
+        self.buckets.entry(k).or_default().push(i);
+    }
+
+    /// True when a cell is closer to `x` than `spacing` times the mean of
+    /// the sizes (`size` for the candidate).
+    fn crowded(&self, sim: &Sim, x: DVec3, size: f64, spacing: f64) -> bool {
+        let k = self.key(x);
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    if let Some(list) = self.buckets.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
+                        for &j in list {
+                            let j = j as usize;
+                            if x.distance(sim.x[j]) < spacing * 0.5 * (size + sim.size[j]) {
+                                return true;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        false
+    }
+}
+
+impl<'a> Sim<'a> {
+    fn max_size(&self) -> f64 {
+        self.field.size.max()
+    }
+
+    /// One fixed cell on every corner vertex.
+    pub(super) fn seed_corners(&mut self) -> usize {
+        let corners = self.geometry.features.corners.clone();
+        for v in &corners {
+            let x = self.geometry.surface.vertices[*v as usize];
+            self.push(x, CellKind::Corner, Constraint::Fixed, *v);
+        }
+        corners.len()
+    }
+
+    /// Cells along every curve, spaced so that the integral of ds / d between
+    /// neighbours is one (the count is round(integral of ds / d)).
+    pub(super) fn seed_edges(&mut self) -> usize {
+        let mut added = 0;
+        for ci in 0..self.paths.len() {
+            let path = self.paths[ci].clone();
+            let len = path.length();
+            let samples = ((8.0 * len / self.field.size.min()).ceil() as usize).max(16);
+            let mut cum = vec![0.0; samples + 1];
+            for k in 0..samples {
+                let (p0, _) = path.at(len * k as f64 / samples as f64);
+                let (p1, _) = path.at(len * (k + 1) as f64 / samples as f64);
+                let d = 0.5 * (self.field.size.at(p0) + self.field.size.at(p1));
+                cum[k + 1] = cum[k] + len / samples as f64 / d;
+            }
+            let total = cum[samples];
+            let min_segments = if path.closed() { 3 } else { 1 };
+            let segments = (total.round() as usize).max(min_segments);
+            let (first, last) = if path.closed() { (0, segments) } else { (1, segments) };
+            for k in first..last {
+                let target = total * k as f64 / segments as f64;
+                let idx = cum.partition_point(|&c| c < target).clamp(1, samples);
+                let frac = (target - cum[idx - 1]) / (cum[idx] - cum[idx - 1]).max(1e-300);
+                let s = len * ((idx - 1) as f64 + frac) / samples as f64;
+                let (x, _) = path.at(s);
+                self.push(x, CellKind::Edge, Constraint::Curve { curve: ci as u32, s }, ci as u32);
+                added += 1;
+            }
+        }
+        added
+    }
+
+    /// Patches bordering each existing corner or edge cell.
+    fn boundary_patches(&self, i: usize) -> Vec<u32> {
+        let f = &self.geometry.features;
+        match self.kind[i] {
+            CellKind::Edge => {
+                let p = f.curves[self.owner[i] as usize].patches;
+                if p[0] == p[1] {
+                    vec![p[0]]
+                } else {
+                    p.to_vec()
+                }
+            }
+            CellKind::Corner => {
+                let v = self.owner[i];
+                let s = &self.geometry.surface;
+                let mut out: Vec<u32> = (0..s.triangles.len())
+                    .filter(|&t| s.triangles[t].contains(&v))
+                    .map(|t| f.patch_of[t])
+                    .collect();
+                out.sort_unstable();
+                out.dedup();
+                out
+            }
+            CellKind::Face => vec![self.owner[i]],
+            CellKind::Interior => Vec::new(),
+        }
+    }
+
+    /// Seeds face cells on every patch.
+    pub(super) fn seed_faces(&mut self) -> usize {
+        self.grow_faces(true)
+    }
+
+    /// Grows face cells from the corner, edge and face cells on each patch.
+    /// With `initial`, a patch with no boundary cells (a sphere) is started
+    /// from the centroid of its largest triangle.
+    pub(super) fn grow_faces(&mut self, initial: bool) -> usize {
+        let spacing = self.opts.accept_spacing;
+        let mut prox = Proximity::new(self, self.max_size());
+        let npatches = self.geometry.features.patches.len();
+        let mut sources: Vec<Vec<u32>> = vec![Vec::new(); npatches];
+        for i in 0..self.x.len() {
+            for p in self.boundary_patches(i) {
+                sources[p as usize].push(i as u32);
+            }
+        }
+        let before = self.x.len();
+        for patch in 0..npatches as u32 {
+            let mut queue: VecDeque<u32> = sources[patch as usize].iter().copied().collect();
+            if initial && queue.is_empty() {
+                let s = &self.geometry.surface;
+                let tris = &self.geometry.features.patches[patch as usize].triangles;
+                let area = |t: u32| {
+                    let [a, b, c] = s.corners(t);
+                    (b - a).cross(c - a).length()
+                };
+                let t = tris.iter().copied().fold(tris[0], |best, t| if area(t) > area(best) { t } else { best });
+                let [a, b, c] = s.corners(t);
+                let x = self.query.closest_in_patch((a + b + c) / 3.0, patch).point;
+                let i = self.push(x, CellKind::Face, Constraint::Face { patch }, patch);
+                prox.insert(x, i);
+                queue.push_back(i);
+            }
+            while let Some(i) = queue.pop_front() {
+                let iu = i as usize;
+                let (xi, di, fi) = (self.x[iu], self.size[iu], self.frame[iu]);
+                let n = self.query.normal(&self.query.closest_in_patch(xi, patch));
+                let mut axes = [fi.u, fi.v, fi.w];
+                axes.sort_by(|a, b| a.dot(n).abs().total_cmp(&b.dot(n).abs()));
+                for axis in &axes[..2] {
+                    let t = (*axis - n * axis.dot(n)).normalize_or_zero();
+                    if t == DVec3::ZERO {
+                        continue;
+                    }
+                    for dir in [t, -t] {
+                        let step = self.midpoint_step(xi, dir, di, CellKind::Face);
+                        let step = (step - n * step.dot(n)).normalize_or_zero() * di;
+                        let sp = self.query.closest_in_patch(xi + step, patch);
+                        if self.query.on_feature(&sp) || sp.distance > 0.5 * di {
+                            continue;
+                        }
+                        let x = sp.point;
+                        let d = self.field.size.at(x);
+                        if prox.crowded(self, x, d, spacing) {
+                            continue;
+                        }
+                        let j = self.push(x, CellKind::Face, Constraint::Face { patch }, patch);
+                        prox.insert(x, j);
+                        queue.push_back(j);
+                    }
+                }
+            }
+        }
+        self.x.len() - before
+    }
+
+    /// A lattice step of length `d` from `x` roughly along `dir`, taken along
+    /// the axis of M at the step's midpoint closest to `dir` (a midpoint
+    /// rule: in a rotating field, e.g. the circumferential frames around a
+    /// cylinder, successive steps follow the rotation and close into rings
+    /// instead of drifting off tangentially).
+    fn midpoint_step(&self, x: DVec3, dir: DVec3, d: f64, kind: CellKind) -> DVec3 {
+        let m = self.metric(x + dir * (0.5 * d), kind).frame;
+        let best = [m.u, m.v, m.w]
+            .into_iter()
+            .map(|a| if a.dot(dir) < 0.0 { -a } else { a })
+            .max_by(|a, b| a.dot(dir).total_cmp(&b.dot(dir)))
+            .unwrap_or(dir);
+        best * d
+    }
+
+    /// Seeds interior cells.
+    pub(super) fn seed_interior(&mut self) -> usize {
+        self.grow_interior(true)
+    }
+
+    /// Grows interior cells from every existing cell along +-u, +-v, +-w.
+    pub(super) fn grow_interior(&mut self, _initial: bool) -> usize {
+        let spacing = self.opts.accept_spacing;
+        let mut prox = Proximity::new(self, self.max_size());
+        let before = self.x.len();
+        let mut queue: VecDeque<u32> = (0..self.x.len() as u32).collect();
+        while let Some(i) = queue.pop_front() {
+            let iu = i as usize;
+            let (xi, di, fi) = (self.x[iu], self.size[iu], self.frame[iu]);
+            for axis in [fi.u, fi.v, fi.w] {
+                for dir in [axis, -axis] {
+                    let x = xi + self.midpoint_step(xi, dir, di, CellKind::Interior);
+                    let (sp, inside) = self.query.project(x);
+                    if !inside || sp.distance < 0.45 * di {
+                        continue;
+                    }
+                    let m = self.metric(x, CellKind::Interior);
+                    if prox.crowded(self, x, m.size, spacing) {
+                        continue;
+                    }
+                    let j = self.push(x, CellKind::Interior, Constraint::Interior, 0);
+                    self.clearance[j as usize] = sp.distance;
+                    self.travel[j as usize] = 0.0;
+                    prox.insert(x, j);
+                    queue.push_back(j);
+                }
+            }
+        }
+        self.x.len() - before
+    }
+}

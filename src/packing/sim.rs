@@ -1,0 +1,392 @@
+//! The staged simulation: state, the per-iteration gather / integrate /
+//! constrain / re-orient loop, and population control.
+
+use super::curves::CurvePath;
+use super::grid::UniformGrid;
+use super::model::{pair_force, REACH};
+use super::{Cell, CellKind, InteriorField, IterationStat, PackOptions, PackStage, Packing, Progress, StageReport};
+use crate::field::{Field, FieldGrid, Frame, Metric};
+use crate::geometry::{Geometry, SurfaceQuery};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// How a cell is constrained.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Constraint {
+    Fixed,
+    Curve { curve: u32, s: f64 },
+    Face { patch: u32 },
+    Interior,
+}
+
+/// A population pass that adds and removes at most this fraction of the
+/// moving cells ends population control for the stage.
+const POPULATION_QUIET: f64 = 0.002;
+
+/// Iterations of relaxation after each clean-up deletion.
+const CLEANUP_RELAX: u32 = 30;
+
+/// Interior cells are kept at least this fraction of d inside the surface.
+const WALL_MARGIN: f64 = 0.1;
+
+pub(super) struct Sim<'a> {
+    pub(super) geometry: &'a Geometry,
+    pub(super) field: &'a Field,
+    pub(super) grid_field: Option<FieldGrid>,
+    pub(super) query: SurfaceQuery,
+    pub(super) paths: Vec<CurvePath>,
+    pub(super) opts: PackOptions,
+    pub(super) x: Vec<DVec3>,
+    pub(super) v: Vec<DVec3>,
+    pub(super) frame: Vec<Frame>,
+    pub(super) size: Vec<f64>,
+    pub(super) kind: Vec<CellKind>,
+    pub(super) con: Vec<Constraint>,
+    pub(super) owner: Vec<u32>,
+    /// Interior cells: distance to the surface when last checked, and the
+    /// distance moved since (the distance is 1-Lipschitz, so no re-check is
+    /// needed while `travel < clearance - margin`).
+    pub(super) clearance: Vec<f64>,
+    pub(super) travel: Vec<f64>,
+    history: Vec<IterationStat>,
+    reports: Vec<StageReport>,
+    iteration: u32,
+}
+
+/// Packs cells for `geometry` under `field` (paper Section 6).
+pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &mut dyn FnMut(Progress)) -> Packing {
+    let paths = geometry
+        .features
+        .curves
+        .iter()
+        .map(|c| CurvePath::new(&geometry.surface, c))
+        .collect();
+    let mut sim = Sim {
+        geometry,
+        field,
+        grid_field: None,
+        query: geometry.query(),
+        paths,
+        opts: *opts,
+        x: Vec::new(),
+        v: Vec::new(),
+        frame: Vec::new(),
+        size: Vec::new(),
+        kind: Vec::new(),
+        con: Vec::new(),
+        owner: Vec::new(),
+        clearance: Vec::new(),
+        travel: Vec::new(),
+        history: Vec::new(),
+        reports: Vec::new(),
+        iteration: 0,
+    };
+    sim.seed_corners();
+    let seeded = sim.seed_edges();
+    sim.run_stage(PackStage::Edges, seeded, progress);
+    let seeded = sim.seed_faces();
+    sim.run_stage(PackStage::Faces, seeded, progress);
+    if opts.interior_field == InteriorField::Grid {
+        let bbox = geometry.surface.bbox().expanded(field.size.max());
+        sim.grid_field = Some(FieldGrid::sample(field, bbox, 0.5 * field.size.min(), 1 << 24));
+    }
+    let seeded = sim.seed_interior();
+    sim.run_stage(PackStage::Interior, seeded, progress);
+    sim.finish()
+}
+
+impl<'a> Sim<'a> {
+    pub(super) fn metric(&self, p: DVec3, kind: CellKind) -> Metric {
+        match (&self.grid_field, kind) {
+            (Some(g), CellKind::Interior) => g.at(p),
+            _ => self.field.at(p),
+        }
+    }
+
+    pub(super) fn push(&mut self, x: DVec3, kind: CellKind, con: Constraint, owner: u32) -> u32 {
+        let m = self.metric(x, kind);
+        self.x.push(x);
+        self.v.push(DVec3::ZERO);
+        self.frame.push(m.frame);
+        self.size.push(m.size);
+        self.kind.push(kind);
+        self.con.push(con);
+        self.owner.push(owner);
+        self.clearance.push(0.0);
+        self.travel.push(f64::INFINITY);
+        self.x.len() as u32 - 1
+    }
+
+    fn mobile(&self, stage: PackStage) -> Vec<u32> {
+        let kind = stage.kind();
+        (0..self.x.len() as u32).filter(|&i| self.kind[i as usize] == kind).collect()
+    }
+
+    pub(super) fn neighbour_grid(&self) -> UniformGrid {
+        let dmax = self.size.iter().copied().fold(0.0, f64::max);
+        UniformGrid::build(&self.x, &[], REACH * dmax)
+    }
+
+    /// Total force on cell `i` (divided by k) from every other cell.
+    fn gather(&self, grid: &UniformGrid, i: u32) -> DVec3 {
+        let (xi, di, fi) = (self.x[i as usize], self.size[i as usize], self.frame[i as usize]);
+        let model = self.opts.dynamics.model;
+        let mut f = DVec3::ZERO;
+        grid.for_each_candidate(xi, |j| {
+            if j != i {
+                let j = j as usize;
+                f += pair_force(model, xi, di, &fi, self.x[j], self.size[j], &self.frame[j]);
+            }
+        });
+        f
+    }
+
+    /// Integrates one cell and applies its constraint. Returns the new
+    /// position, velocity, constraint, clearance and travel.
+    fn advance(&self, i: u32, force: DVec3) -> (DVec3, DVec3, Constraint, f64, f64) {
+        let iu = i as usize;
+        let (x, v, d) = (self.x[iu], self.v[iu], self.size[iu]);
+        let dynamics = &self.opts.dynamics;
+        match self.con[iu] {
+            Constraint::Fixed => (x, DVec3::ZERO, Constraint::Fixed, 0.0, 0.0),
+            Constraint::Curve { curve, s } => {
+                let path = &self.paths[curve as usize];
+                let (_, t) = path.at(s);
+                let (x1, v1) = dynamics.step(x, t * v.dot(t), t * force.dot(t), d);
+                let s1 = path.normalise(s + (x1 - x).dot(t), 0.05 * d);
+                let (p, t1) = path.at(s1);
+                (p, t1 * v1.dot(t), Constraint::Curve { curve, s: s1 }, 0.0, 0.0)
+            }
+            Constraint::Face { patch } => {
+                let sp0 = self.query.closest_in_patch(x, patch);
+                let n = self.query.normal(&sp0);
+                let ft = force - n * force.dot(n);
+                let vt = v - n * v.dot(n);
+                let (x1, v1) = dynamics.step(x, vt, ft, d);
+                let sp = self.query.closest_in_patch(x1, patch);
+                let n1 = self.query.normal(&sp);
+                (sp.point, v1 - n1 * v1.dot(n1), Constraint::Face { patch }, 0.0, 0.0)
+            }
+            Constraint::Interior => {
+                let (mut x1, mut v1) = dynamics.step(x, v, force, d);
+                let margin = WALL_MARGIN * d;
+                let travel = self.travel[iu] + x1.distance(x);
+                let mut clearance = self.clearance[iu];
+                let mut moved = travel;
+                if travel >= clearance - margin {
+                    let (sp, inside) = self.query.project(x1);
+                    if !inside || sp.distance < margin {
+                        let n = self.query.normal(&sp);
+                        x1 = sp.point - n * margin;
+                        v1 -= n * v1.dot(n).max(0.0);
+                        clearance = margin;
+                    } else {
+                        clearance = sp.distance;
+                    }
+                    moved = 0.0;
+                }
+                (x1, v1, Constraint::Interior, clearance, moved)
+            }
+        }
+    }
+
+    /// One iteration over the moving cells: gather forces, integrate,
+    /// constrain, re-sample M. Returns the median relative speed.
+    fn iterate(&mut self, stage: PackStage, mobile: &[u32], progress: &mut dyn FnMut(Progress)) -> f64 {
+        let dt = self.opts.dynamics.dt;
+        let grid = self.neighbour_grid();
+        let forces: Vec<DVec3> = mobile.par_iter().map(|&i| self.gather(&grid, i)).collect();
+        let next: Vec<_> = mobile
+            .par_iter()
+            .zip(&forces)
+            .map(|(&i, &f)| {
+                let (x, v, c, clear, travel) = self.advance(i, f);
+                let m = self.metric(x, self.kind[i as usize]);
+                (x, v, c, clear, travel, m)
+            })
+            .collect();
+        let mut speed = 0.0;
+        let mut speeds = Vec::with_capacity(mobile.len());
+        for (&i, (x, v, c, clear, travel, m)) in mobile.iter().zip(next) {
+            let i = i as usize;
+            self.x[i] = x;
+            self.v[i] = v;
+            self.con[i] = c;
+            self.clearance[i] = clear;
+            self.travel[i] = travel;
+            self.frame[i] = m.frame;
+            self.size[i] = m.size;
+            let rel = v.length() * dt / m.size;
+            speed += rel;
+            speeds.push(rel);
+        }
+        let mean_speed = speed / mobile.len().max(1) as f64;
+        let median_speed = if speeds.is_empty() {
+            0.0
+        } else {
+            let mid = speeds.len() / 2;
+            *speeds.select_nth_unstable_by(mid, f64::total_cmp).1
+        };
+        self.iteration += 1;
+        self.history.push(IterationStat {
+            stage,
+            iteration: self.iteration,
+            mean_speed,
+            median_speed,
+            cells: mobile.len(),
+        });
+        progress(Progress::Iteration {
+            stage,
+            iteration: self.iteration,
+            max: 3 * self.opts.max_iterations,
+            mean_speed,
+            cells: mobile.len(),
+        });
+        median_speed
+    }
+
+    fn run_stage(&mut self, stage: PackStage, seeded: usize, progress: &mut dyn FnMut(Progress)) {
+        let t0 = Instant::now();
+        let opts = self.opts;
+        let mut report = StageReport {
+            stage,
+            iterations: 0,
+            converged: false,
+            seeded,
+            added: 0,
+            removed: 0,
+            cells: 0,
+            seconds: 0.0,
+        };
+        let mut mobile = self.mobile(stage);
+        progress(Progress::StageStart {
+            stage,
+            cells: mobile.len(),
+        });
+        let population_until = (opts.population_until * opts.max_iterations as f64) as u32;
+        // Population control runs until a pass changes (almost) nothing.
+        let mut population_settled = stage == PackStage::Edges;
+        let mut it = 0;
+        while it < opts.max_iterations && !mobile.is_empty() {
+            it += 1;
+            let median_speed = self.iterate(stage, &mobile, progress);
+            if !population_settled && it % opts.population_interval == 0 {
+                let (added, removed) = self.population(stage);
+                report.added += added;
+                report.removed += removed;
+                if added + removed > 0 {
+                    mobile = self.mobile(stage);
+                }
+                let quiet = (added + removed) as f64 <= (POPULATION_QUIET * mobile.len() as f64).max(1.0);
+                population_settled = quiet || it >= population_until;
+            }
+            if it >= opts.min_iterations && population_settled && median_speed < opts.tolerance {
+                report.converged = true;
+                break;
+            }
+        }
+        // Clean-up: no two cells closer than `crowd_spacing`; relax briefly
+        // after each deletion so the neighbours close the gap.
+        if stage != PackStage::Edges {
+            for _ in 0..3 {
+                let removed = self.remove_crowded(stage.kind());
+                report.removed += removed;
+                if removed == 0 {
+                    break;
+                }
+                mobile = self.mobile(stage);
+                for _ in 0..CLEANUP_RELAX {
+                    self.iterate(stage, &mobile, progress);
+                    it += 1;
+                }
+            }
+            report.removed += self.remove_crowded(stage.kind());
+            mobile = self.mobile(stage);
+        }
+        report.iterations = it;
+        report.cells = mobile.len();
+        report.seconds = t0.elapsed().as_secs_f64();
+        self.reports.push(report);
+    }
+
+    /// Deletes cells of `kind` that are closer than `crowd_spacing` times
+    /// the mean size to an older cell or to a cell of an earlier stage.
+    /// Returns how many were deleted.
+    fn remove_crowded(&mut self, kind: CellKind) -> usize {
+        let grid = self.neighbour_grid();
+        let n = self.x.len();
+        let mut alive = vec![true; n];
+        let mut removed = 0;
+        for i in 0..n {
+            if self.kind[i] != kind {
+                continue;
+            }
+            let (xi, di) = (self.x[i], self.size[i]);
+            let mut crowded = false;
+            grid.for_each_candidate(xi, |j| {
+                let j = j as usize;
+                if j != i
+                    && alive[j]
+                    && (self.kind[j] != kind || j < i)
+                    && xi.distance(self.x[j]) < self.opts.crowd_spacing * 0.5 * (di + self.size[j])
+                {
+                    crowded = true;
+                }
+            });
+            if crowded {
+                alive[i] = false;
+                removed += 1;
+            }
+        }
+        if removed > 0 {
+            self.retain(&alive);
+        }
+        removed
+    }
+
+    /// Deletes crowded cells of the stage's kind, then grows new ones where
+    /// the packing is sparse. Returns (added, removed).
+    fn population(&mut self, stage: PackStage) -> (usize, usize) {
+        let removed = self.remove_crowded(stage.kind());
+        let before = self.x.len();
+        match stage {
+            PackStage::Faces => {
+                self.grow_faces(false);
+            }
+            PackStage::Interior => {
+                self.grow_interior(false);
+            }
+            PackStage::Edges => {}
+        }
+        (self.x.len() - before, removed)
+    }
+
+    fn retain(&mut self, alive: &[bool]) {
+        macro_rules! keep {
+            ($($f:ident),*) => {$(
+                let mut k = alive.iter();
+                self.$f.retain(|_| *k.next().unwrap());
+            )*};
+        }
+        keep!(x, v, frame, size, kind, con, owner, clearance, travel);
+    }
+
+    fn finish(self) -> Packing {
+        let cells = (0..self.x.len())
+            .map(|i| Cell {
+                x: self.x[i],
+                kind: self.kind[i],
+                frame: self.frame[i],
+                size: self.size[i],
+                owner: self.owner[i],
+                speed: self.v[i].length() * self.opts.dynamics.dt / self.size[i],
+            })
+            .collect();
+        Packing {
+            cells,
+            stages: self.reports,
+            history: self.history,
+        }
+    }
+}

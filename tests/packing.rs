@@ -1,0 +1,112 @@
+//! Packing on real parts (paper Section 6): containment, spacing, lattice
+//! regularity, convergence and determinism.
+
+use glam::DVec3;
+use hexpack::field::{DirectionSpec, Field, SizeSpec};
+use hexpack::geometry::{shapes, Geometry, GeometryOptions, TriangleSoup};
+use hexpack::packing::metrics::PackingMetrics;
+use hexpack::packing::{pack, CellKind, PackOptions, Packing};
+use std::path::PathBuf;
+
+fn run(soup: &TriangleSoup, direction: DirectionSpec, size: SizeSpec) -> (Geometry, Packing, PackingMetrics) {
+    let g = Geometry::from_soup(soup, &GeometryOptions::default()).unwrap();
+    let field = Field::from_specs(&g, &direction, &size);
+    let p = pack(&g, &field, &PackOptions::default(), &mut |_| {});
+    let m = PackingMetrics::measure(&p, &g.query());
+    eprintln!("{}: {m:?}", soup.name);
+    for s in &p.stages {
+        eprintln!("  {s:?}");
+    }
+    (g, p, m)
+}
+
+fn assert_common(g: &Geometry, p: &Packing, m: &PackingMetrics) {
+    let diag = g.surface.bbox().diagonal();
+    assert!(m.max_surface_offset <= 1e-6 * diag, "surface cells off the surface: {}", m.max_surface_offset);
+    assert_eq!(m.interior_outside, 0);
+    assert!(m.min_pair >= 0.5, "closest pair {} d", m.min_pair);
+    assert!((0.95..=1.05).contains(&m.median_nn), "median NN {}", m.median_nn);
+    assert!(m.iterations <= 1500);
+    assert!(p.stages.iter().all(|s| s.converged), "{:?}", p.stages);
+    assert_eq!(m.corners, g.features.corners.len());
+}
+
+#[test]
+fn l_bracket_packs_into_a_regular_lattice() {
+    let (g, p, m) = run(&shapes::l_bracket(), DirectionSpec::Boundary, SizeSpec::Auto { nodes: 2000 });
+    assert_common(&g, &p, &m);
+    assert!(m.regular_fraction >= 0.8, "regularity {}", m.regular_fraction);
+    assert!((1600..2600).contains(&m.cells), "{} cells", m.cells);
+}
+
+#[test]
+fn mechanical_part_packs_with_boundary_and_graded_fields() {
+    let part = shapes::MechanicalPart::default().soup();
+    let (g, p, m) = run(&part, DirectionSpec::Boundary, SizeSpec::Auto { nodes: 2000 });
+    assert_common(&g, &p, &m);
+    // The boundary rule makes the cylinder and the plate under it polar
+    // (circumferential frames), which caps regularity at this size; guard
+    // against regressions.
+    assert!(m.regular_fraction >= 0.55, "regularity {}", m.regular_fraction);
+
+    let grade = SizeSpec::parse_grade("0,0,5.5=1.0;0,0,16=2.0").unwrap();
+    let (g, p, m) = run(&part, DirectionSpec::Boundary, grade);
+    assert_common(&g, &p, &m);
+    // Graded: cells near the cylinder's bottom are half the size of those at its top.
+    let near = |z: f64| {
+        p.cells
+            .iter()
+            .filter(|c| c.kind == CellKind::Interior && (c.x.z - z).abs() < 1.0 && c.x.x.hypot(c.x.y) < 3.0)
+            .map(|c| c.size)
+            .fold((0.0, 0usize), |(s, n), d| (s + d, n + 1))
+    };
+    let (lo, nlo) = near(6.5);
+    let (hi, nhi) = near(14.5);
+    assert!(nlo > 0 && nhi > 0);
+    assert!((hi / nhi as f64) / (lo / nlo as f64) > 1.6);
+}
+
+#[test]
+fn global_frame_packs_a_box_perfectly() {
+    let (g, p, m) = run(
+        &shapes::cuboid(DVec3::ZERO, DVec3::new(6.0, 4.0, 3.0)),
+        DirectionSpec::Global { u: DVec3::X, v: DVec3::Y },
+        SizeSpec::Uniform(1.0),
+    );
+    assert_common(&g, &p, &m);
+    assert_eq!(m.cells, 7 * 5 * 4, "a 6 x 4 x 3 box at d = 1 is a 7 x 5 x 4 lattice");
+    assert!(m.regular_fraction > 0.999);
+}
+
+#[test]
+fn packing_is_deterministic() {
+    let part = shapes::MechanicalPart::default().soup();
+    let g = Geometry::from_soup(&part, &GeometryOptions::default()).unwrap();
+    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Auto { nodes: 800 });
+    let a = pack(&g, &field, &PackOptions::default(), &mut |_| {});
+    let b = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| pack(&g, &field, &PackOptions::default(), &mut |_| {}));
+    assert_eq!(a.cells.len(), b.cells.len());
+    for (x, y) in a.cells.iter().zip(&b.cells) {
+        assert_eq!(x.x.to_array().map(f64::to_bits), y.x.to_array().map(f64::to_bits));
+        assert_eq!(x.kind, y.kind);
+    }
+    assert_eq!(a.history.len(), b.history.len());
+}
+
+#[test]
+fn shared_parts_pack() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/geometry");
+    let path = dir.join("l_bracket.stl");
+    if !path.exists() {
+        eprintln!("skipping: {} not present", path.display());
+        return;
+    }
+    let soup = hexpack::geometry::read_surface(&path).unwrap();
+    let (g, p, m) = run(&soup, DirectionSpec::Boundary, SizeSpec::Auto { nodes: 2000 });
+    assert_common(&g, &p, &m);
+    assert!(m.regular_fraction >= 0.8);
+}
