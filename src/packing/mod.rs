@@ -17,13 +17,16 @@
 
 mod curves;
 mod grid;
+pub mod kernel;
 pub mod metrics;
 pub mod model;
+mod neighbours;
 mod seed;
 mod sim;
 
 pub use curves::CurvePath;
 pub use grid::UniformGrid;
+pub use neighbours::{NeighbourLists, NeighbourSearch};
 pub use model::{bubble_force, pair_force, Dynamics, ForceModel, REACH, SUB_DIAMETER};
 pub use sim::pack;
 
@@ -119,6 +122,10 @@ pub struct PackOptions {
     pub crowd_spacing: f64,
     /// Where interior cells sample M.
     pub interior_field: InteriorField,
+    /// How neighbour lists are built.
+    pub neighbours: NeighbourSearch,
+    /// Verlet skin of the neighbour lists, in units of d.
+    pub skin: f64,
 }
 
 impl Default for PackOptions {
@@ -133,6 +140,8 @@ impl Default for PackOptions {
             accept_spacing: 0.8,
             crowd_spacing: 0.6,
             interior_field: InteriorField::Grid,
+            neighbours: NeighbourSearch::Auto,
+            skin: 0.6,
         }
     }
 }

@@ -3,7 +3,9 @@
 
 use super::curves::CurvePath;
 use super::grid::UniformGrid;
-use super::model::{pair_force, REACH};
+use super::neighbours::NeighbourLists;
+use super::kernel::gather_force;
+use super::model::REACH;
 use super::{Cell, CellKind, InteriorField, IterationStat, PackOptions, PackStage, Packing, Progress, StageReport};
 use crate::field::{Field, FieldGrid, Frame, Metric};
 use crate::geometry::{Geometry, SurfaceQuery};
@@ -49,6 +51,10 @@ pub(super) struct Sim<'a> {
     /// needed while `travel < clearance - margin`).
     pub(super) clearance: Vec<f64>,
     pub(super) travel: Vec<f64>,
+    /// Neighbour lists, rebuilt when stale or when cells are added/removed.
+    lists: Option<NeighbourLists>,
+    /// How many times the lists were built.
+    pub(super) list_builds: u32,
     history: Vec<IterationStat>,
     reports: Vec<StageReport>,
     iteration: u32,
@@ -78,6 +84,8 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
         owner: Vec::new(),
         clearance: Vec::new(),
         travel: Vec::new(),
+        lists: None,
+        list_builds: 0,
         history: Vec::new(),
         reports: Vec::new(),
         iteration: 0,
@@ -115,6 +123,7 @@ impl<'a> Sim<'a> {
         self.owner.push(owner);
         self.clearance.push(0.0);
         self.travel.push(f64::INFINITY);
+        self.lists = None;
         self.x.len() as u32 - 1
     }
 
@@ -128,18 +137,13 @@ impl<'a> Sim<'a> {
         UniformGrid::build(&self.x, &[], REACH * dmax)
     }
 
-    /// Total force on cell `i` (divided by k) from every other cell.
-    fn gather(&self, grid: &UniformGrid, i: u32) -> DVec3 {
-        let (xi, di, fi) = (self.x[i as usize], self.size[i as usize], self.frame[i as usize]);
-        let model = self.opts.dynamics.model;
-        let mut f = DVec3::ZERO;
-        grid.for_each_candidate(xi, |j| {
-            if j != i {
-                let j = j as usize;
-                f += pair_force(model, xi, di, &fi, self.x[j], self.size[j], &self.frame[j]);
-            }
-        });
-        f
+    /// Current neighbour lists, rebuilt if cells moved too far.
+    fn refresh_lists(&mut self) {
+        let fresh = matches!(&self.lists, Some(l) if !l.stale(&self.x, &self.size));
+        if !fresh {
+            self.lists = Some(NeighbourLists::build(&self.x, &self.size, self.opts.neighbours, self.opts.skin));
+            self.list_builds += 1;
+        }
     }
 
     /// Integrates one cell and applies its constraint. Returns the new
@@ -195,8 +199,13 @@ impl<'a> Sim<'a> {
     /// constrain, re-sample M. Returns the median relative speed.
     fn iterate(&mut self, stage: PackStage, mobile: &[u32], progress: &mut dyn FnMut(Progress)) -> f64 {
         let dt = self.opts.dynamics.dt;
-        let grid = self.neighbour_grid();
-        let forces: Vec<DVec3> = mobile.par_iter().map(|&i| self.gather(&grid, i)).collect();
+        self.refresh_lists();
+        let lists = self.lists.as_ref().expect("lists were just built");
+        let model = self.opts.dynamics.model;
+        let forces: Vec<DVec3> = mobile
+            .par_iter()
+            .map(|&i| gather_force(lists, i as usize, &self.x, &self.size, &self.frame, model))
+            .collect();
         let next: Vec<_> = mobile
             .par_iter()
             .zip(&forces)
@@ -370,6 +379,7 @@ impl<'a> Sim<'a> {
             )*};
         }
         keep!(x, v, frame, size, kind, con, owner, clearance, travel);
+        self.lists = None;
     }
 
     fn finish(self) -> Packing {
