@@ -4,7 +4,7 @@ use hexpack::packing::{pack, PackOptions};
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let g = Geometry::load(std::path::Path::new(&a[1]), &GeometryOptions::default()).unwrap();
-    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Auto { nodes: 2000 });
+    let field = Field::from_specs(&g, &&a[2].parse::<DirectionSpec>().unwrap(), &SizeSpec::Auto { nodes: 2000 });
     let p = pack(&g, &field, &PackOptions::default(), &mut |_| {});
     let q = g.query();
     let mut pairs = Vec::new();

@@ -67,6 +67,9 @@ enum Command {
         /// Write the demo part's surface as binary STL to this path.
         #[arg(long)]
         export_stl: Option<PathBuf>,
+        /// Write the packed cells as .vtu to this path.
+        #[arg(long)]
+        cells: Option<PathBuf>,
         #[command(flatten)]
         field: FieldArgs,
     },
@@ -177,8 +180,8 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let g = Geometry::load(&input, &geometry.options()?)?;
             report_geometry(&g, t0);
             let field = build_field(&g, specs);
+            let _packing = run_packing(&g, &field, &PackOptions::default());
             let missing = Stage::first_missing().expect("a stage is missing in this build");
-            let _ = field;
             bail!(
                 "the {missing} stage is not implemented in this build yet; {} was not written",
                 output.display()
@@ -215,7 +218,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Demo { export_stl, field } => {
+        Command::Demo { export_stl, cells, field } => {
             let specs = field.specs()?;
             let part = shapes::MechanicalPart::default();
             let t0 = Instant::now();
@@ -234,7 +237,12 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 v = part.exact_volume()
             );
             report_geometry(&g, t0);
-            let _field = build_field(&g, specs);
+            let field = build_field(&g, specs);
+            let packing = run_packing(&g, &field, &PackOptions::default());
+            if let Some(path) = &cells {
+                hexpack::io::write_atomic(path, |w| hexpack::io::vtu::write_cells(&packing.cells, w))?;
+                println!("wrote {} packed cells to {}", packing.cells.len(), path.display());
+            }
             println!("stages in this build:");
             for s in Stage::ALL {
                 println!("  [{}] {s}", if s.implemented() { "x" } else { " " });

@@ -78,6 +78,13 @@ pub enum ForceModel {
     /// orientations differ it conserves momentum and derives from a pair
     /// potential, so the damped system settles. The default.
     Reciprocal,
+    /// Main bubbles only. Used for cells on feature curves, where only the
+    /// spacing along the curve matters (main-main equilibrium is exactly d):
+    /// with a field not aligned to the curve, the corner cells' sub-bubbles
+    /// project onto the curve as a spurious pull that drags curve cells into
+    /// the corners (measured with the cylindrical field on the mechanical
+    /// part: 24 curve cells ended 0.23 d from a corner).
+    MainOnly,
 }
 
 /// Push (divided by k) on a main bubble of size `d_recv` at offset `rel`
@@ -120,6 +127,7 @@ pub fn pair_force(model: ForceModel, xa: DVec3, da: f64, fa: &Frame, xb: DVec3, 
     match model {
         ForceModel::Paper => main + sub_push(rel, da, db, fb),
         ForceModel::Reciprocal => main + (sub_push(rel, da, db, fb) - sub_push(-rel, db, da, fa)) * 0.5,
+        ForceModel::MainOnly => main,
     }
 }
 

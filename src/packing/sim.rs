@@ -5,7 +5,7 @@ use super::curves::CurvePath;
 use super::grid::UniformGrid;
 use super::neighbours::NeighbourLists;
 use super::kernel::gather_force;
-use super::model::REACH;
+use super::model::{ForceModel, REACH};
 use super::{Cell, CellKind, InteriorField, IterationStat, PackOptions, PackStage, Packing, Progress, StageReport};
 use crate::field::{Field, FieldGrid, Frame, Metric};
 use crate::geometry::{Geometry, SurfaceQuery};
@@ -201,7 +201,11 @@ impl<'a> Sim<'a> {
         let dt = self.opts.dynamics.dt;
         self.refresh_lists();
         let lists = self.lists.as_ref().expect("lists were just built");
-        let model = self.opts.dynamics.model;
+        let model = if stage == PackStage::Edges {
+            ForceModel::MainOnly
+        } else {
+            self.opts.dynamics.model
+        };
         let forces: Vec<DVec3> = mobile
             .par_iter()
             .map(|&i| gather_force(lists, i as usize, &self.x, &self.size, &self.frame, model))
@@ -297,7 +301,7 @@ impl<'a> Sim<'a> {
         }
         // Clean-up: no two cells closer than `crowd_spacing`; relax briefly
         // after each deletion so the neighbours close the gap.
-        if stage != PackStage::Edges {
+        {
             for _ in 0..3 {
                 let removed = self.remove_crowded(stage.kind());
                 report.removed += removed;
