@@ -154,15 +154,15 @@ pub struct Dynamics {
 }
 
 impl Default for Dynamics {
-    /// k = m = 1. A cell in a lattice is held by its 6 face neighbours
-    /// (stiffness |f'(1)| = 1 each, in units of k) and by the corner
-    /// sub-bubbles of its 26 neighbours (stiffness 1/(rA + rB) ~ 1.15 each);
-    /// the measured stiffest mode of a perturbed lattice has
-    /// omega^2 ~ 25 k / m. Semi-implicit Euler with damping is the heavy-ball
-    /// iteration dx' = (1 - c dt / m) dx + (dt^2 / m) F, stable for
-    /// omega^2 dt^2 < 2 (2 - c dt / m); dt = 0.2 and c = 1.25 give momentum
-    /// 0.75 and omega^2 dt^2 = 1.0, well inside the bound, while the
-    /// momentum speeds up the slow, long-wavelength modes that a purely
+    /// k = m = 1. A cell displaced in a fixed cubic lattice is held with a
+    /// stiffness of 20.9 k (isotropic; measured in the `stiffness` test: 6
+    /// face neighbours contribute |f'(1)| = 1 each, the corner sub-bubbles
+    /// of the 26 neighbours the rest); a collective mode is at most twice
+    /// that, omega^2 <= 42 k / m. Semi-implicit Euler with damping is the
+    /// heavy-ball iteration dx' = (1 - c dt / m) dx + (dt^2 / m) F, stable
+    /// for omega^2 dt^2 < 2 (2 - c dt / m). dt = 0.2 and c = 1.25 give
+    /// omega^2 dt^2 <= 1.7 against a bound of 3.5, and a momentum of 0.75,
+    /// which speeds up the slow long-wavelength modes that a purely
     /// overdamped (gradient) relaxation would take thousands of steps for.
     fn default() -> Self {
         Self {
@@ -284,5 +284,46 @@ mod reciprocity {
         let pab = pair_force(ForceModel::Paper, xa, 1.0, &fa, xb, 1.0, &fb);
         let pba = pair_force(ForceModel::Paper, xb, 1.0, &fb, xa, 1.0, &fa);
         assert!((pab + pba).length() > 1e-3, "rotated frames make the paper's pair self-propel");
+    }
+}
+
+#[cfg(test)]
+mod stiffness {
+    use super::*;
+
+    /// Restoring stiffness of one cell displaced in a fixed lattice, in
+    /// units of k (force per unit displacement, both in units of d), and the
+    /// bound it puts on the time step.
+    #[test]
+    fn single_cell_stiffness_bounds_the_time_step() {
+        let f = Frame::IDENTITY;
+        let mut stiff = [0.0; 3];
+        for (axis, dir) in [DVec3::X, DVec3::new(1.0, 1.0, 0.0).normalize(), DVec3::new(1.0, 1.0, 1.0).normalize()]
+            .into_iter()
+            .enumerate()
+        {
+            let h = 1e-4;
+            let mut total = DVec3::ZERO;
+            for i in -3..=3 {
+                for j in -3..=3 {
+                    for k in -3..=3 {
+                        if (i, j, k) != (0, 0, 0) {
+                            let xb = DVec3::new(i as f64, j as f64, k as f64);
+                            total += pair_force(ForceModel::Reciprocal, dir * h, 1.0, &f, xb, 1.0, &f);
+                        }
+                    }
+                }
+            }
+            stiff[axis] = -total.dot(dir) / h;
+        }
+        eprintln!("single-cell stiffness (axis, face diagonal, body diagonal): {stiff:?}");
+        let d = Dynamics::default();
+        for s in stiff {
+            assert!(s > 0.0, "stable lattice");
+            // Heavy-ball stability: omega^2 dt^2 < 2 (2 - c dt / m), with the
+            // collective stiffest mode at most twice the single-cell one.
+            let omega2 = 2.0 * s * d.k / d.mass;
+            assert!(omega2 * d.dt * d.dt < 2.0 * (2.0 - d.damping * d.dt / d.mass), "dt too large for stiffness {s}");
+        }
     }
 }
