@@ -110,3 +110,41 @@ fn shared_parts_pack() {
     assert_common(&g, &p, &m);
     assert!(m.regular_fraction >= 0.8);
 }
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 8, .. ProptestConfig::default() })]
+
+        /// Every packing of a box, whatever its shape, size and frame, keeps
+        /// its cells in the domain and apart, and converges.
+        #[test]
+        fn box_packings_are_valid(
+            ex in 2.0f64..6.0, ey in 2.0f64..6.0, ez in 1.5f64..4.0,
+            d in 0.45f64..1.0,
+            angle in 0.0f64..1.5,
+            boundary in proptest::bool::ANY,
+        ) {
+            let soup = shapes::cuboid(DVec3::ZERO, DVec3::new(ex, ey, ez));
+            let direction = if boundary {
+                DirectionSpec::Boundary
+            } else {
+                DirectionSpec::Global { u: DVec3::new(angle.cos(), angle.sin(), 0.0), v: DVec3::new(-angle.sin(), angle.cos(), 0.3) }
+            };
+            let g = Geometry::from_soup(&soup, &GeometryOptions::default()).unwrap();
+            let field = Field::from_specs(&g, &direction, &SizeSpec::Uniform(d));
+            let p = pack(&g, &field, &PackOptions::default(), &mut |_| {});
+            let m = PackingMetrics::measure(&p, &g.query());
+            prop_assert_eq!(m.interior_outside, 0);
+            prop_assert!(m.max_surface_offset <= 1e-6 * g.surface.bbox().diagonal());
+            prop_assert!(m.min_pair >= 0.5, "closest pair {}", m.min_pair);
+            prop_assert!(m.iterations <= 1500);
+            // A frame tilted against the faces (the unaligned case of the
+            // paper's Figure 19) cannot tile them at exactly d: the bound is
+            // loose here; the aligned real-part tests hold [0.95, 1.05].
+            prop_assert!((0.85..=1.2).contains(&m.median_nn), "median NN {}", m.median_nn);
+        }
+    }
+}
