@@ -92,7 +92,7 @@ fn main() {
     for (label, soup, size) in cases {
         let g = Geometry::from_soup(&soup, &GeometryOptions::default()).unwrap();
         let field = Field::from_specs(&g, &DirectionSpec::Boundary, &size);
-        let p = pack(&g, &field, &PackOptions::default(), &mut |_| {});
+        let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap();
         let x: Vec<_> = p.cells.iter().map(|c| c.x).collect();
         let d: Vec<_> = p.cells.iter().map(|c| c.size).collect();
         let mut times = Vec::new();

@@ -118,3 +118,32 @@ fn odd_but_valid_inputs_are_repaired_and_reported() {
     assert_eq!(g.features.corners.len(), 8);
     assert_eq!(g.features.curves.len(), 12);
 }
+
+#[test]
+fn pack_with_an_absurd_size_fails_cleanly() {
+    let dir = std::env::temp_dir().join(format!("hexpack-size-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out_path = dir.join("cells.vtu");
+    let cube = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/cube_quads.obj");
+    for (args, phrase) in [
+        (vec!["--size", "1e-5"], "would need about"),
+        (vec!["--size=-1"], "--size must be a positive number"),
+        (vec!["--size-grade", "0,0,0=1"], "expected two"),
+        (vec!["--direction", "diagonal"], "unknown directionality 'diagonal'"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_hexpack"))
+            .arg("pack")
+            .arg(&cube)
+            .arg("-o")
+            .arg(&out_path)
+            .args(&args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(phrase), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"));
+        assert!(!out_path.exists());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

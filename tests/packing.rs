@@ -11,7 +11,7 @@ use std::path::PathBuf;
 fn run(soup: &TriangleSoup, direction: DirectionSpec, size: SizeSpec) -> (Geometry, Packing, PackingMetrics) {
     let g = Geometry::from_soup(soup, &GeometryOptions::default()).unwrap();
     let field = Field::from_specs(&g, &direction, &size);
-    let p = pack(&g, &field, &PackOptions::default(), &mut |_| {});
+    let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap();
     let m = PackingMetrics::measure(&p, &g.query());
     eprintln!("{}: {m:?}", soup.name);
     for s in &p.stages {
@@ -83,12 +83,12 @@ fn packing_is_deterministic() {
     let part = shapes::MechanicalPart::default().soup();
     let g = Geometry::from_soup(&part, &GeometryOptions::default()).unwrap();
     let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Auto { nodes: 800 });
-    let a = pack(&g, &field, &PackOptions::default(), &mut |_| {});
+    let a = pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap();
     let b = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .unwrap()
-        .install(|| pack(&g, &field, &PackOptions::default(), &mut |_| {}));
+        .install(|| pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap());
     assert_eq!(a.cells.len(), b.cells.len());
     for (x, y) in a.cells.iter().zip(&b.cells) {
         assert_eq!(x.x.to_array().map(f64::to_bits), y.x.to_array().map(f64::to_bits));
@@ -135,7 +135,7 @@ mod properties {
             };
             let g = Geometry::from_soup(&soup, &GeometryOptions::default()).unwrap();
             let field = Field::from_specs(&g, &direction, &SizeSpec::Uniform(d));
-            let p = pack(&g, &field, &PackOptions::default(), &mut |_| {});
+            let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap();
             let m = PackingMetrics::measure(&p, &g.query());
             prop_assert_eq!(m.interior_outside, 0);
             prop_assert!(m.max_surface_offset <= 1e-6 * g.surface.bbox().diagonal());

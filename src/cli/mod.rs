@@ -4,7 +4,7 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use glam::DVec3;
-use hexpack::field::{DirectionSpec, Field, FieldGrid, SizeSpec};
+use hexpack::field::{DirectionSpec, Field, SizeSpec};
 use hexpack::geometry::{shapes, write_stl_binary, FeatureOptions, Geometry, GeometryOptions, SurfaceOptions};
 use hexpack::packing::metrics::PackingMetrics;
 use hexpack::packing::{pack, PackOptions, Packing, Progress};
@@ -180,7 +180,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let g = Geometry::load(&input, &geometry.options()?)?;
             report_geometry(&g, t0);
             let field = build_field(&g, specs);
-            let _packing = run_packing(&g, &field, &PackOptions::default());
+            let _packing = run_packing(&g, &field, &PackOptions::default())?;
             let missing = Stage::first_missing().expect("a stage is missing in this build");
             bail!(
                 "the {missing} stage is not implemented in this build yet; {} was not written",
@@ -204,7 +204,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 max_iterations,
                 ..PackOptions::default()
             };
-            let packing = run_packing(&g, &field, &opts);
+            let packing = run_packing(&g, &field, &opts)?;
             hexpack::io::write_atomic(&output, |w| hexpack::io::vtu::write_cells(&packing.cells, w))?;
             println!("wrote {} cells to {}", packing.cells.len(), output.display());
             if let Some(path) = report {
@@ -238,7 +238,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             );
             report_geometry(&g, t0);
             let field = build_field(&g, specs);
-            let packing = run_packing(&g, &field, &PackOptions::default());
+            let packing = run_packing(&g, &field, &PackOptions::default())?;
             if let Some(path) = &cells {
                 hexpack::io::write_atomic(path, |w| hexpack::io::vtu::write_cells(&packing.cells, w))?;
                 println!("wrote {} packed cells to {}", packing.cells.len(), path.display());
@@ -271,7 +271,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
 
 /// Runs the packing stage with a one-line progress display on stderr and
 /// prints the per-stage summary and the packing figures.
-fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Packing {
+fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packing> {
     let t0 = Instant::now();
     let mut last = Instant::now();
     let packing = pack(g, field, opts, &mut |p| match p {
@@ -290,7 +290,7 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Packing {
                 eprint!("\r  {stage:?} iteration {iteration:>4} (cap {max})  cells {cells:>8}  mean speed {mean_speed:.2e}   ");
             }
         }
-    });
+    })?;
     eprintln!();
     for s in &packing.stages {
         println!(
@@ -324,7 +324,7 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Packing {
         m.max_surface_offset,
         m.interior_outside
     );
-    packing
+    Ok(packing)
 }
 
 fn report_geometry(g: &Geometry, t0: Instant) {
@@ -348,19 +348,13 @@ fn report_geometry(g: &Geometry, t0: Instant) {
 fn build_field(g: &Geometry, (direction, size): (DirectionSpec, SizeSpec)) -> Field {
     let t0 = Instant::now();
     let field = Field::from_specs(g, &direction, &size);
-    let bbox = g.surface.bbox();
-    let grid = FieldGrid::sample(&field, bbox.expanded(field.size.max()), field.size.min() / 2.0, 1 << 22);
-    let c = bbox.centre();
+    let c = g.surface.bbox().centre();
     let m = field.at(c);
     println!(
-        "field: {:?}, edge length {:.4}..{:.4}; background grid {}x{}x{} at {:.4}  [{:.2} s]",
+        "field: {:?}, edge length {:.4}..{:.4}  [{:.2} s]",
         direction,
         field.size.min(),
         field.size.max(),
-        grid.dims[0],
-        grid.dims[1],
-        grid.dims[2],
-        grid.spacing,
         t0.elapsed().as_secs_f64()
     );
     let f = |v: DVec3| format!("({:.3}, {:.3}, {:.3})", v.x, v.y, v.z);

@@ -249,21 +249,27 @@ impl Field {
 /// sides are multiples of d), solved for d by bisection.
 pub fn auto_size(geometry: &Geometry, nodes: u32) -> f64 {
     let v = geometry.surface.volume();
-    let a = geometry.surface.area();
-    let l: f64 = geometry.features.curves.iter().map(|c| c.length).sum();
-    let corners = geometry.features.corners.len() as f64;
-    let count = |d: f64| v / d.powi(3) + a / (2.0 * d * d) + l / (4.0 * d) + corners / 8.0;
     let target = nodes.max(1) as f64;
     let (mut lo, mut hi) = (1e-9 * v.cbrt().max(1e-300), 10.0 * v.cbrt().max(1e-300));
     for _ in 0..200 {
         let mid = (lo * hi).sqrt();
-        if count(mid) > target {
+        if lattice_nodes(geometry, mid) > target {
             lo = mid;
         } else {
             hi = mid;
         }
     }
     (lo * hi).sqrt()
+}
+
+/// About how many nodes a lattice of spacing `d` puts in a part (see
+/// [`auto_size`]).
+pub fn lattice_nodes(geometry: &Geometry, d: f64) -> f64 {
+    let v = geometry.surface.volume();
+    let a = geometry.surface.area();
+    let l: f64 = geometry.features.curves.iter().map(|c| c.length).sum();
+    let corners = geometry.features.corners.len() as f64;
+    v / d.powi(3) + a / (2.0 * d * d) + l / (4.0 * d) + corners / 8.0
 }
 
 #[cfg(test)]

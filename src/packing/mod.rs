@@ -126,6 +126,9 @@ pub struct PackOptions {
     pub neighbours: NeighbourSearch,
     /// Verlet skin of the neighbour lists, in units of d.
     pub skin: f64,
+    /// Refuse to pack when the field asks for more cells than this (a size
+    /// typed in the wrong unit should be an error, not an exhausted machine).
+    pub max_cells: u64,
 }
 
 impl Default for PackOptions {
@@ -142,6 +145,7 @@ impl Default for PackOptions {
             interior_field: InteriorField::Grid,
             neighbours: NeighbourSearch::Auto,
             skin: 0.6,
+            max_cells: 50_000_000,
         }
     }
 }
@@ -198,6 +202,21 @@ impl Packing {
     pub fn iterations(&self) -> u32 {
         self.stages.iter().map(|s| s.iterations).sum()
     }
+}
+
+/// Why packing did not run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PackError {
+    #[error(
+        "the edge length {size} would need about {estimate:.3e} cells, more than the limit of {limit}; choose a larger size (the part's bbox diagonal is {diagonal})"
+    )]
+    TooManyCells {
+        size: f64,
+        estimate: f64,
+        limit: u64,
+        diagonal: f64,
+    },
 }
 
 /// Progress events, for a progress bar.

@@ -6,8 +6,8 @@ use super::grid::UniformGrid;
 use super::neighbours::NeighbourLists;
 use super::kernel::gather_force;
 use super::model::{ForceModel, REACH};
-use super::{Cell, CellKind, InteriorField, IterationStat, PackOptions, PackStage, Packing, Progress, StageReport};
-use crate::field::{Field, FieldGrid, Frame, Metric};
+use super::{Cell, CellKind, InteriorField, IterationStat, PackError, PackOptions, PackStage, Packing, Progress, StageReport};
+use crate::field::{lattice_nodes, Field, FieldGrid, Frame, Metric};
 use crate::geometry::{Geometry, SurfaceQuery};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -61,7 +61,21 @@ pub(super) struct Sim<'a> {
 }
 
 /// Packs cells for `geometry` under `field` (paper Section 6).
-pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &mut dyn FnMut(Progress)) -> Packing {
+pub fn pack(
+    geometry: &Geometry,
+    field: &Field,
+    opts: &PackOptions,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Packing, PackError> {
+    let estimate = lattice_nodes(geometry, field.size.min());
+    if estimate > opts.max_cells as f64 {
+        return Err(PackError::TooManyCells {
+            size: field.size.min(),
+            estimate,
+            limit: opts.max_cells,
+            diagonal: geometry.surface.bbox().diagonal(),
+        });
+    }
     let paths = geometry
         .features
         .curves
@@ -101,7 +115,7 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
     }
     let seeded = sim.seed_interior();
     sim.run_stage(PackStage::Interior, seeded, progress);
-    sim.finish()
+    Ok(sim.finish())
 }
 
 impl<'a> Sim<'a> {
