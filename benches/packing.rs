@@ -10,6 +10,24 @@ use hexpack::packing::kernel::{CellSet, CpuStepper};
 use hexpack::packing::{pack, Dynamics, NeighbourLists, NeighbourSearch, PackOptions};
 use std::time::Instant;
 
+/// Times the neighbour-list build with both searches; returns k-d / grid.
+fn compare_searches(label: &str, x: &[glam::DVec3], d: &[f64], reps: usize) -> f64 {
+    let mut times = Vec::new();
+    for search in [NeighbourSearch::Grid, NeighbourSearch::KdTree] {
+        let t = Instant::now();
+        let mut pairs = 0;
+        for _ in 0..reps {
+            pairs = NeighbourLists::build(x, d, search, 0.6).pairs();
+        }
+        let ms = t.elapsed().as_secs_f64() * 1e3 / reps as f64;
+        times.push(ms);
+        println!("{label} ({} cells): {search:?} list build {ms:.2} ms ({pairs} pairs)", x.len());
+    }
+    let ratio = times[1] / times[0];
+    println!("{label}: k-d tree / grid build time = {ratio:.2}");
+    ratio
+}
+
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let threads = rayon::current_num_threads();
@@ -65,19 +83,7 @@ fn main() {
             }
             px += h;
         }
-        let mut times = Vec::new();
-        for search in [NeighbourSearch::Grid, NeighbourSearch::KdTree] {
-            let reps = 10;
-            let t = Instant::now();
-            let mut pairs = 0;
-            for _ in 0..reps {
-                pairs = NeighbourLists::build(&x, &d, search, 0.6).pairs();
-            }
-            let ms = t.elapsed().as_secs_f64() * 1e3 / reps as f64;
-            times.push(ms);
-            println!("graded 1:8 layers ({} cells): {search:?} list build {ms:.2} ms ({pairs} pairs)", x.len());
-        }
-        println!("graded 1:8 layers: k-d tree / grid build time = {:.2}", times[1] / times[0]);
+        compare_searches("graded 1:8 layers", &x, &d, 10);
     }
 
     // Neighbour search: list build time on real packings.
@@ -95,18 +101,6 @@ fn main() {
         let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap();
         let x: Vec<_> = p.cells.iter().map(|c| c.x).collect();
         let d: Vec<_> = p.cells.iter().map(|c| c.size).collect();
-        let mut times = Vec::new();
-        for search in [NeighbourSearch::Grid, NeighbourSearch::KdTree] {
-            let reps = 20;
-            let t = Instant::now();
-            let mut pairs = 0;
-            for _ in 0..reps {
-                pairs = NeighbourLists::build(&x, &d, search, 0.6).pairs();
-            }
-            let ms = t.elapsed().as_secs_f64() * 1e3 / reps as f64;
-            times.push(ms);
-            println!("{label} ({} cells): {search:?} list build {ms:.2} ms ({pairs} pairs)", x.len());
-        }
-        println!("{label}: k-d tree / grid build time = {:.2}", times[1] / times[0]);
+        compare_searches(label, &x, &d, 20);
     }
 }

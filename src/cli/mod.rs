@@ -175,11 +175,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             field,
             geometry,
         } => {
-            let specs = field.specs()?;
-            let t0 = Instant::now();
-            let g = Geometry::load(&input, &geometry.options()?)?;
-            report_geometry(&g, t0);
-            let field = build_field(&g, specs);
+            let (g, field) = load_with_field(&input, &geometry, &field)?;
             let _packing = run_packing(&g, &field, &PackOptions::default())?;
             let missing = Stage::first_missing().expect("a stage is missing in this build");
             bail!(
@@ -195,11 +191,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             field,
             geometry,
         } => {
-            let specs = field.specs()?;
-            let t0 = Instant::now();
-            let g = Geometry::load(&input, &geometry.options()?)?;
-            report_geometry(&g, t0);
-            let field = build_field(&g, specs);
+            let (g, field) = load_with_field(&input, &geometry, &field)?;
             let opts = PackOptions {
                 max_iterations,
                 ..PackOptions::default()
@@ -325,6 +317,17 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packin
         m.interior_outside
     );
     Ok(packing)
+}
+
+/// Parses the field options, loads and validates the part, and builds its
+/// field, reporting each.
+fn load_with_field(input: &std::path::Path, geometry: &GeometryArgs, field: &FieldArgs) -> Result<(Geometry, Field)> {
+    let specs = field.specs()?;
+    let t0 = Instant::now();
+    let g = Geometry::load(input, &geometry.options()?)?;
+    report_geometry(&g, t0);
+    let field = build_field(&g, specs);
+    Ok((g, field))
 }
 
 fn report_geometry(g: &Geometry, t0: Instant) {

@@ -39,6 +39,22 @@ impl TriangleSoup {
         });
     }
 
+    /// Appends a triangle read from a file, rejecting non-finite corners.
+    fn accept(&mut self, src: TriSource, corners: [DVec3; 3]) -> Result<(), SurfaceError> {
+        check_finite(&self.name, src, &corners)?;
+        self.corners.push(corners);
+        self.sources.push(src);
+        Ok(())
+    }
+
+    /// The soup, or an error when the file held no triangle.
+    fn non_empty(self) -> Result<Self, SurfaceError> {
+        if self.is_empty() {
+            return Err(SurfaceError::NoTriangles { path: self.name });
+        }
+        Ok(self)
+    }
+
     /// Number of triangles.
     pub fn len(&self) -> usize {
         self.corners.len()
@@ -166,14 +182,9 @@ fn parse_stl_binary(name: &str, bytes: &[u8], count: usize) -> Result<TriangleSo
             number: i as u32 + 1,
             line: None,
         };
-        check_finite(name, src, &corners)?;
-        soup.corners.push(corners);
-        soup.sources.push(src);
+        soup.accept(src, corners)?;
     }
-    if soup.is_empty() {
-        return Err(SurfaceError::NoTriangles { path: name.into() });
-    }
-    Ok(soup)
+    soup.non_empty()
 }
 
 fn check_finite(name: &str, tri: TriSource, corners: &[DVec3; 3]) -> Result<(), SurfaceError> {
@@ -318,16 +329,10 @@ pub fn parse_stl_ascii(name: &str, text: &str) -> Result<TriangleSoup, SurfaceEr
                 number: soup.len() as u32 + 1,
                 line: Some(facet_line),
             };
-            let corners = [corners[0], corners[1], corners[2]];
-            check_finite(name, src, &corners)?;
-            soup.corners.push(corners);
-            soup.sources.push(src);
+            soup.accept(src, [corners[0], corners[1], corners[2]])?;
         }
     }
-    if soup.is_empty() {
-        return Err(SurfaceError::NoTriangles { path: name.into() });
-    }
-    Ok(soup)
+    soup.non_empty()
 }
 
 /// Parses a Wavefront OBJ: `v` and `f` records; polygons are fanned from
@@ -393,19 +398,13 @@ pub fn parse_obj(name: &str, bytes: &[u8]) -> Result<TriangleSoup, SurfaceError>
                     line: Some(i as u32 + 1),
                 };
                 for k in 1..ids.len() - 1 {
-                    let corners = [verts[ids[0]], verts[ids[k]], verts[ids[k + 1]]];
-                    check_finite(name, src, &corners)?;
-                    soup.corners.push(corners);
-                    soup.sources.push(src);
+                    soup.accept(src, [verts[ids[0]], verts[ids[k]], verts[ids[k + 1]]])?;
                 }
             }
             _ => {}
         }
     }
-    if soup.is_empty() {
-        return Err(SurfaceError::NoTriangles { path: name.into() });
-    }
-    Ok(soup)
+    soup.non_empty()
 }
 
 /// Writes a soup as binary STL (used to export the built-in demo part).

@@ -120,36 +120,26 @@ impl SurfaceQuery {
 
     /// The closest point of the surface to `p`.
     pub fn closest(&self, p: DVec3) -> SurfacePoint {
-        let hit = self
-            .bvh
-            .nearest(p, f64::INFINITY, |t| {
-                let [a, b, c] = self.corners(t);
-                let r = closest_on_triangle(p, a, b, c);
-                Some((r.point.distance_squared(p), r))
-            })
-            .expect("a validated surface has triangles");
-        SurfacePoint {
-            point: hit.data.point,
-            triangle: hit.prim,
-            bary: hit.data.bary,
-            region: hit.data.region,
-            distance: hit.dist2.sqrt(),
-        }
+        self.closest_where(p, None)
     }
 
     /// The closest point to `p` on one patch.
     pub fn closest_in_patch(&self, p: DVec3, patch: u32) -> SurfacePoint {
+        self.closest_where(p, Some(patch))
+    }
+
+    fn closest_where(&self, p: DVec3, patch: Option<u32>) -> SurfacePoint {
         let hit = self
             .bvh
             .nearest(p, f64::INFINITY, |t| {
-                if self.patch_of[t as usize] != patch {
+                if patch.is_some_and(|id| self.patch_of[t as usize] != id) {
                     return None;
                 }
                 let [a, b, c] = self.corners(t);
                 let r = closest_on_triangle(p, a, b, c);
                 Some((r.point.distance_squared(p), r))
             })
-            .expect("every patch has triangles");
+            .expect("a validated surface, and each of its patches, has triangles");
         SurfacePoint {
             point: hit.data.point,
             triangle: hit.prim,
