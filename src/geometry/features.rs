@@ -218,12 +218,7 @@ impl Features {
         let mut sums: HashMap<u32, DVec3> = HashMap::new();
         for (c, &root) in fans.iter().enumerate() {
             let t = c / 3;
-            let k = c % 3;
-            let [p0, p1, p2] = surface.corners(t as u32);
-            let pts = [p0, p1, p2];
-            let e1 = (pts[(k + 1) % 3] - pts[k]).normalize_or_zero();
-            let e2 = (pts[(k + 2) % 3] - pts[k]).normalize_or_zero();
-            let angle = e1.dot(e2).clamp(-1.0, 1.0).acos();
+            let angle = surface.corner_angle(t as u32, c % 3);
             *sums.entry(root).or_insert(DVec3::ZERO) += normals[t] * angle;
         }
         let corner_normals = fans

@@ -68,14 +68,9 @@ impl SurfaceQuery {
             })
             .collect();
         let mut vertex_pseudo = vec![DVec3::ZERO; surface.vertices.len()];
-        for t in 0..nt {
-            let tri = surface.triangles[t];
-            let pts = surface.corners(t as u32);
-            for k in 0..3 {
-                let e1 = (pts[(k + 1) % 3] - pts[k]).normalize_or_zero();
-                let e2 = (pts[(k + 2) % 3] - pts[k]).normalize_or_zero();
-                let angle = e1.dot(e2).clamp(-1.0, 1.0).acos();
-                vertex_pseudo[tri[k] as usize] += face_normals[t] * angle;
+        for (t, (tri, n)) in surface.triangles.iter().zip(&face_normals).enumerate() {
+            for (k, &v) in tri.iter().enumerate() {
+                vertex_pseudo[v as usize] += *n * surface.corner_angle(t as u32, k);
             }
         }
         let feature_edge: Vec<[bool; 3]> = surface

@@ -190,6 +190,15 @@ impl Surface {
         (b - a).cross(c - a).normalize_or_zero()
     }
 
+    /// Interior angle of triangle `t` at its corner `k`, in radians (the
+    /// weight of angle-weighted vertex normals).
+    pub fn corner_angle(&self, t: u32, k: usize) -> f64 {
+        let pts = self.corners(t);
+        let e1 = (pts[(k + 1) % 3] - pts[k]).normalize_or_zero();
+        let e2 = (pts[(k + 2) % 3] - pts[k]).normalize_or_zero();
+        e1.dot(e2).clamp(-1.0, 1.0).acos()
+    }
+
     fn pt(&self, v: u32) -> Pt {
         Pt(self.vertices[v as usize].to_array())
     }
