@@ -7,7 +7,7 @@ use glam::DVec3;
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
 use hexpack::geometry::{shapes, write_stl_binary, FeatureOptions, Geometry, GeometryOptions, SurfaceOptions};
 use hexpack::packing::metrics::PackingMetrics;
-use hexpack::packing::{pack, PackOptions, Packing, Progress};
+use hexpack::packing::{pack, ForceModel, PackOptions, Packing, Progress};
 use hexpack::pipeline::Stage;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -57,6 +57,10 @@ enum Command {
         /// Iteration cap per stage.
         #[arg(long, default_value_t = 500)]
         max_iterations: u32,
+        /// Sub-bubble force form: reciprocal (default; momentum-conserving)
+        /// or paper (Section 6 literally: sub-bubbles push, nothing pushes back).
+        #[arg(long, default_value = "reciprocal", value_parser = ["reciprocal", "paper"])]
+        force_model: String,
         #[command(flatten)]
         field: FieldArgs,
         #[command(flatten)]
@@ -188,13 +192,19 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             output,
             report,
             max_iterations,
+            force_model,
             field,
             geometry,
         } => {
             let (g, field) = load_with_field(&input, &geometry, &field)?;
-            let opts = PackOptions {
+            let mut opts = PackOptions {
                 max_iterations,
                 ..PackOptions::default()
+            };
+            opts.dynamics.model = if force_model == "paper" {
+                ForceModel::Paper
+            } else {
+                ForceModel::Reciprocal
             };
             let packing = run_packing(&g, &field, &opts)?;
             hexpack::io::write_atomic(&output, |w| hexpack::io::vtu::write_cells(&packing.cells, w))?;
