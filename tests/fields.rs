@@ -95,8 +95,8 @@ fn boundary_u_is_radial_near_the_cylinder_side() {
 
 #[test]
 fn boundary_frame_without_suitable_edges_uses_a_world_axis() {
-    // A sphere has no feature edges: v falls back to the world axis least
-    // aligned with u, projected.
+    // A sphere has no feature edges: v falls back to the first of z, x, y
+    // making more than 45 degrees with u, projected.
     let g = geometry(shapes::sphere(DVec3::ZERO, 2.0, 3));
     assert!(g.features.curves.is_empty());
     let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(0.5));
@@ -104,8 +104,11 @@ fn boundary_frame_without_suitable_edges_uses_a_world_axis() {
     let f = field.direction.at(p);
     assert_orthonormal(&f);
     assert!(f.u.z.abs() > 0.99);
-    // u is nearly z, so the least aligned axis is x or y.
-    assert!(f.v.x.abs().max(f.v.y.abs()) > 0.99, "{f:?}");
+    // u is nearly z, so z does not qualify and v is x.
+    assert!(f.v.x.abs() > 0.99, "{f:?}");
+    // At the equator z qualifies: v follows the meridian.
+    let f = field.direction.at(DVec3::new(1.5, 0.3, 0.2));
+    assert!(f.v.z.abs() > 0.95, "{f:?}");
 }
 
 #[test]

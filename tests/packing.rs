@@ -148,3 +148,25 @@ mod properties {
         }
     }
 }
+
+#[test]
+fn every_built_in_shape_packs_validly_with_both_directionalities() {
+    let parts = [
+        shapes::sphere(DVec3::new(0.5, -1.0, 2.0), 3.0, 3),
+        shapes::torus(4.0, 1.5, 48, 24),
+        shapes::plate_with_hole(5.0, 2.0, 2.0, 32),
+        shapes::cuboid(DVec3::ZERO, DVec3::new(5.0, 3.0, 2.0)),
+    ];
+    for soup in &parts {
+        for direction in [DirectionSpec::Boundary, DirectionSpec::Global { u: DVec3::X, v: DVec3::Y }] {
+            let (g, _p, m) = run(soup, direction, SizeSpec::Auto { nodes: 1200 });
+            let diag = g.surface.bbox().diagonal();
+            assert!(m.max_surface_offset <= 1e-6 * diag, "{}: offset {}", soup.name, m.max_surface_offset);
+            assert_eq!(m.interior_outside, 0, "{}", soup.name);
+            assert!(m.min_pair >= 0.5, "{}: closest pair {}", soup.name, m.min_pair);
+            assert!(m.iterations <= 1500, "{}", soup.name);
+            assert!(m.interior > 0 && m.faces > 0, "{}: {m:?}", soup.name);
+            assert!((0.9..=1.1).contains(&m.median_nn), "{}: median NN {}", soup.name, m.median_nn);
+        }
+    }
+}

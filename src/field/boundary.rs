@@ -7,10 +7,14 @@
 //! orthogonally to u, t_v = (u x t) x u, normalised; (3) w = u x v.
 //! This is the zeroth-order interpolation the paper found sufficient.
 //!
-//! Where no feature edge qualifies (a sphere, or a part whose only edges are
-//! parallel to u) v is the world axis least aligned with u, projected
-//! orthogonally to u: deterministic, and aligned with the world frame on
-//! axis-aligned faces.
+//! Where no feature edge qualifies (a sphere, a torus, or a part whose only
+//! edges are parallel to u) the same 45-135 degree rule is applied to the
+//! world axes in the fixed order z, x, y: v is the first of them making more
+//! than 45 degrees with u, projected orthogonally to u (one always qualifies,
+//! since some component of a unit vector is at most 1/sqrt(3)). A fixed
+//! order keeps v continuous wherever the same axis qualifies: on a sphere v
+//! follows the meridians away from the poles, on a torus about z it runs
+//! around the tube, so the frames line up with the surface's own directions.
 
 use super::{least_aligned_axis, Frame};
 use crate::geometry::{Geometry, SegmentIndex, SurfaceQuery};
@@ -42,7 +46,10 @@ impl BoundaryDirection {
         let hit = self.edges.nearest_where(x, |t| t.dot(u).abs() < COS_45);
         let v = match hit {
             Some(h) => u.cross(h.tangent).cross(u),
-            None => least_aligned_axis(u),
+            None => [DVec3::Z, DVec3::X, DVec3::Y]
+                .into_iter()
+                .find(|a| a.dot(u).abs() < COS_45)
+                .unwrap_or_else(|| least_aligned_axis(u)),
         };
         Frame::from_uv(u, v)
     }
