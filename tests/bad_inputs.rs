@@ -31,6 +31,8 @@ const CASES: &[(&str, &[&str])] = &[
     ("obj_bad_number.obj", &["line 2", "'abc' is not a number"]),
     ("obj_no_faces.obj", &["contains no triangles"]),
     ("unknown_format.ply", &["unknown surface format 'ply'"]),
+    ("intersecting_cubes.stl", &["intersects itself", "18 pair(s) of triangles", "facet 3 and facet 17"]),
+    ("folded_cube.stl", &["intersects itself", "facet 1 (line 2) and facet 3 (line 16)"]),
 ];
 
 fn bad(name: &str) -> std::path::PathBuf {

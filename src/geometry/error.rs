@@ -176,6 +176,17 @@ pub enum SurfaceError {
         first: TriSource,
         second: TriSource,
     },
+    /// Triangles that pass through each other (or touch away from shared
+    /// vertices and edges): the surface does not bound a domain.
+    #[error(
+        "{path}: the surface intersects itself: {count} pair(s) of triangles meet away from their shared vertices and edges, e.g. {first} and {second}"
+    )]
+    SelfIntersection {
+        path: String,
+        count: usize,
+        first: TriSource,
+        second: TriSource,
+    },
     /// Two neighbours that disagree about which side is outside.
     #[error(
         "{path}: inconsistent orientation: {first} and {second} share the edge {}-{} but traverse it in the same direction, so their normals point to opposite sides",

@@ -9,6 +9,7 @@ mod bvh;
 mod error;
 mod features;
 mod io;
+pub mod predicates;
 mod primitives;
 mod query;
 pub mod shapes;

@@ -8,7 +8,9 @@
 //! (outer shells outward, voids inward), flipping and warning where needed.
 
 use super::error::{DegenerateReport, EdgeReport, Pt, SurfaceError, TriSource};
+use super::bvh::Bvh;
 use super::io::TriangleSoup;
+use super::predicates::{triangles_cross_at_vertex, triangles_intersect};
 use super::Aabb;
 use glam::DVec3;
 use std::collections::HashMap;
@@ -154,6 +156,7 @@ impl Surface {
         s.check_degenerate()?;
         s.build_topology()?;
         s.check_vertex_fans()?;
+        s.check_self_intersections()?;
         s.build_shells();
         s.orient_shells();
         Ok(s)
@@ -384,6 +387,54 @@ impl Surface {
             });
         }
         Ok(())
+    }
+
+    /// Rejects triangles that meet away from their shared vertices and
+    /// edges, with exact predicates (candidates from a BVH of the triangle
+    /// boxes).
+    fn check_self_intersections(&self) -> Result<(), SurfaceError> {
+        use rayon::prelude::*;
+        let boxes: Vec<Aabb> = (0..self.triangles.len() as u32)
+            .map(|t| Aabb::from_points(self.corners(t)))
+            .collect();
+        let bvh = Bvh::build(&boxes);
+        let mut pairs: Vec<(u32, u32)> = (0..self.triangles.len() as u32)
+            .into_par_iter()
+            .flat_map_iter(|i| {
+                let mut hits = Vec::new();
+                let ti = self.triangles[i as usize];
+                let ci = self.corners(i);
+                bvh.overlapping(&boxes[i as usize], |j| {
+                    if j <= i {
+                        return;
+                    }
+                    let tj = self.triangles[j as usize];
+                    let shared: Vec<(usize, usize)> = (0..3)
+                        .flat_map(|a| (0..3).filter(move |&b| ti[a] == tj[b]).map(move |b| (a, b)))
+                        .collect();
+                    let cj = self.corners(j);
+                    let meet = match shared.as_slice() {
+                        [] => triangles_intersect(&ci, &cj),
+                        [(ka, kb)] => triangles_cross_at_vertex(&ci, *ka, &cj, *kb),
+                        _ => false,
+                    };
+                    if meet {
+                        hits.push((i, j));
+                    }
+                });
+                hits
+            })
+            .collect();
+        if pairs.is_empty() {
+            return Ok(());
+        }
+        pairs.sort_unstable();
+        Err(SurfaceError::SelfIntersection {
+            path: self.name.clone(),
+            count: pairs.len(),
+            first: self.sources[pairs[0].0 as usize],
+            second: self.sources[pairs[0].1 as usize],
+        })
     }
 
     fn build_shells(&mut self) {

@@ -97,6 +97,11 @@ def main():
     write(f"{BAD}/obj_short_face.obj", obj_v + "f 1 2\n" + obj_f)
     write(f"{BAD}/obj_bad_number.obj", obj_v.replace("v 1 0 0", "v 1 abc 0", 1) + obj_f)
     write(f"{BAD}/obj_no_faces.obj", obj_v)
+    # Two closed cubes passing through each other.
+    write(f"{BAD}/intersecting_cubes.stl", binary_stl(cube() + cube(offset=(0.5, 0.5, 0.5))))
+    # One shell whose top corner is pushed down through the bottom face.
+    folded = [[(0.3, 0.3, -0.6) if p == (1.0, 1.0, 1.0) else p for p in tri] for tri in c]
+    write(f"{BAD}/folded_cube.stl", ascii_stl(folded))
     write(f"{BAD}/unknown_format.ply", "ply\nformat ascii 1.0\nend_header\n")
     # Valid but odd inputs.
     write(f"{GOOD}/inside_out_cube.stl", ascii_stl(cube(flip=True), "inside_out"))
