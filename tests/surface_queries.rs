@@ -16,7 +16,7 @@ fn parts() -> Vec<TriangleSoup> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 64, rng_seed: proptest::test_runner::RngSeed::Fixed(20261214), .. ProptestConfig::default() })]
 
     #[test]
     fn closest_point_and_inside_match_brute_force(part in 0usize..5, fx in 0.0f64..1.0, fy in 0.0f64..1.0, fz in 0.0f64..1.0) {

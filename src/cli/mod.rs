@@ -307,6 +307,9 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packin
             s.seconds
         );
     }
+    for w in &packing.warnings {
+        println!("warning: {w}");
+    }
     let m = PackingMetrics::measure(&packing, &g.query());
     println!(
         "packing: {} cells ({} corner, {} edge, {} face, {} interior), {} iterations  [{:.2} s]",

@@ -190,6 +190,8 @@ pub struct Packing {
     pub cells: Vec<Cell>,
     pub stages: Vec<StageReport>,
     pub history: Vec<IterationStat>,
+    /// Things the user should know (features thinner than the cell size).
+    pub warnings: Vec<String>,
 }
 
 impl Packing {

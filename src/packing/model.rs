@@ -78,8 +78,9 @@ pub enum ForceModel {
     /// orientations differ it conserves momentum and derives from a pair
     /// potential, so the damped system settles. The default.
     Reciprocal,
-    /// Main bubbles only. Used for cells on feature curves, where only the
-    /// spacing along the curve matters (main-main equilibrium is exactly d):
+    /// Main bubbles only. Used for cells on feature curves, between the
+    /// cells of one curve and its end corners, where only the spacing along
+    /// the curve matters (main-main equilibrium is exactly d):
     /// with a field not aligned to the curve, the corner cells' sub-bubbles
     /// project onto the curve as a spurious pull that drags curve cells into
     /// the corners (measured with the cylindrical field on the mechanical

@@ -42,9 +42,9 @@ impl Proximity {
         self.buckets.entry(k).or_default().push(i);
     }
 
-    /// True when a cell is closer to `x` than `spacing` times the mean of
-    /// the sizes (`size` for the candidate).
-    fn crowded(&self, sim: &Sim, x: DVec3, size: f64, spacing: f64) -> bool {
+    /// True when a cell accepted by `blocks` is closer to `x` than `spacing`
+    /// times the mean of the sizes (`size` for the candidate).
+    fn crowded(&self, sim: &Sim, x: DVec3, size: f64, spacing: f64, blocks: impl Fn(usize) -> bool) -> bool {
         let k = self.key(x);
         for dz in -1..=1 {
             for dy in -1..=1 {
@@ -52,7 +52,7 @@ impl Proximity {
                     if let Some(list) = self.buckets.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
                         for &j in list {
                             let j = j as usize;
-                            if x.distance(sim.x[j]) < spacing * 0.5 * (size + sim.size[j]) {
+                            if x.distance(sim.x[j]) < spacing * 0.5 * (size + sim.size[j]) && blocks(j) {
                                 return true;
                             }
                         }
@@ -111,8 +111,8 @@ impl<'a> Sim<'a> {
         added
     }
 
-    /// Patches bordering each existing corner or edge cell.
-    fn boundary_patches(&self, i: usize) -> Vec<u32> {
+    /// Patches bordering an existing corner or edge cell (a face cell's own).
+    pub(super) fn boundary_patches(&self, i: usize) -> Vec<u32> {
         let f = &self.geometry.features;
         match self.kind[i] {
             CellKind::Edge => {
@@ -123,19 +123,19 @@ impl<'a> Sim<'a> {
                     p.to_vec()
                 }
             }
-            CellKind::Corner => {
-                let v = self.owner[i];
-                let s = &self.geometry.surface;
-                let mut out: Vec<u32> = (0..s.triangles.len())
-                    .filter(|&t| s.triangles[t].contains(&v))
-                    .map(|t| f.patch_of[t])
-                    .collect();
-                out.sort_unstable();
-                out.dedup();
-                out
-            }
+            CellKind::Corner => self.corner_patches.get(&self.owner[i]).cloned().unwrap_or_default(),
             CellKind::Face => vec![self.owner[i]],
             CellKind::Interior => Vec::new(),
+        }
+    }
+
+    /// True when cell `j` lies on `patch`: a face cell of it, or an edge or
+    /// corner cell on its boundary.
+    pub(super) fn on_patch(&self, j: usize, patch: u32) -> bool {
+        match self.kind[j] {
+            CellKind::Face => self.owner[j] == patch,
+            CellKind::Edge | CellKind::Corner => self.boundary_patches(j).contains(&patch),
+            CellKind::Interior => false,
         }
     }
 
@@ -194,7 +194,10 @@ impl<'a> Sim<'a> {
                         }
                         let x = sp.point;
                         let d = self.field.size.at(x);
-                        if prox.crowded(self, x, d, spacing) {
+                        // Only this patch's cells and its boundary block: the
+                        // other side of a thin wall keeps its own nodes.
+                        let blocks = |j: usize| self.kind[j] == CellKind::Interior || self.on_patch(j, patch);
+                        if prox.crowded(self, x, d, spacing, blocks) {
                             continue;
                         }
                         let j = self.push(x, CellKind::Face, Constraint::Face { patch }, patch);
@@ -244,7 +247,7 @@ impl<'a> Sim<'a> {
                         continue;
                     }
                     let m = self.metric(x, CellKind::Interior);
-                    if prox.crowded(self, x, m.size, spacing) {
+                    if prox.crowded(self, x, m.size, spacing, |_| true) {
                         continue;
                     }
                     let j = self.push(x, CellKind::Interior, Constraint::Interior, 0);

@@ -5,12 +5,13 @@ use super::curves::CurvePath;
 use super::grid::UniformGrid;
 use super::neighbours::NeighbourLists;
 use super::kernel::gather_force;
-use super::model::{ForceModel, REACH};
+use super::model::{pair_force, ForceModel, REACH};
 use super::{Cell, CellKind, InteriorField, IterationStat, PackError, PackOptions, PackStage, Packing, Progress, StageReport};
 use crate::field::{lattice_nodes, Field, FieldGrid, Frame, Metric};
 use crate::geometry::{Geometry, SurfaceQuery};
 use glam::DVec3;
 use rayon::prelude::*;
+use std::collections::HashMap;
 use std::time::Instant;
 
 /// How a cell is constrained.
@@ -51,6 +52,8 @@ pub(super) struct Sim<'a> {
     /// needed while `travel < clearance - margin`).
     pub(super) clearance: Vec<f64>,
     pub(super) travel: Vec<f64>,
+    /// Patches around each corner vertex.
+    pub(super) corner_patches: HashMap<u32, Vec<u32>>,
     /// Neighbour lists, rebuilt when stale or when cells are added/removed.
     lists: Option<NeighbourLists>,
     /// How many times the lists were built.
@@ -98,6 +101,7 @@ pub fn pack(
         owner: Vec::new(),
         clearance: Vec::new(),
         travel: Vec::new(),
+        corner_patches: corner_patches(geometry),
         lists: None,
         list_builds: 0,
         history: Vec::new(),
@@ -116,6 +120,25 @@ pub fn pack(
     let seeded = sim.seed_interior();
     sim.run_stage(PackStage::Interior, seeded, progress);
     Ok(sim.finish())
+}
+
+/// The patches around every corner vertex, in one pass over the triangles.
+fn corner_patches(geometry: &Geometry) -> HashMap<u32, Vec<u32>> {
+    let mut out: HashMap<u32, Vec<u32>> = geometry.features.corners.iter().map(|&v| (v, Vec::new())).collect();
+    for (t, tri) in geometry.surface.triangles.iter().enumerate() {
+        for v in tri {
+            if let Some(list) = out.get_mut(v) {
+                let p = geometry.features.patch_of[t];
+                if !list.contains(&p) {
+                    list.push(p);
+                }
+            }
+        }
+    }
+    for list in out.values_mut() {
+        list.sort_unstable();
+    }
+    out
 }
 
 impl<'a> Sim<'a> {
@@ -215,15 +238,32 @@ impl<'a> Sim<'a> {
         let dt = self.opts.dynamics.dt;
         self.refresh_lists();
         let lists = self.lists.as_ref().expect("lists were just built");
-        let model = if stage == PackStage::Edges {
-            ForceModel::MainOnly
+        let forces: Vec<DVec3> = if stage == PackStage::Edges {
+            // Spacing along a curve is a 1-D problem: a curve cell feels the
+            // main bubbles of its own curve's cells and end corners only.
+            // Cells of other curves meeting at a corner, projected onto the
+            // tangent, would pull it off the even spacing.
+            mobile
+                .par_iter()
+                .map(|&i| {
+                    let i = i as usize;
+                    let mut f = DVec3::ZERO;
+                    for &j in lists.of(i) {
+                        let j = j as usize;
+                        if self.competes(i, j) {
+                            f += pair_force(ForceModel::MainOnly, self.x[i], self.size[i], &self.frame[i], self.x[j], self.size[j], &self.frame[j]);
+                        }
+                    }
+                    f
+                })
+                .collect()
         } else {
-            self.opts.dynamics.model
+            let model = self.opts.dynamics.model;
+            mobile
+                .par_iter()
+                .map(|&i| gather_force(lists, i as usize, &self.x, &self.size, &self.frame, model))
+                .collect()
         };
-        let forces: Vec<DVec3> = mobile
-            .par_iter()
-            .map(|&i| gather_force(lists, i as usize, &self.x, &self.size, &self.frame, model))
-            .collect();
         let next: Vec<_> = mobile
             .par_iter()
             .zip(&forces)
@@ -357,6 +397,7 @@ impl<'a> Sim<'a> {
                     && alive[j]
                     && (self.kind[j] != kind || j < i)
                     && xi.distance(self.x[j]) < self.opts.crowd_spacing * 0.5 * (di + self.size[j])
+                    && self.competes(i, j)
                 {
                     crowded = true;
                 }
@@ -370,6 +411,59 @@ impl<'a> Sim<'a> {
             self.retain(&alive);
         }
         removed
+    }
+
+    /// Whether cell `j` can crowd out cell `i`. Boundary cells compete only
+    /// with cells of their own feature: an edge cell with its curve's cells
+    /// and end corners, a face cell with its patch's cells and the edge and
+    /// corner cells bounding that patch. Across a wall thinner than d both
+    /// sides keep their nodes (the surface must be represented); interior
+    /// cells compete with everything.
+    fn competes(&self, i: usize, j: usize) -> bool {
+        match self.kind[i] {
+            CellKind::Interior | CellKind::Corner => true,
+            CellKind::Edge => {
+                let curve = &self.geometry.features.curves[self.owner[i] as usize];
+                match self.kind[j] {
+                    CellKind::Edge => self.owner[j] == self.owner[i],
+                    CellKind::Corner => {
+                        !curve.closed
+                            && (curve.vertices[0] == self.owner[j] || curve.vertices.last() == Some(&self.owner[j]))
+                    }
+                    _ => false,
+                }
+            }
+            CellKind::Face => self.on_patch(j, self.owner[i]),
+        }
+    }
+
+    /// Boundary cells closer than half the mean size that were kept because
+    /// they sit on different features (a wall thinner than d).
+    fn thin_feature_warning(&self) -> Option<String> {
+        let grid = self.neighbour_grid();
+        let mut count = 0;
+        let mut example = None;
+        for i in 0..self.x.len() {
+            if self.kind[i] == CellKind::Interior {
+                continue;
+            }
+            grid.for_each_candidate(self.x[i], |j| {
+                let j = j as usize;
+                if j > i
+                    && self.kind[j] != CellKind::Interior
+                    && self.x[i].distance(self.x[j]) < 0.25 * (self.size[i] + self.size[j])
+                {
+                    count += 1;
+                    example.get_or_insert(self.x[i]);
+                }
+            });
+        }
+        example.map(|p| {
+            format!(
+                "{count} pair(s) of boundary cells are closer than 0.5 d, on features closer together than d (e.g. near ({:.4}, {:.4}, {:.4})); a smaller size resolves them",
+                p.x, p.y, p.z
+            )
+        })
     }
 
     /// Deletes crowded cells of the stage's kind, then grows new ones where
@@ -401,6 +495,7 @@ impl<'a> Sim<'a> {
     }
 
     fn finish(self) -> Packing {
+        let warnings = self.thin_feature_warning().into_iter().collect();
         let cells = (0..self.x.len())
             .map(|i| Cell {
                 x: self.x[i],
@@ -415,6 +510,7 @@ impl<'a> Sim<'a> {
             cells,
             stages: self.reports,
             history: self.history,
+            warnings,
         }
     }
 }
