@@ -289,7 +289,14 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packin
         } => {
             if last.elapsed().as_millis() > 200 {
                 last = Instant::now();
-                eprint!("\r  {stage:?} iteration {iteration:>4} (cap {max})  cells {cells:>8}  mean speed {mean_speed:.2e}   ");
+                let width = 30usize;
+                let filled = (width * iteration.min(max) as usize) / max.max(1) as usize;
+                eprint!(
+                    "\r  {:<8} [{}{}] {iteration:>4}/{max}  cells {cells:>8}  mean speed {mean_speed:.2e} ",
+                    format!("{stage:?}"),
+                    "#".repeat(filled),
+                    ".".repeat(width - filled)
+                );
             }
         }
     })?;

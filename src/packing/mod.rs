@@ -226,6 +226,7 @@ pub enum PackError {
 pub enum Progress {
     /// A stage starts with this many moving cells.
     StageStart { stage: PackStage, cells: usize },
-    /// An iteration finished.
+    /// An iteration of a stage finished (`iteration` counts within the
+    /// stage, `max` is the stage's cap; clean-up relaxation may run past it).
     Iteration { stage: PackStage, iteration: u32, max: u32, mean_speed: f64, cells: usize },
 }

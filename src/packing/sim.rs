@@ -234,7 +234,7 @@ impl<'a> Sim<'a> {
 
     /// One iteration over the moving cells: gather forces, integrate,
     /// constrain, re-sample M. Returns the median relative speed.
-    fn iterate(&mut self, stage: PackStage, mobile: &[u32], progress: &mut dyn FnMut(Progress)) -> f64 {
+    fn iterate(&mut self, stage: PackStage, it: u32, mobile: &[u32], progress: &mut dyn FnMut(Progress)) -> f64 {
         let dt = self.opts.dynamics.dt;
         self.refresh_lists();
         let lists = self.lists.as_ref().expect("lists were just built");
@@ -305,8 +305,8 @@ impl<'a> Sim<'a> {
         });
         progress(Progress::Iteration {
             stage,
-            iteration: self.iteration,
-            max: 3 * self.opts.max_iterations,
+            iteration: it,
+            max: self.opts.max_iterations,
             mean_speed,
             cells: mobile.len(),
         });
@@ -337,7 +337,7 @@ impl<'a> Sim<'a> {
         let mut it = 0;
         while it < opts.max_iterations && !mobile.is_empty() {
             it += 1;
-            let median_speed = self.iterate(stage, &mobile, progress);
+            let median_speed = self.iterate(stage, it, &mobile, progress);
             if !population_settled && it % opts.population_interval == 0 {
                 let (added, removed) = self.population(stage);
                 report.added += added;
@@ -364,8 +364,8 @@ impl<'a> Sim<'a> {
                 }
                 mobile = self.mobile(stage);
                 for _ in 0..CLEANUP_RELAX {
-                    self.iterate(stage, &mobile, progress);
                     it += 1;
+                    self.iterate(stage, it, &mobile, progress);
                 }
             }
             report.removed += self.remove_crowded(stage.kind());
