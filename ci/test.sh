@@ -2,8 +2,9 @@
 # The project's test command (README): sets up what the tests need on a fresh
 # machine, then runs the whole suite.
 #  - Mesa lavapipe (software Vulkan) so the GPU tests run headless;
-#  - HEXPACK_REQUIRE_GPU=1 so a missing adapter fails the GPU tests instead
-#    of skipping them.
+#  - a Python venv (.venv) with meshio, the independent reader of our files;
+#  - HEXPACK_REQUIRE_GPU=1 / HEXPACK_REQUIRE_PYTHON=1 so a missing adapter or
+#    reader fails the tests instead of skipping them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -14,6 +15,15 @@ if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || ! ldconfig -p |
     $SUDO apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
 fi
+
+# Python venv with independent readers of what we write (meshio).
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import meshio' 2>/dev/null; then
+    echo "ci/test.sh: creating .venv with meshio"
+    python3 -m venv .venv
+    .venv/bin/pip install -q --disable-pip-version-check meshio
+fi
+export HEXPACK_PYTHON="$PWD/.venv/bin/python"
+export HEXPACK_REQUIRE_PYTHON="${HEXPACK_REQUIRE_PYTHON:-1}"
 
 export HEXPACK_REQUIRE_GPU="${HEXPACK_REQUIRE_GPU:-1}"
 # Mesa's window-system probes complain without a runtime dir; give them one.
