@@ -53,9 +53,4 @@ impl BoundaryDirection {
         };
         Frame::from_uv(u, v)
     }
-
-    /// The surface queries the rule uses.
-    pub fn surface(&self) -> &SurfaceQuery {
-        &self.surface
-    }
 }

@@ -245,11 +245,6 @@ impl SegmentIndex {
         }
     }
 
-    /// The segments.
-    pub fn segments(&self) -> &[FeatureSegment] {
-        &self.segments
-    }
-
     /// The closest segment to `p` whose unit tangent passes `accept`.
     pub fn nearest_where(&self, p: DVec3, accept: impl Fn(DVec3) -> bool) -> Option<SegmentHit> {
         self.bvh

@@ -56,8 +56,6 @@ pub(super) struct Sim<'a> {
     pub(super) corner_patches: HashMap<u32, Vec<u32>>,
     /// Neighbour lists, rebuilt when stale or when cells are added/removed.
     lists: Option<NeighbourLists>,
-    /// How many times the lists were built.
-    pub(super) list_builds: u32,
     history: Vec<IterationStat>,
     reports: Vec<StageReport>,
     iteration: u32,
@@ -103,7 +101,6 @@ pub fn pack(
         travel: Vec::new(),
         corner_patches: corner_patches(geometry),
         lists: None,
-        list_builds: 0,
         history: Vec::new(),
         reports: Vec::new(),
         iteration: 0,
@@ -179,7 +176,6 @@ impl<'a> Sim<'a> {
         let fresh = matches!(&self.lists, Some(l) if !l.stale(&self.x, &self.size));
         if !fresh {
             self.lists = Some(NeighbourLists::build(&self.x, &self.size, self.opts.neighbours, self.opts.skin));
-            self.list_builds += 1;
         }
     }
 
