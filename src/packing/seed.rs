@@ -169,8 +169,9 @@ impl<'a> Sim<'a> {
                 };
                 let t = tris.iter().copied().fold(tris[0], |best, t| if area(t) > area(best) { t } else { best });
                 let [a, b, c] = s.corners(t);
-                let x = self.query.closest_in_patch((a + b + c) / 3.0, patch).point;
-                let i = self.push(x, CellKind::Face, Constraint::Face { patch }, patch);
+                let sp = self.query.closest_in_patch((a + b + c) / 3.0, patch);
+                let (x, normal) = (sp.point, self.query.normal(&sp));
+                let i = self.push(x, CellKind::Face, Constraint::Face { patch, normal }, patch);
                 prox.insert(x, i);
                 queue.push_back(i);
             }
@@ -200,7 +201,8 @@ impl<'a> Sim<'a> {
                         if prox.crowded(self, x, d, spacing, blocks) {
                             continue;
                         }
-                        let j = self.push(x, CellKind::Face, Constraint::Face { patch }, patch);
+                        let normal = self.query.normal(&sp);
+                        let j = self.push(x, CellKind::Face, Constraint::Face { patch, normal }, patch);
                         prox.insert(x, j);
                         queue.push_back(j);
                     }

@@ -19,7 +19,9 @@ use std::time::Instant;
 pub(super) enum Constraint {
     Fixed,
     Curve { curve: u32, s: f64 },
-    Face { patch: u32 },
+    /// On a patch; `normal` is the patch normal at the cell's position,
+    /// kept from the last projection so each step projects once.
+    Face { patch: u32, normal: DVec3 },
     Interior,
 }
 
@@ -195,15 +197,13 @@ impl<'a> Sim<'a> {
                 let (p, t1) = path.at(s1);
                 (p, t1 * v1.dot(t), Constraint::Curve { curve, s: s1 }, 0.0, 0.0)
             }
-            Constraint::Face { patch } => {
-                let sp0 = self.query.closest_in_patch(x, patch);
-                let n = self.query.normal(&sp0);
+            Constraint::Face { patch, normal: n } => {
                 let ft = force - n * force.dot(n);
                 let vt = v - n * v.dot(n);
                 let (x1, v1) = dynamics.step(x, vt, ft, d);
                 let sp = self.query.closest_in_patch(x1, patch);
                 let n1 = self.query.normal(&sp);
-                (sp.point, v1 - n1 * v1.dot(n1), Constraint::Face { patch }, 0.0, 0.0)
+                (sp.point, v1 - n1 * v1.dot(n1), Constraint::Face { patch, normal: n1 }, 0.0, 0.0)
             }
             Constraint::Interior => {
                 let (mut x1, mut v1) = dynamics.step(x, v, force, d);
