@@ -21,6 +21,8 @@ fn run(soup: &TriangleSoup, direction: DirectionSpec, size: SizeSpec) -> (Geomet
 }
 
 fn assert_common(g: &Geometry, p: &Packing, m: &PackingMetrics) {
+    let cap = PackOptions::default().max_iterations;
+    assert!(p.stages.iter().all(|s| s.iterations <= cap), "a stage ran past its cap: {:?}", p.stages);
     let diag = g.surface.bbox().diagonal();
     assert!(m.max_surface_offset <= 1e-6 * diag, "surface cells off the surface: {}", m.max_surface_offset);
     assert_eq!(m.interior_outside, 0);

@@ -330,8 +330,11 @@ impl<'a> Sim<'a> {
         let population_until = (opts.population_until * opts.max_iterations as f64) as u32;
         // Population control runs until a pass changes (almost) nothing.
         let mut population_settled = stage == PackStage::Edges;
+        // The clean-up below may relax for up to 3 CLEANUP_RELAX iterations;
+        // keep them inside the cap so a stage never runs past it.
+        let main_cap = opts.max_iterations.saturating_sub(3 * CLEANUP_RELAX).max(opts.min_iterations);
         let mut it = 0;
-        while it < opts.max_iterations && !mobile.is_empty() {
+        while it < main_cap && !mobile.is_empty() {
             it += 1;
             let median_speed = self.iterate(stage, it, &mobile, progress);
             if !population_settled && it % opts.population_interval == 0 {
@@ -351,22 +354,20 @@ impl<'a> Sim<'a> {
         }
         // Clean-up: no two cells closer than `crowd_spacing`; relax briefly
         // after each deletion so the neighbours close the gap.
-        {
-            for _ in 0..3 {
-                let removed = self.remove_crowded(stage.kind());
-                report.removed += removed;
-                if removed == 0 {
-                    break;
-                }
-                mobile = self.mobile(stage);
-                for _ in 0..CLEANUP_RELAX {
-                    it += 1;
-                    self.iterate(stage, it, &mobile, progress);
-                }
+        for _ in 0..3 {
+            let removed = self.remove_crowded(stage.kind());
+            report.removed += removed;
+            if removed == 0 {
+                break;
             }
-            report.removed += self.remove_crowded(stage.kind());
             mobile = self.mobile(stage);
+            for _ in 0..CLEANUP_RELAX {
+                it += 1;
+                self.iterate(stage, it, &mobile, progress);
+            }
         }
+        report.removed += self.remove_crowded(stage.kind());
+        mobile = self.mobile(stage);
         report.iterations = it;
         report.cells = mobile.len();
         report.seconds = t0.elapsed().as_secs_f64();
