@@ -20,17 +20,13 @@ pub struct UniformGrid {
 }
 
 impl UniformGrid {
-    /// Buckets `points` (only those with `active[i]`, or all when `active`
-    /// is empty) into cubes of side `h`.
-    pub fn build(points: &[DVec3], active: &[bool], h: f64) -> Self {
-        let use_all = active.is_empty();
+    /// Buckets `points` into cubes of side `h`.
+    pub fn build(points: &[DVec3], h: f64) -> Self {
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
-        for (i, p) in points.iter().enumerate() {
-            if use_all || active[i] {
-                lo = lo.min(*p);
-                hi = hi.max(*p);
-            }
+        for p in points {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
         }
         if lo.x > hi.x {
             return Self::default();
@@ -51,11 +47,9 @@ impl UniformGrid {
         };
         let mut keys = Vec::with_capacity(points.len());
         for (i, p) in points.iter().enumerate() {
-            if use_all || active[i] {
-                let b = grid.bucket_of(*p);
-                keys.push((b, i as u32));
-                grid.start[b + 1] += 1;
-            }
+            let b = grid.bucket_of(*p);
+            keys.push((b, i as u32));
+            grid.start[b + 1] += 1;
         }
         for b in 0..nb {
             grid.start[b + 1] += grid.start[b];
@@ -121,7 +115,7 @@ mod tests {
         };
         let pts: Vec<DVec3> = (0..3000).map(|_| DVec3::new(rnd(), rnd(), rnd()) * 10.0 - 5.0).collect();
         let h = 0.9;
-        let grid = UniformGrid::build(&pts, &[], h);
+        let grid = UniformGrid::build(&pts, h);
         for p in pts.iter().step_by(7) {
             let mut got = Vec::new();
             grid.for_each_candidate(*p, |j| got.push(j));

@@ -61,15 +61,25 @@ impl CellSet {
     }
 }
 
-/// Force (divided by k) on cell `i` from its listed neighbours, summed in
-/// ascending neighbour order.
+/// Force (divided by k) on cell `i` from its listed neighbours `j` with
+/// `accept(j)`, summed in ascending neighbour order.
 #[inline]
-pub fn gather_force(lists: &NeighbourLists, i: usize, x: &[DVec3], size: &[f64], frame: &[Frame], model: ForceModel) -> DVec3 {
+pub fn gather_force(
+    lists: &NeighbourLists,
+    i: usize,
+    x: &[DVec3],
+    size: &[f64],
+    frame: &[Frame],
+    model: ForceModel,
+    accept: impl Fn(usize) -> bool,
+) -> DVec3 {
     let (xi, di, fi) = (x[i], size[i], frame[i]);
     let mut f = DVec3::ZERO;
     for &j in lists.of(i) {
         let j = j as usize;
-        f += pair_force(model, xi, di, &fi, x[j], size[j], &frame[j]);
+        if accept(j) {
+            f += pair_force(model, xi, di, &fi, x[j], size[j], &frame[j]);
+        }
     }
     f
 }
@@ -111,7 +121,7 @@ impl CpuStepper {
             .into_par_iter()
             .map(|i| {
                 if cells.mobile[i] {
-                    gather_force(lists, i, &cells.x, &cells.size, &cells.frame, model)
+                    gather_force(lists, i, &cells.x, &cells.size, &cells.frame, model, |_| true)
                 } else {
                     DVec3::ZERO
                 }

@@ -34,7 +34,7 @@ pub struct PackingMetrics {
 fn nearest(points: &[DVec3], sizes: &[f64], k: usize) -> Vec<Vec<(f64, u32)>> {
     use rayon::prelude::*;
     let dmax = sizes.iter().copied().fold(0.0, f64::max);
-    let grid = super::UniformGrid::build(points, &[], 1.6 * dmax);
+    let grid = super::UniformGrid::build(points, 1.6 * dmax);
     (0..points.len())
         .into_par_iter()
         .map(|i| {

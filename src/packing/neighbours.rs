@@ -69,7 +69,7 @@ impl NeighbourLists {
         let mut lists: Vec<Vec<u32>> = match search.resolve(size) {
             NeighbourSearch::Grid => {
                 let dmax = size.iter().copied().fold(0.0, f64::max);
-                let grid = UniformGrid::build(x, &[], factor * dmax);
+                let grid = UniformGrid::build(x, factor * dmax);
                 (0..n)
                     .into_par_iter()
                     .map(|i| {

@@ -227,13 +227,9 @@ impl<'a> Sim<'a> {
         best * d
     }
 
-    /// Seeds interior cells.
-    pub(super) fn seed_interior(&mut self) -> usize {
-        self.grow_interior(true)
-    }
-
-    /// Grows interior cells from every existing cell along +-u, +-v, +-w.
-    pub(super) fn grow_interior(&mut self, _initial: bool) -> usize {
+    /// Grows interior cells from every existing cell along +-u, +-v, +-w
+    /// (the initial seeding and the "add where sparse" step alike).
+    pub(super) fn grow_interior(&mut self) -> usize {
         let spacing = self.opts.accept_spacing;
         let mut prox = Proximity::new(self, self.max_size());
         let before = self.x.len();

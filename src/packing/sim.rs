@@ -5,7 +5,7 @@ use super::curves::CurvePath;
 use super::grid::UniformGrid;
 use super::neighbours::NeighbourLists;
 use super::kernel::gather_force;
-use super::model::{pair_force, ForceModel, REACH};
+use super::model::{ForceModel, REACH};
 use super::{Cell, CellKind, InteriorField, IterationStat, PackError, PackOptions, PackStage, Packing, Progress, StageReport};
 use crate::field::{lattice_nodes, Field, FieldGrid, Frame, Metric};
 use crate::geometry::{Geometry, SurfaceQuery};
@@ -116,7 +116,7 @@ pub fn pack(
         let bbox = geometry.surface.bbox().expanded(field.size.max());
         sim.grid_field = Some(FieldGrid::sample(field, bbox, 0.5 * field.size.min(), 1 << 24));
     }
-    let seeded = sim.seed_interior();
+    let seeded = sim.grow_interior();
     sim.run_stage(PackStage::Interior, seeded, progress);
     Ok(sim.finish())
 }
@@ -170,7 +170,7 @@ impl<'a> Sim<'a> {
 
     pub(super) fn neighbour_grid(&self) -> UniformGrid {
         let dmax = self.size.iter().copied().fold(0.0, f64::max);
-        UniformGrid::build(&self.x, &[], REACH * dmax)
+        UniformGrid::build(&self.x, REACH * dmax)
     }
 
     /// Current neighbour lists, rebuilt if cells moved too far.
@@ -234,32 +234,19 @@ impl<'a> Sim<'a> {
         let dt = self.opts.dynamics.dt;
         self.refresh_lists();
         let lists = self.lists.as_ref().expect("lists were just built");
-        let forces: Vec<DVec3> = if stage == PackStage::Edges {
-            // Spacing along a curve is a 1-D problem: a curve cell feels the
-            // main bubbles of its own curve's cells and end corners only.
-            // Cells of other curves meeting at a corner, projected onto the
-            // tangent, would pull it off the even spacing.
-            mobile
-                .par_iter()
-                .map(|&i| {
-                    let i = i as usize;
-                    let mut f = DVec3::ZERO;
-                    for &j in lists.of(i) {
-                        let j = j as usize;
-                        if self.competes(i, j) {
-                            f += pair_force(ForceModel::MainOnly, self.x[i], self.size[i], &self.frame[i], self.x[j], self.size[j], &self.frame[j]);
-                        }
-                    }
-                    f
-                })
-                .collect()
-        } else {
-            let model = self.opts.dynamics.model;
-            mobile
-                .par_iter()
-                .map(|&i| gather_force(lists, i as usize, &self.x, &self.size, &self.frame, model))
-                .collect()
-        };
+        // Spacing along a curve is a 1-D problem: a curve cell feels the main
+        // bubbles of its own curve's cells and end corners only. Cells of other
+        // curves meeting at a corner, projected onto the tangent, would pull it
+        // off the even spacing.
+        let edges = stage == PackStage::Edges;
+        let model = if edges { ForceModel::MainOnly } else { self.opts.dynamics.model };
+        let forces: Vec<DVec3> = mobile
+            .par_iter()
+            .map(|&i| {
+                let i = i as usize;
+                gather_force(lists, i, &self.x, &self.size, &self.frame, model, |j| !edges || self.competes(i, j))
+            })
+            .collect();
         let next: Vec<_> = mobile
             .par_iter()
             .zip(&forces)
@@ -473,7 +460,7 @@ impl<'a> Sim<'a> {
                 self.grow_faces(false);
             }
             PackStage::Interior => {
-                self.grow_interior(false);
+                self.grow_interior();
             }
             PackStage::Edges => {}
         }
