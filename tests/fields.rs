@@ -1,5 +1,7 @@
 //! Field tests (paper Section 5): the boundary rule gives the box frame inside
-//! a box, a radial u near a cylinder's side, and graded sizes hit their ends.
+//! a box, a radial u near a cylinder's side (zeroth order), the paper's two
+//! boundary conditions exactly and an O-grid core (smooth interior), and
+//! graded sizes hit their ends.
 
 use glam::DVec3;
 use hexpack::field::{DirectionSpec, Field, FieldGrid, Frame, SizeSpec};
@@ -68,7 +70,7 @@ fn boundary_frame_in_the_l_bracket_is_axis_aligned() {
 }
 
 fn check_radial_near_cylinder(g: &Geometry) {
-    let field = Field::from_specs(g, &DirectionSpec::Boundary, &SizeSpec::Uniform(1.0));
+    let field = Field::from_specs(g, &DirectionSpec::BoundaryNearest, &SizeSpec::Uniform(1.0));
     for k in 0..48 {
         let a = std::f64::consts::TAU * (k as f64 + 0.37) / 48.0;
         for (r, z) in [(4.0, 8.0), (4.2, 11.0), (3.8, 13.5)] {
@@ -85,7 +87,7 @@ fn check_radial_near_cylinder(g: &Geometry) {
 }
 
 #[test]
-fn boundary_u_is_radial_near_the_cylinder_side() {
+fn zeroth_order_u_is_radial_near_the_cylinder_side() {
     check_radial_near_cylinder(&geometry(shapes::MechanicalPart::default().soup()));
     let shared = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/geometry/mechanical_part.stl");
     if shared.exists() {
@@ -94,12 +96,12 @@ fn boundary_u_is_radial_near_the_cylinder_side() {
 }
 
 #[test]
-fn boundary_frame_without_suitable_edges_uses_a_world_axis() {
+fn zeroth_order_frame_without_suitable_edges_uses_a_world_axis() {
     // A sphere has no feature edges: v falls back to the first of z, x, y
     // making more than 45 degrees with u, projected.
     let g = geometry(shapes::sphere(DVec3::ZERO, 2.0, 3));
     assert!(g.features.curves.is_empty());
-    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(0.5));
+    let field = Field::from_specs(&g, &DirectionSpec::BoundaryNearest, &SizeSpec::Uniform(0.5));
     let p = DVec3::new(0.0, 0.0, 1.5);
     let f = field.direction.at(p);
     assert_orthonormal(&f);
@@ -163,4 +165,92 @@ fn background_grid_matches_the_field_at_its_nodes() {
         assert!((exact.size - sampled.size).abs() < 1e-6);
     }
     assert_eq!(grid.as_bytes().len(), grid.nodes.len() * 32);
+}
+
+/// Largest |a . n| over the frame's axes: 1 when one axis lies on n.
+fn best_alignment(f: &Frame, n: DVec3) -> f64 {
+    [f.u, f.v, f.w].iter().map(|a| a.dot(n).abs()).fold(0.0, f64::max)
+}
+
+fn mechanical() -> Geometry {
+    geometry(shapes::MechanicalPart::default().soup())
+}
+
+#[test]
+fn smooth_field_meets_the_boundary_conditions_exactly() {
+    // Section 5: on a surface one principal vector is the normal; on a
+    // feature edge one is the tangent (and u is still the normal).
+    let g = mechanical();
+    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(1.0));
+    let q = g.query();
+    for t in (0..g.surface.triangles.len() as u32).step_by(7) {
+        let [a, b, c] = g.surface.corners(t);
+        let p = (a + b + c) / 3.0;
+        let f = field.direction.at(p);
+        assert_orthonormal(&f);
+        let sp = q.closest(p);
+        let n = q.normal(&sp);
+        assert!(f.u.dot(n) > 1.0 - 1e-9, "triangle {t}: u {:?} normal {n:?}", f.u);
+    }
+    let segments = g.features.segments(&g.surface);
+    assert!(!segments.is_empty());
+    for s in segments.iter().step_by(3) {
+        let p = (s.a + s.b) * 0.5;
+        let f = field.direction.at(p);
+        let t = (s.b - s.a).normalize();
+        assert!(best_alignment(&f, t) > 1.0 - 1e-6, "edge at {p}: {f:?} tangent {t:?}");
+    }
+}
+
+#[test]
+fn smooth_field_gives_the_boss_an_axis_aligned_core() {
+    // Around the boss's axis the zeroth-order frames are polar; the smooth
+    // field turns them into an O-grid: radial at the wall, the plate's own
+    // axes in the core and in the plate under the boss.
+    let g = mechanical();
+    let smooth = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(1.0));
+    let literal = Field::from_specs(&g, &DirectionSpec::BoundaryNearest, &SizeSpec::Uniform(1.0));
+    let mut polar = 0;
+    for k in 0..16 {
+        let a = std::f64::consts::TAU * (k as f64 + 0.3) / 16.0;
+        for (r, z) in [(1.0, 10.0), (1.5, 12.0), (3.0, 2.75), (6.0, 2.75)] {
+            let p = DVec3::new(r * a.cos(), r * a.sin(), z);
+            let f = smooth.direction.at(p);
+            assert!(f.cube_angle_deg(&Frame::IDENTITY) < 6.0, "at {p}: {f:?}");
+            polar += (literal.direction.at(p).cube_angle_deg(&Frame::IDENTITY) > 10.0) as usize;
+        }
+    }
+    // The same points under the paper's rule are mostly rotated.
+    assert!(polar > 32, "{polar} of 64 rotated under zeroth order");
+    // At the wall the smooth field is radial.
+    for k in 0..16 {
+        let a = std::f64::consts::TAU * (k as f64 + 0.3) / 16.0;
+        let radial = DVec3::new(a.cos(), a.sin(), 0.0);
+        let f = smooth.direction.at(radial * 4.5 + DVec3::new(0.0, 0.0, 10.0));
+        assert!(f.u.dot(radial) > 0.999, "{f:?}");
+    }
+}
+
+#[test]
+fn smooth_field_is_deterministic_and_continuous_in_the_core() {
+    let g = mechanical();
+    let a = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(1.0));
+    let b = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(1.0));
+    let mut rng = Lcg(5);
+    let q = g.query();
+    let mut worst: f64 = 0.0;
+    let mut n = 0;
+    while n < 500 {
+        let p = rng.in_box(DVec3::new(-10.0, -10.0, 1.0), DVec3::new(10.0, 10.0, 15.0));
+        if q.signed_distance(p).abs() < 1.0 || !q.is_inside(p) {
+            continue;
+        }
+        n += 1;
+        let (fa, fb) = (a.direction.at(p), b.direction.at(p));
+        assert_eq!(fa, fb, "not deterministic at {p}");
+        let near = a.direction.at(p + DVec3::new(0.02, -0.01, 0.015));
+        worst = worst.max(fa.cube_angle_deg(&near));
+    }
+    // 0.027 apart; the grid spacing is about 0.4.
+    assert!(worst < 3.0, "frame jumps {worst} deg over 0.027");
 }

@@ -46,14 +46,14 @@ fn mechanical_part_packs_with_boundary_and_graded_fields() {
     let part = shapes::MechanicalPart::default().soup();
     let (g, p, m) = run(&part, DirectionSpec::Boundary, SizeSpec::Auto { nodes: 2000 });
     assert_common(&g, &p, &m);
-    // The boundary rule makes the cylinder and the plate under it polar
-    // (circumferential frames), which caps regularity at this size; guard
-    // against regressions.
-    assert!(m.regular_fraction >= 0.55, "regularity {}", m.regular_fraction);
+    // The bar; the smooth interior field gives the boss an O-grid
+    // (measured 89 % here, 64 % under the zeroth-order rule).
+    assert!(m.regular_fraction >= 0.8, "regularity {}", m.regular_fraction);
 
     let grade = SizeSpec::parse_grade("0,0,5.5=1.0;0,0,16=2.0").unwrap();
     let (g, p, m) = run(&part, DirectionSpec::Boundary, grade);
     assert_common(&g, &p, &m);
+    assert!(m.regular_fraction >= 0.8, "graded regularity {}", m.regular_fraction);
     // Graded: cells near the cylinder's bottom are half the size of those at its top.
     let near = |z: f64| {
         p.cells
@@ -155,7 +155,7 @@ mod properties {
 }
 
 #[test]
-fn every_built_in_shape_packs_validly_with_both_directionalities() {
+fn every_built_in_shape_packs_validly_with_each_directionality() {
     let parts = [
         shapes::sphere(DVec3::new(0.5, -1.0, 2.0), 3.0, 3),
         shapes::torus(4.0, 1.5, 48, 24),
@@ -163,7 +163,7 @@ fn every_built_in_shape_packs_validly_with_both_directionalities() {
         shapes::cuboid(DVec3::ZERO, DVec3::new(5.0, 3.0, 2.0)),
     ];
     for soup in &parts {
-        for direction in [DirectionSpec::Boundary, DirectionSpec::Global { u: DVec3::X, v: DVec3::Y }] {
+        for direction in [DirectionSpec::Boundary, DirectionSpec::BoundaryNearest, DirectionSpec::Global { u: DVec3::X, v: DVec3::Y }] {
             let (g, _p, m) = run(soup, direction, SizeSpec::Auto { nodes: 1200 });
             let diag = g.surface.bbox().diagonal();
             assert!(m.max_surface_offset <= 1e-6 * diag, "{}: offset {}", soup.name, m.max_surface_offset);

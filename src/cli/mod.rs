@@ -122,7 +122,7 @@ struct FieldArgs {
     /// Graded edge length: 'X0,Y0,Z0=D0;X1,Y1,Z1=D1', linear between the two points.
     #[arg(long)]
     size_grade: Option<String>,
-    /// Directionality: boundary | global[:UX,UY,UZ,VX,VY,VZ] | cylindrical[:PX,PY,PZ,AX,AY,AZ].
+    /// Directionality: boundary (smooth interior) | boundary-nearest (paper zeroth order) | global[:UX,UY,UZ,VX,VY,VZ] | cylindrical[:PX,PY,PZ,AX,AY,AZ].
     #[arg(long, default_value = "boundary")]
     direction: String,
 }

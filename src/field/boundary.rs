@@ -1,11 +1,13 @@
 //! The boundary-aligned directionality of paper Section 5.
 //!
+//! The paper's two boundary conditions: on a surface one principal vector is
+//! the surface normal, on a feature edge one is the edge tangent. Its
+//! zeroth-order rule fills the rest of the domain:
 //! (1) u(x) is the unit normal at the surface point closest to x (the
 //! patch-wise smooth normal, so curved patches give a continuous u);
 //! (2) among the feature-edge points whose tangent t makes more than 45 and
 //! less than 135 degrees with u, take the closest to x; v is t projected
 //! orthogonally to u, t_v = (u x t) x u, normalised; (3) w = u x v.
-//! This is the zeroth-order interpolation the paper found sufficient.
 //!
 //! Where no feature edge qualifies (a sphere, a torus, or a part whose only
 //! edges are parallel to u) the same 45-135 degree rule is applied to the
@@ -15,8 +17,14 @@
 //! order keeps v continuous wherever the same axis qualifies: on a sphere v
 //! follows the meridians away from the poles, on a torus about z it runs
 //! around the tube, so the frames line up with the surface's own directions.
+//!
+//! [`BoundaryDirection::new`] keeps both boundary conditions but interpolates
+//! the interior with a smooth cube-frame field ([`super::smooth`]; the paper
+//! leaves the interpolation open and reports zeroth order as sufficient);
+//! [`BoundaryDirection::zeroth_order`] is the paper's rule as written.
 
-use super::{least_aligned_axis, Frame};
+use super::smooth::{self, FrameGrid, COS_45};
+use super::Frame;
 use crate::geometry::{Geometry, SegmentIndex, SurfaceQuery};
 use glam::DVec3;
 
@@ -25,32 +33,60 @@ use glam::DVec3;
 pub struct BoundaryDirection {
     surface: SurfaceQuery,
     edges: SegmentIndex,
+    smooth: Option<FrameGrid>,
 }
 
-/// cos(45 degrees): the tangent must satisfy |t . u| < this.
-const COS_45: f64 = std::f64::consts::FRAC_1_SQRT_2;
-
 impl BoundaryDirection {
-    /// Builds the rule for a part.
+    /// The boundary-aligned field with a smooth interior (the default).
     pub fn new(geometry: &Geometry) -> Self {
+        let surface = geometry.query();
+        let edges = geometry.segment_index();
+        // Triangle centroids weighted by area, at most about 20 000 of them.
+        let tris = &geometry.surface.triangles;
+        let stride = tris.len().div_ceil(20_000).max(1);
+        let samples: Vec<(DVec3, f64)> = (0..tris.len())
+            .step_by(stride)
+            .map(|t| {
+                let [a, b, c] = geometry.surface.corners(t as u32);
+                ((a + b + c) / 3.0, 0.5 * (b - a).cross(c - a).length())
+            })
+            .collect();
+        let smooth = Some(FrameGrid::build(&surface, &edges, &samples));
+        Self { surface, edges, smooth }
+    }
+
+    /// The paper's zeroth-order rule everywhere.
+    pub fn zeroth_order(geometry: &Geometry) -> Self {
         Self {
             surface: geometry.query(),
             edges: geometry.segment_index(),
+            smooth: None,
         }
+    }
+
+    /// The smoothing grid, if this field has one.
+    pub fn frame_grid(&self) -> Option<&FrameGrid> {
+        self.smooth.as_ref()
     }
 
     /// The frame at `x` (inside the domain or on its surface).
     pub fn at(&self, x: DVec3) -> Frame {
-        let sp = self.surface.closest(x);
-        let u = self.surface.normal(&sp);
-        let hit = self.edges.nearest_where(x, |t| t.dot(u).abs() < COS_45);
-        let v = match hit {
-            Some(h) => u.cross(h.tangent).cross(u),
-            None => [DVec3::Z, DVec3::X, DVec3::Y]
-                .into_iter()
-                .find(|a| a.dot(u).abs() < COS_45)
-                .unwrap_or_else(|| least_aligned_axis(u)),
+        let (literal, n, distance) = smooth::zeroth_order(&self.surface, &self.edges, x);
+        let Some(grid) = &self.smooth else {
+            return literal;
         };
-        Frame::from_uv(u, v)
+        let Some(mut m) = grid.at(x) else {
+            return literal;
+        };
+        let h = grid.spacing();
+        if distance < h {
+            m = smooth::snap_to_normal(&m, n, 1.0 - distance / h);
+            if let Some(hit) = self.edges.nearest_where(x, |t| t.dot(n).abs() < COS_45) {
+                if hit.distance < h {
+                    m = smooth::snap_about(&m, n, hit.tangent, 1.0 - hit.distance / h);
+                }
+            }
+        }
+        smooth::frame_with_u_along(&m, n)
     }
 }

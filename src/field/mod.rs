@@ -8,10 +8,12 @@
 
 mod boundary;
 mod grid;
+mod smooth;
 mod spec;
 
 pub use boundary::BoundaryDirection;
 pub use grid::{FieldGrid, GridNode};
+pub use smooth::FrameGrid;
 pub use spec::{DirectionSpec, SizeSpec, SpecError};
 
 use crate::geometry::Geometry;
@@ -115,7 +117,8 @@ pub enum Direction {
         /// Unit axis direction.
         axis: DVec3,
     },
-    /// The paper's boundary-aligned rule.
+    /// Boundary-aligned (Section 5): smooth interior or the paper's
+    /// zeroth-order rule, as the [`BoundaryDirection`] was built.
     Boundary(Arc<BoundaryDirection>),
 }
 
@@ -218,6 +221,7 @@ impl Field {
     pub fn from_specs(geometry: &Geometry, direction: &DirectionSpec, size: &SizeSpec) -> Field {
         let direction = match *direction {
             DirectionSpec::Boundary => Direction::Boundary(Arc::new(BoundaryDirection::new(geometry))),
+            DirectionSpec::BoundaryNearest => Direction::Boundary(Arc::new(BoundaryDirection::zeroth_order(geometry))),
             DirectionSpec::Global { u, v } => Direction::Global(Frame::from_uv(u, v)),
             DirectionSpec::Cylindrical { point, axis } => Direction::Cylindrical {
                 point,

@@ -1,6 +1,6 @@
 //! User specifications of the field, as given on the command line.
 //!
-//! - direction: `boundary` | `global` | `global:UX,UY,UZ,VX,VY,VZ` |
+//! - direction: `boundary` | `boundary-nearest` | `global` | `global:UX,UY,UZ,VX,VY,VZ` |
 //!   `cylindrical` | `cylindrical:PX,PY,PZ,AX,AY,AZ` (axis point, direction;
 //!   the bare form uses the z axis through the origin).
 //! - size grade: `X0,Y0,Z0=D0;X1,Y1,Z1=D1`: edge length D0 at the first
@@ -13,7 +13,7 @@ use std::str::FromStr;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum SpecError {
-    #[error("unknown directionality '{0}' (expected boundary, global[:UX,UY,UZ,VX,VY,VZ] or cylindrical[:PX,PY,PZ,AX,AY,AZ])")]
+    #[error("unknown directionality '{0}' (expected boundary, boundary-nearest, global[:UX,UY,UZ,VX,VY,VZ] or cylindrical[:PX,PY,PZ,AX,AY,AZ])")]
     UnknownDirection(String),
     #[error("'{text}': expected {expected} comma-separated numbers, found {found}")]
     Count {
@@ -30,8 +30,10 @@ pub enum SpecError {
 /// How the directionality is chosen.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DirectionSpec {
-    /// Section 5's boundary-aligned rule.
+    /// Section 5's boundary conditions with a smooth interior field.
     Boundary,
+    /// Section 5's zeroth-order rule as the paper states it.
+    BoundaryNearest,
     /// A fixed frame (u, v; w = u x v).
     Global { u: DVec3, v: DVec3 },
     /// Aligned with a cylinder's axis.
@@ -81,6 +83,7 @@ impl FromStr for DirectionSpec {
         };
         match (kind.to_ascii_lowercase().as_str(), args) {
             ("boundary", None) => Ok(DirectionSpec::Boundary),
+            ("boundary-nearest", None) => Ok(DirectionSpec::BoundaryNearest),
             ("global", None) => Ok(DirectionSpec::Global { u: DVec3::X, v: DVec3::Y }),
             ("global", Some(a)) => {
                 let n = numbers(a, 6)?;

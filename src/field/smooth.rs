@@ -1,0 +1,497 @@
+//! Smooth boundary-aligned frames: the "appropriate interpolation scheme"
+//! for the interior that paper Section 5 asks for.
+//!
+//! The paper constrains a boundary-aligned field only on the boundary (one
+//! principal vector along the surface normal; on feature edges one along the
+//! edge tangent) and fills the rest by zeroth-order interpolation: the frame
+//! of the closest surface point, turned by the closest suitable edge. Around
+//! a cylindrical boss that gives polar frames in the boss and in a wide band
+//! of the plate under it (v follows the junction circle out to where a box
+//! edge becomes closer), and a polar lattice cannot be regular: every ring
+//! has a different cell count, and the frame jumps by up to 45 degrees at the
+//! medial interface. Measured on the mechanical part: half the interior cells
+//! carry such frames and only 57 % of an ideal polar lattice passes the
+//! 20-degree regularity test.
+//!
+//! This module keeps the boundary constraints and replaces the interior
+//! interpolation by a smooth cube-frame field, the approach of the frame-field
+//! literature (e.g. Huang et al. 2011, boundary-aligned smooth 3D
+//! cross-frame fields), computed on a coarse background grid:
+//!
+//! - nodes within one spacing of the surface, inside or out, keep one axis on
+//!   the closest surface normal and may turn about it (edge tangents are not
+//!   imposed on the grid: measured, fixing the grid nodes next to feature
+//!   edges to the paper's frame drags the junction circle's rotation into
+//!   the plate and costs about one point of regularity);
+//! - every other inside node is free;
+//! - Jacobi iterations replace each movable frame by the average of itself
+//!   and its six neighbours, each first turned to its closest equivalent under
+//!   the 24 rotations of the cube (a cell is a cube: order and sign of the
+//!   axes do not matter), projected back to a rotation and to its constraint;
+//! - coarse to fine: each level starts from the one below it, the coarsest
+//!   from the cube-average of all boundary frames (the part's dominant
+//!   directions). Started from the zeroth-order field instead, the polar
+//!   zones' winding survives as a local minimum (measured: 74 % regular
+//!   instead of 89 % at 2 000 nodes on the mechanical part).
+//!
+//! A query interpolates the eight surrounding nodes the same way (matched to
+//! the nearest one), then turns the frame onto the exact normal and edge
+//! tangent of the closest boundary, fully at the boundary and fading out over
+//! one grid spacing, so the paper's two boundary conditions hold exactly.
+//! Everything is deterministic (fixed order, no shared accumulators).
+
+use super::{least_aligned_axis, Frame};
+use crate::geometry::{Aabb, SegmentIndex, SurfaceQuery};
+use glam::{DMat3, DQuat, DVec3};
+use rayon::prelude::*;
+
+/// cos(45 degrees): the 45-135 degree rule of Section 5.
+pub(super) const COS_45: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
+/// Most nodes of the finest smoothing grid: the frame varies on the scale of
+/// the part's features, not of the cells, so this need not follow d.
+const MAX_NODES: f64 = 120_000.0;
+/// Iteration cap per level.
+const MAX_ITERATIONS: usize = 300;
+/// A level has converged when no frame turned more than this (radians).
+const TOLERANCE: f64 = 0.05 * std::f64::consts::PI / 180.0;
+
+/// The paper's zeroth-order frame at `x` (Section 5, rules 1 and 2), with the
+/// normal used and the distance to the closest surface point.
+pub(super) fn zeroth_order(surface: &SurfaceQuery, edges: &SegmentIndex, x: DVec3) -> (Frame, DVec3, f64) {
+    let sp = surface.closest(x);
+    let u = surface.normal(&sp);
+    let hit = edges.nearest_where(x, |t| t.dot(u).abs() < COS_45);
+    let v = match hit {
+        Some(h) => u.cross(h.tangent).cross(u),
+        None => [DVec3::Z, DVec3::X, DVec3::Y]
+            .into_iter()
+            .find(|a| a.dot(u).abs() < COS_45)
+            .unwrap_or_else(|| least_aligned_axis(u)),
+    };
+    (Frame::from_uv(u, v), u, sp.distance)
+}
+
+/// What a grid node's frame may do while smoothing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Constraint {
+    /// Outside the domain and away from the surface: not part of the field.
+    Inactive,
+    /// Near the surface: one axis on this normal.
+    Normal(DVec3),
+    /// Inside: anything.
+    Free,
+}
+
+/// A smoothed frame field on a regular grid.
+#[derive(Clone, Debug)]
+pub struct FrameGrid {
+    origin: DVec3,
+    spacing: f64,
+    dims: [usize; 3],
+    active: Vec<bool>,
+    frames: Vec<DMat3>,
+    /// Jacobi iterations run, per level, coarsest first.
+    pub iterations: Vec<usize>,
+}
+
+impl FrameGrid {
+    /// Builds the smoothed field for a surface and its feature edges.
+    ///
+    /// `samples` are surface points with weights (e.g. triangle centroids
+    /// and areas): the cube-average of their boundary frames is the start of
+    /// the coarsest level, so the interior begins aligned with the part's
+    /// dominant directions rather than with the zeroth-order polar zones
+    /// (whose winding would otherwise survive the smoothing as a local
+    /// minimum).
+    pub fn build(surface: &SurfaceQuery, edges: &SegmentIndex, samples: &[(DVec3, f64)]) -> FrameGrid {
+        let dominant = dominant_frame(surface, edges, samples);
+        let bbox = surface.bbox();
+        let ext = bbox.extent().max(DVec3::splat(1e-9 * bbox.diagonal().max(1e-300)));
+        let fine = (ext.x * ext.y * ext.z / MAX_NODES).cbrt().max(bbox.diagonal() / 400.0);
+        // Levels: the finest at `fine`, each coarser one twice the spacing,
+        // down to about 8 nodes on the longest side.
+        let mut spacings = vec![fine];
+        while ext.max_element() / spacings[spacings.len() - 1] > 16.0 {
+            let h = spacings[spacings.len() - 1] * 2.0;
+            spacings.push(h);
+        }
+        let mut previous: Option<FrameGrid> = None;
+        let mut iterations = Vec::new();
+        for &h in spacings.iter().rev() {
+            let mut level = Level::new(surface, edges, bbox, h, previous.as_ref(), &dominant);
+            iterations.push(level.smooth());
+            previous = Some(level.into_grid(iterations.clone()));
+        }
+        previous.expect("at least one level")
+    }
+
+    fn node(&self, x: usize, y: usize, z: usize) -> usize {
+        x + self.dims[0] * (y + self.dims[1] * z)
+    }
+
+    /// The grid spacing of the finest level.
+    pub fn spacing(&self) -> f64 {
+        self.spacing
+    }
+
+    /// The interpolated frame at `p` (matched to the nearest active node),
+    /// or `None` where no surrounding node is active.
+    pub fn at(&self, p: DVec3) -> Option<DMat3> {
+        let max = DVec3::new(
+            (self.dims[0] - 1) as f64,
+            (self.dims[1] - 1) as f64,
+            (self.dims[2] - 1) as f64,
+        );
+        let c = ((p - self.origin) / self.spacing).clamp(DVec3::ZERO, max);
+        let base = c.floor().min((max - DVec3::ONE).max(DVec3::ZERO));
+        let f = c - base;
+        let (x0, y0, z0) = (base.x as usize, base.y as usize, base.z as usize);
+        let mut corners = [(0usize, 0.0f64); 8];
+        for (k, slot) in corners.iter_mut().enumerate() {
+            let (dx, dy, dz) = (k & 1, (k >> 1) & 1, (k >> 2) & 1);
+            let xi = (x0 + dx).min(self.dims[0] - 1);
+            let yi = (y0 + dy).min(self.dims[1] - 1);
+            let zi = (z0 + dz).min(self.dims[2] - 1);
+            let wx = if dx == 1 { f.x } else { 1.0 - f.x };
+            let wy = if dy == 1 { f.y } else { 1.0 - f.y };
+            let wz = if dz == 1 { f.z } else { 1.0 - f.z };
+            *slot = (self.node(xi, yi, zi), wx * wy * wz);
+        }
+        let reference = corners
+            .iter()
+            .filter(|(i, _)| self.active[*i])
+            .fold(None, |best: Option<(usize, f64)>, &(i, w)| match best {
+                Some((_, bw)) if bw >= w => best,
+                _ => Some((i, w)),
+            })?
+            .0;
+        let r = self.frames[reference];
+        let mut sum = DMat3::ZERO;
+        for &(i, w) in &corners {
+            if self.active[i] && w > 0.0 {
+                sum += align(&r, &self.frames[i]) * w;
+            }
+        }
+        Some(project(&sum, &r))
+    }
+}
+
+/// One level being smoothed.
+struct Level {
+    origin: DVec3,
+    spacing: f64,
+    dims: [usize; 3],
+    constraint: Vec<Constraint>,
+    frames: Vec<DMat3>,
+}
+
+impl Level {
+    fn new(
+        surface: &SurfaceQuery,
+        edges: &SegmentIndex,
+        bbox: Aabb,
+        h: f64,
+        coarser: Option<&FrameGrid>,
+        dominant: &DMat3,
+    ) -> Level {
+        let bounds = bbox.expanded(h);
+        let ext = bounds.extent();
+        let dims = [
+            (ext.x / h).ceil() as usize + 1,
+            (ext.y / h).ceil() as usize + 1,
+            (ext.z / h).ceil() as usize + 1,
+        ];
+        let origin = bounds.min;
+        let total = dims[0] * dims[1] * dims[2];
+        let (constraint, frames): (Vec<Constraint>, Vec<DMat3>) = (0..total)
+            .into_par_iter()
+            .map(|i| {
+                let x = i % dims[0];
+                let y = (i / dims[0]) % dims[1];
+                let z = i / (dims[0] * dims[1]);
+                let p = origin + DVec3::new(x as f64, y as f64, z as f64) * h;
+                let (frame, normal, distance) = zeroth_order(surface, edges, p);
+                let inside = surface.is_inside(p);
+                let c = if distance <= h {
+                    Constraint::Normal(normal)
+                } else if inside {
+                    Constraint::Free
+                } else {
+                    Constraint::Inactive
+                };
+                let start = match (c, coarser) {
+                    (Constraint::Inactive, _) => frame.rotation(),
+                    (_, Some(g)) => g.at(p).unwrap_or(*dominant),
+                    (_, None) => *dominant,
+                };
+                let start = match c {
+                    Constraint::Normal(n) => snap_to_normal(&start, n, 1.0),
+                    _ => start,
+                };
+                (c, start)
+            })
+            .unzip();
+        Level {
+            origin,
+            spacing: h,
+            dims,
+            constraint,
+            frames,
+        }
+    }
+
+    /// Jacobi iterations to convergence or the cap; returns the count.
+    fn smooth(&mut self) -> usize {
+        let dims = self.dims;
+        let total = self.frames.len();
+        let strides = [1isize, dims[0] as isize, (dims[0] * dims[1]) as isize];
+        for it in 0..MAX_ITERATIONS {
+            let frames = &self.frames;
+            let constraint = &self.constraint;
+            let updated: Vec<(DMat3, f64)> = (0..total)
+                .into_par_iter()
+                .map(|i| {
+                    let r = frames[i];
+                    let c = constraint[i];
+                    if c == Constraint::Inactive {
+                        return (r, 0.0);
+                    }
+                    let coords = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
+                    let mut sum = r;
+                    for axis in 0..3 {
+                        for dir in [-1isize, 1] {
+                            let c2 = coords[axis] as isize + dir;
+                            if c2 < 0 || c2 >= dims[axis] as isize {
+                                continue;
+                            }
+                            let j = (i as isize + dir * strides[axis]) as usize;
+                            if constraint[j] != Constraint::Inactive {
+                                sum += align(&r, &frames[j]);
+                            }
+                        }
+                    }
+                    let mut next = project(&sum, &r);
+                    if let Constraint::Normal(n) = c {
+                        next = snap_to_normal(&next, n, 1.0);
+                    }
+                    let turn = rotation_angle(&r, &next);
+                    (next, turn)
+                })
+                .collect();
+            let mut worst = 0.0f64;
+            for (slot, (m, turn)) in self.frames.iter_mut().zip(updated) {
+                *slot = m;
+                worst = worst.max(turn);
+            }
+            if worst < TOLERANCE {
+                return it + 1;
+            }
+        }
+        MAX_ITERATIONS
+    }
+
+    fn into_grid(self, iterations: Vec<usize>) -> FrameGrid {
+        FrameGrid {
+            origin: self.origin,
+            spacing: self.spacing,
+            dims: self.dims,
+            active: self.constraint.iter().map(|c| *c != Constraint::Inactive).collect(),
+            frames: self.frames,
+            iterations,
+        }
+    }
+}
+
+/// The weighted cube-average of the boundary frames at `samples`: start
+/// from the heaviest sample's frame, then repeatedly average the samples'
+/// frames matched to the current estimate (sequential sums: deterministic).
+fn dominant_frame(surface: &SurfaceQuery, edges: &SegmentIndex, samples: &[(DVec3, f64)]) -> DMat3 {
+    let frames: Vec<(DMat3, f64)> = samples
+        .par_iter()
+        .map(|&(p, w)| (zeroth_order(surface, edges, p).0.rotation(), w))
+        .collect();
+    let Some(start) = frames.iter().fold(None, |best: Option<&(DMat3, f64)>, f| match best {
+        Some(b) if b.1 >= f.1 => best,
+        _ => Some(f),
+    }) else {
+        return DMat3::IDENTITY;
+    };
+    let mut r = start.0;
+    for _ in 0..20 {
+        let mut sum = DMat3::ZERO;
+        for (f, w) in &frames {
+            sum += align(&r, f) * *w;
+        }
+        let next = project(&sum, &r);
+        let done = rotation_angle(&r, &next) < 1e-9;
+        r = next;
+        if done {
+            break;
+        }
+    }
+    r
+}
+
+/// `q` turned to the closest of its 24 cube-equivalent rotations to `r`:
+/// q P with P a signed permutation of determinant +1 maximising
+/// trace(r^T q P), found by trying the six permutations.
+pub(super) fn align(r: &DMat3, q: &DMat3) -> DMat3 {
+    let rc = [r.x_axis, r.y_axis, r.z_axis];
+    let qc = [q.x_axis, q.y_axis, q.z_axis];
+    let mut c = [[0.0f64; 3]; 3];
+    for (i, a) in rc.iter().enumerate() {
+        for (j, b) in qc.iter().enumerate() {
+            c[i][j] = a.dot(*b);
+        }
+    }
+    const PERMS: [([usize; 3], f64); 6] = [
+        ([0, 1, 2], 1.0),
+        ([1, 2, 0], 1.0),
+        ([2, 0, 1], 1.0),
+        ([0, 2, 1], -1.0),
+        ([2, 1, 0], -1.0),
+        ([1, 0, 2], -1.0),
+    ];
+    let mut best = (f64::NEG_INFINITY, [0usize; 3], [1.0f64; 3]);
+    for (perm, parity) in PERMS {
+        let mut signs = [1.0f64; 3];
+        let mut score = 0.0;
+        let mut product = parity;
+        for i in 0..3 {
+            let v = c[i][perm[i]];
+            signs[i] = if v < 0.0 { -1.0 } else { 1.0 };
+            score += v.abs();
+            product *= signs[i];
+        }
+        if product < 0.0 {
+            // Improper: flip the weakest axis.
+            let weakest = (0..3)
+                .min_by(|&a, &b| c[a][perm[a]].abs().total_cmp(&c[b][perm[b]].abs()))
+                .unwrap_or(0);
+            signs[weakest] = -signs[weakest];
+            score -= 2.0 * c[weakest][perm[weakest]].abs();
+        }
+        if score > best.0 {
+            best = (score, perm, signs);
+        }
+    }
+    let (_, perm, signs) = best;
+    DMat3::from_cols(qc[perm[0]] * signs[0], qc[perm[1]] * signs[1], qc[perm[2]] * signs[2])
+}
+
+/// The rotation closest to a weighted sum of aligned rotations (polar
+/// decomposition by Newton iteration); `fallback` where the sum is
+/// degenerate (frames cancelling at a singularity).
+pub(super) fn project(sum: &DMat3, fallback: &DMat3) -> DMat3 {
+    let det = sum.determinant();
+    let scale = (sum.x_axis.length_squared() + sum.y_axis.length_squared() + sum.z_axis.length_squared()) / 3.0;
+    if det.is_nan() || det <= 1e-6 * scale.powf(1.5) {
+        return *fallback;
+    }
+    let mut x = *sum;
+    for _ in 0..30 {
+        let next = (x + x.inverse().transpose()) * 0.5;
+        let change = (next - x).x_axis.length() + (next - x).y_axis.length() + (next - x).z_axis.length();
+        x = next;
+        if change < 1e-13 {
+            break;
+        }
+    }
+    x
+}
+
+/// `m` turned (by `amount` of the smallest rotation) so that its axis most
+/// aligned with `n` lies on `n`.
+pub(super) fn snap_to_normal(m: &DMat3, n: DVec3, amount: f64) -> DMat3 {
+    let cols = [m.x_axis, m.y_axis, m.z_axis];
+    let k = (0..3)
+        .max_by(|&a, &b| cols[a].dot(n).abs().total_cmp(&cols[b].dot(n).abs()))
+        .unwrap_or(0);
+    let from = cols[k] * cols[k].dot(n).signum();
+    let q = DQuat::IDENTITY.slerp(DQuat::from_rotation_arc(from, n), amount.clamp(0.0, 1.0));
+    DMat3::from_quat(q) * *m
+}
+
+/// `m` turned about `n` (one of its axes) so that its in-plane axis most
+/// aligned with the tangent `t` lies on `t` projected, by `amount`.
+pub(super) fn snap_about(m: &DMat3, n: DVec3, t: DVec3, amount: f64) -> DMat3 {
+    let t = t - n * n.dot(t);
+    if t.length_squared() < 1e-20 {
+        return *m;
+    }
+    let t = t.normalize();
+    let cols = [m.x_axis, m.y_axis, m.z_axis];
+    let k = (0..3)
+        .filter(|&a| cols[a].dot(n).abs() < COS_45)
+        .max_by(|&a, &b| cols[a].dot(t).abs().total_cmp(&cols[b].dot(t).abs()));
+    let Some(k) = k else { return *m };
+    let a = cols[k] - n * n.dot(cols[k]);
+    if a.length_squared() < 1e-20 {
+        return *m;
+    }
+    let from = a.normalize() * cols[k].dot(t).signum();
+    let q = DQuat::IDENTITY.slerp(DQuat::from_rotation_arc(from, t), amount.clamp(0.0, 1.0));
+    DMat3::from_quat(q) * *m
+}
+
+/// Angle of the rotation taking `a` to `b` (radians).
+fn rotation_angle(a: &DMat3, b: &DMat3) -> f64 {
+    let r = a.transpose() * *b;
+    let tr = r.x_axis.x + r.y_axis.y + r.z_axis.z;
+    ((tr - 1.0) * 0.5).clamp(-1.0, 1.0).acos()
+}
+
+/// A frame whose u is the column of `m` most aligned with `n` (signed to
+/// match it), v and w the other two in right-handed order.
+pub(super) fn frame_with_u_along(m: &DMat3, n: DVec3) -> Frame {
+    let cols = [m.x_axis, m.y_axis, m.z_axis];
+    let k = (0..3)
+        .max_by(|&a, &b| cols[a].dot(n).abs().total_cmp(&cols[b].dot(n).abs()))
+        .unwrap_or(0);
+    let s = if cols[k].dot(n) < 0.0 { -1.0 } else { 1.0 };
+    let u = cols[k] * s;
+    let v = cols[(k + 1) % 3] * s;
+    Frame::from_uv(u, v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rot(axis: DVec3, deg: f64) -> DMat3 {
+        DMat3::from_quat(DQuat::from_axis_angle(axis.normalize(), deg.to_radians()))
+    }
+
+    #[test]
+    fn align_finds_the_cube_equivalent() {
+        let r = rot(DVec3::new(1.0, 2.0, 3.0), 17.0);
+        // q = r times a cube symmetry, slightly perturbed.
+        let sym = DMat3::from_cols(DVec3::Y, -DVec3::X, DVec3::Z) * DMat3::from_cols(DVec3::X, DVec3::Z, -DVec3::Y);
+        let q = rot(DVec3::Z, 3.0) * r * sym;
+        let a = align(&r, &q);
+        assert!(rotation_angle(&r, &a) < 3.0001f64.to_radians());
+        assert!((a.determinant() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn projection_of_equal_frames_is_that_frame() {
+        let r = rot(DVec3::new(-1.0, 0.5, 2.0), 33.0);
+        let p = project(&(r * 7.0), &DMat3::IDENTITY);
+        assert!(rotation_angle(&r, &p) < 1e-9);
+    }
+
+    #[test]
+    fn snapping_puts_an_axis_on_the_normal_and_tangent() {
+        let m = rot(DVec3::new(1.0, 1.0, 0.3), 20.0);
+        let n = DVec3::new(0.1, 0.2, 1.0).normalize();
+        let s = snap_to_normal(&m, n, 1.0);
+        let best = [s.x_axis, s.y_axis, s.z_axis].iter().map(|c| c.dot(n).abs()).fold(0.0, f64::max);
+        assert!((best - 1.0).abs() < 1e-12);
+        let t = n.cross(DVec3::X).normalize();
+        let s2 = snap_about(&s, n, t, 1.0);
+        let best_t = [s2.x_axis, s2.y_axis, s2.z_axis].iter().map(|c| c.dot(t).abs()).fold(0.0, f64::max);
+        let best_n = [s2.x_axis, s2.y_axis, s2.z_axis].iter().map(|c| c.dot(n).abs()).fold(0.0, f64::max);
+        assert!((best_t - 1.0).abs() < 1e-12 && (best_n - 1.0).abs() < 1e-12);
+    }
+}
