@@ -13,3 +13,4 @@ pub mod gpu;
 pub mod io;
 pub mod packing;
 pub mod pipeline;
+pub mod tetmesh;

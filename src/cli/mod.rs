@@ -9,6 +9,7 @@ use hexpack::geometry::{shapes, write_stl_binary, FeatureOptions, Geometry, Geom
 use hexpack::packing::metrics::PackingMetrics;
 use hexpack::packing::{pack, ForceModel, PackOptions, Packing, Progress};
 use hexpack::pipeline::Stage;
+use hexpack::tetmesh::{tetrahedralize, validate, MeshNodes, TetMesh, TetOptions};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -39,6 +40,16 @@ enum Command {
         /// Output mesh file (format from the extension).
         #[arg(short, long)]
         output: PathBuf,
+        /// Stop after the tetrahedral mesh (paper Section 7) and write it
+        /// (.vtu).
+        #[arg(long)]
+        tets_only: bool,
+        /// Skip the local transformations (flips) of the tet mesh.
+        #[arg(long)]
+        no_flips: bool,
+        /// Write the mesh figures (validity, radius ratios, stall recoveries) as JSON.
+        #[arg(long)]
+        report: Option<PathBuf>,
         #[command(flatten)]
         field: FieldArgs,
         #[command(flatten)]
@@ -74,6 +85,9 @@ enum Command {
         /// Write the packed cells as .vtu to this path.
         #[arg(long)]
         cells: Option<PathBuf>,
+        /// Write the tet mesh as .vtu to this path.
+        #[arg(long)]
+        tets: Option<PathBuf>,
         #[command(flatten)]
         field: FieldArgs,
     },
@@ -176,16 +190,45 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         Command::Mesh {
             input,
             output,
+            tets_only,
+            no_flips,
+            report,
             field,
             geometry,
         } => {
+            let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+            if tets_only && ext != "vtu" {
+                bail!("--tets-only writes VTK .vtu; {} has another extension", output.display());
+            }
             let (g, field) = load_with_field(&input, &geometry, &field)?;
-            let _packing = run_packing(&g, &field, &PackOptions::default())?;
-            let missing = Stage::first_missing().expect("a stage is missing in this build");
-            bail!(
-                "the {missing} stage is not implemented in this build yet; {} was not written",
-                output.display()
-            )
+            let packing = run_packing(&g, &field, &PackOptions::default())?;
+            let opts = TetOptions {
+                flips: !no_flips,
+                ..TetOptions::default()
+            };
+            let mesh = run_tetmesh(&g, &packing, &opts)?;
+            if !tets_only {
+                let missing = Stage::first_missing().expect("a stage is missing in this build");
+                bail!(
+                    "the {missing} stage is not implemented in this build yet (use --tets-only for the tet mesh); {} was not written",
+                    output.display()
+                );
+            }
+            hexpack::io::write_atomic(&output, |w| hexpack::io::vtu::write_tets(&mesh, true, w))?;
+            println!("wrote {} tets to {}", mesh.tets.len(), output.display());
+            if let Some(path) = report {
+                let json = serde_json::json!({
+                    "nodes": mesh.nodes.len(),
+                    "tets": mesh.tets.len(),
+                    "boundary_triangles": mesh.boundary.len(),
+                    "validation": validate(&mesh),
+                    "radius_ratio": mesh.radius_ratios(),
+                    "boundary_min_angle": mesh.boundary_angles(),
+                    "stats": mesh.stats,
+                });
+                hexpack::io::write_atomic(&path, |w| serde_json::to_writer_pretty(w, &json).map_err(Into::into))?;
+            }
+            Ok(ExitCode::SUCCESS)
         }
         Command::Pack {
             input,
@@ -220,7 +263,12 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Demo { export_stl, cells, field } => {
+        Command::Demo {
+            export_stl,
+            cells,
+            tets,
+            field,
+        } => {
             let specs = field.specs()?;
             let part = shapes::MechanicalPart::default();
             let t0 = Instant::now();
@@ -244,6 +292,11 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             if let Some(path) = &cells {
                 hexpack::io::write_atomic(path, |w| hexpack::io::vtu::write_cells(&packing.cells, w))?;
                 println!("wrote {} packed cells to {}", packing.cells.len(), path.display());
+            }
+            let mesh = run_tetmesh(&g, &packing, &TetOptions::default())?;
+            if let Some(path) = &tets {
+                hexpack::io::write_atomic(path, |w| hexpack::io::vtu::write_tets(&mesh, true, w))?;
+                println!("wrote {} tets to {}", mesh.tets.len(), path.display());
             }
             println!("stages in this build:");
             for s in Stage::ALL {
@@ -337,6 +390,53 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packin
         m.interior_outside
     );
     Ok(packing)
+}
+
+/// Runs the tetrahedral mesh stage and prints what it did.
+fn run_tetmesh(g: &Geometry, packing: &Packing, opts: &TetOptions) -> Result<TetMesh> {
+    let t0 = Instant::now();
+    let nodes = MeshNodes::from_packing(packing);
+    eprintln!("tet mesh: {} nodes ...", nodes.x.len());
+    let mesh = tetrahedralize(g, &nodes, opts)?;
+    let s = &mesh.stats;
+    let angles = mesh.boundary_angles();
+    println!(
+        "tet mesh: boundary {} triangles (smallest angle {:.1} deg, mean smallest {:.1} deg, {} waited for a wider search)  [{:.2} s]",
+        mesh.boundary.len(),
+        angles.min,
+        angles.mean,
+        s.surface_relaxed,
+        s.seconds_surface
+    );
+    println!(
+        "tet mesh: front {} tets, {} postponed, {} by wider search, {} inserted nodes  [{:.2} s]",
+        s.front_tets,
+        s.postponed,
+        s.relaxed,
+        s.inserted_nodes,
+        s.seconds_front
+    );
+    println!(
+        "tet mesh: flips 2-3 {}, 3-2 {}, 4-4 {}, edge removal (5-7) {}  [{:.2} s]",
+        s.flips_23, s.flips_32, s.flips_44, s.edge_removals, s.seconds_flips
+    );
+    let v = validate(&mesh);
+    let h = mesh.radius_ratios();
+    println!(
+        "tet mesh: {} nodes, {} tets, valid ({} interior faces, volume {:.6}, enclosed {:.6}, error {:.1e}), radius ratio > 7: {:.2} %, max {:.1}  [{:.2} s]",
+        mesh.nodes.len(),
+        mesh.tets.len(),
+        v.interior_faces,
+        v.volume,
+        v.enclosed,
+        v.volume_error,
+        100.0 * h.fraction_above_7(),
+        h.max,
+        t0.elapsed().as_secs_f64()
+    );
+    println!("radius ratio (circumradius / inradius; 3 = regular):");
+    print!("{}", h.render());
+    Ok(mesh)
 }
 
 /// Parses the field options, loads and validates the part, and builds its

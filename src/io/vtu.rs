@@ -1,4 +1,4 @@
-//! VTK XML unstructured grid (.vtu) output of packed cells, for ParaView:
+//! VTK XML unstructured grid (.vtu) output for ParaView. Packed cells:
 //! one vertex cell per packed cell, with point data `kind` (0 corner, 1 edge,
 //! 2 face, 3 interior), `size` (d) and the frame vectors `u`, `v`, `w`.
 
@@ -58,5 +58,89 @@ pub fn write_cells(cells: &[Cell], out: &mut impl Write) -> io::Result<()> {
         writeln!(out, "</DataArray>")?;
     }
     writeln!(out, "</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>")?;
+    Ok(())
+}
+
+/// Writes a tet mesh as an ASCII .vtu document: VTK_TETRA cells (type 10,
+/// corners ordered so VTK's volume is positive), cell data `radius_ratio`,
+/// point data `place` (0 corner, 1 curve, 2 face, 3 interior, 4 inserted),
+/// and the boundary triangles as VTK_TRIANGLE cells (type 5) when
+/// `with_boundary` (cell data `patch`: -1 on tets).
+pub fn write_tets(mesh: &crate::tetmesh::TetMesh, with_boundary: bool, out: &mut impl Write) -> io::Result<()> {
+    use crate::tetmesh::{radius_ratio, NodePlace};
+    let n = mesh.nodes.len();
+    let nb = if with_boundary { mesh.boundary.len() } else { 0 };
+    let nc = mesh.tets.len() + nb;
+    writeln!(out, r#"<?xml version="1.0"?>"#)?;
+    writeln!(out, r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">"#)?;
+    writeln!(out, "<UnstructuredGrid>")?;
+    writeln!(out, r#"<Piece NumberOfPoints="{n}" NumberOfCells="{nc}">"#)?;
+    writeln!(out, "<Points>")?;
+    writeln!(out, r#"<DataArray type="Float64" NumberOfComponents="3" format="ascii">"#)?;
+    for p in &mesh.nodes {
+        writeln!(out, "{} {} {}", p.x, p.y, p.z)?;
+    }
+    writeln!(out, "</DataArray>\n</Points>\n<Cells>")?;
+    writeln!(out, r#"<DataArray type="Int64" Name="connectivity" format="ascii">"#)?;
+    for t in &mesh.tets {
+        // Ours: orient3d(t0, t1, t2, t3) > 0, i.e. t3 below t0 t1 t2; VTK
+        // wants t3 on the side the right-hand normal of t0 t1 t2 points to.
+        writeln!(out, "{} {} {} {}", t[0], t[2], t[1], t[3])?;
+    }
+    for b in mesh.boundary.iter().take(nb) {
+        writeln!(out, "{} {} {}", b.nodes[0], b.nodes[1], b.nodes[2])?;
+    }
+    writeln!(out, "</DataArray>")?;
+    writeln!(out, r#"<DataArray type="Int64" Name="offsets" format="ascii">"#)?;
+    let mut off = 0usize;
+    for _ in &mesh.tets {
+        off += 4;
+        writeln!(out, "{off}")?;
+    }
+    for _ in 0..nb {
+        off += 3;
+        writeln!(out, "{off}")?;
+    }
+    writeln!(out, "</DataArray>")?;
+    writeln!(out, r#"<DataArray type="UInt8" Name="types" format="ascii">"#)?;
+    for _ in &mesh.tets {
+        writeln!(out, "10")?;
+    }
+    for _ in 0..nb {
+        writeln!(out, "5")?;
+    }
+    writeln!(out, "</DataArray>\n</Cells>")?;
+    writeln!(out, r#"<CellData Scalars="radius_ratio">"#)?;
+    writeln!(out, r#"<DataArray type="Float64" Name="radius_ratio" format="ascii">"#)?;
+    for t in &mesh.tets {
+        let r = radius_ratio(t.map(|i| mesh.nodes[i as usize]));
+        writeln!(out, "{}", if r.is_finite() { r } else { 1e300 })?;
+    }
+    for _ in 0..nb {
+        writeln!(out, "0")?;
+    }
+    writeln!(out, "</DataArray>")?;
+    writeln!(out, r#"<DataArray type="Int32" Name="patch" format="ascii">"#)?;
+    for _ in &mesh.tets {
+        writeln!(out, "-1")?;
+    }
+    for b in mesh.boundary.iter().take(nb) {
+        writeln!(out, "{}", b.patch)?;
+    }
+    writeln!(out, "</DataArray>\n</CellData>")?;
+    writeln!(out, r#"<PointData Scalars="place">"#)?;
+    writeln!(out, r#"<DataArray type="UInt8" Name="place" format="ascii">"#)?;
+    let packed = mesh.nodes.len() - mesh.stats.inserted_nodes;
+    for (i, p) in mesh.place.iter().enumerate() {
+        let k = match p {
+            NodePlace::Corner(_) => 0,
+            NodePlace::Curve(_) => 1,
+            NodePlace::Face(_) => 2,
+            NodePlace::Interior if i >= packed => 4,
+            NodePlace::Interior => 3,
+        };
+        writeln!(out, "{k}")?;
+    }
+    writeln!(out, "</DataArray>\n</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>")?;
     Ok(())
 }

@@ -1,0 +1,170 @@
+//! Tetrahedral mesh stage benchmarks (paper Section 7).
+//!
+//! `cargo bench --bench tetmesh -- suite [NODES,...]`: the validity suite on
+//! the built-in parts (mechanical part, L-bracket, box, sphere, torus,
+//! plate with a through-hole) at three sizes and two directionalities, one
+//! table row per case.
+//!
+//! `cargo bench --bench tetmesh -- scale [NODES,...]`: tets per second of
+//! the mesher alone on a jittered lattice in a box (nodes generated, not
+//! packed, so the 1M case does not wait on the packing), with the growth
+//! exponent between sizes.
+
+use glam::DVec3;
+use hexpack::field::{DirectionSpec, Field, SizeSpec};
+use hexpack::geometry::{shapes, Geometry, GeometryOptions};
+use hexpack::packing::{pack, PackOptions};
+use hexpack::tetmesh::{tetrahedralize, validate, MeshNodes, NodePlace, TetOptions};
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let mode = args.first().map(String::as_str).unwrap_or("suite");
+    let sizes: Option<Vec<u32>> = args.get(1).map(|s| s.split(',').map(|v| v.parse().expect("node count")).collect());
+    match mode {
+        "suite" => suite(&sizes.unwrap_or_else(|| vec![1000, 4000, 16000])),
+        "scale" => scale(&sizes.unwrap_or_else(|| vec![10_000, 100_000, 1_000_000])),
+        other => panic!("unknown mode {other}: suite | scale"),
+    }
+}
+
+fn suite(sizes: &[u32]) {
+    let parts = [
+        ("mechanical part", shapes::MechanicalPart::default().soup()),
+        ("L-bracket", shapes::l_bracket()),
+        ("box", shapes::cuboid(DVec3::ZERO, DVec3::new(5.0, 3.0, 2.0))),
+        ("sphere", shapes::sphere(DVec3::ZERO, 3.0, 4)),
+        ("torus", shapes::torus(4.0, 1.5, 96, 48)),
+        ("plate with hole", shapes::plate_with_hole(5.0, 2.0, 2.0, 64)),
+    ];
+    println!("| part | direction | nodes asked | nodes | tets | valid | volume error | ratio > 7 | max ratio | postponed | wider search | inserted | flips 3-2 / 4-4 / 5-7 | front s | total s |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let (mut cases, mut valid) = (0, 0);
+    for (name, soup) in &parts {
+        let g = Geometry::from_soup(soup, &GeometryOptions::default()).expect("built-in part");
+        for (dname, dir) in [("boundary", DirectionSpec::Boundary), ("global", DirectionSpec::Global { u: DVec3::X, v: DVec3::Y })] {
+            for &n in sizes {
+                cases += 1;
+                let field = Field::from_specs(&g, &dir, &SizeSpec::Auto { nodes: n });
+                let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).expect("packing");
+                let nodes = MeshNodes::from_packing(&p);
+                let t = Instant::now();
+                match tetrahedralize(&g, &nodes, &TetOptions::default()) {
+                    Ok(m) => {
+                        let secs = t.elapsed().as_secs_f64();
+                        let v = validate(&m);
+                        valid += v.ok() as usize;
+                        let h = m.radius_ratios();
+                        let s = &m.stats;
+                        println!(
+                            "| {name} | {dname} | {n} | {} | {} | {} | {:.1e} | {:.2} % | {:.0} | {} | {} | {} | {} / {} / {} | {:.2} | {:.2} |",
+                            m.nodes.len(),
+                            m.tets.len(),
+                            if v.ok() { "yes" } else { "NO" },
+                            v.volume_error,
+                            100.0 * h.fraction_above_7(),
+                            h.max,
+                            s.postponed,
+                            s.relaxed,
+                            s.inserted_nodes,
+                            s.flips_32,
+                            s.flips_44,
+                            s.edge_removals,
+                            s.seconds_front,
+                            secs
+                        );
+                    }
+                    Err(e) => println!("| {name} | {dname} | {n} | {} | - | ERROR: {e} |", nodes.x.len()),
+                }
+            }
+        }
+    }
+    println!("\n{valid} of {cases} cases valid");
+}
+
+/// A jittered lattice of about `target` nodes in a box, with the boundary
+/// nodes placed on the box's corners, edges and faces.
+fn lattice_box(target: u32) -> (Geometry, MeshNodes) {
+    let k = (target as f64).cbrt().round().max(3.0) as i64; // nodes per side
+    let l = (k - 1) as f64;
+    let g = Geometry::from_soup(&shapes::cuboid(DVec3::ZERO, DVec3::splat(l)), &GeometryOptions::default()).expect("box");
+    let q = g.query();
+    let mut rng = 0x9E3779B97F4A7C15u64;
+    let mut jitter = || {
+        rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.2
+    };
+    let mut nodes = MeshNodes::default();
+    for z in 0..k {
+        for y in 0..k {
+            for x in 0..k {
+                let c = [x, y, z];
+                let on: Vec<bool> = c.iter().map(|&v| v == 0 || v == k - 1).collect();
+                let mut p = DVec3::new(x as f64, y as f64, z as f64);
+                for (axis, &b) in on.iter().enumerate() {
+                    if !b {
+                        p[axis] += jitter();
+                    }
+                }
+                let place = match on.iter().filter(|&&b| b).count() {
+                    3 => {
+                        let v = g.surface.vertices.iter().position(|w| w.distance(p) < 1e-9).expect("box corner") as u32;
+                        NodePlace::Corner(v)
+                    }
+                    2 => {
+                        let c = g
+                            .features
+                            .curves
+                            .iter()
+                            .position(|cv| {
+                                let a = g.surface.vertices[cv.vertices[0] as usize];
+                                let b = g.surface.vertices[*cv.vertices.last().unwrap() as usize];
+                                let t = ((p - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+                                (a + (b - a) * t).distance(p) < 1e-9
+                            })
+                            .expect("box edge") as u32;
+                        NodePlace::Curve(c)
+                    }
+                    1 => NodePlace::Face(q.patch(&q.closest(p))),
+                    _ => NodePlace::Interior,
+                };
+                nodes.x.push(p);
+                nodes.size.push(1.0);
+                nodes.place.push(place);
+            }
+        }
+    }
+    (g, nodes)
+}
+
+fn scale(sizes: &[u32]) {
+    println!("tet mesher on a jittered lattice in a box (jitter +-0.1 d), {} threads", rayon::current_num_threads());
+    let mut prev: Option<(f64, f64)> = None;
+    for &n in sizes {
+        let (g, nodes) = lattice_box(n);
+        let t = Instant::now();
+        let m = tetrahedralize(&g, &nodes, &TetOptions::default()).expect("tet mesh");
+        let secs = t.elapsed().as_secs_f64();
+        let v = validate(&m);
+        let nn = nodes.x.len() as f64;
+        println!(
+            "{:>9} nodes: {:>9} tets in {:>8.2} s = {:.3e} tets/s (surface {:.2} s, front {:.2} s, flips {:.2} s), valid {}, ratio > 7 {:.2} %, inserted {}",
+            nodes.x.len(),
+            m.tets.len(),
+            secs,
+            m.tets.len() as f64 / secs,
+            m.stats.seconds_surface,
+            m.stats.seconds_front,
+            m.stats.seconds_flips,
+            v.ok(),
+            100.0 * m.radius_ratios().fraction_above_7(),
+            m.stats.inserted_nodes
+        );
+        if let Some((pn, pt)) = prev {
+            let e = (secs / pt).ln() / (nn / pn).ln();
+            let nlogn = ((nn * nn.ln()) / (pn * pn.ln())).ln() / (nn / pn).ln();
+            println!("growth {pn:.0} -> {nn:.0}: time ~ n^{e:.3} (n log n would be n^{nlogn:.3})");
+        }
+        prev = Some((nn, secs));
+    }
+}

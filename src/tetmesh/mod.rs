@@ -1,0 +1,266 @@
+//! Tetrahedral mesh stage (paper Section 7): the packed nodes are connected
+//! into tetrahedra.
+//!
+//! 1. [`surface`]: each surface patch is triangulated with exactly its
+//!    packed nodes, conforming along feature curves.
+//! 2. [`front`]: the boundary triangulation is the initial front of a 3D
+//!    advancing front; each front face takes the node that makes a
+//!    Delaunay (empty-circumsphere) tet on its inner side, provided the tet
+//!    contains no live node and crosses no front face. Stalls are recovered
+//!    by waiting, then by a wider search, and only then by inserting a node
+//!    (counted).
+//! 3. [`flips`]: local transformations (2-3, 3-2, 4-4; Joe 1995) that raise
+//!    the worst tet quality, boundary untouched.
+//!
+//! Every sign that decides topology comes from exact predicates
+//! ([`predicates`]) with one symbolic tie-break, so co-spherical lattice
+//! cubes split into clean 5- or 6-tet patterns. [`check`] validates a mesh
+//! by exact arithmetic; the result is always a valid mesh or an error.
+
+pub mod check;
+pub mod flips;
+pub mod front;
+pub mod predicates;
+pub mod quality;
+mod spatial;
+pub mod surface;
+
+use crate::geometry::Geometry;
+use crate::packing::{CellKind, Packing};
+use glam::DVec3;
+use serde::Serialize;
+
+pub use check::{validate, Validation};
+pub use quality::{radius_ratio, triangle_min_angle, AngleHistogram, RadiusRatioHistogram};
+pub use surface::BoundaryMesh;
+
+/// Where a node lies, as the packing placed it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NodePlace {
+    /// On a corner (surface vertex id).
+    Corner(u32),
+    /// On a feature curve (curve id).
+    Curve(u32),
+    /// On a surface patch (patch id).
+    Face(u32),
+    /// Inside the domain (packed, or inserted by stall recovery).
+    Interior,
+}
+
+/// The nodes to connect.
+#[derive(Clone, Debug, Default)]
+pub struct MeshNodes {
+    pub x: Vec<DVec3>,
+    /// Local edge length d.
+    pub size: Vec<f64>,
+    pub place: Vec<NodePlace>,
+}
+
+impl MeshNodes {
+    /// The packed cell centres.
+    pub fn from_packing(p: &Packing) -> Self {
+        let mut n = MeshNodes::default();
+        for c in &p.cells {
+            n.x.push(c.x);
+            n.size.push(c.size);
+            n.place.push(match c.kind {
+                CellKind::Corner => NodePlace::Corner(c.owner),
+                CellKind::Edge => NodePlace::Curve(c.owner),
+                CellKind::Face => NodePlace::Face(c.owner),
+                CellKind::Interior => NodePlace::Interior,
+            });
+        }
+        n
+    }
+}
+
+/// A boundary triangle of the tet mesh with its patch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BoundaryFace {
+    /// Node ids, counter-clockwise seen from outside.
+    pub nodes: [u32; 3],
+    pub patch: u32,
+}
+
+/// What the mesher did, for the report.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct TetStats {
+    /// Boundary triangles.
+    pub boundary_triangles: usize,
+    /// Tets made by the advancing front (before flips).
+    pub front_tets: usize,
+    /// Surface front edges that needed the wider search.
+    pub surface_relaxed: usize,
+    /// Front faces that had to wait for a later pass.
+    pub postponed: usize,
+    /// Front faces closed only with the wider search.
+    pub relaxed: usize,
+    /// Nodes inserted by the last-resort recovery.
+    pub inserted_nodes: usize,
+    /// Flips done, by kind.
+    pub flips_23: usize,
+    pub flips_32: usize,
+    pub flips_44: usize,
+    /// Edge removals with rings of 5 to 7 tets.
+    pub edge_removals: usize,
+    /// Seconds per step.
+    pub seconds_surface: f64,
+    pub seconds_front: f64,
+    pub seconds_flips: f64,
+}
+
+/// A tetrahedral mesh as plain data.
+#[derive(Clone, Debug, Default)]
+pub struct TetMesh {
+    /// Node positions (the packed nodes, then any inserted ones).
+    pub nodes: Vec<DVec3>,
+    /// Where each node lies.
+    pub place: Vec<NodePlace>,
+    /// Local edge length at each node.
+    pub size: Vec<f64>,
+    /// Tets, positively oriented: `orient3d(t[0], t[1], t[2], t[3]) > 0`
+    /// (Shewchuk's convention; `t[3]` lies below `t[0] t[1] t[2]` seen
+    /// counter-clockwise).
+    pub tets: Vec<[u32; 4]>,
+    /// The tet across the face opposite each corner, `u32::MAX` on the
+    /// boundary.
+    pub neighbours: Vec<[u32; 4]>,
+    /// The boundary triangulation.
+    pub boundary: Vec<BoundaryFace>,
+    pub stats: TetStats,
+}
+
+/// No neighbour (boundary face).
+pub const NONE: u32 = u32::MAX;
+
+impl TetMesh {
+    /// Fills `neighbours` from `tets`.
+    pub fn build_adjacency(&mut self) {
+        self.neighbours = adjacency(&self.tets);
+    }
+
+    /// Radius ratios of all tets.
+    pub fn radius_ratios(&self) -> RadiusRatioHistogram {
+        RadiusRatioHistogram::new(self.tets.iter().map(|t| radius_ratio(t.map(|i| self.nodes[i as usize]))))
+    }
+
+    /// Smallest angles of the boundary triangles.
+    pub fn boundary_angles(&self) -> AngleHistogram {
+        AngleHistogram::new(self.boundary.iter().map(|b| triangle_min_angle(b.nodes.map(|i| self.nodes[i as usize]))))
+    }
+
+    /// Signed volume of tet `t` (positive for a valid tet).
+    pub fn volume(&self, t: usize) -> f64 {
+        tet_volume(self.tets[t].map(|i| self.nodes[i as usize]))
+    }
+}
+
+/// Volume of a tet in the orientation of [`TetMesh::tets`].
+pub fn tet_volume(p: [DVec3; 4]) -> f64 {
+    // orient3d > 0 <=> (a - d) . ((b - d) x (c - d)) > 0.
+    (p[0] - p[3]).dot((p[1] - p[3]).cross(p[2] - p[3])) / 6.0
+}
+
+/// The three corners of the face opposite corner `k`, ordered so that the
+/// face is seen counter-clockwise from outside the tet.
+pub fn face_of(t: [u32; 4], k: usize) -> [u32; 3] {
+    match k {
+        0 => [t[1], t[3], t[2]],
+        1 => [t[0], t[2], t[3]],
+        2 => [t[0], t[3], t[1]],
+        _ => [t[0], t[1], t[2]],
+    }
+}
+
+fn sorted3(mut f: [u32; 3]) -> [u32; 3] {
+    f.sort_unstable();
+    f
+}
+
+/// Face-adjacency of a tet list (sort-based, deterministic).
+pub fn adjacency(tets: &[[u32; 4]]) -> Vec<[u32; 4]> {
+    let mut faces: Vec<([u32; 3], u32, u8)> = Vec::with_capacity(tets.len() * 4);
+    for (t, tet) in tets.iter().enumerate() {
+        for k in 0..4 {
+            faces.push((sorted3(face_of(*tet, k)), t as u32, k as u8));
+        }
+    }
+    faces.sort_unstable();
+    let mut nb = vec![[NONE; 4]; tets.len()];
+    let mut i = 0;
+    while i < faces.len() {
+        let mut j = i + 1;
+        while j < faces.len() && faces[j].0 == faces[i].0 {
+            j += 1;
+        }
+        if j - i == 2 {
+            let (a, b) = (faces[i], faces[i + 1]);
+            nb[a.1 as usize][a.2 as usize] = b.1;
+            nb[b.1 as usize][b.2 as usize] = a.1;
+        }
+        i = j;
+    }
+    nb
+}
+
+/// Options of the tetrahedral mesh stage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TetOptions {
+    /// Run the local transformations.
+    pub flips: bool,
+    /// Flip passes at most.
+    pub max_flip_passes: u32,
+}
+
+impl Default for TetOptions {
+    fn default() -> Self {
+        Self {
+            flips: true,
+            max_flip_passes: 8,
+        }
+    }
+}
+
+/// Why no tet mesh was made.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TetError {
+    #[error("no packed corner node at the curve end {at}")]
+    MissingCorner { at: DVec3 },
+    #[error("feature loop {curve} (length {length:.4}) has only {nodes} nodes; it needs 3 to be triangulated: choose a smaller size")]
+    ShortLoop { curve: u32, nodes: usize, length: f64 },
+    #[error("the boundary triangulation of patch {patch} stalled near {at} with {open_edges} front edges left")]
+    SurfaceStalled { patch: u32, at: DVec3, open_edges: usize },
+    #[error("the boundary triangulation is not a closed 2-manifold: {0}")]
+    OpenBoundary(String),
+    #[error("the advancing front stalled near {at} with {open_faces} faces left after {inserted} inserted nodes")]
+    FrontStalled { at: DVec3, open_faces: usize, inserted: usize },
+    #[error("internal check failed, the tet mesh is invalid: {0}")]
+    Invalid(String),
+}
+
+/// Runs the stage: boundary triangulation, advancing front, flips; then
+/// validates the result exactly.
+pub fn tetrahedralize(geometry: &Geometry, nodes: &MeshNodes, opts: &TetOptions) -> Result<TetMesh, TetError> {
+    let t0 = std::time::Instant::now();
+    let boundary = surface::triangulate_boundary(geometry, nodes)?;
+    check::boundary_is_closed(&boundary.triangles).map_err(TetError::OpenBoundary)?;
+    let seconds_surface = t0.elapsed().as_secs_f64();
+    let t1 = std::time::Instant::now();
+    let mut mesh = front::advance(nodes, &boundary)?;
+    mesh.stats.seconds_surface = seconds_surface;
+    mesh.stats.surface_relaxed = boundary.relaxed;
+    mesh.stats.seconds_front = t1.elapsed().as_secs_f64();
+    mesh.stats.front_tets = mesh.tets.len();
+    mesh.build_adjacency();
+    if opts.flips {
+        let t2 = std::time::Instant::now();
+        flips::improve(&mut mesh, opts.max_flip_passes);
+        mesh.stats.seconds_flips = t2.elapsed().as_secs_f64();
+    }
+    let v = validate(&mesh);
+    if !v.ok() {
+        return Err(TetError::Invalid(v.summary()));
+    }
+    Ok(mesh)
+}

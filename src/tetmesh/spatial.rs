@@ -1,0 +1,155 @@
+//! Spatial lookups for the tetrahedral mesher: a k-d tree over the packed
+//! nodes (kiddo, as the paper) and a bucket hash for the moving front.
+
+use glam::DVec3;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use std::collections::HashMap;
+
+/// Nodes within a radius: the packed nodes in a k-d tree, plus nodes added
+/// later (stall recovery; rare) scanned linearly.
+pub struct NodeIndex {
+    tree: ImmutableKdTree<f64, 3>,
+    base: usize,
+    extra: Vec<(u32, DVec3)>,
+}
+
+impl NodeIndex {
+    /// Indexes `points` (ids `0..points.len()`).
+    pub fn new(points: &[DVec3]) -> Self {
+        let pts: Vec<[f64; 3]> = points.iter().map(|p| p.to_array()).collect();
+        Self {
+            tree: ImmutableKdTree::new_from_slice(&pts).expect("finite node positions"),
+            base: points.len(),
+            extra: Vec::new(),
+        }
+    }
+
+    /// Adds a node with the next id.
+    pub fn push(&mut self, p: DVec3) -> u32 {
+        let id = (self.base + self.extra.len()) as u32;
+        self.extra.push((id, p));
+        id
+    }
+
+    /// Ids of the nodes within `r` of `c` (inclusive), ascending.
+    pub fn within(&self, c: DVec3, r: f64) -> Vec<u32> {
+        let r2 = r * r;
+        let mut out: Vec<u32> = if self.base == 0 {
+            Vec::new()
+        } else {
+            self.tree
+                .query(&c.to_array())
+                .within::<SquaredEuclidean<f64>>(r2)
+                .unsorted()
+                .execute()
+                .into_iter()
+                .map(|h| h.item)
+                .collect()
+        };
+        out.extend(self.extra.iter().filter(|(_, p)| p.distance_squared(c) <= r2).map(|(i, _)| *i));
+        out.sort_unstable();
+        out
+    }
+}
+
+/// Items bucketed on a grid of side `h` by a reference point (e.g. the
+/// centroid of a face), with their largest extent from that point tracked,
+/// so that a box query only visits the buckets that can hold an item
+/// touching the box. Removal is eager: a query returns live items only, each
+/// once, in a deterministic order.
+pub struct BoxHash<K> {
+    h: f64,
+    reach: f64,
+    cells: FastMap<[i64; 3], Vec<K>>,
+}
+
+impl<K: Copy + PartialEq> BoxHash<K> {
+    /// An empty hash with bucket side `h`.
+    pub fn new(h: f64) -> Self {
+        Self {
+            h: h.max(1e-300),
+            reach: 0.0,
+            cells: FastMap::default(),
+        }
+    }
+
+    fn cell(&self, p: DVec3) -> [i64; 3] {
+        let c = (p / self.h).floor();
+        [c.x as i64, c.y as i64, c.z as i64]
+    }
+
+    /// Adds `key` at reference point `at`; the item extends `reach` from it.
+    pub fn insert(&mut self, at: DVec3, reach: f64, key: K) {
+        self.reach = self.reach.max(reach);
+        let c = self.cell(at);
+        self.cells.entry(c).or_default().push(key);
+    }
+
+    /// Removes `key` inserted at `at`.
+    pub fn remove(&mut self, at: DVec3, key: K) {
+        let c = self.cell(at);
+        if let Some(list) = self.cells.get_mut(&c) {
+            if let Some(i) = list.iter().position(|k| *k == key) {
+                list.swap_remove(i);
+            }
+        }
+    }
+
+    /// Every item that may touch the box `[lo, hi]`.
+    pub fn query(&self, lo: DVec3, hi: DVec3, mut visit: impl FnMut(K)) {
+        let (a, b) = (self.cell(lo - DVec3::splat(self.reach)), self.cell(hi + DVec3::splat(self.reach)));
+        for x in a[0]..=b[0] {
+            for y in a[1]..=b[1] {
+                for z in a[2]..=b[2] {
+                    if let Some(list) = self.cells.get(&[x, y, z]) {
+                        for k in list {
+                            visit(*k);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A fast, deterministic hasher for integer keys (multiply-rotate, as in
+/// rustc's FxHash); no random state, so map iteration order is reproducible.
+#[derive(Clone, Copy, Default)]
+pub struct FxHasher(u64);
+
+impl std::hash::Hasher for FxHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut v = [0u8; 8];
+            v[..chunk.len()].copy_from_slice(chunk);
+            self.add(u64::from_le_bytes(v));
+        }
+    }
+    fn write_u32(&mut self, i: u32) {
+        self.add(i as u64);
+    }
+    fn write_u64(&mut self, i: u64) {
+        self.add(i);
+    }
+    fn write_i64(&mut self, i: i64) {
+        self.add(i as u64);
+    }
+    fn write_usize(&mut self, i: usize) {
+        self.add(i as u64);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+impl FxHasher {
+    #[inline]
+    fn add(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
+/// HashMap with [`FxHasher`].
+pub type FastMap<K, V> = HashMap<K, V, std::hash::BuildHasherDefault<FxHasher>>;
+/// HashSet with [`FxHasher`].
+pub type FastSet<K> = std::collections::HashSet<K, std::hash::BuildHasherDefault<FxHasher>>;

@@ -1,0 +1,194 @@
+//! Tetrahedral meshes of packed nodes (paper Section 7), checked exactly:
+//! every tet positive (orient3d), interior faces shared by two tets, every
+//! boundary triangle a face of exactly one tet, volumes summing to the
+//! boundary triangulation's to 1e-9.
+
+use glam::DVec3;
+use hexpack::field::{DirectionSpec, Field, SizeSpec};
+use hexpack::geometry::{shapes, Geometry, GeometryOptions, TriangleSoup};
+use hexpack::packing::{pack, PackOptions};
+use hexpack::tetmesh::check::boundary_is_closed;
+use hexpack::tetmesh::{tetrahedralize, validate, MeshNodes, NodePlace, TetError, TetMesh, TetOptions};
+use proptest::prelude::*;
+
+fn packed(soup: &TriangleSoup, direction: DirectionSpec, size: SizeSpec) -> (Geometry, MeshNodes) {
+    let g = Geometry::from_soup(soup, &GeometryOptions::default()).unwrap();
+    let field = Field::from_specs(&g, &direction, &size);
+    let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap();
+    (g, MeshNodes::from_packing(&p))
+}
+
+fn check(name: &str, nodes: &MeshNodes, m: &TetMesh, max_above_7: f64) {
+    let v = validate(m);
+    let h = m.radius_ratios();
+    eprintln!(
+        "{name}: {} nodes, {} tets, {} boundary, {}, ratio > 7 {:.2} %, {:?}",
+        m.nodes.len(),
+        m.tets.len(),
+        m.boundary.len(),
+        v.summary(),
+        100.0 * h.fraction_above_7(),
+        m.stats
+    );
+    assert!(v.ok(), "{name}: {}", v.summary());
+    assert!(v.interior_faces > 0);
+    boundary_is_closed(&m.boundary.iter().map(|b| b.nodes).collect::<Vec<_>>()).unwrap();
+    // Exactly the packed nodes, plus any counted insertions.
+    assert_eq!(m.nodes.len(), nodes.x.len() + m.stats.inserted_nodes, "{name}");
+    // Every packed boundary node is on the boundary triangulation.
+    let mut on_boundary = vec![false; m.nodes.len()];
+    for b in &m.boundary {
+        for i in b.nodes {
+            on_boundary[i as usize] = true;
+        }
+    }
+    for (i, p) in nodes.place.iter().enumerate() {
+        assert_eq!(on_boundary[i], *p != NodePlace::Interior, "{name}: node {i} ({p:?})");
+    }
+    assert!(h.fraction_above_7() <= max_above_7, "{name}: {:.2} % above 7", 100.0 * h.fraction_above_7());
+}
+
+/// The suite: six parts, three sizes, two directionalities (sizes
+/// kept small for CI; `cargo bench --bench tetmesh -- suite` runs larger).
+#[test]
+fn suite_of_parts_meshes_validly() {
+    let parts = [
+        shapes::MechanicalPart::default().soup(),
+        shapes::l_bracket(),
+        shapes::cuboid(DVec3::ZERO, DVec3::new(5.0, 3.0, 2.0)),
+        shapes::sphere(DVec3::ZERO, 3.0, 3),
+        shapes::torus(4.0, 1.5, 48, 24),
+        shapes::plate_with_hole(5.0, 2.0, 2.0, 32),
+    ];
+    for soup in &parts {
+        for direction in [DirectionSpec::Boundary, DirectionSpec::Global { u: DVec3::X, v: DVec3::Y }] {
+            for nodes in [300, 900, 2000] {
+                let (g, n) = packed(soup, direction, SizeSpec::Auto { nodes });
+                let m = tetrahedralize(&g, &n, &TetOptions::default())
+                    .unwrap_or_else(|e| panic!("{} {direction:?} {nodes}: {e}", soup.name));
+                check(&format!("{} {direction:?} {nodes}", soup.name), &n, &m, 0.03);
+            }
+        }
+    }
+}
+
+#[test]
+fn tet_mesh_is_deterministic() {
+    let (g, n) = packed(&shapes::MechanicalPart::default().soup(), DirectionSpec::Boundary, SizeSpec::Auto { nodes: 800 });
+    let a = tetrahedralize(&g, &n, &TetOptions::default()).unwrap();
+    let b = tetrahedralize(&g, &n, &TetOptions::default()).unwrap();
+    assert_eq!(a.tets, b.tets);
+    assert_eq!(a.boundary, b.boundary);
+}
+
+#[test]
+fn flips_reduce_slivers_and_keep_the_boundary() {
+    let (g, n) = packed(&shapes::l_bracket(), DirectionSpec::Boundary, SizeSpec::Auto { nodes: 1500 });
+    let raw = tetrahedralize(&g, &n, &TetOptions { flips: false, ..TetOptions::default() }).unwrap();
+    let flipped = tetrahedralize(&g, &n, &TetOptions::default()).unwrap();
+    check("L-bracket, no flips", &n, &raw, 1.0);
+    check("L-bracket, flips", &n, &flipped, 0.03);
+    assert_eq!(raw.boundary, flipped.boundary);
+    let (r, f) = (raw.radius_ratios(), flipped.radius_ratios());
+    assert!(f.above_7 < r.above_7, "flips: {} -> {} tets above 7", r.above_7, f.above_7);
+    assert!(flipped.stats.flips_32 + flipped.stats.flips_44 + flipped.stats.flips_23 > 0);
+}
+
+/// The nodes of an exact unit lattice filling the box [0, k-1]^3, placed on
+/// its corners, curves and patches.
+fn exact_lattice(k: i64) -> (Geometry, MeshNodes) {
+    let l = (k - 1) as f64;
+    let g = Geometry::from_soup(&shapes::cuboid(DVec3::ZERO, DVec3::splat(l)), &GeometryOptions::default()).unwrap();
+    let q = g.query();
+    let mut n = MeshNodes::default();
+    for z in 0..k {
+        for y in 0..k {
+            for x in 0..k {
+                let p = DVec3::new(x as f64, y as f64, z as f64);
+                let on = [x, y, z].iter().filter(|&&c| c == 0 || c == k - 1).count();
+                let place = match on {
+                    3 => NodePlace::Corner(g.surface.vertices.iter().position(|w| w.distance(p) < 1e-12).unwrap() as u32),
+                    2 => NodePlace::Curve(
+                        g.features
+                            .curves
+                            .iter()
+                            .position(|c| {
+                                let a = g.surface.vertices[c.vertices[0] as usize];
+                                let b = g.surface.vertices[*c.vertices.last().unwrap() as usize];
+                                (p - a).cross(b - a).length() < 1e-12 && (p - a).dot(p - b) <= 1e-12
+                            })
+                            .unwrap() as u32,
+                    ),
+                    1 => NodePlace::Face(q.patch(&q.closest(p))),
+                    _ => NodePlace::Interior,
+                };
+                n.x.push(p);
+                n.size.push(1.0);
+                n.place.push(place);
+            }
+        }
+    }
+    (g, n)
+}
+
+#[test]
+fn lattice_cubes_split_into_five_or_six_tets() {
+    // An exact lattice is the fully co-spherical case: with the symbolic
+    // tie-break every unit cube holds 5 or 6 tets of its own corners, no
+    // sliver anywhere, and no flips are needed.
+    let (g, n) = exact_lattice(5);
+    let m = tetrahedralize(&g, &n, &TetOptions { flips: false, ..TetOptions::default() }).unwrap();
+    check("exact lattice", &n, &m, 0.0);
+    let mut per_cube = std::collections::HashMap::<[i64; 3], usize>::new();
+    for t in &m.tets {
+        let c = t.iter().map(|&i| m.nodes[i as usize]).fold(DVec3::ZERO, |a, p| a + p) / 4.0;
+        let cube = c.floor();
+        for &i in t {
+            let p = m.nodes[i as usize] - cube;
+            assert!(p.min_element() >= 0.0 && p.max_element() <= 1.0, "a tet leaves its cube");
+        }
+        *per_cube.entry([cube.x as i64, cube.y as i64, cube.z as i64]).or_default() += 1;
+    }
+    assert_eq!(per_cube.len(), 64);
+    assert!(per_cube.values().all(|&k| k == 5 || k == 6), "{per_cube:?}");
+    assert!(m.radius_ratios().max < 4.9);
+}
+
+#[test]
+fn a_missing_corner_node_is_a_clear_error() {
+    let (g, mut n) = packed(
+        &shapes::cuboid(DVec3::ZERO, DVec3::new(3.0, 2.0, 2.0)),
+        DirectionSpec::Boundary,
+        SizeSpec::Uniform(1.0),
+    );
+    let k = n.place.iter().position(|p| matches!(p, NodePlace::Corner(_))).unwrap();
+    n.place[k] = NodePlace::Interior;
+    match tetrahedralize(&g, &n, &TetOptions::default()) {
+        Err(e @ TetError::MissingCorner { .. }) => assert!(e.to_string().contains("corner")),
+        other => panic!("expected a missing-corner error, got {:?}", other.map(|m| m.tets.len())),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, .. ProptestConfig::default() })]
+    /// Random boxes, sizes and frames: the mesher returns a valid mesh.
+    #[test]
+    fn random_boxes_mesh_validly(
+        ex in 1.5f64..5.0, ey in 1.5f64..5.0, ez in 1.0f64..3.0,
+        d in 0.35f64..0.8,
+        angle in 0.0f64..1.5,
+        boundary in proptest::bool::ANY,
+    ) {
+        let soup = shapes::cuboid(DVec3::ZERO, DVec3::new(ex, ey, ez));
+        let direction = if boundary {
+            DirectionSpec::Boundary
+        } else {
+            DirectionSpec::Global { u: DVec3::new(angle.cos(), angle.sin(), 0.0), v: DVec3::new(-angle.sin(), angle.cos(), 0.3) }
+        };
+        let (g, n) = packed(&soup, direction, SizeSpec::Uniform(d));
+        let m = tetrahedralize(&g, &n, &TetOptions::default());
+        prop_assert!(m.is_ok(), "{:?}", m.err());
+        let m = m.unwrap();
+        prop_assert!(validate(&m).ok());
+    }
+}
