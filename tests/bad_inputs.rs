@@ -149,3 +149,34 @@ fn pack_with_an_absurd_size_fails_cleanly() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn mesh_without_a_writable_result_fails_cleanly() {
+    let dir = std::env::temp_dir().join(format!("hexpack-mesh-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cube = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/cube_quads.obj");
+    for (file, extra, phrase) in [
+        // The tet mesh is written as .vtu only.
+        ("out.msh", vec!["--tets-only"], "writes VTK .vtu"),
+        // The hex-dominant stage is not built yet: a clear error, no file.
+        ("out.vtu", vec![], "not implemented in this build yet"),
+    ] {
+        let out_path = dir.join(file);
+        let out = Command::new(env!("CARGO_BIN_EXE_hexpack"))
+            .arg("mesh")
+            .arg(&cube)
+            .arg("-o")
+            .arg(&out_path)
+            .args(["--size", "0.5"])
+            .args(&extra)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{extra:?}: {stderr}");
+        assert!(stderr.contains(phrase), "{extra:?}: {stderr}");
+        assert!(!stderr.contains("panicked"));
+        assert!(!out_path.exists());
+    }
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "no temporary file left behind");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

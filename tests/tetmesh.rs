@@ -192,3 +192,84 @@ proptest! {
         prop_assert!(validate(&m).ok());
     }
 }
+
+/// Without interior nodes the front must close the volume from the
+/// boundary nodes alone: large, badly shaped cavities, the hard case for an
+/// advancing front. The result is a valid mesh (recoveries counted) or a
+/// clear error, never an invalid mesh.
+#[test]
+fn boundary_nodes_alone_mesh_validly_or_fail_clearly() {
+    for soup in [shapes::cuboid(DVec3::ZERO, DVec3::new(4.0, 3.0, 2.0)), shapes::l_bracket(), shapes::MechanicalPart::default().soup()] {
+        let (g, n) = packed(&soup, DirectionSpec::Boundary, SizeSpec::Auto { nodes: 600 });
+        let keep: Vec<usize> = (0..n.x.len()).filter(|&i| n.place[i] != NodePlace::Interior).collect();
+        let only = MeshNodes {
+            x: keep.iter().map(|&i| n.x[i]).collect(),
+            size: keep.iter().map(|&i| n.size[i]).collect(),
+            place: keep.iter().map(|&i| n.place[i]).collect(),
+        };
+        match tetrahedralize(&g, &only, &TetOptions::default()) {
+            Ok(m) => {
+                eprintln!("{}: boundary nodes only: {:?}", soup.name, m.stats);
+                assert!(validate(&m).ok());
+            }
+            Err(e) => {
+                eprintln!("{}: boundary nodes only: {e}", soup.name);
+                assert!(matches!(e, TetError::FrontStalled { .. }), "{e}");
+            }
+        }
+    }
+}
+
+/// Schönhardt's twisted prism cannot be split into tets without a new
+/// vertex: the front must stall and recover by inserting a node (counted),
+/// and still give a valid mesh. Its untwisted-diagonal twin needs none.
+#[test]
+fn schonhardt_prism_needs_and_gets_an_inserted_node() {
+    for reflex in [true, false] {
+        let ring = |z: f64, twist: f64| -> Vec<DVec3> {
+            (0..3)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * k as f64 / 3.0 + twist;
+                    DVec3::new(a.cos(), a.sin(), z)
+                })
+                .collect()
+        };
+        let (a, b) = (ring(0.0, 0.0), ring(1.5, 0.5));
+        let mut soup = TriangleSoup::named(if reflex { "schonhardt" } else { "twisted prism" });
+        // With the twist, the diagonals a[j]-b[i] are reflex (Schönhardt);
+        // the diagonals a[i]-b[j] leave a tetrahedralisable prism.
+        let mut tri = |p: DVec3, q: DVec3, r: DVec3| soup.push(p, q, r);
+        tri(a[0], a[2], a[1]);
+        tri(b[0], b[1], b[2]);
+        for i in 0..3 {
+            let j = (i + 1) % 3;
+            if reflex {
+                tri(a[i], a[j], b[j]);
+                tri(a[i], b[j], b[i]);
+            } else {
+                tri(a[i], a[j], b[i]);
+                tri(a[j], b[j], b[i]);
+            }
+        }
+        let g = Geometry::from_soup(&soup, &GeometryOptions::default()).unwrap();
+        // Nodes: the six corners only.
+        let mut n = MeshNodes::default();
+        for &v in &g.features.corners {
+            n.x.push(g.surface.vertices[v as usize]);
+            n.size.push(1.0);
+            n.place.push(NodePlace::Corner(v));
+        }
+        assert_eq!(n.x.len(), 6, "every vertex is a corner");
+        let m = tetrahedralize(&g, &n, &TetOptions::default()).unwrap_or_else(|e| panic!("{}: {e}", soup.name));
+        let v = validate(&m);
+        assert!(v.ok(), "{}: {}", soup.name, v.summary());
+        eprintln!("{}: {} tets, {:?}", soup.name, m.tets.len(), m.stats);
+        if reflex {
+            assert!(m.stats.inserted_nodes >= 1 && m.stats.postponed > 0, "{:?}", m.stats);
+            assert_eq!(m.nodes.len(), 6 + m.stats.inserted_nodes);
+        } else {
+            assert_eq!(m.stats.inserted_nodes, 0);
+            assert!(m.tets.len() >= 3);
+        }
+    }
+}

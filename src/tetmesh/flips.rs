@@ -204,10 +204,10 @@ impl<'a> Work<'a> {
             })
         };
         let mut best: Option<(f64, Vec<[u32; 3]>)> = None;
-        for tris in polygon_triangulations(n) {
+        for tris in polygon_triangulations(n).iter() {
             let mut worst: f64 = 0.0;
             let mut ok = true;
-            for &[i, j, k] in &tris {
+            for &[i, j, k] in tris {
                 match score(i, j, k) {
                     Some(w) => worst = worst.max(w),
                     None => {
@@ -236,8 +236,13 @@ impl<'a> Work<'a> {
 pub const MAX_RING: usize = 7;
 
 /// Every triangulation of a polygon with corners `0..n` (ring order), as
-/// corner-index triples.
-fn polygon_triangulations(n: usize) -> Vec<Vec<[usize; 3]>> {
+/// corner-index triples; computed once per `n`.
+fn polygon_triangulations(n: usize) -> &'static [Vec<[usize; 3]>] {
+    static TABLE: std::sync::OnceLock<Vec<Vec<Vec<[usize; 3]>>>> = std::sync::OnceLock::new();
+    &TABLE.get_or_init(|| (0..=MAX_RING).map(|k| if k >= 3 { enumerate_triangulations(k) } else { Vec::new() }).collect())[n]
+}
+
+fn enumerate_triangulations(n: usize) -> Vec<Vec<[usize; 3]>> {
     fn rec(i: usize, j: usize) -> Vec<Vec<[usize; 3]>> {
         if j < i + 2 {
             return vec![Vec::new()];

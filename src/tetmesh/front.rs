@@ -60,7 +60,7 @@ pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh) -> Result<TetMesh, Te
         faces: FastMap::default(),
         count: vec![0; nodes.x.len()],
         reached: vec![false; nodes.x.len()],
-        hash: BoxHash::new(hmax),
+        hash: BoxHash::new(2.0 * hmax),
         queue: VecDeque::new(),
         tets: Vec::new(),
         stats: TetStats {
@@ -277,6 +277,40 @@ impl Front {
         }
         let new_faces = [[a, b, p], [b, c, p], [c, a, p]];
         let fk = key(f);
+        // Float pre-filter (never decides a conflict, only skips exact
+        // tests): a front face whose vertices other than those it shares
+        // with the tet lie clearly outside one face plane of the tet that
+        // holds all the shared ones can touch the tet only in what they
+        // share. The margin is far above the rounding error of the plane
+        // test.
+        let tet = [a, b, c, p];
+        let planes: Vec<([u32; 3], DVec3, f64)> = (0..4)
+            .map(|k| {
+                let fv = super::face_of(tet, k);
+                let q = fv.map(|i| self.x[i as usize]);
+                let n = (q[1] - q[0]).cross(q[2] - q[0]);
+                let scale = (hi - lo).max_element().max(1e-300);
+                (fv, n, n.dot(q[0]) + 1e-9 * n.length() * scale)
+            })
+            .collect();
+        let separated = |g: &[u32; 3], gx: &[DVec3; 3]| {
+            planes.iter().any(|(fv, n, limit)| {
+                let mut any_free = false;
+                for (i, &v) in g.iter().enumerate() {
+                    if tet.contains(&v) {
+                        if !fv.contains(&v) {
+                            return false;
+                        }
+                    } else {
+                        any_free = true;
+                        if n.dot(gx[i]) <= *limit {
+                            return false;
+                        }
+                    }
+                }
+                any_free
+            })
+        };
         let mut conflict = false;
         self.hash.query(lo, hi, |k| {
             if conflict || k == fk {
@@ -286,7 +320,7 @@ impl Front {
             let gx = g.map(|i| self.x[i as usize]);
             let glo = gx[0].min(gx[1]).min(gx[2]);
             let ghi = gx[0].max(gx[1]).max(gx[2]);
-            if glo.cmpgt(hi).any() || ghi.cmplt(lo).any() {
+            if glo.cmpgt(hi).any() || ghi.cmplt(lo).any() || separated(&g, &gx) {
                 return;
             }
             for nf in new_faces {
