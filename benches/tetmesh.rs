@@ -1,6 +1,6 @@
 //! Tetrahedral mesh stage benchmarks (paper Section 7).
 //!
-//! `cargo bench --bench tetmesh -- suite [NODES,...]`: the validity suite on
+//! `cargo bench --bench tetmesh -- suite [NODES,...] [PART]`: the validity suite on
 //! the built-in parts (mechanical part, L-bracket, box, sphere, torus,
 //! plate with a through-hole) at three sizes and two directionalities, one
 //! table row per case.
@@ -22,13 +22,13 @@ fn main() {
     let mode = args.first().map(String::as_str).unwrap_or("suite");
     let sizes: Option<Vec<u32>> = args.get(1).map(|s| s.split(',').map(|v| v.parse().expect("node count")).collect());
     match mode {
-        "suite" => suite(&sizes.unwrap_or_else(|| vec![1000, 4000, 16000])),
+        "suite" => suite(&sizes.unwrap_or_else(|| vec![1000, 4000, 16000]), args.get(2).map(String::as_str)),
         "scale" => scale(&sizes.unwrap_or_else(|| vec![10_000, 100_000, 1_000_000])),
         other => panic!("unknown mode {other}: suite | scale"),
     }
 }
 
-fn suite(sizes: &[u32]) {
+fn suite(sizes: &[u32], only: Option<&str>) {
     let parts = [
         ("mechanical part", shapes::MechanicalPart::default().soup()),
         ("L-bracket", shapes::l_bracket()),
@@ -37,16 +37,26 @@ fn suite(sizes: &[u32]) {
         ("torus", shapes::torus(4.0, 1.5, 96, 48)),
         ("plate with hole", shapes::plate_with_hole(5.0, 2.0, 2.0, 64)),
     ];
-    println!("| part | direction | nodes asked | nodes | tets | valid | volume error | ratio > 7 | max ratio | postponed | wider search | inserted | flips 3-2 / 4-4 / 5-7 | front s | total s |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| part | direction | nodes asked | nodes | tets | valid | volume error | ratio > 7 | max ratio | postponed | wider search | backtracked tets | inserted | flips 3-2 / 4-4 / 5-7 | front s | total s |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let (mut cases, mut valid) = (0, 0);
     for (name, soup) in &parts {
+        if only.is_some_and(|o| !name.contains(o)) {
+            continue;
+        }
         let g = Geometry::from_soup(soup, &GeometryOptions::default()).expect("built-in part");
-        for (dname, dir) in [("boundary", DirectionSpec::Boundary), ("global", DirectionSpec::Global { u: DVec3::X, v: DVec3::Y })] {
+        let dirs: Vec<(&str, DirectionSpec)> = match std::env::var("DIRS").as_deref() {
+            Ok("global") => vec![("global", DirectionSpec::Global { u: DVec3::X, v: DVec3::Y })],
+            Ok("boundary") => vec![("boundary", DirectionSpec::Boundary)],
+            _ => vec![("boundary", DirectionSpec::Boundary), ("global", DirectionSpec::Global { u: DVec3::X, v: DVec3::Y })],
+        };
+        for (dname, dir) in dirs.iter().cloned() {
             for &n in sizes {
                 cases += 1;
+                let t0 = Instant::now();
                 let field = Field::from_specs(&g, &dir, &SizeSpec::Auto { nodes: n });
                 let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).expect("packing");
+                eprintln!("{name} {dname} {n}: field + packing {:.1} s", t0.elapsed().as_secs_f64());
                 let nodes = MeshNodes::from_packing(&p);
                 let t = Instant::now();
                 match tetrahedralize(&g, &nodes, &TetOptions::default()) {
@@ -57,7 +67,7 @@ fn suite(sizes: &[u32]) {
                         let h = m.radius_ratios();
                         let s = &m.stats;
                         println!(
-                            "| {name} | {dname} | {n} | {} | {} | {} | {:.1e} | {:.2} % | {:.0} | {} | {} | {} | {} / {} / {} | {:.2} | {:.2} |",
+                            "| {name} | {dname} | {n} | {} | {} | {} | {:.1e} | {:.2} % | {:.0} | {} | {} | {} | {} | {} / {} / {} | {:.2} | {:.2} |",
                             m.nodes.len(),
                             m.tets.len(),
                             if v.ok() { "yes" } else { "NO" },
@@ -66,6 +76,7 @@ fn suite(sizes: &[u32]) {
                             h.max,
                             s.postponed,
                             s.relaxed,
+                            s.backtracked_tets,
                             s.inserted_nodes,
                             s.flips_32,
                             s.flips_44,

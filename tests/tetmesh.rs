@@ -273,3 +273,13 @@ fn schonhardt_prism_needs_and_gets_an_inserted_node() {
         }
     }
 }
+
+/// Regression: on this faceted sphere (smooth boundary field, 4000 nodes)
+/// the Delaunay front used to dead-end in non-star-shaped voids near the
+/// surface; backtracking with quality picks closes it.
+#[test]
+fn sphere_that_needed_backtracking_meshes_validly() {
+    let (g, n) = packed(&shapes::sphere(DVec3::ZERO, 3.0, 4), DirectionSpec::Boundary, SizeSpec::Auto { nodes: 4000 });
+    let m = tetrahedralize(&g, &n, &TetOptions::default()).unwrap();
+    check("sphere 4000", &n, &m, 0.03);
+}

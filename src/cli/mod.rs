@@ -409,10 +409,11 @@ fn run_tetmesh(g: &Geometry, packing: &Packing, opts: &TetOptions) -> Result<Tet
         s.seconds_surface
     );
     println!(
-        "tet mesh: front {} tets, {} postponed, {} by wider search, {} inserted nodes  [{:.2} s]",
+        "tet mesh: front {} tets, {} postponed, {} by wider search, {} taken out by backtracking, {} inserted nodes  [{:.2} s]",
         s.front_tets,
         s.postponed,
         s.relaxed,
+        s.backtracked_tets,
         s.inserted_nodes,
         s.seconds_front
     );

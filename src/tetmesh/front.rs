@@ -26,7 +26,13 @@ use super::spatial::{BoxHash, FastMap, NodeIndex};
 use super::{BoundaryFace, BoundaryMesh, MeshNodes, NodePlace, TetError, TetMesh, TetStats};
 use crate::geometry::predicates::{triangles_cross_at_vertex, triangles_intersect};
 use glam::DVec3;
-use std::collections::VecDeque;
+
+
+/// Backtracks allowed per mesh.
+const MAX_BACKTRACKS: usize = 32;
+
+/// Radius ratio above which an all-boundary tet counts as a sliver.
+const BOUNDARY_SLIVER: f64 = 12.0;
 
 fn key(f: [u32; 3]) -> [u32; 3] {
     let mut k = f;
@@ -44,9 +50,15 @@ struct Front {
     count: Vec<u32>,
     reached: Vec<bool>,
     hash: BoxHash<[u32; 3]>,
-    queue: VecDeque<[u32; 3]>,
+    queue: std::collections::BinaryHeap<(std::cmp::Reverse<u64>, std::cmp::Reverse<[u32; 3]>)>,
     tets: Vec<[u32; 4]>,
+    /// Tets taken out again by backtracking.
+    removed: Vec<bool>,
+    /// Balls re-meshed with quality picks after a backtrack.
+    zones: Vec<(DVec3, f64)>,
     stats: TetStats,
+    /// The boundary triangles at each boundary node.
+    boundary_at: FastMap<u32, Vec<[u32; 3]>>,
 }
 
 /// Meshes the volume bounded by `boundary`.
@@ -61,8 +73,11 @@ pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh) -> Result<TetMesh, Te
         count: vec![0; nodes.x.len()],
         reached: vec![false; nodes.x.len()],
         hash: BoxHash::new(2.0 * hmax),
-        queue: VecDeque::new(),
+        queue: std::collections::BinaryHeap::new(),
         tets: Vec::new(),
+        removed: Vec::new(),
+        zones: Vec::new(),
+        boundary_at: FastMap::default(),
         stats: TetStats {
             boundary_triangles: boundary.triangles.len(),
             ..TetStats::default()
@@ -70,13 +85,16 @@ pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh) -> Result<TetMesh, Te
     };
     for t in &boundary.triangles {
         f.add_face(*t);
+        for v in t {
+            f.boundary_at.entry(*v).or_default().push(*t);
+        }
     }
     f.run()?;
     Ok(TetMesh {
         nodes: f.x,
         place: f.place,
         size: f.size,
-        tets: f.tets,
+        tets: f.tets.iter().zip(&f.removed).filter(|(_, &r)| !r).map(|(t, _)| *t).collect(),
         neighbours: Vec::new(),
         boundary: boundary
             .triangles
@@ -105,7 +123,8 @@ impl Front {
             }
             let (c, r) = self.centre_reach(f);
             self.hash.insert(c, r, k);
-            self.queue.push_back(k);
+            let area = { let p = f.map(|i| self.x[i as usize]); (p[1] - p[0]).cross(p[2] - p[0]).length() };
+            self.queue.push((std::cmp::Reverse(area.to_bits()), std::cmp::Reverse(k)));
         }
     }
 
@@ -142,7 +161,7 @@ impl Front {
         let mut progress = false;
         let mut effort = Effort::Normal;
         loop {
-            let Some(k) = self.queue.pop_front() else {
+            let Some((_, std::cmp::Reverse(k))) = self.queue.pop() else {
                 if waiting.is_empty() {
                     return Ok(());
                 }
@@ -150,8 +169,10 @@ impl Front {
                     match effort {
                         Effort::Normal => effort = Effort::Wide,
                         Effort::Wide => {
-                            // Last resort: insert a node for one waiting face.
-                            if !self.insert_for(&waiting) {
+                            // Last resort: fill a stuck cavity from a new
+                            // node at its centre, or insert a node for one
+                            // waiting face.
+                            if !self.cone_fill(&waiting) && !self.backtrack(&waiting) && !self.insert_for(&waiting) {
                                 let f = self.faces.get(&waiting[0]).copied().unwrap_or(waiting[0]);
                                 let at = f.iter().map(|&i| self.x[i as usize]).sum::<DVec3>() / 3.0;
                                 return Err(TetError::FrontStalled {
@@ -164,7 +185,12 @@ impl Front {
                     }
                 }
                 progress = false;
-                self.queue.extend(waiting.drain(..));
+                for k in waiting.drain(..) {
+                    if let Some(&f) = self.faces.get(&k) {
+                        let area = { let p = f.map(|i| self.x[i as usize]); (p[1] - p[0]).cross(p[2] - p[0]).length() };
+                        self.queue.push((std::cmp::Reverse(area.to_bits()), std::cmp::Reverse(k)));
+                    }
+                }
                 continue;
             };
             let Some(&f) = self.faces.get(&k) else { continue };
@@ -198,6 +224,7 @@ impl Front {
             }
         }
         self.tets.push([a, b, c, p]);
+        self.removed.push(false);
     }
 
     /// The node to advance face `f` with, if any is acceptable.
@@ -205,6 +232,9 @@ impl Front {
         let [a, b, c] = f;
         let p = f.map(|i| self.x[i as usize]);
         let centre = (p[0] + p[1] + p[2]) / 3.0;
+        if self.zones.iter().any(|(z, r)| z.distance(centre) < *r) {
+            return self.pick_by_quality(f, effort);
+        }
         let longest = p[0].distance(p[1]).max(p[1].distance(p[2])).max(p[2].distance(p[0]));
         let h = f.iter().map(|&i| self.size[i as usize]).fold(longest, f64::max);
         let radius = match effort {
@@ -214,7 +244,11 @@ impl Front {
         let on_side = |q: u32| q != a && q != b && q != c && self.alive(q) && orient3d(p[0], p[1], p[2], self.x[q as usize]) > 0;
         let mut cands: Vec<u32> = self.index.within(centre, radius).into_iter().filter(|&q| on_side(q)).collect();
         let tri = [self.rank(a), self.rank(b), self.rank(c)];
+        // `verified`: the pick is Delaunay among all live nodes (its whole
+        // circumsphere was searched), so no live node can lie in the tet;
+        // any other pick has the tet searched for nodes explicitly.
         let mut first = true;
+        let mut verified = false;
         while !cands.is_empty() {
             let mut best = cands[0];
             for &q in &cands[1..] {
@@ -225,8 +259,10 @@ impl Front {
             if first {
                 // Verify against every live node inside the pick's
                 // circumsphere (it may reach past the search ball).
+                verified = false;
                 if let Some((cc, r)) = circumsphere(p[0], p[1], p[2], self.x[best as usize]) {
                     if r < 4.0 * radius {
+                        verified = true;
                         let sphere = [tri[0], tri[1], tri[2], self.rank(best)];
                         let more: Vec<u32> = self
                             .index
@@ -241,13 +277,85 @@ impl Front {
                     }
                 }
             }
-            if self.acceptable(f, best, !first) {
+            if !(effort == Effort::Normal && self.boundary_sliver(f, best)) && self.acceptable(f, best, !(first && verified)) {
                 return Some(best);
             }
             first = false;
             cands.retain(|&q| q != best);
         }
         None
+    }
+
+    /// Inside a backtracked zone: the acceptable node giving the best tet
+    /// (smallest radius ratio), ties to the lower id.
+    fn pick_by_quality(&self, f: [u32; 3], effort: Effort) -> Option<u32> {
+        let p = f.map(|i| self.x[i as usize]);
+        let centre = (p[0] + p[1] + p[2]) / 3.0;
+        let longest = p[0].distance(p[1]).max(p[1].distance(p[2])).max(p[2].distance(p[0]));
+        let h = f.iter().map(|&i| self.size[i as usize]).fold(longest, f64::max);
+        let radius = if effort == Effort::Normal { 2.0 * h } else { 4.0 * h };
+        let mut scored: Vec<(f64, u32)> = self
+            .index
+            .within(centre, radius)
+            .into_iter()
+            .filter(|&q| !f.contains(&q) && self.alive(q) && orient3d(p[0], p[1], p[2], self.x[q as usize]) > 0)
+            .map(|q| (super::radius_ratio([p[0], p[1], p[2], self.x[q as usize]]), q))
+            .collect();
+        scored.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        scored.into_iter().map(|(_, q)| q).find(|&q| self.acceptable(f, q, true))
+    }
+
+    /// Recovery: take out every tet with a corner within a ball around the
+    /// first stuck cavity (radius 3 h, growing with each backtrack of the
+    /// same spot) and let the front re-mesh the ball choosing by tet
+    /// quality instead of the Delaunay criterion (which, from the same
+    /// state, would rebuild the same dead end). At most [`MAX_BACKTRACKS`]
+    /// per mesh. True when tets were removed.
+    fn backtrack(&mut self, waiting: &[[u32; 3]]) -> bool {
+        if self.zones.len() >= MAX_BACKTRACKS {
+            return false;
+        }
+        let Some(f) = waiting.iter().find_map(|k| self.faces.get(k).copied()) else { return false };
+        let centre = f.iter().map(|&i| self.x[i as usize]).sum::<DVec3>() / 3.0;
+        let h = f.iter().map(|&i| self.size[i as usize]).fold(0.0, f64::max);
+        let again = self.zones.iter().filter(|(z, r)| z.distance(centre) < *r).count();
+        let r = 3.0 * h * (1.0 + again as f64);
+        let victims: Vec<usize> = (0..self.tets.len())
+            .filter(|&t| !self.removed[t] && self.tets[t].iter().any(|&v| self.x[v as usize].distance(centre) < r))
+            .collect();
+        if victims.is_empty() {
+            return false;
+        }
+        self.stats.backtracked_tets += victims.len();
+        for t in victims {
+            self.remove_tet(t);
+        }
+        self.zones.push((centre, r + 2.0 * h));
+        true
+    }
+
+    /// Takes tet `t` out: each of its faces leaves the front if it was on
+    /// it, else joins it facing the freed space.
+    fn remove_tet(&mut self, t: usize) {
+        self.removed[t] = true;
+        let tet = self.tets[t];
+        for k in 0..4 {
+            let f = super::face_of(tet, k);
+            let fk = key(f);
+            if self.faces.contains_key(&fk) {
+                self.remove_face(fk);
+            } else {
+                // Outward from the removed tet: the freed space is on its
+                // positive side.
+                self.add_face(f);
+            }
+        }
+        for v in tet {
+            if self.count[v as usize] == 0 {
+                // No front face left at v: every tet around it is gone.
+                self.reached[v as usize] = false;
+            }
+        }
     }
 
     /// Whether tet (f, p) crosses no front face and, if `check_nodes`,
@@ -277,6 +385,9 @@ impl Front {
         }
         let new_faces = [[a, b, p], [b, c, p], [c, a, p]];
         let fk = key(f);
+        if new_faces.iter().any(|nf| !self.faces.contains_key(&key(*nf)) && self.lies_on_boundary(*nf)) {
+            return false;
+        }
         // Float pre-filter (never decides a conflict, only skips exact
         // tests): a front face whose vertices other than those it shares
         // with the tet lie clearly outside one face plane of the tet that
@@ -336,10 +447,181 @@ impl Front {
         true
     }
 
+    /// A flat tet whose four corners are all boundary nodes: on a curved
+    /// patch such tets cut chords just under the surface and leave thin
+    /// lens-shaped gaps between the chord faces and the boundary triangles
+    /// that no tet can fill (seen on spheres, whose boundary nodes are all
+    /// nearly co-spherical). Skipped unless the front is stuck.
+    fn boundary_sliver(&self, f: [u32; 3], p: u32) -> bool {
+        if self.place[p as usize] == NodePlace::Interior || f.iter().any(|&v| self.place[v as usize] == NodePlace::Interior) {
+            return false;
+        }
+        let x = [f[0], f[1], f[2], p].map(|i| self.x[i as usize]);
+        super::radius_ratio(x) > BOUNDARY_SLIVER
+    }
+
+    /// Whether a face that is not a boundary triangle would lie on the
+    /// boundary: all three corners are boundary nodes and the face is in
+    /// the plane of a boundary triangle at one of them (exact). Such a face
+    /// would leave a flat, unfillable gap between itself and the boundary
+    /// triangles (seen on faceted spheres, where the nodes of one STL facet
+    /// are exactly coplanar).
+    fn lies_on_boundary(&self, f: [u32; 3]) -> bool {
+        if f.iter().any(|&v| self.place[v as usize] == NodePlace::Interior) {
+            return false;
+        }
+        let x = f.map(|i| self.x[i as usize]);
+        for (k, v) in f.iter().enumerate() {
+            let (o1, o2) = (x[(k + 1) % 3], x[(k + 2) % 3]);
+            for t in self.boundary_at.get(v).map(Vec::as_slice).unwrap_or(&[]) {
+                let q = t.map(|i| self.x[i as usize]);
+                if orient3d(q[0], q[1], q[2], o1) == 0 && orient3d(q[0], q[1], q[2], o2) == 0 {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Recovery: group the waiting faces into cavities (connected through
+    /// shared edges); for the first cavity, put a new node at the candidate
+    /// point (the mean of its corners, its face centroids moved inwards,
+    /// midpoints towards its corners) that sees the most of its faces, and
+    /// cone to it every face it sees whose tet is acceptable. A star-shaped
+    /// cavity is filled at once; another is split, and the front goes on
+    /// with the new node. True when a tet was made (the node is counted as
+    /// inserted).
+    fn cone_fill(&mut self, waiting: &[[u32; 3]]) -> bool {
+        let live: Vec<[u32; 3]> = waiting.iter().filter_map(|k| self.faces.get(k).copied()).collect();
+        // Components by shared edges (union-find over face indices).
+        let mut parent: Vec<usize> = (0..live.len()).collect();
+        fn find(p: &mut [usize], mut i: usize) -> usize {
+            while p[i] != i {
+                p[i] = p[p[i]];
+                i = p[i];
+            }
+            i
+        }
+        let mut by_edge: FastMap<(u32, u32), usize> = FastMap::default();
+        for (i, f) in live.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (f[k], f[(k + 1) % 3]);
+                let e = (a.min(b), a.max(b));
+                if let Some(&j) = by_edge.get(&e) {
+                    let (ri, rj) = (find(&mut parent, i), find(&mut parent, j));
+                    if ri != rj {
+                        parent[ri.max(rj)] = ri.min(rj);
+                    }
+                } else {
+                    by_edge.insert(e, i);
+                }
+            }
+        }
+        let mut comps: FastMap<usize, Vec<[u32; 3]>> = FastMap::default();
+        for i in 0..live.len() {
+            let r = find(&mut parent, i);
+            comps.entry(r).or_default().push(live[i]);
+        }
+        let mut order: Vec<usize> = comps.keys().copied().collect();
+        order.sort_unstable();
+        for r in order {
+            let comp = &comps[&r];
+            let mut verts: Vec<u32> = comp.iter().flatten().copied().collect();
+            verts.sort_unstable();
+            verts.dedup();
+            // Try the mean of the corners, then each face's centroid moved
+            // into the cavity: the first point that sees every face.
+            let mean = verts.iter().map(|&v| self.x[v as usize]).sum::<DVec3>() / verts.len() as f64;
+            let mut centres = vec![mean];
+            for f in comp {
+                let p = f.map(|i| self.x[i as usize]);
+                let c = (p[0] + p[1] + p[2]) / 3.0;
+                let n = (p[1] - p[0]).cross(p[2] - p[0]);
+                let l = p[0].distance(p[1]).max(p[1].distance(p[2])).max(p[2].distance(p[0]));
+                if let Some(n) = n.try_normalize() {
+                    for t in [0.3, 0.15] {
+                        centres.push(c - n * (t * l));
+                    }
+                }
+            }
+            for &v in &verts {
+                centres.push((mean + self.x[v as usize]) * 0.5);
+            }
+            // The point that sees the most faces of the cavity (all of them
+            // when it is star-shaped); ties to the earliest candidate.
+            let seen = |s: DVec3| -> usize {
+                comp.iter()
+                    .filter(|f| {
+                        let p = f.map(|i| self.x[i as usize]);
+                        orient3d(p[0], p[1], p[2], s) > 0
+                    })
+                    .count()
+            };
+            let mut best: Option<(usize, DVec3)> = None;
+            for c in centres {
+                let n = seen(c);
+                if best.is_none_or(|(bn, _)| n > bn) {
+                    best = Some((n, c));
+                }
+            }
+            let Some((n, s)) = best else { continue };
+            if n < comp.len() || !self.inside_cavity(comp, s) {
+                continue;
+            }
+            let id = self.x.len() as u32;
+            let size = verts.iter().map(|&v| self.size[v as usize]).sum::<f64>() / verts.len() as f64;
+            self.x.push(s);
+            self.size.push(size);
+            self.place.push(NodePlace::Interior);
+            self.count.push(0);
+            self.reached.push(false);
+            let pushed = self.index.push(s);
+            debug_assert_eq!(pushed, id);
+            self.stats.inserted_nodes += 1;
+            if comp.iter().all(|f| self.acceptable(*f, id, true)) {
+                for f in comp {
+                    if let Some(&g) = self.faces.get(&key(*f)) {
+                        self.make_tet(g, id);
+                    }
+                }
+                return true;
+            }
+            self.stats.inserted_nodes -= 1;
+            self.index.pop();
+            self.x.pop();
+            self.size.pop();
+            self.place.pop();
+            self.count.pop();
+            self.reached.pop();
+        }
+        false
+    }
+
+    /// Whether `s` is inside the closed cavity bounded by `faces` (front
+    /// faces, unmeshed side positive): winding number by solid angles.
+    fn inside_cavity(&self, faces: &[[u32; 3]], s: DVec3) -> bool {
+        let mut omega = 0.0;
+        for f in faces {
+            let [a, b, c] = f.map(|i| self.x[i as usize] - s);
+            let (la, lb, lc) = (a.length(), b.length(), c.length());
+            let num = a.dot(b.cross(c));
+            let den = la * lb * lc + a.dot(b) * lc + a.dot(c) * lb + b.dot(c) * la;
+            omega += 2.0 * num.atan2(den);
+        }
+        // The unmeshed side is orient3d > 0, against the right-hand
+        // normals: they point out of the cavity, and a point inside sees a
+        // winding of +4 pi.
+        omega > 2.0 * std::f64::consts::PI
+    }
+
     /// Last-resort recovery: for one of the waiting faces, insert a node on
     /// its unmeshed side such that the new tet is acceptable. True on
     /// success.
     fn insert_for(&mut self, waiting: &[[u32; 3]]) -> bool {
+
+        if self.stats.inserted_nodes >= 16 + self.count.len() / 100 {
+            return false;
+        }
         for k in waiting {
             let Some(&f) = self.faces.get(k) else { continue };
             let p = f.map(|i| self.x[i as usize]);

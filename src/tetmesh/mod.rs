@@ -97,6 +97,8 @@ pub struct TetStats {
     pub relaxed: usize,
     /// Nodes inserted by the last-resort recovery.
     pub inserted_nodes: usize,
+    /// Tets taken out again by backtracking (stall recovery).
+    pub backtracked_tets: usize,
     /// Flips done, by kind.
     pub flips_23: usize,
     pub flips_32: usize,
