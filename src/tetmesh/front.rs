@@ -29,7 +29,7 @@ use glam::DVec3;
 
 
 /// Backtracks allowed per mesh.
-const MAX_BACKTRACKS: usize = 32;
+const MAX_BACKTRACKS: usize = 8;
 
 /// Radius ratio above which an all-boundary tet counts as a sliver.
 const BOUNDARY_SLIVER: f64 = 12.0;
@@ -249,7 +249,13 @@ impl Front {
         // any other pick has the tet searched for nodes explicitly.
         let mut first = true;
         let mut verified = false;
-        while !cands.is_empty() {
+        // Picks tried per face: the Delaunay one and its next-best
+        // successors (a face that needs more waits for its neighbours).
+        let mut tries = match effort {
+            Effort::Normal => 12,
+            Effort::Wide => 40,
+        };
+        while !cands.is_empty() && tries > 0 {
             let mut best = cands[0];
             for &q in &cands[1..] {
                 if insphere([tri[0], tri[1], tri[2], self.rank(best)], self.rank(q)) > 0 {
@@ -281,6 +287,7 @@ impl Front {
                 return Some(best);
             }
             first = false;
+            tries -= 1;
             cands.retain(|&q| q != best);
         }
         None
@@ -302,7 +309,7 @@ impl Front {
             .map(|q| (super::radius_ratio([p[0], p[1], p[2], self.x[q as usize]]), q))
             .collect();
         scored.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        scored.into_iter().map(|(_, q)| q).find(|&q| self.acceptable(f, q, true))
+        scored.into_iter().take(40).map(|(_, q)| q).find(|&q| self.acceptable(f, q, true))
     }
 
     /// Recovery: take out every tet with a corner within a ball around the
@@ -518,9 +525,9 @@ impl Front {
             }
         }
         let mut comps: FastMap<usize, Vec<[u32; 3]>> = FastMap::default();
-        for i in 0..live.len() {
+        for (i, f) in live.iter().enumerate() {
             let r = find(&mut parent, i);
-            comps.entry(r).or_default().push(live[i]);
+            comps.entry(r).or_default().push(*f);
         }
         let mut order: Vec<usize> = comps.keys().copied().collect();
         order.sort_unstable();
