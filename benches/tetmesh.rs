@@ -50,7 +50,7 @@ fn suite(sizes: &[u32], only: Option<&str>) {
             Ok("boundary") => vec![("boundary", DirectionSpec::Boundary)],
             _ => vec![("boundary", DirectionSpec::Boundary), ("global", DirectionSpec::Global { u: DVec3::X, v: DVec3::Y })],
         };
-        for (dname, dir) in dirs.iter().copied() {
+        for &(dname, dir) in &dirs {
             for &n in sizes {
                 cases += 1;
                 let t0 = Instant::now();
