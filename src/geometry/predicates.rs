@@ -62,7 +62,9 @@ fn projector(t: &[DVec3; 3]) -> impl Fn(DVec3) -> [f64; 2] {
     }
 }
 
-fn segments_meet_2d(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
+/// True when 2D segments `ab` and `cd` meet (touching counts; collinear
+/// overlap included).
+pub fn segments_meet_2d(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
     let (d1, d2) = (orient2d(a, b, c), orient2d(a, b, d));
     let (d3, d4) = (orient2d(c, d, a), orient2d(c, d, b));
     if d1 != 0 && d1 == d2 || d3 != 0 && d3 == d4 {

@@ -575,17 +575,10 @@ impl Front {
             if n < comp.len() || !self.inside_cavity(comp, s) {
                 continue;
             }
-            let id = self.x.len() as u32;
             let size = verts.iter().map(|&v| self.size[v as usize]).sum::<f64>() / verts.len() as f64;
-            self.x.push(s);
-            self.size.push(size);
-            self.place.push(NodePlace::Interior);
-            self.count.push(0);
-            self.reached.push(false);
-            let pushed = self.index.push(s);
-            debug_assert_eq!(pushed, id);
-            self.stats.inserted_nodes += 1;
+            let id = self.push_candidate(s, size);
             if comp.iter().all(|f| self.acceptable(*f, id, true)) {
+                self.commit_candidate(id);
                 for f in comp {
                     if let Some(&g) = self.faces.get(&key(*f)) {
                         self.make_tet(g, id);
@@ -593,15 +586,37 @@ impl Front {
                 }
                 return true;
             }
-            self.stats.inserted_nodes -= 1;
-            self.index.pop();
-            self.x.pop();
-            self.size.pop();
-            self.place.pop();
-            self.count.pop();
-            self.reached.pop();
+            self.pop_candidate();
         }
         false
+    }
+
+    /// Appends a node that recovery may insert at `s`; it is not indexed
+    /// until [`Self::commit_candidate`]. Returns its id.
+    fn push_candidate(&mut self, s: DVec3, size: f64) -> u32 {
+        let id = self.x.len() as u32;
+        self.x.push(s);
+        self.size.push(size);
+        self.place.push(NodePlace::Interior);
+        self.count.push(0);
+        self.reached.push(false);
+        id
+    }
+
+    /// Keeps the candidate node `id` (the last pushed): indexed, counted.
+    fn commit_candidate(&mut self, id: u32) {
+        let pushed = self.index.push(self.x[id as usize]);
+        debug_assert_eq!(pushed, id);
+        self.stats.inserted_nodes += 1;
+    }
+
+    /// Drops the last candidate node.
+    fn pop_candidate(&mut self) {
+        self.x.pop();
+        self.size.pop();
+        self.place.pop();
+        self.count.pop();
+        self.reached.pop();
     }
 
     /// Whether `s` is inside the closed cavity bounded by `faces` (front
@@ -643,24 +658,14 @@ impl Front {
                 if orient3d(p[0], p[1], p[2], s) <= 0 {
                     continue;
                 }
-                let id = self.x.len() as u32;
-                self.x.push(s);
-                self.size.push(f.iter().map(|&i| self.size[i as usize]).sum::<f64>() / 3.0);
-                self.place.push(NodePlace::Interior);
-                self.count.push(0);
-                self.reached.push(false);
+                let size = f.iter().map(|&i| self.size[i as usize]).sum::<f64>() / 3.0;
+                let id = self.push_candidate(s, size);
                 if self.acceptable(f, id, true) {
-                    let pushed = self.index.push(s);
-                    debug_assert_eq!(pushed, id);
-                    self.stats.inserted_nodes += 1;
+                    self.commit_candidate(id);
                     self.make_tet(f, id);
                     return true;
                 }
-                self.x.pop();
-                self.size.pop();
-                self.place.pop();
-                self.count.pop();
-                self.reached.pop();
+                self.pop_candidate();
             }
         }
         false

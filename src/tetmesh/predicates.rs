@@ -34,16 +34,7 @@ fn sign(v: f64) -> i8 {
     (v > 0.0) as i8 - (v < 0.0) as i8
 }
 
-/// Exact orientation sign (Shewchuk's convention: positive when `d` lies
-/// below the plane of `a b c`, i.e. `a b c` is clockwise seen from `d`).
-pub fn orient3d(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> i8 {
-    sign(robust::orient3d(c3(a), c3(b), c3(c), c3(d)))
-}
-
-/// Exact 2D orientation: positive when `c` is left of `a -> b`.
-pub fn orient2d(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> i8 {
-    sign(robust::orient2d(c2(a), c2(b), c2(c)))
-}
+pub use crate::geometry::predicates::{orient2d, orient3d};
 
 /// A point with the index that ranks it in the tie-break.
 #[derive(Clone, Copy, Debug, PartialEq)]

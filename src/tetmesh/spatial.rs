@@ -31,11 +31,6 @@ impl NodeIndex {
         id
     }
 
-    /// Drops the last added node.
-    pub fn pop(&mut self) {
-        self.extra.pop();
-    }
-
     /// Ids of the nodes within `r` of `c` (inclusive), ascending.
     pub fn within(&self, c: DVec3, r: f64) -> Vec<u32> {
         let r2 = r * r;

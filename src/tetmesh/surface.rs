@@ -452,16 +452,5 @@ fn segments_conflict(s0: (u32, [f64; 2]), s1: (u32, [f64; 2]), e0: (u32, [f64; 2
         };
         return orient2d(o, p, q) == 0 && (p[0] - o[0]) * (q[0] - o[0]) + (p[1] - o[1]) * (q[1] - o[1]) > 0.0;
     }
-    let (d1, d2) = (orient2d(a, b, c), orient2d(a, b, d));
-    let (d3, d4) = (orient2d(c, d, a), orient2d(c, d, b));
-    if (d1 > 0 && d2 > 0) || (d1 < 0 && d2 < 0) || (d3 > 0 && d4 > 0) || (d3 < 0 && d4 < 0) {
-        return false;
-    }
-    if d1 == 0 && d2 == 0 {
-        let axis = if (a[0] - b[0]).abs() >= (a[1] - b[1]).abs() { 0 } else { 1 };
-        let (lo1, hi1) = (a[axis].min(b[axis]), a[axis].max(b[axis]));
-        let (lo2, hi2) = (c[axis].min(d[axis]), c[axis].max(d[axis]));
-        return lo1 <= hi2 && lo2 <= hi1;
-    }
-    true
+    crate::geometry::predicates::segments_meet_2d(a, b, c, d)
 }
