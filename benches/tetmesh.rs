@@ -14,7 +14,8 @@ use glam::DVec3;
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
 use hexpack::geometry::{shapes, Geometry, GeometryOptions};
 use hexpack::packing::{pack, PackOptions};
-use hexpack::tetmesh::{tetrahedralize, validate, MeshNodes, NodePlace, TetOptions};
+use hexpack::tetmesh::lattice::lattice_cube;
+use hexpack::tetmesh::{tetrahedralize, validate, MeshNodes, TetOptions};
 use std::time::Instant;
 
 fn main() {
@@ -93,59 +94,9 @@ fn suite(sizes: &[u32], only: Option<&str>) {
     println!("\n{valid} of {cases} cases valid");
 }
 
-/// A jittered lattice of about `target` nodes in a box, with the boundary
-/// nodes placed on the box's corners, edges and faces.
+/// A jittered lattice (+-0.1 d) of about `target` nodes in a box.
 fn lattice_box(target: u32) -> (Geometry, MeshNodes) {
-    let k = (target as f64).cbrt().round().max(3.0) as i64; // nodes per side
-    let l = (k - 1) as f64;
-    let g = Geometry::from_soup(&shapes::cuboid(DVec3::ZERO, DVec3::splat(l)), &GeometryOptions::default()).expect("box");
-    let q = g.query();
-    let mut rng = 0x9E3779B97F4A7C15u64;
-    let mut jitter = || {
-        rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.2
-    };
-    let mut nodes = MeshNodes::default();
-    for z in 0..k {
-        for y in 0..k {
-            for x in 0..k {
-                let c = [x, y, z];
-                let on: Vec<bool> = c.iter().map(|&v| v == 0 || v == k - 1).collect();
-                let mut p = DVec3::new(x as f64, y as f64, z as f64);
-                for (axis, &b) in on.iter().enumerate() {
-                    if !b {
-                        p[axis] += jitter();
-                    }
-                }
-                let place = match on.iter().filter(|&&b| b).count() {
-                    3 => {
-                        let v = g.surface.vertices.iter().position(|w| w.distance(p) < 1e-9).expect("box corner") as u32;
-                        NodePlace::Corner(v)
-                    }
-                    2 => {
-                        let c = g
-                            .features
-                            .curves
-                            .iter()
-                            .position(|cv| {
-                                let a = g.surface.vertices[cv.vertices[0] as usize];
-                                let b = g.surface.vertices[*cv.vertices.last().unwrap() as usize];
-                                let t = ((p - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
-                                (a + (b - a) * t).distance(p) < 1e-9
-                            })
-                            .expect("box edge") as u32;
-                        NodePlace::Curve(c)
-                    }
-                    1 => NodePlace::Face(q.patch(&q.closest(p))),
-                    _ => NodePlace::Interior,
-                };
-                nodes.x.push(p);
-                nodes.size.push(1.0);
-                nodes.place.push(place);
-            }
-        }
-    }
-    (g, nodes)
+    lattice_cube((target as f64).cbrt().round().max(3.0) as usize, 0.1)
 }
 
 fn scale(sizes: &[u32]) {

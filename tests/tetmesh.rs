@@ -8,6 +8,7 @@ use hexpack::field::{DirectionSpec, Field, SizeSpec};
 use hexpack::geometry::{shapes, Geometry, GeometryOptions, TriangleSoup};
 use hexpack::packing::{pack, PackOptions};
 use hexpack::tetmesh::check::boundary_is_closed;
+use hexpack::tetmesh::lattice::lattice_cube;
 use hexpack::tetmesh::{tetrahedralize, validate, MeshNodes, NodePlace, TetError, TetMesh, TetOptions};
 use proptest::prelude::*;
 
@@ -94,49 +95,12 @@ fn flips_reduce_slivers_and_keep_the_boundary() {
     assert!(flipped.stats.flips_32 + flipped.stats.flips_44 + flipped.stats.flips_23 > 0);
 }
 
-/// The nodes of an exact unit lattice filling the box [0, k-1]^3, placed on
-/// its corners, curves and patches.
-fn exact_lattice(k: i64) -> (Geometry, MeshNodes) {
-    let l = (k - 1) as f64;
-    let g = Geometry::from_soup(&shapes::cuboid(DVec3::ZERO, DVec3::splat(l)), &GeometryOptions::default()).unwrap();
-    let q = g.query();
-    let mut n = MeshNodes::default();
-    for z in 0..k {
-        for y in 0..k {
-            for x in 0..k {
-                let p = DVec3::new(x as f64, y as f64, z as f64);
-                let on = [x, y, z].iter().filter(|&&c| c == 0 || c == k - 1).count();
-                let place = match on {
-                    3 => NodePlace::Corner(g.surface.vertices.iter().position(|w| w.distance(p) < 1e-12).unwrap() as u32),
-                    2 => NodePlace::Curve(
-                        g.features
-                            .curves
-                            .iter()
-                            .position(|c| {
-                                let a = g.surface.vertices[c.vertices[0] as usize];
-                                let b = g.surface.vertices[*c.vertices.last().unwrap() as usize];
-                                (p - a).cross(b - a).length() < 1e-12 && (p - a).dot(p - b) <= 1e-12
-                            })
-                            .unwrap() as u32,
-                    ),
-                    1 => NodePlace::Face(q.patch(&q.closest(p))),
-                    _ => NodePlace::Interior,
-                };
-                n.x.push(p);
-                n.size.push(1.0);
-                n.place.push(place);
-            }
-        }
-    }
-    (g, n)
-}
-
 #[test]
 fn lattice_cubes_split_into_five_or_six_tets() {
     // An exact lattice is the fully co-spherical case: with the symbolic
     // tie-break every unit cube holds 5 or 6 tets of its own corners, no
     // sliver anywhere, and no flips are needed.
-    let (g, n) = exact_lattice(5);
+    let (g, n) = lattice_cube(5, 0.0);
     let m = tetrahedralize(&g, &n, &TetOptions { flips: false, ..TetOptions::default() }).unwrap();
     check("exact lattice", &n, &m, 0.0);
     let mut per_cube = std::collections::HashMap::<[i64; 3], usize>::new();

@@ -20,6 +20,7 @@
 pub mod check;
 pub mod flips;
 pub mod front;
+pub mod lattice;
 pub mod predicates;
 pub mod quality;
 mod spatial;
