@@ -24,20 +24,64 @@ fn main() {
     let sizes: Option<Vec<u32>> = args.get(1).map(|s| s.split(',').map(|v| v.parse().expect("node count")).collect());
     match mode {
         "suite" => suite(&sizes.unwrap_or_else(|| vec![1000, 4000, 16000]), args.get(2).map(String::as_str)),
+        "conform" => conform(&sizes.unwrap_or_else(|| vec![4000, 16000]), args.get(2).map(String::as_str)),
         "scale" => scale(&sizes.unwrap_or_else(|| vec![10_000, 100_000, 1_000_000])),
         other => panic!("unknown mode {other}: suite | scale"),
     }
 }
 
-fn suite(sizes: &[u32], only: Option<&str>) {
-    let parts = [
+fn parts() -> Vec<(&'static str, hexpack::geometry::TriangleSoup)> {
+    vec![
         ("mechanical part", shapes::MechanicalPart::default().soup()),
         ("L-bracket", shapes::l_bracket()),
         ("box", shapes::cuboid(DVec3::ZERO, DVec3::new(5.0, 3.0, 2.0))),
         ("sphere", shapes::sphere(DVec3::ZERO, 3.0, 4)),
         ("torus", shapes::torus(4.0, 1.5, 96, 48)),
         ("plate with hole", shapes::plate_with_hole(5.0, 2.0, 2.0, 64)),
-    ];
+    ]
+}
+
+fn directions() -> Vec<(&'static str, DirectionSpec)> {
+    match std::env::var("DIRS").as_deref() {
+        Ok("global") => vec![("global", DirectionSpec::Global { u: DVec3::X, v: DVec3::Y })],
+        Ok("boundary") => vec![("boundary", DirectionSpec::Boundary)],
+        _ => vec![("boundary", DirectionSpec::Boundary), ("global", DirectionSpec::Global { u: DVec3::X, v: DVec3::Y })],
+    }
+}
+
+/// How far each boundary triangulation is from being Delaunay-conforming
+/// (`tetmesh::conform`), per case.
+fn conform(sizes: &[u32], only: Option<&str>) {
+    println!("| part | direction | nodes | boundary triangles | conforming | by removing interior nodes | spoilt by boundary nodes | interior nodes to remove |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for (name, soup) in &parts() {
+        if only.is_some_and(|o| !name.contains(o)) {
+            continue;
+        }
+        let g = Geometry::from_soup(soup, &GeometryOptions::default()).expect("built-in part");
+        for &(dname, dir) in &directions() {
+            for &n in sizes {
+                let field = Field::from_specs(&g, &dir, &SizeSpec::Auto { nodes: n });
+                let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).expect("packing");
+                let nodes = MeshNodes::from_packing(&p);
+                let b = hexpack::tetmesh::surface::triangulate_boundary(&g, &nodes).expect("boundary");
+                let c = hexpack::tetmesh::conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &b.triangles);
+                println!(
+                    "| {name} | {dname} | {} | {} | {} | {} | {} | {} |",
+                    nodes.x.len(),
+                    b.triangles.len(),
+                    c.conforming,
+                    c.by_removal,
+                    c.by_boundary,
+                    c.remove.len()
+                );
+            }
+        }
+    }
+}
+
+fn suite(sizes: &[u32], only: Option<&str>) {
+    let parts = parts();
     println!("| part | direction | nodes asked | nodes | tets | valid | volume error | ratio > 7 | max ratio | postponed | wider search | backtracked tets | inserted | flips 3-2 / 4-4 / 5-7 | front s | total s |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let (mut cases, mut valid) = (0, 0);
@@ -46,11 +90,7 @@ fn suite(sizes: &[u32], only: Option<&str>) {
             continue;
         }
         let g = Geometry::from_soup(soup, &GeometryOptions::default()).expect("built-in part");
-        let dirs: Vec<(&str, DirectionSpec)> = match std::env::var("DIRS").as_deref() {
-            Ok("global") => vec![("global", DirectionSpec::Global { u: DVec3::X, v: DVec3::Y })],
-            Ok("boundary") => vec![("boundary", DirectionSpec::Boundary)],
-            _ => vec![("boundary", DirectionSpec::Boundary), ("global", DirectionSpec::Global { u: DVec3::X, v: DVec3::Y })],
-        };
+        let dirs = directions();
         for &(dname, dir) in &dirs {
             for &n in sizes {
                 cases += 1;

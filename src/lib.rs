@@ -10,6 +10,7 @@
 pub mod field;
 pub mod geometry;
 pub mod gpu;
+pub mod hexdom;
 pub mod io;
 pub mod packing;
 pub mod pipeline;

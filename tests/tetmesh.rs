@@ -239,11 +239,20 @@ fn schonhardt_prism_needs_and_gets_an_inserted_node() {
 }
 
 /// Regression: on this faceted sphere (smooth boundary field, 4000 nodes)
-/// the Delaunay front used to dead-end in non-star-shaped voids near the
-/// surface; backtracking with quality picks closes it.
+/// the front used to dead-end in voids near the surface: picks whose
+/// circumsphere reached past the search ball were taken unverified (and
+/// flat all-boundary Delaunay tets skipped), so the front left the
+/// Delaunay tetrahedralization. Every pick is now verified over the part
+/// of its circumsphere on the unmeshed side, and the boundary is
+/// Delaunay-conforming (`tetmesh::conform`), so the front is plain gift
+/// wrapping: no backtracking, no inserted node.
 #[test]
-fn sphere_that_needed_backtracking_meshes_validly() {
+fn sphere_that_needed_backtracking_meshes_by_gift_wrapping() {
     let (g, n) = packed(&shapes::sphere(DVec3::ZERO, 3.0, 4), DirectionSpec::Boundary, SizeSpec::Auto { nodes: 4000 });
+    let b = hexpack::tetmesh::surface::triangulate_boundary(&g, &n).unwrap();
+    let c = hexpack::tetmesh::conform::encroaching_nodes(&n.x, &n.place, &n.size, &b.triangles);
+    assert_eq!((c.by_removal, c.by_boundary), (0, 0), "the boundary triangulation is Delaunay-conforming");
     let m = tetrahedralize(&g, &n, &TetOptions::default()).unwrap();
     check("sphere 4000", &n, &m, 0.03);
+    assert_eq!((m.stats.backtracked_tets, m.stats.inserted_nodes), (0, 0), "{:?}", m.stats);
 }

@@ -9,8 +9,12 @@
 //! paper searches the candidates within 2 sqrt(3) d with a k-d tree; here
 //! the first pick comes from a smaller ball and is then verified against
 //! every live node inside its own circumsphere (also a k-d tree query),
-//! which gives the same node for less work. A live node is one not yet
-//! reached by the front, or one with front faces left.
+//! which gives the same node for less work. The verification has no size
+//! cap: only the part of the circumsphere on the unmeshed side matters, and
+//! when the sphere's centre is on the meshed side that part lies inside the
+//! face's circumcircle ball, so even a huge sphere (a flat tet of nearly
+//! co-spherical boundary nodes) costs one small query. A live node is one
+//! not yet reached by the front, or one with front faces left.
 //!
 //! A pick is taken only if the tet crosses no front face (exact
 //! triangle-triangle tests against the front faces near it) and, when it is
@@ -263,27 +267,33 @@ impl Front {
                 }
             }
             if first {
-                // Verify against every live node inside the pick's
-                // circumsphere (it may reach past the search ball).
+                // Verify against every live node of the pick's circumsphere
+                // on the unmeshed side (it may reach past the search ball).
+                // That part of the ball lies within the face's circumcircle
+                // ball when the sphere's centre is on the meshed side.
                 verified = false;
                 if let Some((cc, r)) = circumsphere(p[0], p[1], p[2], self.x[best as usize]) {
-                    if r < 4.0 * radius {
-                        verified = true;
-                        let sphere = [tri[0], tri[1], tri[2], self.rank(best)];
-                        let more: Vec<u32> = self
-                            .index
-                            .within(cc, r * (1.0 + 1e-9) + 1e-12 * h)
-                            .into_iter()
-                            .filter(|&q| !cands.contains(&q) && on_side(q) && insphere(sphere, self.rank(q)) > 0)
-                            .collect();
-                        if !more.is_empty() {
-                            cands.extend(more);
-                            continue;
-                        }
+                    verified = true;
+                    let (fc, fr) = face_circumcircle(p[0], p[1], p[2]);
+                    let normal = (p[1] - p[0]).cross(p[2] - p[0]);
+                    let (qc, qr) = if (cc - fc).dot(normal) > 0.0 && fr < r { (fc, fr) } else { (cc, r) };
+                    let sphere = [tri[0], tri[1], tri[2], self.rank(best)];
+                    let more: Vec<u32> = self
+                        .index
+                        .within(qc, qr * (1.0 + 1e-9) + 1e-12 * h)
+                        .into_iter()
+                        .filter(|&q| !cands.contains(&q) && on_side(q) && insphere(sphere, self.rank(q)) > 0)
+                        .collect();
+                    if !more.is_empty() {
+                        cands.extend(more);
+                        continue;
                     }
                 }
             }
-            if !(effort == Effort::Normal && self.boundary_sliver(f, best)) && self.acceptable(f, best, !(first && verified)) {
+            // A verified pick is the Delaunay tet: taken even when flat
+            // (flips improve it later); an unverified one may not be.
+            let sliver = !(first && verified) && effort == Effort::Normal && self.boundary_sliver(f, best);
+            if !sliver && self.acceptable(f, best, !(first && verified)) {
                 return Some(best);
             }
             first = false;
@@ -724,6 +734,15 @@ fn coplanar_overlap_at_vertex(s: &[DVec3; 3], i: usize, t: &[DVec3; 3], j: usize
         ab != 0.0 && side(a, d) * ab > 0.0 && side(d, b) * ab > 0.0
     };
     (1..3).any(|m| inside_angle(s, i, t[(j + m) % 3])) || (1..3).any(|m| inside_angle(t, j, s[(i + m) % 3]))
+}
+
+/// Centre and radius of the circle through a triangle's corners (in its
+/// plane).
+fn face_circumcircle(a: DVec3, b: DVec3, c: DVec3) -> (DVec3, f64) {
+    let (u, v) = (b - a, c - a);
+    let w = u.cross(v);
+    let o = a + (v.length_squared() * w.cross(u) + u.length_squared() * v.cross(w)) / (2.0 * w.length_squared());
+    (o, o.distance(a).max(o.distance(b)).max(o.distance(c)))
 }
 
 /// Centre and radius of the sphere through four points (None when flat).

@@ -6,9 +6,11 @@
 //! 2. [`front`]: the boundary triangulation is the initial front of a 3D
 //!    advancing front; each front face takes the node that makes a
 //!    Delaunay (empty-circumsphere) tet on its inner side, provided the tet
-//!    contains no live node and crosses no front face. Stalls are recovered
-//!    by waiting, then by a wider search, and only then by inserting a node
-//!    (counted).
+//!    contains no live node and crosses no front face. When every boundary
+//!    triangle is a Delaunay face ([`conform`] checks it) this is gift
+//!    wrapping and cannot stall; otherwise stalls are recovered by waiting,
+//!    a wider search, cone fill, backtracking, and only then by inserting
+//!    a node (counted).
 //! 3. [`flips`]: local transformations (2-3, 3-2, 4-4; Joe 1995) that raise
 //!    the worst tet quality, boundary untouched.
 //!
@@ -18,12 +20,13 @@
 //! by exact arithmetic; the result is always a valid mesh or an error.
 
 pub mod check;
+pub mod conform;
 pub mod flips;
 pub mod front;
 pub mod lattice;
 pub mod predicates;
 pub mod quality;
-mod spatial;
+pub(crate) mod spatial;
 pub mod surface;
 
 use crate::geometry::Geometry;
@@ -88,6 +91,10 @@ pub struct BoundaryFace {
 pub struct TetStats {
     /// Boundary triangles.
     pub boundary_triangles: usize,
+    /// Boundary triangles that are not faces of the Delaunay
+    /// tetrahedralization of the nodes (`conform`): 0 means the front is
+    /// plain gift wrapping and cannot stall.
+    pub boundary_not_delaunay: usize,
     /// Tets made by the advancing front (before flips).
     pub front_tets: usize,
     /// Surface front edges that needed the wider search.
@@ -250,7 +257,9 @@ pub fn tetrahedralize(geometry: &Geometry, nodes: &MeshNodes, opts: &TetOptions)
     check::boundary_is_closed(&boundary.triangles).map_err(TetError::OpenBoundary)?;
     let seconds_surface = t0.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
+    let conformity = conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &boundary.triangles);
     let mut mesh = front::advance(nodes, &boundary)?;
+    mesh.stats.boundary_not_delaunay = conformity.by_removal + conformity.by_boundary;
     mesh.stats.seconds_surface = seconds_surface;
     mesh.stats.surface_relaxed = boundary.relaxed;
     mesh.stats.seconds_front = t1.elapsed().as_secs_f64();

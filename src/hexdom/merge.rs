@@ -1,0 +1,624 @@
+//! Tets to hexes and prisms (paper Sections 8.2-8.5).
+//!
+//! Hex corners are labelled in VTK order (0-3 bottom, 4-7 above them); the
+//! paper's `A..H` with its faces ABCD, ADHE, BAEF, CBFG, DCGH, FEHG is the
+//! same cell with another labelling. Candidates are collected per tet in
+//! parallel, deduplicated by node set (the best labelling kept), sorted by
+//! minimum scaled Jacobian (ties by node ids, so the result is
+//! deterministic) and created greedily under conditions 1 and 2.
+
+use super::quality::{corner_jacobian, min_scaled_jacobian, ElementKind};
+use super::{sorted, vtk_tet, BoundaryFacet, HexDomMesh, HexDomOptions, HexDomStats, NONE};
+use crate::tetmesh::spatial::{FastMap, FastSet};
+use crate::tetmesh::TetMesh;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Node adjacency of a tet set (compressed rows, sorted).
+pub(crate) struct Graph {
+    off: Vec<u32>,
+    adj: Vec<u32>,
+}
+
+impl Graph {
+    pub(crate) fn new(n: usize, tets: impl Iterator<Item = [u32; 4]>) -> Self {
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        for t in tets {
+            for i in 0..4 {
+                for j in 0..4 {
+                    if i != j {
+                        pairs.push((t[i], t[j]));
+                    }
+                }
+            }
+        }
+        pairs.par_sort_unstable();
+        pairs.dedup();
+        let mut off = vec![0u32; n + 1];
+        for &(a, _) in &pairs {
+            off[a as usize + 1] += 1;
+        }
+        for i in 0..n {
+            off[i + 1] += off[i];
+        }
+        Self {
+            off,
+            adj: pairs.into_iter().map(|(_, b)| b).collect(),
+        }
+    }
+
+    pub(crate) fn of(&self, v: u32) -> &[u32] {
+        &self.adj[self.off[v as usize] as usize..self.off[v as usize + 1] as usize]
+    }
+
+    fn connected(&self, a: u32, b: u32) -> bool {
+        self.of(a).binary_search(&b).is_ok()
+    }
+
+    /// Nodes adjacent to both `a` and `b`.
+    fn common(&self, a: u32, b: u32) -> Vec<u32> {
+        let (x, y) = (self.of(a), self.of(b));
+        let (mut i, mut j) = (0, 0);
+        let mut out = Vec::new();
+        while i < x.len() && j < y.len() {
+            match x[i].cmp(&y[j]) {
+                std::cmp::Ordering::Less => i += 1,
+                std::cmp::Ordering::Greater => j += 1,
+                std::cmp::Ordering::Equal => {
+                    out.push(x[i]);
+                    i += 1;
+                    j += 1;
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Tets at each node (compressed rows).
+struct Incidence {
+    off: Vec<u32>,
+    tets: Vec<u32>,
+}
+
+impl Incidence {
+    fn new(n: usize, tets: &[[u32; 4]]) -> Self {
+        let mut off = vec![0u32; n + 1];
+        for t in tets {
+            for &v in t {
+                off[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            off[i + 1] += off[i];
+        }
+        let mut fill = off.clone();
+        let mut out = vec![0u32; off[n] as usize];
+        for (k, t) in tets.iter().enumerate() {
+            for &v in t {
+                out[fill[v as usize] as usize] = k as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        Self { off, tets: out }
+    }
+
+    fn of(&self, v: u32) -> &[u32] {
+        &self.tets[self.off[v as usize] as usize..self.off[v as usize + 1] as usize]
+    }
+}
+
+/// A node combination and the quality of the element it would make.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Combo<const N: usize> {
+    pub quality: f64,
+    pub nodes: [u32; N],
+}
+
+fn distinct(v: &[u32]) -> bool {
+    (0..v.len()).all(|i| (i + 1..v.len()).all(|j| v[i] != v[j]))
+}
+
+/// Pattern 1 (Section 8.2): the tet's corner with the largest scaled
+/// Jacobian becomes hex corner 0 and its three edges hex edges 0-1, 0-3,
+/// 0-4; corners 5, 2, 7 are common neighbours of (1, 4), (1, 3), (3, 4) and
+/// corner 6 a common neighbour of 5, 2 and 7. Corner Jacobians are checked
+/// as soon as their neighbours are known.
+fn pattern1(tet: [u32; 4], x: &[DVec3], g: &Graph, min_q: f64, out: &mut Vec<Combo<8>>) {
+    let p = tet.map(|i| x[i as usize]);
+    let corners = ElementKind::Tet.corners();
+    let mut best = 0;
+    let mut best_j = f64::NEG_INFINITY;
+    for (k, c) in corners.iter().enumerate() {
+        let j = corner_jacobian(p[c[0]], p[c[1]], p[c[2]], p[c[3]]);
+        if j > best_j {
+            best_j = j;
+            best = k;
+        }
+    }
+    if best_j <= min_q {
+        return;
+    }
+    let c = corners[best];
+    let (a, b, cc, d) = (tet[c[0]], tet[c[1]], tet[c[2]], tet[c[3]]);
+    let xa = x[a as usize];
+    let j = |n: u32, m1: u32, m2: u32, m3: u32| corner_jacobian(x[n as usize], x[m1 as usize], x[m2 as usize], x[m3 as usize]);
+    let c5 = g.common(b, d);
+    let c2 = g.common(b, cc);
+    let c7 = g.common(cc, d);
+    for &p5 in &c5 {
+        if [a, cc].contains(&p5) {
+            continue;
+        }
+        for &p2 in &c2 {
+            if [a, d, p5].contains(&p2) || j(b, p2, a, p5) <= min_q {
+                continue;
+            }
+            for &p7 in &c7 {
+                if [a, b, p5, p2].contains(&p7) || j(cc, a, p2, p7) <= min_q || j(d, p7, p5, a) <= min_q {
+                    continue;
+                }
+                for p6 in g.common(p5, p2) {
+                    if !g.connected(p6, p7) {
+                        continue;
+                    }
+                    let h = [a, b, p2, cc, d, p5, p6, p7];
+                    if !distinct(&h) {
+                        continue;
+                    }
+                    let _ = xa;
+                    let pts = h.map(|i| x[i as usize]);
+                    let q = min_scaled_jacobian(ElementKind::Hex, &pts);
+                    if q > min_q {
+                        out.push(Combo { quality: q, nodes: h });
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Pattern 2 (Section 8.2): the tet's longest edge b-d becomes the hex
+/// diagonal 0-6 when exactly six tets share it; the ring of their other
+/// nodes alternates between neighbours of 0 (1, 3, 4) and of 6 (2, 7, 5),
+/// ring order 1, 2, 3, 7, 4, 5. Of the two alternations (and the ring's
+/// direction) the best valid labelling is kept.
+fn pattern2(tet: [u32; 4], x: &[DVec3], inc: &Incidence, tets: &[[u32; 4]], min_q: f64, out: &mut Vec<Combo<8>>) {
+    let mut e = (0, 1);
+    let mut longest = -1.0;
+    for i in 0..4 {
+        for k in i + 1..4 {
+            let l = x[tet[i] as usize].distance_squared(x[tet[k] as usize]);
+            if l > longest {
+                longest = l;
+                e = (i, k);
+            }
+        }
+    }
+    let (b, d) = (tet[e.0], tet[e.1]);
+    let shell: Vec<[u32; 2]> = inc
+        .of(b)
+        .iter()
+        .map(|&t| tets[t as usize])
+        .filter(|t| t.contains(&d))
+        .map(|t| {
+            let mut o = [NONE; 2];
+            let mut k = 0;
+            for v in t {
+                if v != b && v != d && k < 2 {
+                    o[k] = v;
+                    k += 1;
+                }
+            }
+            o
+        })
+        .collect();
+    if shell.len() != 6 {
+        return;
+    }
+    let Some(ring) = ring_of(&shell) else { return };
+    let mut best: Option<Combo<8>> = None;
+    for offset in 0..2 {
+        for dir in [1usize, 5] {
+            let r = |i: usize| ring[(offset + dir * i) % 6];
+            let h = [b, r(0), r(1), r(2), r(4), r(5), d, r(3)];
+            let pts = h.map(|i| x[i as usize]);
+            let q = min_scaled_jacobian(ElementKind::Hex, &pts);
+            if q > min_q && best.is_none_or(|c| q > c.quality) {
+                best = Some(Combo { quality: q, nodes: h });
+            }
+        }
+    }
+    out.extend(best);
+}
+
+/// The closed cycle formed by six edges, if they form one.
+fn ring_of(edges: &[[u32; 2]]) -> Option<[u32; 6]> {
+    let mut ring = [NONE; 6];
+    ring[0] = edges[0][0];
+    ring[1] = edges[0][1];
+    let mut used = [false; 6];
+    used[0] = true;
+    for k in 2..6 {
+        let last = ring[k - 1];
+        let prev = ring[k - 2];
+        let (i, next) = edges.iter().enumerate().find_map(|(i, e)| {
+            if used[i] {
+                return None;
+            }
+            if e[0] == last && e[1] != prev {
+                Some((i, e[1]))
+            } else if e[1] == last && e[0] != prev {
+                Some((i, e[0]))
+            } else {
+                None
+            }
+        })?;
+        used[i] = true;
+        ring[k] = next;
+    }
+    // The last edge closes the cycle.
+    let closes = edges.iter().enumerate().any(|(i, e)| !used[i] && ((e[0] == ring[5] && e[1] == ring[0]) || (e[1] == ring[5] && e[0] == ring[0])));
+    (closes && distinct(&ring)).then_some(ring)
+}
+
+/// Prism candidates (Section 8.4): corner `I` of a tet with two of its
+/// edges in one triangle of the prism and the third the edge to the other
+/// triangle; the two missing corners are common neighbours. Prism (VTK)
+/// corner 0 with neighbours (2, 1, 3): for each pivot and each of the three
+/// rotations of its right-handed neighbours.
+fn prism_candidates(tet: [u32; 4], x: &[DVec3], g: &Graph, min_q: f64, out: &mut Vec<Combo<6>>) {
+    for c in ElementKind::Tet.corners() {
+        let piv = tet[c[0]];
+        let m = [tet[c[1]], tet[c[2]], tet[c[3]]];
+        for rot in 0..3 {
+            let (p2, p1, p3) = (m[rot], m[(rot + 1) % 3], m[(rot + 2) % 3]);
+            for p4 in g.common(p1, p3) {
+                if p4 == piv || p4 == p2 {
+                    continue;
+                }
+                for p5 in g.common(p2, p3) {
+                    if !g.connected(p4, p5) {
+                        continue;
+                    }
+                    let w = [piv, p1, p2, p3, p4, p5];
+                    if !distinct(&w) {
+                        continue;
+                    }
+                    let q = min_scaled_jacobian(ElementKind::Prism, &w.map(|i| x[i as usize]));
+                    if q > min_q {
+                        out.push(Combo { quality: q, nodes: w });
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Keeps the best labelling per node set, then sorts best first (ties by
+/// nodes).
+fn dedup_sort<const N: usize>(mut v: Vec<Combo<N>>) -> Vec<Combo<N>> {
+    v.par_sort_unstable_by(|a, b| sorted(a.nodes).cmp(&sorted(b.nodes)).then(b.quality.total_cmp(&a.quality)).then(a.nodes.cmp(&b.nodes)));
+    v.dedup_by(|b, a| sorted(a.nodes) == sorted(b.nodes));
+    v.par_sort_unstable_by(|a, b| b.quality.total_cmp(&a.quality).then(a.nodes.cmp(&b.nodes)));
+    v
+}
+
+/// Why a combination was not made.
+enum Reject {
+    Condition1,
+    Condition2,
+}
+
+/// The mesh being converted.
+struct Builder<'a> {
+    x: &'a [DVec3],
+    tets: Vec<[u32; 4]>,
+    alive: Vec<bool>,
+    inc: Incidence,
+    /// Patch of each boundary triangle (sorted key).
+    boundary: FastMap<[u32; 3], u32>,
+    /// Each node triple of a made quad, with that quad's sorted key.
+    quad_triples: FastMap<[u32; 3], [u32; 4]>,
+    /// Triangle faces of made prisms.
+    prism_triangles: FastSet<[u32; 3]>,
+    /// Boundary quads made (outward nodes, patch) and the boundary
+    /// triangles they replace.
+    boundary_quads: Vec<BoundaryFacet>,
+    covered: FastSet<[u32; 3]>,
+}
+
+/// Same cyclic order (a rotation of each other).
+fn same_cycle(t: [u32; 3], u: [u32; 3]) -> bool {
+    t == u || t == [u[1], u[2], u[0]] || t == [u[2], u[0], u[1]]
+}
+
+impl Builder<'_> {
+    /// Tries to merge the tets on `nodes` into one element of `kind`
+    /// (conditions 1 and 2 of Sections 8.3 and 8.5).
+    fn try_make(&mut self, kind: ElementKind, nodes: &[u32]) -> Result<Vec<[u32; 4]>, Reject> {
+        // Condition 1: the live tets with all four nodes among `nodes`
+        // bound a polyhedron with exactly the element's faces, each quad a
+        // unique pair of adjacent triangles.
+        let mut inside: Vec<u32> = Vec::with_capacity(8);
+        for &v in nodes {
+            for &t in self.inc.of(v) {
+                if self.alive[t as usize] && !inside.contains(&t) && self.tets[t as usize].iter().all(|w| nodes.contains(w)) {
+                    inside.push(t);
+                }
+            }
+        }
+        let mut faces: Vec<[u32; 3]> = Vec::with_capacity(24);
+        for &t in &inside {
+            let tet = self.tets[t as usize];
+            for f in ElementKind::Tet.faces() {
+                let tri = [tet[f[0]], tet[f[1]], tet[f[2]]];
+                let k = sorted(tri);
+                if let Some(i) = faces.iter().position(|g| sorted(*g) == k) {
+                    faces.swap_remove(i);
+                } else {
+                    faces.push(tri);
+                }
+            }
+        }
+        let want: usize = kind.faces().iter().map(|f| if f.len() == 4 { 2 } else { 1 }).sum();
+        if faces.len() != want {
+            return Err(Reject::Condition1);
+        }
+        let mut new_quads: Vec<([u32; 4], Option<u32>)> = Vec::new();
+        let mut tris: Vec<[u32; 3]> = Vec::new();
+        for f in kind.faces() {
+            if f.len() == 3 {
+                let t = [nodes[f[0]], nodes[f[1]], nodes[f[2]]];
+                if !faces.iter().any(|g| same_cycle(*g, t)) {
+                    return Err(Reject::Condition1);
+                }
+                tris.push(t);
+                continue;
+            }
+            let q = [nodes[f[0]], nodes[f[1]], nodes[f[2]], nodes[f[3]]];
+            let splits = [[[q[0], q[1], q[2]], [q[0], q[2], q[3]]], [[q[1], q[2], q[3]], [q[1], q[3], q[0]]]];
+            let Some(pair) = splits.iter().find(|s| s.iter().all(|t| faces.iter().any(|g| same_cycle(*g, *t)))) else {
+                return Err(Reject::Condition1);
+            };
+            // Both triangles on the boundary (one patch) or both inside.
+            let pb = pair.map(|t| self.boundary.get(&sorted(t)).copied());
+            match pb {
+                [None, None] => new_quads.push((q, None)),
+                [Some(a), Some(b)] if a == b => new_quads.push((q, Some(a))),
+                _ => return Err(Reject::Condition1),
+            }
+        }
+        // Condition 2: no quad shares three of four nodes with a made quad
+        // (and none faces a made prism's triangle, nor a new triangle half
+        // a made quad).
+        for (q, _) in &new_quads {
+            let key = sorted(*q);
+            for skip in 0..4 {
+                let tri = sorted([q[(skip + 1) % 4], q[(skip + 2) % 4], q[(skip + 3) % 4]]);
+                if self.quad_triples.get(&tri).is_some_and(|k| *k != key) || self.prism_triangles.contains(&tri) {
+                    return Err(Reject::Condition2);
+                }
+            }
+        }
+        for t in &tris {
+            if self.quad_triples.contains_key(&sorted(*t)) {
+                return Err(Reject::Condition2);
+            }
+        }
+        for &t in &inside {
+            self.alive[t as usize] = false;
+        }
+        for (q, patch) in new_quads {
+            let key = sorted(q);
+            for skip in 0..4 {
+                self.quad_triples.insert(sorted([q[(skip + 1) % 4], q[(skip + 2) % 4], q[(skip + 3) % 4]]), key);
+            }
+            if let Some(p) = patch {
+                self.boundary_quads.push(BoundaryFacet { nodes: q, patch: p });
+                for skip in 0..4 {
+                    self.covered.insert(sorted([q[(skip + 1) % 4], q[(skip + 2) % 4], q[(skip + 3) % 4]]));
+                }
+            }
+        }
+        for t in tris {
+            self.prism_triangles.insert(sorted(t));
+        }
+        Ok(inside.iter().map(|&t| self.tets[t as usize]).collect())
+    }
+}
+
+/// The tets each hex and prism was merged from (for undoing a merge).
+#[derive(Clone, Debug, Default)]
+pub struct Sources {
+    pub hexes: Vec<Vec<[u32; 4]>>,
+    pub prisms: Vec<Vec<[u32; 4]>>,
+}
+
+/// Sections 8.2-8.5 on a tet mesh.
+pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
+    let mut sources = Sources::default();
+    let x = &tm.nodes;
+    let n = x.len();
+    let tets: Vec<[u32; 4]> = tm.tets.iter().map(|t| vtk_tet(*t)).collect();
+    let mut stats = HexDomStats::default();
+    let mut b = Builder {
+        x,
+        inc: Incidence::new(n, &tets),
+        alive: vec![true; tets.len()],
+        tets,
+        boundary: tm.boundary.iter().map(|f| (sorted(f.nodes), f.patch)).collect(),
+        quad_triples: FastMap::default(),
+        prism_triangles: FastSet::default(),
+        boundary_quads: Vec::new(),
+        covered: FastSet::default(),
+    };
+    let mut hexes: Vec<[u32; 8]> = Vec::new();
+    let mut prisms: Vec<[u32; 6]> = Vec::new();
+    let t0 = std::time::Instant::now();
+    if opts.hexes {
+        let g = Graph::new(n, b.tets.iter().copied());
+        let p1: Vec<Combo<8>> = b
+            .tets
+            .par_iter()
+            .flat_map_iter(|t| {
+                let mut v = Vec::new();
+                pattern1(*t, x, &g, opts.min_quality, &mut v);
+                v
+            })
+            .collect();
+        let p2: Vec<Combo<8>> = b
+            .tets
+            .par_iter()
+            .flat_map_iter(|t| {
+                let mut v = Vec::new();
+                pattern2(*t, x, &b.inc, &b.tets, opts.min_quality, &mut v);
+                v
+            })
+            .collect();
+        let p1 = dedup_sort(p1);
+        let p2 = dedup_sort(p2);
+        stats.hex_candidates_pattern1 = p1.len();
+        stats.hex_candidates_pattern2 = p2.len();
+        let mut all = p1;
+        all.extend(p2);
+        let all = dedup_sort(all);
+        for c in all {
+            match b.try_make(ElementKind::Hex, &c.nodes) {
+                Ok(src) => {
+                    hexes.push(c.nodes);
+                    sources.hexes.push(src);
+                }
+                Err(Reject::Condition1) => stats.hex_rejected_condition1 += 1,
+                Err(Reject::Condition2) => stats.hex_rejected_condition2 += 1,
+            }
+        }
+    }
+    stats.seconds_hexes = t0.elapsed().as_secs_f64();
+    let t1 = std::time::Instant::now();
+    if opts.prisms {
+        let live: Vec<[u32; 4]> = b.tets.iter().zip(&b.alive).filter(|(_, &a)| a).map(|(t, _)| *t).collect();
+        let g = Graph::new(n, live.iter().copied());
+        let c: Vec<Combo<6>> = live
+            .par_iter()
+            .flat_map_iter(|t| {
+                let mut v = Vec::new();
+                prism_candidates(*t, x, &g, opts.min_quality, &mut v);
+                v
+            })
+            .collect();
+        let c = dedup_sort(c);
+        stats.prism_candidates = c.len();
+        for c in c {
+            match b.try_make(ElementKind::Prism, &c.nodes) {
+                Ok(src) => {
+                    prisms.push(c.nodes);
+                    sources.prisms.push(src);
+                }
+                Err(Reject::Condition1) => stats.prism_rejected_condition1 += 1,
+                Err(Reject::Condition2) => stats.prism_rejected_condition2 += 1,
+            }
+        }
+    }
+    stats.seconds_prisms = t1.elapsed().as_secs_f64();
+    let mut boundary = b.boundary_quads.clone();
+    boundary.extend(tm.boundary.iter().filter(|f| !b.covered.contains(&sorted(f.nodes))).map(|f| BoundaryFacet {
+        nodes: [f.nodes[0], f.nodes[1], f.nodes[2], NONE],
+        patch: f.patch,
+    }));
+    let tets = b.tets.iter().zip(&b.alive).filter(|(_, &a)| a).map(|(t, _)| *t).collect();
+    let _ = b.x;
+    let mesh = HexDomMesh {
+        nodes: x.clone(),
+        place: tm.place.clone(),
+        hexes,
+        prisms,
+        pyramids: Vec::new(),
+        tets,
+        boundary,
+        stats,
+    };
+    (mesh, sources)
+}
+
+/// Splits the hexes and prisms that own any of `quads` (sorted keys) back
+/// into the tets they were merged from; their boundary quads become the
+/// tets' boundary triangles again. Returns how many were split.
+pub fn revert(m: &mut HexDomMesh, src: &mut Sources, quads: &FastSet<[u32; 4]>) -> usize {
+    let owns = |kind: ElementKind, e: &[u32]| {
+        kind.faces().iter().filter(|f| f.len() == 4).any(|f| quads.contains(&sorted([e[f[0]], e[f[1]], e[f[2]], e[f[3]]])))
+    };
+    let mut freed: Vec<[u32; 4]> = Vec::new();
+    let mut n = 0;
+    let (mut hexes, mut hsrc) = (Vec::new(), Vec::new());
+    for (h, s) in m.hexes.drain(..).zip(src.hexes.drain(..)) {
+        if owns(ElementKind::Hex, &h) {
+            freed.extend(&s);
+            n += 1;
+        } else {
+            hexes.push(h);
+            hsrc.push(s);
+        }
+    }
+    let (mut prisms, mut psrc) = (Vec::new(), Vec::new());
+    for (p, s) in m.prisms.drain(..).zip(src.prisms.drain(..)) {
+        if owns(ElementKind::Prism, &p) {
+            freed.extend(&s);
+            n += 1;
+        } else {
+            prisms.push(p);
+            psrc.push(s);
+        }
+    }
+    m.hexes = hexes;
+    m.prisms = prisms;
+    src.hexes = hsrc;
+    src.prisms = psrc;
+    // Boundary quads made of freed tets' faces go back to triangles.
+    let mut faces: FastMap<[u32; 3], [u32; 3]> = FastMap::default();
+    for t in &freed {
+        for f in ElementKind::Tet.faces() {
+            let tri = [t[f[0]], t[f[1]], t[f[2]]];
+            faces.insert(sorted(tri), tri);
+        }
+    }
+    let mut boundary = Vec::with_capacity(m.boundary.len());
+    for b in m.boundary.drain(..) {
+        if b.nodes[3] == NONE {
+            boundary.push(b);
+            continue;
+        }
+        let q = b.nodes;
+        let splits = [[[q[0], q[1], q[2]], [q[0], q[2], q[3]]], [[q[1], q[2], q[3]], [q[1], q[3], q[0]]]];
+        match splits.iter().find(|s| s.iter().all(|t| faces.contains_key(&sorted(*t)))) {
+            Some(s) => {
+                for t in s {
+                    let tri = faces[&sorted(*t)];
+                    boundary.push(BoundaryFacet { nodes: [tri[0], tri[1], tri[2], NONE], patch: b.patch });
+                }
+            }
+            None => boundary.push(b),
+        }
+    }
+    m.boundary = boundary;
+    m.tets.extend(freed);
+    n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ring_of_six_edges() {
+        let e = [[1, 2], [3, 4], [2, 3], [6, 1], [4, 5], [5, 6]];
+        let r = ring_of(&e).expect("a cycle");
+        assert_eq!(r[0], 1);
+        assert!(distinct(&r));
+        for k in 0..6 {
+            let (a, b) = (r[k], r[(k + 1) % 6]);
+            assert!(e.iter().any(|x| (x[0] == a && x[1] == b) || (x[0] == b && x[1] == a)));
+        }
+        assert!(ring_of(&[[1, 2], [2, 3], [3, 1], [4, 5], [5, 6], [6, 4]]).is_none());
+    }
+}
