@@ -2,7 +2,7 @@
 # The project's test command (README): sets up what the tests need on a fresh
 # machine, then runs the whole suite.
 #  - Mesa lavapipe (software Vulkan) so the GPU tests run headless;
-#  - a Python venv (.venv) with meshio, the independent reader of our files;
+#  - a Python venv (.venv) with meshio and gmsh, independent readers of our files;
 #  - HEXPACK_REQUIRE_GPU=1 / HEXPACK_REQUIRE_PYTHON=1 so a missing adapter or
 #    reader fails the tests instead of skipping them.
 set -euo pipefail
@@ -16,11 +16,11 @@ if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || ! ldconfig -p |
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
 fi
 
-# Python venv with independent readers of what we write (meshio).
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import meshio' 2>/dev/null; then
-    echo "ci/test.sh: creating .venv with meshio"
+# Python venv with independent readers of what we write (meshio, Gmsh).
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import meshio, gmsh' 2>/dev/null; then
+    echo "ci/test.sh: creating .venv with meshio and gmsh"
     python3 -m venv .venv
-    .venv/bin/pip install -q --disable-pip-version-check meshio
+    .venv/bin/pip install -q --disable-pip-version-check meshio gmsh
 fi
 export HEXPACK_PYTHON="$PWD/.venv/bin/python"
 export HEXPACK_REQUIRE_PYTHON="${HEXPACK_REQUIRE_PYTHON:-1}"

@@ -12,6 +12,8 @@ pub mod geometry;
 pub mod gpu;
 pub mod hexdom;
 pub mod io;
+pub mod mesher;
 pub mod packing;
 pub mod pipeline;
+pub mod quality;
 pub mod tetmesh;

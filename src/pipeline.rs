@@ -32,7 +32,7 @@ impl Stage {
 
     /// True when this build implements the stage.
     pub fn implemented(self) -> bool {
-        matches!(self, Stage::Geometry | Stage::Field | Stage::Packing | Stage::TetMesh)
+        true
     }
 
     /// The first stage this build lacks, if any.

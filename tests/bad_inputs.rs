@@ -158,8 +158,10 @@ fn mesh_without_a_writable_result_fails_cleanly() {
     for (file, extra, phrase) in [
         // The tet mesh is written as .vtu only.
         ("out.msh", vec!["--tets-only"], "writes VTK .vtu"),
-        // The hex-dominant stage is not built yet: a clear error, no file.
-        ("out.vtu", vec![], "not implemented in this build yet"),
+        // An unknown mesh format is refused before any work.
+        ("out.xyz", vec![], "unknown mesh format '.xyz'"),
+        ("out.msh", vec!["--msh-version", "3"], "--msh-version"),
+        ("out.msh", vec!["--min-quality", "1.5"], "--min-quality must be in [0, 1)"),
     ] {
         let out_path = dir.join(file);
         let out = Command::new(env!("CARGO_BIN_EXE_hexpack"))
@@ -178,5 +180,45 @@ fn mesh_without_a_writable_result_fails_cleanly() {
         assert!(!out_path.exists());
     }
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "no temporary file left behind");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn check_names_what_is_wrong_with_a_mesh_file() {
+    let dir = std::env::temp_dir().join(format!("hexpack-check-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // A cube hex with one boundary quad missing, a truncated file, a node
+    // that does not exist, an inverted hex, an unknown extension.
+    let nodes = "$Nodes\n8\n1 0 0 0\n2 1 0 0\n3 1 1 0\n4 0 1 0\n5 0 0 1\n6 1 0 1\n7 1 1 1\n8 0 1 1\n$EndNodes\n";
+    let quads = ["1 4 3 2", "5 6 7 8", "1 2 6 5", "2 3 7 6", "3 4 8 7"];
+    let elements = |hex: &str, facets: &[&str]| {
+        let mut s = format!("$Elements\n{}\n", facets.len() + 1);
+        for (i, f) in facets.iter().enumerate() {
+            s += &format!("{} 3 2 1 1 {f}\n", i + 1);
+        }
+        s + &format!("{} 5 2 1 1 {hex}\n$EndElements\n", facets.len() + 1)
+    };
+    let head = "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n";
+    let cases = [
+        ("open.msh", format!("{head}{nodes}{}", elements("1 2 3 4 5 6 7 8", &quads)), "open"),
+        ("truncated.msh", format!("{head}{}", &nodes[..40]), "truncated.msh:"),
+        ("ghost.msh", format!("{head}{nodes}{}", elements("1 2 3 4 5 6 7 9", &quads)), "node 9"),
+        ("inverted.msh", format!("{head}{nodes}{}", elements("5 6 7 8 1 2 3 4", &[&quads[..], &["4 1 5 8"]].concat())), "inverted"),
+        ("mesh.xyz", String::from("x"), "unknown mesh format"),
+    ];
+    for (name, text, phrase) in cases {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_hexpack")).arg("check").arg(&p).output().unwrap();
+        let all = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert_eq!(out.status.code(), Some(1), "{name}: {all}");
+        assert!(all.contains(phrase), "{name}: {all}");
+        assert!(!all.contains("panicked"), "{name}: {all}");
+    }
+    // The whole cube is valid.
+    let p = dir.join("cube.msh");
+    std::fs::write(&p, format!("{head}{nodes}{}", elements("1 2 3 4 5 6 7 8", &[&quads[..], &["4 1 5 8"]].concat()))).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_hexpack")).arg("check").arg(&p).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stdout));
     std::fs::remove_dir_all(&dir).unwrap();
 }

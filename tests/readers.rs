@@ -99,3 +99,88 @@ print(len(p), len(t), len(m.cells_dict["triangle"]), int((v <= 0).sum()), round(
     assert_eq!(f[4], "1.0", "{text}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The hex-dominant mesh of the demo part (small), written by the CLI in
+/// every format; Gmsh opens both .msh versions (element counts per type,
+/// one physical surface per patch plus the volume, and Gmsh's own minimum
+/// scaled Jacobian positive for every element, which fails if a node order
+/// is wrong), meshio opens the .vtu and the .mesh with the same counts.
+#[test]
+fn gmsh_and_meshio_open_the_hex_dominant_mesh() {
+    let Some(py) = python() else { return };
+    let dir = std::env::temp_dir().join(format!("hexpack-readers-hexdom-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut counts: Option<String> = None;
+    for (name, extra) in [("m.msh", &[][..]), ("m22.msh", &["--msh-version", "2"][..]), ("m.vtu", &[][..]), ("m.mesh", &[][..]), ("c.msh", &["--conforming"][..])] {
+        let out = Command::new(env!("CARGO_BIN_EXE_hexpack"))
+            .arg("demo")
+            .arg("-o")
+            .arg(dir.join(name))
+            .args(["--nodes", "500"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        // "wrote PATH (FORMAT): H hexes, P prisms, Y pyramids, T tets, B boundary facets"
+        let line = stdout.lines().find(|l| l.starts_with("wrote ") && l.contains("hexes")).unwrap().to_string();
+        let nums: Vec<String> = line.split(": ").nth(1).unwrap().split(", ").map(|s| s.split(' ').next().unwrap().to_string()).collect();
+        if name != "c.msh" {
+            let c = nums.join(" ");
+            if let Some(prev) = &counts {
+                assert_eq!(&c, prev, "{name}: same mesh in every format");
+            }
+            counts = Some(c);
+        } else {
+            assert_ne!(nums[2], "0", "--conforming makes pyramids");
+        }
+        let check = Command::new(env!("CARGO_BIN_EXE_hexpack")).arg("check").arg(dir.join(name)).output().unwrap();
+        assert!(check.status.success(), "{name}: {}", String::from_utf8_lossy(&check.stdout));
+    }
+    let counts = counts.unwrap();
+    let f: Vec<&str> = counts.split(' ').collect();
+    let script = r#"
+import sys, gmsh, meshio
+out = []
+gmsh.initialize(); gmsh.option.setNumber("General.Verbosity", 0)
+for path in sys.argv[1:4:2] + [sys.argv[5]]:
+    gmsh.clear(); gmsh.open(path)
+    n = {}
+    worst = 1.0
+    for t, tags, _ in zip(*gmsh.model.mesh.getElements(3)):
+        name = gmsh.model.mesh.getElementProperties(t)[0].split()[0]
+        n[name] = len(tags)
+        worst = min(worst, float(min(gmsh.model.mesh.getElementQualities(tags, "minSJ"))))
+    surf = sum(len(tags) for _, tags, _ in zip(*gmsh.model.mesh.getElements(2)))
+    phys = len(gmsh.model.getPhysicalGroups())
+    out.append(f"{n.get('Hexahedron', 0)} {n.get('Prism', 0)} {n.get('Pyramid', 0)} {n.get('Tetrahedron', 0)} {surf} {phys} {worst > 0}")
+gmsh.finalize()
+for path in sys.argv[2:5:2]:
+    m = meshio.read(path)
+    c = {k: len(v) for k, v in m.cells_dict.items()}
+    out.append(f"{c.get('hexahedron', 0)} {c.get('wedge', 0)} {c.get('pyramid', 0)} {c.get('tetra', 0)} {c.get('triangle', 0) + c.get('quad', 0)}")
+print("\n".join(out))
+"#;
+    let args: Vec<PathBuf> = ["m.msh", "m.vtu", "m22.msh", "m.mesh", "c.msh"].iter().map(|n| dir.join(n)).collect();
+    let res = Command::new(&py).arg("-c").arg(script).args(&args).output().unwrap();
+    assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
+    let text = String::from_utf8_lossy(&res.stdout).to_string();
+    let lines: Vec<&str> = text.lines().collect();
+    eprintln!("{text}");
+    let want = format!("{} {} {} {} {}", f[0], f[1], f[2], f[3], f[4]);
+    // Gmsh 4.1 and 2.2: counts, facets, physical groups >= 2, all minSJ > 0.
+    for l in &lines[0..2] {
+        assert!(l.starts_with(&want), "gmsh read '{l}', wrote '{want}'");
+        let v: Vec<&str> = l.split(' ').collect();
+        assert!(v[5].parse::<usize>().unwrap() >= 2, "{l}");
+        assert_eq!(v[6], "True", "Gmsh's scaled Jacobian of every element is positive: {l}");
+    }
+    // The conforming mesh: pyramids included, all positive in Gmsh.
+    assert!(lines[2].ends_with("True"), "{}", lines[2]);
+    assert_ne!(lines[2].split(' ').nth(2).unwrap(), "0");
+    // meshio: .vtu and .mesh.
+    for l in &lines[3..5] {
+        assert_eq!(*l, want, "meshio");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -9,7 +9,11 @@ use hexpack::geometry::{shapes, write_stl_binary, FeatureOptions, Geometry, Geom
 use hexpack::packing::metrics::PackingMetrics;
 use hexpack::packing::{pack, ForceModel, PackOptions, Packing, Progress};
 use hexpack::pipeline::Stage;
+use hexpack::hexdom::HexDomOptions;
+use hexpack::io::{MeshFormat, MshVersion};
+use hexpack::mesher::{self, Event, MeshOptions, Meshed};
 use hexpack::tetmesh::{tetrahedralize, validate, MeshNodes, TetMesh, TetOptions};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -47,13 +51,26 @@ enum Command {
         /// Skip the local transformations (flips) of the tet mesh.
         #[arg(long)]
         no_flips: bool,
-        /// Write the mesh figures (validity, radius ratios, stall recoveries) as JSON.
+        /// Write the quality report as JSON (Table I, histograms, check,
+        /// stage times) and its histograms as SVG beside it.
         #[arg(long)]
         report: Option<PathBuf>,
+        #[command(flatten)]
+        hexdom: HexDomArgs,
         #[command(flatten)]
         field: FieldArgs,
         #[command(flatten)]
         geometry: GeometryArgs,
+    },
+    /// Check a mesh file (.msh 4.1/2.2, .vtu, .mesh): element validity,
+    /// face conformity (allowing the paper's non-conforming quads), closed
+    /// boundary, volume. Exits non-zero when it is invalid.
+    Check {
+        /// Mesh file to check.
+        mesh: PathBuf,
+        /// Print the check as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Pack cells (paper Section 6) and write them as .vtu for ParaView.
     Pack {
@@ -79,6 +96,14 @@ enum Command {
     },
     /// Run the pipeline on the built-in demo part (the paper's mechanical part).
     Demo {
+        /// Output mesh (format from the extension: .msh, .vtu, .mesh, .inp).
+        #[arg(short, long, default_value = "hexpack-demo.vtu")]
+        output: PathBuf,
+        /// Write the quality report as JSON and SVG histograms.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        #[command(flatten)]
+        hexdom: HexDomArgs,
         /// Write the demo part's surface as binary STL to this path.
         #[arg(long)]
         export_stl: Option<PathBuf>,
@@ -93,6 +118,46 @@ enum Command {
     },
     /// Show the GPU adapter hexpack would use and run a smoke kernel on it.
     GpuInfo,
+}
+
+#[derive(Args, Clone)]
+struct HexDomArgs {
+    /// Remove every non-conforming quad with pyramids (adds apex nodes
+    /// where two tets do not already form the pyramid).
+    #[arg(long)]
+    conforming: bool,
+    /// Gmsh .msh version: 4 (4.1) or 2 (2.2).
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u8).range(2..=4))]
+    msh_version: u8,
+    /// Smallest minimum scaled Jacobian of a new hex or prism (the paper
+    /// takes any positive value).
+    #[arg(long, default_value_t = 0.0)]
+    min_quality: f64,
+    /// Do not make prisms (hexes and tets only).
+    #[arg(long)]
+    no_prisms: bool,
+}
+
+impl HexDomArgs {
+    fn options(&self) -> Result<HexDomOptions> {
+        if !(0.0..1.0).contains(&self.min_quality) {
+            bail!("--min-quality must be in [0, 1), got {}", self.min_quality);
+        }
+        Ok(HexDomOptions {
+            prisms: !self.no_prisms,
+            min_quality: self.min_quality,
+            conforming: self.conforming,
+            ..HexDomOptions::default()
+        })
+    }
+
+    fn msh(&self) -> Result<MshVersion> {
+        match self.msh_version {
+            4 => Ok(MshVersion::V41),
+            2 => Ok(MshVersion::V22),
+            v => bail!("--msh-version must be 2 or 4, got {v}"),
+        }
+    }
 }
 
 #[derive(Args, Clone)]
@@ -193,6 +258,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             tets_only,
             no_flips,
             report,
+            hexdom,
             field,
             geometry,
         } => {
@@ -200,35 +266,76 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             if tets_only && ext != "vtu" {
                 bail!("--tets-only writes VTK .vtu; {} has another extension", output.display());
             }
-            let (g, field) = load_with_field(&input, &geometry, &field)?;
-            let packing = run_packing(&g, &field, &PackOptions::default())?;
-            let opts = TetOptions {
+            let msh = hexdom.msh()?;
+            // Refuse an unknown format before any work.
+            MeshFormat::of(&output, msh)?;
+            let tet = TetOptions {
                 flips: !no_flips,
                 ..TetOptions::default()
             };
-            let mesh = run_tetmesh(&g, &packing, &opts)?;
-            if !tets_only {
-                let missing = Stage::first_missing().expect("a stage is missing in this build");
-                bail!(
-                    "the {missing} stage is not implemented in this build yet (use --tets-only for the tet mesh); {} was not written",
-                    output.display()
-                );
+            if tets_only {
+                let (g, field) = load_with_field(&input, &geometry, &field)?;
+                let packing = run_packing(&g, &field, &PackOptions::default())?;
+                let mesh = run_tetmesh(&g, &packing, &tet)?;
+                hexpack::io::write_atomic(&output, |w| hexpack::io::vtu::write_tets(&mesh, true, w))?;
+                println!("wrote {} tets to {}", mesh.tets.len(), output.display());
+                if let Some(path) = report {
+                    let json = serde_json::json!({
+                        "nodes": mesh.nodes.len(),
+                        "tets": mesh.tets.len(),
+                        "boundary_triangles": mesh.boundary.len(),
+                        "validation": validate(&mesh),
+                        "radius_ratio": mesh.radius_ratios(),
+                        "boundary_min_angle": mesh.boundary_angles(),
+                        "stats": mesh.stats,
+                    });
+                    hexpack::io::write_atomic(&path, |w| serde_json::to_writer_pretty(w, &json).map_err(Into::into))?;
+                }
+                return Ok(ExitCode::SUCCESS);
             }
-            hexpack::io::write_atomic(&output, |w| hexpack::io::vtu::write_tets(&mesh, true, w))?;
-            println!("wrote {} tets to {}", mesh.tets.len(), output.display());
-            if let Some(path) = report {
-                let json = serde_json::json!({
-                    "nodes": mesh.nodes.len(),
-                    "tets": mesh.tets.len(),
-                    "boundary_triangles": mesh.boundary.len(),
-                    "validation": validate(&mesh),
-                    "radius_ratio": mesh.radius_ratios(),
-                    "boundary_min_angle": mesh.boundary_angles(),
-                    "stats": mesh.stats,
-                });
-                hexpack::io::write_atomic(&path, |w| serde_json::to_writer_pretty(w, &json).map_err(Into::into))?;
-            }
+            let (direction, size) = field.specs()?;
+            let opts = MeshOptions {
+                direction,
+                size,
+                tet,
+                hexdom: hexdom.options()?,
+                ..MeshOptions::default()
+            };
+            let t0 = Instant::now();
+            let g = Geometry::load(&input, &geometry.options()?)?;
+            report_geometry(&g, t0);
+            let out = run_pipeline(&g, &opts, t0.elapsed().as_secs_f64())?;
+            finish(&g, &out, &output, msh, report.as_deref())?;
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Check { mesh, json } => {
+            let m = hexpack::io::read::read_mesh(&mesh)?;
+            let c = hexpack::hexdom::check(&m);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&c)?);
+            } else {
+                let [h, p, y, t] = m.counts();
+                println!(
+                    "{}: {} nodes, {h} hexes, {p} prisms, {y} pyramids, {t} tets, {} boundary facets",
+                    mesh.display(),
+                    m.nodes.len(),
+                    m.boundary.len()
+                );
+                println!(
+                    "{}: worst min scaled Jacobian {:.4}, non-conforming quads {} (allowed form), volume {:.6} (enclosed {:.6}, quad gaps {:+.3e}, error {:.1e})",
+                    if c.ok() { "valid" } else { "INVALID" },
+                    c.worst_quality,
+                    c.nonconforming_quads,
+                    c.volume,
+                    c.enclosed_volume,
+                    c.gap_volume,
+                    c.volume_error
+                );
+                if !c.ok() {
+                    println!("{}", c.summary());
+                }
+            }
+            Ok(if c.ok() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
         Command::Pack {
             input,
@@ -264,12 +371,23 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Demo {
+            output,
+            report,
+            hexdom,
             export_stl,
             cells,
             tets,
             field,
         } => {
-            let specs = field.specs()?;
+            let (direction, size) = field.specs()?;
+            let msh = hexdom.msh()?;
+            MeshFormat::of(&output, msh)?;
+            let opts = MeshOptions {
+                direction,
+                size,
+                hexdom: hexdom.options()?,
+                ..MeshOptions::default()
+            };
             let part = shapes::MechanicalPart::default();
             let t0 = Instant::now();
             let soup = part.soup();
@@ -287,24 +405,16 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 v = part.exact_volume()
             );
             report_geometry(&g, t0);
-            let field = build_field(&g, specs);
-            let packing = run_packing(&g, &field, &PackOptions::default())?;
+            let out = run_pipeline(&g, &opts, t0.elapsed().as_secs_f64())?;
             if let Some(path) = &cells {
-                hexpack::io::write_atomic(path, |w| hexpack::io::vtu::write_cells(&packing.cells, w))?;
-                println!("wrote {} packed cells to {}", packing.cells.len(), path.display());
+                hexpack::io::write_atomic(path, |w| hexpack::io::vtu::write_cells(&out.packing.cells, w))?;
+                println!("wrote {} packed cells to {}", out.packing.cells.len(), path.display());
             }
-            let mesh = run_tetmesh(&g, &packing, &TetOptions::default())?;
             if let Some(path) = &tets {
-                hexpack::io::write_atomic(path, |w| hexpack::io::vtu::write_tets(&mesh, true, w))?;
-                println!("wrote {} tets to {}", mesh.tets.len(), path.display());
+                hexpack::io::write_atomic(path, |w| hexpack::io::vtu::write_tets(&out.tets, true, w))?;
+                println!("wrote {} tets to {}", out.tets.tets.len(), path.display());
             }
-            println!("stages in this build:");
-            for s in Stage::ALL {
-                println!("  [{}] {s}", if s.implemented() { "x" } else { " " });
-            }
-            if let Some(m) = Stage::first_missing() {
-                println!("the pipeline stops before the {m} stage, which is not implemented yet");
-            }
+            finish(&g, &out, &output, msh, report.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::GpuInfo => {
@@ -354,6 +464,12 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packin
         }
     })?;
     eprintln!();
+    print_packing(g, &packing, t0.elapsed().as_secs_f64());
+    Ok(packing)
+}
+
+/// The packing stage's per-stage lines and figures.
+fn print_packing(g: &Geometry, packing: &Packing, seconds: f64) {
     for s in &packing.stages {
         println!(
             "packing {:<8?} {:>4} iterations ({}), seeded {}, +{} -{}, {} cells  [{:.2} s]",
@@ -379,7 +495,7 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packin
         m.faces,
         m.interior,
         m.iterations,
-        t0.elapsed().as_secs_f64()
+        seconds
     );
     println!(
         "packing: median 6-NN distance {:.3} d, closest pair {:.3} d, interior lattice regularity {:.1}%, surface offset {:.1e}, interior outside {}",
@@ -389,7 +505,6 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packin
         m.max_surface_offset,
         m.interior_outside
     );
-    Ok(packing)
 }
 
 /// Runs the tetrahedral mesh stage and prints what it did.
@@ -398,6 +513,12 @@ fn run_tetmesh(g: &Geometry, packing: &Packing, opts: &TetOptions) -> Result<Tet
     let nodes = MeshNodes::from_packing(packing);
     eprintln!("tet mesh: {} nodes ...", nodes.x.len());
     let mesh = tetrahedralize(g, &nodes, opts)?;
+    print_tetmesh(&mesh, t0.elapsed().as_secs_f64());
+    Ok(mesh)
+}
+
+/// The tet mesh stage's lines and radius-ratio histogram.
+fn print_tetmesh(mesh: &TetMesh, seconds: f64) {
     let s = &mesh.stats;
     let angles = mesh.boundary_angles();
     println!(
@@ -433,11 +554,102 @@ fn run_tetmesh(g: &Geometry, packing: &Packing, opts: &TetOptions) -> Result<Tet
         v.volume_error,
         100.0 * h.fraction_above_7(),
         h.max,
-        t0.elapsed().as_secs_f64()
+        seconds
     );
     println!("radius ratio (circumradius / inradius; 3 = regular):");
     print!("{}", h.render());
-    Ok(mesh)
+}
+
+/// Runs the whole pipeline (`hexpack::mesher::mesh`) with a progress line
+/// per stage on stderr, then prints each stage's figures and the report.
+fn run_pipeline(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64) -> Result<Meshed> {
+    let mut last = Instant::now();
+    let mut stage_start = Instant::now();
+    let out = mesher::mesh(g, opts, &mut |e| match e {
+        Event::Start(stage) => {
+            stage_start = Instant::now();
+            eprintln!("[{stage}] ...");
+        }
+        Event::Packing(Progress::StageStart { stage, cells }) => eprintln!("  packing {stage:?}: {cells} cells"),
+        Event::Packing(Progress::Iteration { stage, iteration, max, mean_speed, cells }) => {
+            if last.elapsed().as_millis() > 200 {
+                last = Instant::now();
+                let width = 30usize;
+                let filled = (width * iteration.min(max) as usize) / max.max(1) as usize;
+                eprint!(
+                    "\r  {:<8} [{}{}] {iteration:>4}/{max}  cells {cells:>8}  mean speed {mean_speed:.2e}  {:.0} s ",
+                    format!("{stage:?}"),
+                    "#".repeat(filled),
+                    ".".repeat(width - filled),
+                    stage_start.elapsed().as_secs_f64()
+                );
+            }
+        }
+        Event::Done(stage, secs) => {
+            if stage == Stage::Packing {
+                eprintln!();
+            }
+            eprintln!("[{stage}] done  [{secs:.2} s]");
+        }
+    })?;
+    let mut out = out;
+    out.report.seconds.geometry = geometry_seconds;
+    out.report.seconds.total += geometry_seconds;
+    print_packing(g, &out.packing, out.report.seconds.packing);
+    print_tetmesh(&out.tets, out.report.seconds.tet_mesh);
+    let s = &out.mesh.stats;
+    println!(
+        "hex-dominant: hex candidates {} (pattern 1) + {} (pattern 2), rejected by condition 1 / 2: {} / {}; prism candidates {}, rejected {} / {}  [{:.2} s]",
+        s.hex_candidates_pattern1,
+        s.hex_candidates_pattern2,
+        s.hex_rejected_condition1,
+        s.hex_rejected_condition2,
+        s.prism_candidates,
+        s.prism_rejected_condition1,
+        s.prism_rejected_condition2,
+        out.report.seconds.hex_dominant
+    );
+    if opts.hexdom.conforming {
+        println!(
+            "hex-dominant: pyramids on {} non-conforming quads ({} from two tets, {} with a new apex node), {} elements split back, {} quads left",
+            s.nonconforming_quads, s.pyramids_merged, s.pyramids_new_apex, s.reverted_elements, s.nonconforming_left
+        );
+    }
+    print!("{}", out.report.summary());
+    Ok(out)
+}
+
+/// Writes the mesh and, if asked, the report.
+fn finish(g: &Geometry, out: &Meshed, output: &std::path::Path, msh: MshVersion, report: Option<&std::path::Path>) -> Result<()> {
+    let format = hexpack::io::write_mesh(output, &out.mesh, msh)?;
+    let [h, p, y, t] = out.mesh.counts();
+    println!("wrote {} ({format:?}): {h} hexes, {p} prisms, {y} pyramids, {t} tets, {} boundary facets", output.display(), out.mesh.boundary.len());
+    if let Some(path) = report {
+        write_report(path, g, out)?;
+    }
+    Ok(())
+}
+
+/// Writes the report JSON and, beside it (same name, `.svg`), the
+/// histograms.
+fn write_report(path: &std::path::Path, g: &Geometry, out: &Meshed) -> Result<()> {
+    let json = serde_json::json!({
+        "report": out.report,
+        "packing": PackingMetrics::measure(&out.packing, &g.query()),
+        "tet_mesh": {
+            "nodes": out.tets.nodes.len(),
+            "tets": out.tets.tets.len(),
+            "validation": validate(&out.tets),
+            "radius_ratio": out.tets.radius_ratios(),
+            "boundary_min_angle": out.tets.boundary_angles(),
+        },
+    });
+    hexpack::io::write_atomic(path, |w| serde_json::to_writer_pretty(w, &json).map_err(Into::into))?;
+    let svg = path.with_extension("svg");
+    let text = hexpack::quality::svg::histograms(&out.report);
+    hexpack::io::write_atomic(&svg, |w| w.write_all(text.as_bytes()))?;
+    println!("wrote the report to {} and its histograms to {}", path.display(), svg.display());
+    Ok(())
 }
 
 /// Parses the field options, loads and validates the part, and builds its

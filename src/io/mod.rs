@@ -2,7 +2,13 @@
 //! folder and renamed into place, so a failure never leaves a half-written
 //! file.
 
+pub mod abaqus;
+pub mod gmsh;
+pub mod medit;
+pub mod read;
 pub mod vtu;
+
+pub use gmsh::MshVersion;
 
 use std::io::Write;
 use std::path::Path;
@@ -19,6 +25,47 @@ pub enum WriteError {
     },
     #[error("{path}: the output path has no file name")]
     NoFileName { path: String },
+    #[error("{path}: unknown mesh format '.{ext}' (expected .msh, .vtu, .mesh or .inp)")]
+    UnknownFormat { path: String, ext: String },
+}
+
+/// Mesh file formats, chosen from the extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeshFormat {
+    Msh(MshVersion),
+    Vtu,
+    Medit,
+    Abaqus,
+}
+
+impl MeshFormat {
+    /// The format of `path` by its extension (`.msh` takes `msh`).
+    pub fn of(path: &Path, msh: MshVersion) -> Result<Self, WriteError> {
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        match ext.as_str() {
+            "msh" => Ok(MeshFormat::Msh(msh)),
+            "vtu" => Ok(MeshFormat::Vtu),
+            "mesh" => Ok(MeshFormat::Medit),
+            "inp" => Ok(MeshFormat::Abaqus),
+            _ => Err(WriteError::UnknownFormat {
+                path: path.display().to_string(),
+                ext,
+            }),
+        }
+    }
+}
+
+/// Writes a hex-dominant mesh in the format its extension names,
+/// atomically (see [`write_atomic`]).
+pub fn write_mesh(path: &Path, mesh: &crate::hexdom::HexDomMesh, msh: MshVersion) -> Result<MeshFormat, WriteError> {
+    let format = MeshFormat::of(path, msh)?;
+    write_atomic(path, |w| match format {
+        MeshFormat::Msh(v) => gmsh::write_msh(mesh, v, w),
+        MeshFormat::Vtu => vtu::write_hexdom(mesh, true, w),
+        MeshFormat::Medit => medit::write_mesh(mesh, w),
+        MeshFormat::Abaqus => abaqus::write_inp(mesh, w),
+    })?;
+    Ok(format)
 }
 
 /// Writes `path` atomically: `write` fills a temporary sibling file, which

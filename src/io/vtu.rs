@@ -144,3 +144,91 @@ pub fn write_tets(mesh: &crate::tetmesh::TetMesh, with_boundary: bool, out: &mut
     writeln!(out, "</DataArray>\n</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>")?;
     Ok(())
 }
+
+/// Writes a hex-dominant mesh as an ASCII .vtu document: VTK_HEXAHEDRON
+/// (12), VTK_WEDGE (13), VTK_PYRAMID (14), VTK_TETRA (10), then the
+/// boundary facets as VTK_TRIANGLE (5) / VTK_QUAD (9) when `with_boundary`.
+/// Cell data: `scaled_jacobian` (raw minimum, paper Section 8.1; 0 on
+/// facets), `patch` (-1 on volume cells). Point data: `place` as for tets.
+pub fn write_hexdom(m: &crate::hexdom::HexDomMesh, with_boundary: bool, out: &mut impl Write) -> io::Result<()> {
+    use crate::hexdom::{min_scaled_jacobian, ElementKind};
+    use crate::tetmesh::NodePlace;
+    let volume: Vec<(ElementKind, &[u32])> = m.elements().collect();
+    let facets: &[crate::hexdom::BoundaryFacet] = if with_boundary { &m.boundary } else { &[] };
+    let n = m.nodes.len();
+    let nc = volume.len() + facets.len();
+    writeln!(out, r#"<?xml version="1.0"?>"#)?;
+    writeln!(out, r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">"#)?;
+    writeln!(out, "<UnstructuredGrid>")?;
+    writeln!(out, r#"<Piece NumberOfPoints="{n}" NumberOfCells="{nc}">"#)?;
+    writeln!(out, "<Points>")?;
+    writeln!(out, r#"<DataArray type="Float64" NumberOfComponents="3" format="ascii">"#)?;
+    for p in &m.nodes {
+        writeln!(out, "{} {} {}", p.x, p.y, p.z)?;
+    }
+    writeln!(out, "</DataArray>\n</Points>\n<Cells>")?;
+    writeln!(out, r#"<DataArray type="Int64" Name="connectivity" format="ascii">"#)?;
+    let line = |v: &[u32]| v.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(" ");
+    for (_, e) in &volume {
+        writeln!(out, "{}", line(e))?;
+    }
+    for b in facets {
+        writeln!(out, "{}", line(b.corners()))?;
+    }
+    writeln!(out, "</DataArray>")?;
+    writeln!(out, r#"<DataArray type="Int64" Name="offsets" format="ascii">"#)?;
+    let mut off = 0usize;
+    for (_, e) in &volume {
+        off += e.len();
+        writeln!(out, "{off}")?;
+    }
+    for b in facets {
+        off += b.corners().len();
+        writeln!(out, "{off}")?;
+    }
+    writeln!(out, "</DataArray>")?;
+    writeln!(out, r#"<DataArray type="UInt8" Name="types" format="ascii">"#)?;
+    for (k, _) in &volume {
+        let t = match k {
+            ElementKind::Hex => 12,
+            ElementKind::Prism => 13,
+            ElementKind::Pyramid => 14,
+            ElementKind::Tet => 10,
+        };
+        writeln!(out, "{t}")?;
+    }
+    for b in facets {
+        writeln!(out, "{}", if b.corners().len() == 3 { 5 } else { 9 })?;
+    }
+    writeln!(out, "</DataArray>\n</Cells>")?;
+    writeln!(out, r#"<CellData Scalars="scaled_jacobian">"#)?;
+    writeln!(out, r#"<DataArray type="Float64" Name="scaled_jacobian" format="ascii">"#)?;
+    for (k, e) in &volume {
+        writeln!(out, "{}", min_scaled_jacobian(*k, &m.points(e)))?;
+    }
+    for _ in facets {
+        writeln!(out, "0")?;
+    }
+    writeln!(out, "</DataArray>")?;
+    writeln!(out, r#"<DataArray type="Int32" Name="patch" format="ascii">"#)?;
+    for _ in &volume {
+        writeln!(out, "-1")?;
+    }
+    for b in facets {
+        writeln!(out, "{}", b.patch)?;
+    }
+    writeln!(out, "</DataArray>\n</CellData>")?;
+    writeln!(out, r#"<PointData Scalars="place">"#)?;
+    writeln!(out, r#"<DataArray type="UInt8" Name="place" format="ascii">"#)?;
+    for p in &m.place {
+        let k = match p {
+            NodePlace::Corner(_) => 0,
+            NodePlace::Curve(_) => 1,
+            NodePlace::Face(_) => 2,
+            NodePlace::Interior => 3,
+        };
+        writeln!(out, "{k}")?;
+    }
+    writeln!(out, "</DataArray>\n</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>")?;
+    Ok(())
+}

@@ -220,6 +220,8 @@ pub struct TetOptions {
     pub flips: bool,
     /// Flip passes at most.
     pub max_flip_passes: u32,
+    /// Order of the advancing front.
+    pub front_order: front::FrontOrder,
 }
 
 impl Default for TetOptions {
@@ -227,6 +229,7 @@ impl Default for TetOptions {
         Self {
             flips: true,
             max_flip_passes: 8,
+            front_order: front::FrontOrder::default(),
         }
     }
 }
@@ -258,7 +261,7 @@ pub fn tetrahedralize(geometry: &Geometry, nodes: &MeshNodes, opts: &TetOptions)
     let seconds_surface = t0.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
     let conformity = conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &boundary.triangles);
-    let mut mesh = front::advance(nodes, &boundary)?;
+    let mut mesh = front::advance(nodes, &boundary, opts.front_order)?;
     mesh.stats.boundary_not_delaunay = conformity.by_removal + conformity.by_boundary;
     mesh.stats.seconds_surface = seconds_surface;
     mesh.stats.surface_relaxed = boundary.relaxed;

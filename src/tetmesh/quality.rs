@@ -24,7 +24,7 @@ pub fn radius_ratio(p: [DVec3; 4]) -> f64 {
 
 /// Histogram of radius ratios in the paper's form (Figures 18-21 (f)):
 /// bins of 0.5 from 3.0, the last one open.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct RadiusRatioHistogram {
     /// Lower edge of each bin; the last bin has no upper edge.
     pub lower: Vec<f64>,

@@ -138,7 +138,15 @@ impl std::hash::Hasher for FxHasher {
         self.add(i as u64);
     }
     fn finish(&self) -> u64 {
-        self.0
+        // The multiply leaves the low bits (which pick the bucket) depending
+        // only on the inputs' low bits; fold the high bits down (the
+        // finaliser of MurmurHash3) so that structured keys such as sorted
+        // node triples spread over the table.
+        let mut h = self.0;
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+        h ^= h >> 33;
+        h
     }
 }
 
