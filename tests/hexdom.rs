@@ -43,9 +43,11 @@ fn assert_valid(name: &str, out: &Meshed) {
     );
     assert!(c.ok(), "{name}: {}", c.summary());
     assert!(c.worst_quality > 0.0);
-    // Merging keeps the tet mesh's volume up to the quads' bilinear bulge.
+    // Merging keeps the tet mesh's volume up to the bilinear bulge of the
+    // boundary quads (curved patches) and the non-conforming quads' gaps.
     let tet_volume = hexpack::tetmesh::validate(&out.tets).volume;
-    assert!((c.volume - tet_volume).abs() <= 2e-3 * tet_volume, "{name}: {} vs {tet_volume}", c.volume);
+    assert!((c.enclosed_volume - tet_volume).abs() <= 1e-3 * tet_volume, "{name}: {} vs {tet_volume}", c.enclosed_volume);
+    assert!(c.gap_volume.abs() <= 5e-3 * tet_volume, "{name}: gaps {}", c.gap_volume);
 }
 
 #[test]
@@ -156,7 +158,13 @@ proptest! {
         if conforming {
             prop_assert_eq!(c.nonconforming_quads, 0);
         }
+        // The boundary keeps the tet mesh's volume (a box's boundary quads
+        // are planar); the elements add the quads' signed gaps to it
+        // exactly (`check`), and with pyramids there are none.
         let v = hexpack::tetmesh::validate(&out.tets).volume;
-        prop_assert!((c.volume - v).abs() <= 2e-3 * v);
+        prop_assert!((c.enclosed_volume - v).abs() <= 1e-9 * v, "tets {v} enclosed {}", c.enclosed_volume);
+        if conforming {
+            prop_assert!((c.volume - v).abs() <= 1e-9 * v, "elements {} tets {v}", c.volume);
+        }
     }
 }

@@ -134,7 +134,8 @@ fn triangle_needs(x: &[DVec3], place: &[NodePlace], size: &[f64], index: &NodeIn
         // The t in [lo, hi] that leaves the fewest interior nodes inside
         // (ties: nearest 0, the smallest sphere).
         let inter: Vec<&Bound> = bounds.iter().filter(|bd| bd.interior).collect();
-        let mut cands: Vec<f64> = vec![0.0f64.clamp(lo, hi)];
+        // (lo may exceed hi by the margin.)
+        let mut cands: Vec<f64> = vec![if lo <= hi { 0.0f64.clamp(lo, hi) } else { 0.5 * (lo + hi) }];
         for bd in &inter {
             if bd.t.is_finite() {
                 for t in [bd.t + MARGIN * h, bd.t - MARGIN * h] {
