@@ -35,7 +35,8 @@ fn parse(src: &str, name: &str) -> naga::Module {
 
 #[test]
 fn every_shader_validates() {
-    for (name, src) in shaders::ALL {
+    for (name, src) in shaders::all() {
+        let src = src.as_str();
         let module = parse(src, name);
         naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
             .validate(&module)
@@ -60,4 +61,122 @@ fn grid_node_layout_matches_wgsl() {
     assert_eq!(layouter[handle].size as usize, std::mem::size_of::<GridNode>());
     let offsets: Vec<u32> = members.iter().map(|m| m.offset).collect();
     assert_eq!(offsets, [std::mem::offset_of!(GridNode, u) as u32, std::mem::offset_of!(GridNode, v) as u32]);
+}
+
+fn struct_layout(module: &naga::Module, name: &str) -> (usize, Vec<u32>) {
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let (handle, ty) = module.types.iter().find(|(_, t)| t.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("{name} in the shader"));
+    let naga::TypeInner::Struct { members, span } = &ty.inner else { panic!("{name} is not a struct") };
+    assert_eq!(*span, layouter[handle].size);
+    (*span as usize, members.iter().map(|m| m.offset).collect())
+}
+
+#[test]
+fn packing_structs_match_wgsl() {
+    use hexpack::gpu::packing::{GpuCell, PackParams, ScanInfo};
+    use std::mem::{offset_of, size_of};
+    let cells = parse(shaders::CELLS, "cells.wgsl");
+    let (size, offsets) = struct_layout(&cells, "Cell");
+    assert_eq!(size, size_of::<GpuCell>());
+    assert_eq!(
+        offsets,
+        [offset_of!(GpuCell, pos), offset_of!(GpuCell, size), offset_of!(GpuCell, vel), offset_of!(GpuCell, mobile), offset_of!(GpuCell, u), offset_of!(GpuCell, v)].map(|o| o as u32)
+    );
+    let (size, offsets) = struct_layout(&cells, "PackParams");
+    assert_eq!(size, size_of::<PackParams>());
+    assert_eq!(
+        offsets,
+        [
+            offset_of!(PackParams, origin),
+            offset_of!(PackParams, h),
+            offset_of!(PackParams, dims),
+            offset_of!(PackParams, n),
+            offset_of!(PackParams, k),
+            offset_of!(PackParams, mass),
+            offset_of!(PackParams, damping),
+            offset_of!(PackParams, dt),
+            offset_of!(PackParams, max_step),
+            offset_of!(PackParams, model),
+            offset_of!(PackParams, buckets),
+            offset_of!(PackParams, pad),
+        ]
+        .map(|o| o as u32)
+    );
+    let scan = parse(shaders::SCAN, "scan.wgsl");
+    let (size, offsets) = struct_layout(&scan, "ScanInfo");
+    assert_eq!(size, size_of::<ScanInfo>());
+    assert_eq!(offsets, [offset_of!(ScanInfo, len) as u32, 4, 8, 12]);
+}
+
+fn device() -> Option<GpuContext> {
+    match GpuContext::new(AdapterChoice::Any) {
+        Ok(c) => Some(c),
+        Err(e) => {
+            if std::env::var("HEXPACK_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("HEXPACK_REQUIRE_GPU=1 but no device: {e}");
+            }
+            eprintln!("skipping: {e}");
+            None
+        }
+    }
+}
+
+/// A jittered lattice with turned frames and graded sizes (sizes 0.8 to
+/// 1.2 d across the block), centred on the origin: the cases where the
+/// sub-bubble terms and the grid's reach matter.
+fn test_cells(n: usize, seed: u64) -> hexpack::packing::kernel::CellSet {
+    use glam::DVec3;
+    use hexpack::field::Frame;
+    let mut c = hexpack::packing::kernel::CellSet::jittered_lattice(n, 1.0, 0.15, seed);
+    let centre = DVec3::splat((n - 1) as f64 / 2.0);
+    for i in 0..c.len() {
+        c.x[i] -= centre;
+        let p = c.x[i];
+        c.size[i] = 1.0 + 0.2 * (p.x / centre.x);
+        let a = 0.3 * (p.y / centre.y);
+        c.frame[i] = Frame::from_uv(DVec3::new(a.cos(), a.sin(), 0.1 * a), DVec3::new(-a.sin(), a.cos(), 0.0));
+    }
+    c
+}
+
+#[test]
+fn gpu_and_cpu_forces_agree() {
+    use hexpack::gpu::packing::GpuStepper;
+    use hexpack::packing::kernel::CpuStepper;
+    use hexpack::packing::{Dynamics, NeighbourSearch};
+    let Some(ctx) = device() else { return };
+    let cells = test_cells(10, 3);
+    let dynamics = Dynamics::default();
+    let cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6).forces(&cells, dynamics.model);
+    let mut gpu = GpuStepper::new(ctx, &cells, &dynamics, 4).unwrap();
+    let g = gpu.forces().unwrap();
+    let scale = cpu.iter().map(|f| f.length()).fold(0.0, f64::max);
+    let worst = cpu.iter().zip(&g).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
+    eprintln!("max |F| {scale:.3}, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", worst / scale);
+    assert!(scale > 0.1);
+    assert!(worst <= 1e-5 * scale, "relative force error {:.2e}", worst / scale);
+}
+
+#[test]
+fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
+    use hexpack::gpu::packing::GpuStepper;
+    use hexpack::packing::kernel::CpuStepper;
+    use hexpack::packing::{Dynamics, NeighbourSearch};
+    let Some(ctx) = device() else { return };
+    let mut cpu_cells = test_cells(10, 5);
+    let mut gpu_cells = cpu_cells.clone();
+    let dynamics = Dynamics::default();
+    let mut cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6);
+    let mut gpu = GpuStepper::new(ctx, &gpu_cells, &dynamics, 4).unwrap();
+    for _ in 0..100 {
+        cpu.step(&mut cpu_cells, &dynamics);
+    }
+    gpu.step(100);
+    gpu.download(&mut gpu_cells).unwrap();
+    let worst = cpu_cells.x.iter().zip(&gpu_cells.x).zip(&cpu_cells.size).map(|((a, b), d)| a.distance(*b) / d).fold(0.0, f64::max);
+    let moved = test_cells(10, 5).x.iter().zip(&cpu_cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+    eprintln!("largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts)", gpu.sorts);
+    assert!(moved > 0.05, "the cells did move");
+    assert!(worst <= 1e-3, "trajectories differ by {worst:.3e} d");
 }

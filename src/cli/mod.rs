@@ -118,6 +118,26 @@ enum Command {
     },
     /// Show the GPU adapter hexpack would use and run a smoke kernel on it.
     GpuInfo,
+    /// Interior packing throughput, GPU against CPU, on the same cells (a
+    /// jittered cubic lattice, outer layer fixed): cell-iterations per
+    /// second for each and their ratio.
+    BenchPack {
+        /// Cell counts to run (about; the lattice side is rounded).
+        #[arg(long, value_delimiter = ',', default_value = "100000,1000000")]
+        cells: Vec<u64>,
+        /// Largest count the CPU backend runs (it is slow at 10M).
+        #[arg(long, default_value_t = 1_000_000)]
+        cpu_max: u64,
+        /// Timed iterations per run (after warm-up).
+        #[arg(long, default_value_t = 20)]
+        iterations: u32,
+        /// GPU re-sort interval in iterations.
+        #[arg(long, default_value_t = 4)]
+        resort_every: u32,
+        /// Accept a software adapter (lavapipe) for the GPU runs.
+        #[arg(long)]
+        allow_software: bool,
+    },
 }
 
 #[derive(Args, Clone)]
@@ -417,6 +437,16 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             finish(&g, &out, &output, msh, report.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
+        Command::BenchPack {
+            cells,
+            cpu_max,
+            iterations,
+            resort_every,
+            allow_software,
+        } => {
+            bench_pack(&cells, cpu_max, iterations.max(1), resort_every, allow_software)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::GpuInfo => {
             let ctx = hexpack::gpu::GpuContext::new(hexpack::gpu::AdapterChoice::Any)?;
             println!("adapter: {}", ctx.describe());
@@ -696,4 +726,66 @@ fn build_field(g: &Geometry, (direction, size): (DirectionSpec, SizeSpec)) -> Fi
     let f = |v: DVec3| format!("({:.3}, {:.3}, {:.3})", v.x, v.y, v.z);
     println!("field at bbox centre: u {} v {} w {} d {:.4}", f(m.frame.u), f(m.frame.v), f(m.frame.w), m.size);
     field
+}
+
+/// `hexpack bench-pack`: GPU and CPU interior packing on the same cells.
+fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, resort_every: u32, allow_software: bool) -> Result<()> {
+    use hexpack::gpu::packing::GpuStepper;
+    use hexpack::gpu::{AdapterChoice, GpuContext};
+    use hexpack::packing::kernel::{CellSet, CpuStepper};
+    use hexpack::packing::{Dynamics, NeighbourSearch};
+    let dynamics = Dynamics::default();
+    let choice = if allow_software { AdapterChoice::Any } else { AdapterChoice::HardwareOnly };
+    println!("CPU: {} threads; timed iterations {iterations}; GPU re-sort every {resort_every}", rayon::current_num_threads());
+    for &target in sizes {
+        let side = ((target as f64).cbrt().round() as usize).max(3) + 2;
+        let cells = CellSet::jittered_lattice(side, 1.0, 0.1, 7);
+        let n = cells.len();
+        let mobile = cells.mobile.iter().filter(|&&m| m).count();
+        let mut gpu_rate = None;
+        match GpuContext::new(choice) {
+            Ok(ctx) => {
+                let name = ctx.describe();
+                let t = Instant::now();
+                let mut g = GpuStepper::new(ctx, &cells, &dynamics, resort_every)?;
+                g.finish()?;
+                let upload = t.elapsed().as_secs_f64();
+                g.step(4);
+                g.finish()?;
+                let t = Instant::now();
+                g.step(iterations);
+                g.finish()?;
+                let per = t.elapsed().as_secs_f64() / iterations as f64;
+                gpu_rate = Some(n as f64 / per);
+                println!(
+                    "GPU {name}: {n:>9} cells ({mobile} moving): {:>9.3} ms/iteration (sort amortised), {:.3e} cell-iterations/s; upload + first sort {:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                    per * 1e3,
+                    n as f64 / per,
+                    upload,
+                    g.memory.total as f64 / (1u64 << 20) as f64,
+                    g.memory.cells as f64 / (1u64 << 20) as f64,
+                    g.memory.grid as f64 / (1u64 << 20) as f64,
+                    g.params().buckets
+                );
+            }
+            Err(e) => println!("GPU: {e}"),
+        }
+        if target <= cpu_max {
+            let mut c = cells.clone();
+            let mut s = CpuStepper::new(NeighbourSearch::Grid, 0.6);
+            s.step(&mut c, &dynamics);
+            let reps = iterations.min(if n > 500_000 { 5 } else { 20 });
+            let t = Instant::now();
+            for _ in 0..reps {
+                s.step(&mut c, &dynamics);
+            }
+            let per = t.elapsed().as_secs_f64() / reps as f64;
+            let cpu_rate = n as f64 / per;
+            println!("CPU: {n:>9} cells: {:>9.3} ms/iteration, {cpu_rate:.3e} cell-iterations/s", per * 1e3);
+            if let Some(g) = gpu_rate {
+                println!("GPU / CPU at {n} cells: {:.1}x", g / cpu_rate);
+            }
+        }
+    }
+    Ok(())
 }

@@ -1,9 +1,12 @@
 //! GPU access through wgpu (Vulkan): device creation with the adapter's own
 //! limits, and a smoke kernel proving the compute path end to end.
 //!
-//! The packing kernels (a later stage) build on [`GpuContext`]. Absence of an
+//! The interior packing kernel ([`packing::GpuStepper`]) builds on
+//! [`GpuContext`]. Absence of an
 //! adapter is an ordinary error ([`GpuError::NoAdapter`]), so callers can fall
 //! back to the CPU path with a message.
+
+pub mod packing;
 
 use std::borrow::Cow;
 use wgpu::util::DeviceExt;
@@ -17,8 +20,28 @@ pub mod shaders {
     pub const SMOKE: &str = include_str!("../../wgsl/smoke.wgsl");
     /// Shared field-grid types and lookup.
     pub const FIELD_GRID: &str = include_str!("../../wgsl/shared/field_grid.wgsl");
-    /// Every shader with its file name, for validation tests.
-    pub const ALL: &[(&str, &str)] = &[("smoke.wgsl", SMOKE), ("shared/field_grid.wgsl", FIELD_GRID)];
+    /// Shared packing types (`Cell`, `PackParams`), prepended to the
+    /// packing kernels.
+    pub const CELLS: &str = include_str!("../../wgsl/shared/cells.wgsl");
+    /// Bucket keys and scatter of the sorted cell buffer.
+    pub const SORT: &str = include_str!("../../wgsl/sort.wgsl");
+    /// Exclusive prefix scan.
+    pub const SCAN: &str = include_str!("../../wgsl/scan.wgsl");
+    /// Bubble forces and integration.
+    pub const BUBBLES: &str = include_str!("../../wgsl/bubbles.wgsl");
+
+    /// Every shader as compiled (shared parts prepended), with its file
+    /// name, for validation tests.
+    pub fn all() -> Vec<(&'static str, String)> {
+        vec![
+            ("smoke.wgsl", SMOKE.to_string()),
+            ("shared/field_grid.wgsl", FIELD_GRID.to_string()),
+            ("shared/cells.wgsl", CELLS.to_string()),
+            ("sort.wgsl", format!("{CELLS}\n{SORT}")),
+            ("scan.wgsl", SCAN.to_string()),
+            ("bubbles.wgsl", format!("{CELLS}\n{BUBBLES}")),
+        ]
+    }
 }
 
 /// Why the GPU path is unavailable or failed.

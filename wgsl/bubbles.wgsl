@@ -1,0 +1,144 @@
+// Bubble forces and integration over the sorted cell buffer (paper Section
+// 6; the same model as src/packing/model.rs, in f32): for each cell, the
+// cells of the 27 buckets around its own, main bubble f(w) plus the
+// sub-bubble pushes (model 0: as the paper, 1: reciprocal, 2: main only),
+// then m x'' = F - c x' by semi-implicit Euler with the step cap.
+// Prepended: shared/cells.wgsl.
+
+const SUB_DIAMETER: f32 = 0.7320508;
+const W_MAX: f32 = 1.5;
+const REACH: f32 = 2.1650635;
+
+@group(0) @binding(0) var<uniform> prm: PackParams;
+@group(0) @binding(1) var<storage, read> cur: array<Cell>;
+@group(0) @binding(2) var<storage, read> starts: array<u32>;
+@group(0) @binding(3) var<storage, read_write> next: array<Cell>;
+@group(0) @binding(4) var<storage, read_write> force_out: array<vec4<f32>>;
+// Centres and sizes alone (16 bytes a cell), the candidates' distance test
+// reads only these; the frames are loaded for cells within reach.
+@group(0) @binding(5) var<storage, read> cur_pos: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> next_pos: array<vec4<f32>>;
+
+fn bubble_force(w: f32) -> f32 {
+    if (w < 0.0 || w > W_MAX) {
+        return 0.0;
+    }
+    return (1.25 * w - 2.375) * w * w + 1.125;
+}
+
+// Push on a main bubble of size d_recv at offset rel from the centre of a
+// cell of size d_own and frame (u, v, w), by that cell's 8 sub-bubbles.
+fn sub_push(rel: vec3<f32>, d_recv: f32, d_own: f32, u: vec3<f32>, v: vec3<f32>, w: vec3<f32>) -> vec3<f32> {
+    let q = vec3<f32>(dot(rel, u), dot(rel, v), dot(rel, w));
+    let half = 0.5 * d_own;
+    let rsum = 0.5 * d_recv + 0.5 * SUB_DIAMETER * d_own;
+    let lim2 = (W_MAX * rsum) * (W_MAX * rsum);
+    var local = vec3<f32>(0.0);
+    for (var c = 0u; c < 8u; c++) {
+        let corner = vec3<f32>(select(-1.0, 1.0, (c & 1u) != 0u), select(-1.0, 1.0, (c & 2u) != 0u), select(-1.0, 1.0, (c & 4u) != 0u));
+        let diff = q - corner * half;
+        let l2 = dot(diff, diff);
+        if (l2 >= lim2 || l2 == 0.0) {
+            continue;
+        }
+        let l = sqrt(l2);
+        local += diff * (bubble_force(l / rsum) / l);
+    }
+    return u * local.x + v * local.y + w * local.z;
+}
+
+// Pair force for cells already known to be within reach (dist2 > 0).
+fn pair_force(rel: vec3<f32>, dist2: f32, da: f32, ua: vec3<f32>, va: vec3<f32>, db: f32, ub: vec3<f32>, vb: vec3<f32>) -> vec3<f32> {
+    let dist = sqrt(dist2);
+    let main = rel * (bubble_force(dist / (0.5 * da + 0.5 * db)) / dist);
+    if (prm.model == 2u) {
+        return main;
+    }
+    let wb = cross(ub, vb);
+    let from_b = sub_push(rel, da, db, ub, vb, wb);
+    if (prm.model == 0u) {
+        return main + from_b;
+    }
+    let wa = cross(ua, va);
+    return main + (from_b - sub_push(-rel, db, da, ua, va, wa)) * 0.5;
+}
+
+fn total_force(i: u32) -> vec3<f32> {
+    let mp = cur_pos[i];
+    let me = cur[i];
+    let c = vec3<i32>(bucket_coords(mp.xyz, prm));
+    let dims = vec3<i32>(prm.dims);
+    var f = vec3<f32>(0.0);
+    for (var dz = -1; dz <= 1; dz++) {
+        let z = c.z + dz;
+        if (z < 0 || z >= dims.z) {
+            continue;
+        }
+        for (var dy = -1; dy <= 1; dy++) {
+            let y = c.y + dy;
+            if (y < 0 || y >= dims.y) {
+                continue;
+            }
+            // The three buckets along x are contiguous in the sorted buffer.
+            let x0 = max(c.x - 1, 0);
+            let x1 = min(c.x + 1, dims.x - 1);
+            let row = u32(dims.x) * (u32(y) + u32(dims.y) * u32(z));
+            let first = starts[row + u32(x0)];
+            let last = starts[row + u32(x1) + 1u];
+            for (var j = first; j < last; j++) {
+                let op = cur_pos[j];
+                let rel = mp.xyz - op.xyz;
+                let dist2 = dot(rel, rel);
+                let reach = REACH * max(mp.w, op.w);
+                if (j == i || dist2 >= reach * reach || dist2 == 0.0) {
+                    continue;
+                }
+                let o = cur[j];
+                f += pair_force(rel, dist2, mp.w, me.u.xyz, me.v.xyz, op.w, o.u.xyz, o.v.xyz);
+            }
+        }
+    }
+    return f;
+}
+
+@compute @workgroup_size(64)
+fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
+    let i = gid.x + gid.y * nwg.x * 64u;
+    if (i >= prm.n) {
+        return;
+    }
+    var f = vec3<f32>(0.0);
+    if (cur[i].mobile != 0u) {
+        f = total_force(i);
+    }
+    force_out[i] = vec4<f32>(f, 0.0);
+}
+
+@compute @workgroup_size(64)
+fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
+    let i = gid.x + gid.y * nwg.x * 64u;
+    if (i >= prm.n) {
+        return;
+    }
+    var me = cur[i];
+    if (me.mobile == 0u) {
+        me.vel = vec3<f32>(0.0);
+        next[i] = me;
+        next_pos[i] = vec4<f32>(me.pos, me.size);
+        return;
+    }
+    let f = total_force(i);
+    let accel = (f * (prm.k * me.size) - me.vel * prm.damping) / prm.mass;
+    var v = me.vel + accel * prm.dt;
+    let limit = prm.max_step * me.size / prm.dt;
+    let v2 = dot(v, v);
+    if (v2 > limit * limit) {
+        v *= limit / sqrt(v2);
+    }
+    me.vel = v;
+    me.pos = me.pos + v * prm.dt;
+    next[i] = me;
+    next_pos[i] = vec4<f32>(me.pos, me.size);
+}

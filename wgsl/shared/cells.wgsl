@@ -1,0 +1,40 @@
+// Shared types of the packing kernels (src/gpu/packing.rs: GpuCell,
+// PackParams; layouts checked against naga in tests/gpu.rs).
+//
+// A cell (paper Section 6): centre and edge length d, velocity and whether
+// it moves, frame axes u and v (w = cross(u, v)). 64 bytes.
+struct Cell {
+    pos: vec3<f32>,
+    size: f32,
+    vel: vec3<f32>,
+    mobile: u32,
+    u: vec4<f32>,
+    v: vec4<f32>,
+}
+
+// The uniform grid over the cells (bucket side h >= the interaction reach
+// of the largest cell plus the drift allowed between re-sorts) and the
+// dynamics (src/packing/model.rs, Dynamics).
+struct PackParams {
+    origin: vec3<f32>,
+    h: f32,
+    dims: vec3<u32>,
+    n: u32,
+    k: f32,
+    mass: f32,
+    damping: f32,
+    dt: f32,
+    max_step: f32,
+    model: u32,     // 0 paper, 1 reciprocal, 2 main only
+    buckets: u32,
+    pad: u32,
+}
+
+fn bucket_coords(p: vec3<f32>, prm: PackParams) -> vec3<u32> {
+    let c = clamp(floor((p - prm.origin) / prm.h), vec3<f32>(0.0), vec3<f32>(prm.dims - vec3<u32>(1u)));
+    return vec3<u32>(c);
+}
+
+fn bucket_index(c: vec3<u32>, prm: PackParams) -> u32 {
+    return c.x + prm.dims.x * (c.y + prm.dims.y * c.z);
+}
