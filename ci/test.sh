@@ -2,7 +2,8 @@
 # The project's test command (README): sets up what the tests need on a fresh
 # machine, then runs the whole suite.
 #  - Mesa lavapipe (software Vulkan) so the GPU tests run headless;
-#  - a Python venv (.venv) with meshio and gmsh, independent readers of our files;
+#  - a Python venv (.venv) with meshio and gmsh (independent readers of our
+#    files) and warp-lang (reference kernels of the packing model);
 #  - HEXPACK_REQUIRE_GPU=1 / HEXPACK_REQUIRE_PYTHON=1 so a missing adapter or
 #    reader fails the tests instead of skipping them.
 set -euo pipefail
@@ -16,11 +17,12 @@ if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1 || ! ldconfig -p |
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null
 fi
 
-# Python venv with independent readers of what we write (meshio, Gmsh).
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import meshio, gmsh' 2>/dev/null; then
-    echo "ci/test.sh: creating .venv with meshio and gmsh"
+# Python venv with independent readers of what we write (meshio, Gmsh) and
+# the Warp reference kernels of the packing model (warp-lang, CPU device).
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c 'import meshio, gmsh, warp' 2>/dev/null; then
+    echo "ci/test.sh: creating .venv with meshio, gmsh and warp-lang"
     python3 -m venv .venv
-    .venv/bin/pip install -q --disable-pip-version-check meshio gmsh
+    .venv/bin/pip install -q --disable-pip-version-check meshio gmsh warp-lang
 fi
 export HEXPACK_PYTHON="$PWD/.venv/bin/python"
 export HEXPACK_REQUIRE_PYTHON="${HEXPACK_REQUIRE_PYTHON:-1}"
