@@ -110,9 +110,39 @@ pub struct GpuMemory {
     pub total: u64,
 }
 
+/// The compiled kernels (compiled once; buffers come and go with
+/// [`GpuStepper::reload`]).
+pub struct Kernels {
+    ctx: GpuContext,
+    keys_pipe: wgpu::ComputePipeline,
+    scatter_pipe: wgpu::ComputePipeline,
+    scan_pipe: wgpu::ComputePipeline,
+    add_pipe: wgpu::ComputePipeline,
+    step_pipe: wgpu::ComputePipeline,
+    force_pipe: wgpu::ComputePipeline,
+}
+
+impl Kernels {
+    /// Compiles the packing kernels on `ctx`.
+    pub fn compile(ctx: GpuContext) -> Self {
+        let d = &ctx.device;
+        let sort_m = module(d, "sort", format!("{}\n{}", shaders::CELLS, shaders::SORT));
+        let scan_m = module(d, "scan", shaders::SCAN.to_string());
+        let bub_m = module(d, "bubbles", format!("{}\n{}", shaders::CELLS, shaders::BUBBLES));
+        Self {
+            keys_pipe: pipeline(d, &sort_m, "cell_keys"),
+            scatter_pipe: pipeline(d, &sort_m, "scatter"),
+            scan_pipe: pipeline(d, &scan_m, "scan_blocks"),
+            add_pipe: pipeline(d, &scan_m, "add_block_sums"),
+            step_pipe: pipeline(d, &bub_m, "step"),
+            force_pipe: pipeline(d, &bub_m, "forces"),
+            ctx,
+        }
+    }
+}
+
 /// The interior kernel on a device.
 pub struct GpuStepper {
-    ctx: GpuContext,
     params: PackParams,
     params_buf: wgpu::Buffer,
     cells: [wgpu::Buffer; 2],
@@ -129,12 +159,7 @@ pub struct GpuStepper {
     id_cur: usize,
     /// Step bind groups reading `cells[i]`, writing `cells[1 - i]`.
     step_binds: [wgpu::BindGroup; 2],
-    keys_pipe: wgpu::ComputePipeline,
-    scatter_pipe: wgpu::ComputePipeline,
-    scan_pipe: wgpu::ComputePipeline,
-    add_pipe: wgpu::ComputePipeline,
-    step_pipe: wgpu::ComputePipeline,
-    force_pipe: wgpu::ComputePipeline,
+    k: Kernels,
     levels: Vec<ScanLevel>,
     /// Iterations between re-sorts.
     pub resort_every: u32,
@@ -184,6 +209,18 @@ impl GpuStepper {
     /// Uploads `cells` and prepares the kernels. `resort_every` sets how
     /// often the buffer is re-sorted (and so the bucket side).
     pub fn new(ctx: GpuContext, cells: &CellSet, dynamics: &Dynamics, resort_every: u32) -> Result<Self, GpuError> {
+        Self::with_kernels(Kernels::compile(ctx), cells, dynamics, resort_every)
+    }
+
+    /// New cells (and dynamics) on the same kernels: the buffers are made
+    /// afresh, the compiled pipelines kept.
+    pub fn reload(self, cells: &CellSet, dynamics: &Dynamics) -> Result<Self, GpuError> {
+        let every = self.resort_every;
+        Self::with_kernels(self.k, cells, dynamics, every)
+    }
+
+    fn with_kernels(k: Kernels, cells: &CellSet, dynamics: &Dynamics, resort_every: u32) -> Result<Self, GpuError> {
+        let ctx = &k.ctx;
         let n = cells.len() as u32;
         if n == 0 {
             return Err(GpuError::Execution("no cells".into()));
@@ -253,15 +290,7 @@ impl GpuStepper {
             contents: bytemuck::bytes_of(&params),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
-        let sort_m = module(d, "sort", format!("{}\n{}", shaders::CELLS, shaders::SORT));
-        let scan_m = module(d, "scan", shaders::SCAN.to_string());
-        let bub_m = module(d, "bubbles", format!("{}\n{}", shaders::CELLS, shaders::BUBBLES));
-        let keys_pipe = pipeline(d, &sort_m, "cell_keys");
-        let scatter_pipe = pipeline(d, &sort_m, "scatter");
-        let scan_pipe = pipeline(d, &scan_m, "scan_blocks");
-        let add_pipe = pipeline(d, &scan_m, "add_block_sums");
-        let step_pipe = pipeline(d, &bub_m, "step");
-        let force_pipe = pipeline(d, &bub_m, "forces");
+        let (scan_pipe, add_pipe, step_pipe) = (&k.scan_pipe, &k.add_pipe, &k.step_pipe);
         // Scan levels over starts (buckets + 1 values), then over each
         // level's block sums until one block is left.
         let mut levels: Vec<ScanLevel> = Vec::new();
@@ -277,8 +306,8 @@ impl GpuStepper {
                 usage: wgpu::BufferUsages::UNIFORM,
             });
             let data = levels.last().map(|l| &l.sums).unwrap_or(&starts);
-            let bind_scan = bind(d, &scan_pipe, &[(0, &info), (1, data), (2, &sums)]);
-            let bind_add = (blocks > 1).then(|| bind(d, &add_pipe, &[(0, &info), (1, data), (2, &sums)]));
+            let bind_scan = bind(d, scan_pipe, &[(0, &info), (1, data), (2, &sums)]);
+            let bind_add = (blocks > 1).then(|| bind(d, add_pipe, &[(0, &info), (1, data), (2, &sums)]));
             levels.push(ScanLevel { blocks, sums, bind_scan, bind_add });
             if blocks <= 1 {
                 break;
@@ -292,7 +321,7 @@ impl GpuStepper {
         };
         let step_binds = [0usize, 1].map(|i| {
             let (c, p) = ([&cells_a, &cells_b], [&pos_a, &pos_b]);
-            bind(d, &step_pipe, &[(0, &params_buf), (1, c[i]), (2, &starts), (3, c[1 - i]), (5, p[i]), (6, p[1 - i])])
+            bind(d, step_pipe, &[(0, &params_buf), (1, c[i]), (2, &starts), (3, c[1 - i]), (5, p[i]), (6, p[1 - i])])
         });
         let mut s = Self {
             step_binds,
@@ -307,43 +336,37 @@ impl GpuStepper {
             starts,
             force_buf,
             cur: 0,
-            keys_pipe,
-            scatter_pipe,
-            scan_pipe,
-            add_pipe,
-            step_pipe,
-            force_pipe,
             levels,
             resort_every,
             since_sort: 0,
             sorts: 0,
             memory,
-            ctx,
+            k,
         };
-        let mut enc = s.ctx.device.create_command_encoder(&Default::default());
+        let mut enc = s.k.ctx.device.create_command_encoder(&Default::default());
         s.encode_sort(&mut enc);
-        s.ctx.queue.submit([enc.finish()]);
+        s.k.ctx.queue.submit([enc.finish()]);
         Ok(s)
     }
 
     /// The adapter, in words.
     pub fn describe(&self) -> String {
-        self.ctx.describe()
+        self.k.ctx.describe()
     }
 
     /// Records a re-sort: keys and counts, scan, scatter into the other
     /// buffer (which becomes current).
     fn encode_sort(&mut self, enc: &mut wgpu::CommandEncoder) {
-        let d = &self.ctx.device;
+        let d = &self.k.ctx.device;
         let (src, dst) = (self.cur, 1 - self.cur);
         let (isrc, idst) = (self.id_cur, 1 - self.id_cur);
         let n = self.params.n;
         let buckets = self.params.buckets as u64;
         enc.clear_buffer(&self.counts, 0, None);
-        let kb = bind(d, &self.keys_pipe, &[(0, &self.params_buf), (1, &self.cells[src]), (2, &self.keys), (3, &self.counts)]);
+        let kb = bind(d, &self.k.keys_pipe, &[(0, &self.params_buf), (1, &self.cells[src]), (2, &self.keys), (3, &self.counts)]);
         {
             let mut p = enc.begin_compute_pass(&Default::default());
-            p.set_pipeline(&self.keys_pipe);
+            p.set_pipeline(&self.k.keys_pipe);
             p.set_bind_group(0, &kb, &[]);
             let (x, y) = groups(n);
             p.dispatch_workgroups(x, y, 1);
@@ -351,12 +374,12 @@ impl GpuStepper {
         enc.copy_buffer_to_buffer(&self.counts, 0, &self.starts, 0, (buckets + 1) * 4);
         {
             let mut p = enc.begin_compute_pass(&Default::default());
-            p.set_pipeline(&self.scan_pipe);
+            p.set_pipeline(&self.k.scan_pipe);
             for l in &self.levels {
                 p.set_bind_group(0, &l.bind_scan, &[]);
                 p.dispatch_workgroups(l.blocks, 1, 1);
             }
-            p.set_pipeline(&self.add_pipe);
+            p.set_pipeline(&self.k.add_pipe);
             for l in self.levels.iter().rev() {
                 if let Some(b) = &l.bind_add {
                     p.set_bind_group(0, b, &[]);
@@ -367,7 +390,7 @@ impl GpuStepper {
         enc.clear_buffer(&self.counts, 0, None);
         let sb = bind(
             d,
-            &self.scatter_pipe,
+            &self.k.scatter_pipe,
             &[
                 (0, &self.params_buf),
                 (1, &self.cells[src]),
@@ -382,7 +405,7 @@ impl GpuStepper {
         );
         {
             let mut p = enc.begin_compute_pass(&Default::default());
-            p.set_pipeline(&self.scatter_pipe);
+            p.set_pipeline(&self.k.scatter_pipe);
             p.set_bind_group(0, &sb, &[]);
             let (x, y) = groups(n);
             p.dispatch_workgroups(x, y, 1);
@@ -395,7 +418,7 @@ impl GpuStepper {
 
     /// Records `iterations` steps (re-sorting when due) and submits them.
     pub fn step(&mut self, iterations: u32) {
-        let d = self.ctx.device.clone();
+        let d = self.k.ctx.device.clone();
         let mut enc = d.create_command_encoder(&Default::default());
         for _ in 0..iterations {
             if self.since_sort >= self.resort_every {
@@ -403,7 +426,7 @@ impl GpuStepper {
             }
             {
                 let mut p = enc.begin_compute_pass(&Default::default());
-                p.set_pipeline(&self.step_pipe);
+                p.set_pipeline(&self.k.step_pipe);
                 p.set_bind_group(0, &self.step_binds[self.cur], &[]);
                 let (x, y) = groups(self.params.n);
                 p.dispatch_workgroups(x, y, 1);
@@ -412,12 +435,12 @@ impl GpuStepper {
             self.cur = 1 - self.cur;
             self.since_sort += 1;
         }
-        self.ctx.queue.submit([enc.finish()]);
+        self.k.ctx.queue.submit([enc.finish()]);
     }
 
     /// Waits for the queued work.
     pub fn finish(&self) -> Result<(), GpuError> {
-        self.ctx
+        self.k.ctx
             .device
             .poll(wgpu::PollType::wait_indefinitely())
             .map(|_| ())
@@ -425,7 +448,7 @@ impl GpuStepper {
     }
 
     fn read(&self, buf: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>, GpuError> {
-        let d = &self.ctx.device;
+        let d = &self.k.ctx.device;
         let staging = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
             size: bytes.max(16),
@@ -434,7 +457,7 @@ impl GpuStepper {
         });
         let mut enc = d.create_command_encoder(&Default::default());
         enc.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes);
-        self.ctx.queue.submit([enc.finish()]);
+        self.k.ctx.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
         staging.map_async(wgpu::MapMode::Read, .., move |r| {
             let _ = tx.send(r);
@@ -456,20 +479,20 @@ impl GpuStepper {
     /// The force (divided by k) on every cell, in the caller's order, from
     /// the current positions (zero for fixed cells).
     pub fn forces(&mut self) -> Result<Vec<DVec3>, GpuError> {
-        let d = self.ctx.device.clone();
+        let d = self.k.ctx.device.clone();
         let mut enc = d.create_command_encoder(&Default::default());
         if self.since_sort > 0 {
             self.encode_sort(&mut enc);
         }
-        let b = bind(&d, &self.force_pipe, &[(0, &self.params_buf), (1, &self.cells[self.cur]), (2, &self.starts), (4, &self.force_buf), (5, &self.pos[self.cur])]);
+        let b = bind(&d, &self.k.force_pipe, &[(0, &self.params_buf), (1, &self.cells[self.cur]), (2, &self.starts), (4, &self.force_buf), (5, &self.pos[self.cur])]);
         {
             let mut p = enc.begin_compute_pass(&Default::default());
-            p.set_pipeline(&self.force_pipe);
+            p.set_pipeline(&self.k.force_pipe);
             p.set_bind_group(0, &b, &[]);
             let (x, y) = groups(self.params.n);
             p.dispatch_workgroups(x, y, 1);
         }
-        self.ctx.queue.submit([enc.finish()]);
+        self.k.ctx.queue.submit([enc.finish()]);
         let raw = self.read(&self.force_buf, self.params.n as u64 * 16)?;
         let f: &[[f32; 4]] = bytemuck::cast_slice(&raw);
         let ids = self.ids()?;
