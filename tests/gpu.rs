@@ -180,3 +180,32 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     assert!(moved > 0.05, "the cells did move");
     assert!(worst <= 1e-3, "trajectories differ by {worst:.3e} d");
 }
+
+/// The whole pipeline with the interior packing on the GPU (lavapipe in CI)
+/// and on the CPU: both meshes valid, hex volume fractions within 2 points.
+#[test]
+fn gpu_and_cpu_backends_give_equally_good_meshes() {
+    use hexpack::field::{DirectionSpec, SizeSpec};
+    use hexpack::geometry::{shapes, Geometry, GeometryOptions};
+    use hexpack::mesher::{mesh, MeshOptions};
+    use hexpack::packing::{Backend, PackOptions};
+    if device().is_none() {
+        return;
+    }
+    let g = Geometry::from_soup(&shapes::MechanicalPart::default().soup(), &GeometryOptions::default()).unwrap();
+    let mut hex = Vec::new();
+    for backend in [Backend::Cpu, Backend::Gpu] {
+        let opts = MeshOptions {
+            direction: DirectionSpec::Boundary,
+            size: SizeSpec::Auto { nodes: 900 },
+            pack: PackOptions { backend, ..PackOptions::default() },
+            ..MeshOptions::default()
+        };
+        let out = mesh(&g, &opts, &mut |_| {}).unwrap();
+        assert!(out.report.check.ok(), "{backend:?}: {}", out.report.check.summary());
+        assert_eq!(out.packing.gpu.is_some(), backend == Backend::Gpu, "{:?}", out.packing.warnings);
+        eprintln!("{backend:?}: {} nodes, hex volume {:.1} %", out.mesh.nodes.len(), out.report.table.hex.volume_percent);
+        hex.push(out.report.table.hex.volume_percent);
+    }
+    assert!((hex[0] - hex[1]).abs() <= 2.0, "hex volume CPU {:.1} % vs GPU {:.1} %", hex[0], hex[1]);
+}

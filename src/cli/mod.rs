@@ -7,7 +7,7 @@ use glam::DVec3;
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
 use hexpack::geometry::{shapes, write_stl_binary, FeatureOptions, Geometry, GeometryOptions, SurfaceOptions};
 use hexpack::packing::metrics::PackingMetrics;
-use hexpack::packing::{pack, ForceModel, PackOptions, Packing, Progress};
+use hexpack::packing::{pack, Backend, ForceModel, PackOptions, Packing, Progress};
 use hexpack::pipeline::Stage;
 use hexpack::hexdom::HexDomOptions;
 use hexpack::io::{MeshFormat, MshVersion};
@@ -58,6 +58,8 @@ enum Command {
         #[command(flatten)]
         hexdom: HexDomArgs,
         #[command(flatten)]
+        backend: BackendArgs,
+        #[command(flatten)]
         field: FieldArgs,
         #[command(flatten)]
         geometry: GeometryArgs,
@@ -90,6 +92,8 @@ enum Command {
         #[arg(long, default_value = "reciprocal", value_parser = ["reciprocal", "paper"])]
         force_model: String,
         #[command(flatten)]
+        backend: BackendArgs,
+        #[command(flatten)]
         field: FieldArgs,
         #[command(flatten)]
         geometry: GeometryArgs,
@@ -104,6 +108,8 @@ enum Command {
         report: Option<PathBuf>,
         #[command(flatten)]
         hexdom: HexDomArgs,
+        #[command(flatten)]
+        backend: BackendArgs,
         /// Write the demo part's surface as binary STL to this path.
         #[arg(long)]
         export_stl: Option<PathBuf>,
@@ -138,6 +144,44 @@ enum Command {
         #[arg(long)]
         allow_software: bool,
     },
+}
+
+#[derive(Args, Clone)]
+struct BackendArgs {
+    /// Where the interior packing runs: auto (a hardware GPU if there is
+    /// one, else the CPU), gpu (any Vulkan adapter, software ones too), cpu.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "gpu", "cpu"])]
+    backend: String,
+}
+
+impl BackendArgs {
+    /// Resolves the choice and says which backend runs.
+    fn resolve(&self) -> Backend {
+        use hexpack::gpu::{AdapterChoice, GpuContext};
+        match self.backend.as_str() {
+            "cpu" => {
+                println!("backend: CPU ({} threads)", rayon::current_num_threads());
+                Backend::Cpu
+            }
+            "gpu" => {
+                match GpuContext::new(AdapterChoice::Any) {
+                    Ok(c) => println!("backend: GPU, {}", c.describe()),
+                    Err(e) => println!("backend: GPU asked for, but {e}; the packing will fall back to the CPU"),
+                }
+                Backend::Gpu
+            }
+            _ => match GpuContext::new(AdapterChoice::HardwareOnly) {
+                Ok(c) => {
+                    println!("backend: GPU (auto), {}", c.describe());
+                    Backend::Gpu
+                }
+                Err(e) => {
+                    println!("backend: CPU (auto: {e}; {} threads)", rayon::current_num_threads());
+                    Backend::Cpu
+                }
+            },
+        }
+    }
 }
 
 #[derive(Args, Clone)]
@@ -279,6 +323,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             no_flips,
             report,
             hexdom,
+            backend,
             field,
             geometry,
         } => {
@@ -293,9 +338,13 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 flips: !no_flips,
                 ..TetOptions::default()
             };
+            let pack_opts = PackOptions {
+                backend: backend.resolve(),
+                ..PackOptions::default()
+            };
             if tets_only {
                 let (g, field) = load_with_field(&input, &geometry, &field)?;
-                let packing = run_packing(&g, &field, &PackOptions::default())?;
+                let packing = run_packing(&g, &field, &pack_opts)?;
                 let mesh = run_tetmesh(&g, &packing, &tet)?;
                 hexpack::io::write_atomic(&output, |w| hexpack::io::vtu::write_tets(&mesh, true, w))?;
                 println!("wrote {} tets to {}", mesh.tets.len(), output.display());
@@ -318,8 +367,8 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 direction,
                 size,
                 tet,
+                pack: pack_opts,
                 hexdom: hexdom.options()?,
-                ..MeshOptions::default()
             };
             let t0 = Instant::now();
             let g = Geometry::load(&input, &geometry.options()?)?;
@@ -363,11 +412,13 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             report,
             max_iterations,
             force_model,
+            backend,
             field,
             geometry,
         } => {
             let (g, field) = load_with_field(&input, &geometry, &field)?;
             let mut opts = PackOptions {
+                backend: backend.resolve(),
                 max_iterations,
                 ..PackOptions::default()
             };
@@ -394,6 +445,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             output,
             report,
             hexdom,
+            backend,
             export_stl,
             cells,
             tets,
@@ -405,6 +457,10 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let opts = MeshOptions {
                 direction,
                 size,
+                pack: PackOptions {
+                    backend: backend.resolve(),
+                    ..PackOptions::default()
+                },
                 hexdom: hexdom.options()?,
                 ..MeshOptions::default()
             };
@@ -515,6 +571,9 @@ fn print_packing(g: &Geometry, packing: &Packing, seconds: f64) {
     }
     for w in &packing.warnings {
         println!("warning: {w}");
+    }
+    if let Some(g) = &packing.gpu {
+        println!("packing: interior stage on the GPU ({g})");
     }
     let m = PackingMetrics::measure(&packing, &g.query());
     println!(

@@ -94,9 +94,28 @@ pub enum InteriorField {
     Grid,
 }
 
+/// Where the interior stage's forces and integration run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub enum Backend {
+    /// Rayon over the cores (deterministic).
+    #[default]
+    Cpu,
+    /// WGSL kernels (`gpu::packing::GpuStepper`) in batches of
+    /// `PackOptions::gpu_batch` iterations; between batches the CPU keeps the
+    /// cells inside the domain, re-samples M and runs population control. If
+    /// no device can be opened the stage falls back to the CPU with a
+    /// warning.
+    Gpu,
+}
+
 /// Options of the packing stage.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PackOptions {
+    /// Where the interior stage runs.
+    pub backend: Backend,
+    /// Interior iterations per GPU batch (the CPU constrains and re-orients
+    /// between batches).
+    pub gpu_batch: u32,
     /// Mass, damping, time step.
     pub dynamics: Dynamics,
     /// Iteration cap per stage.
@@ -134,6 +153,8 @@ pub struct PackOptions {
 impl Default for PackOptions {
     fn default() -> Self {
         Self {
+            backend: Backend::Cpu,
+            gpu_batch: 10,
             dynamics: Dynamics::default(),
             max_iterations: 500,
             min_iterations: 40,
@@ -192,6 +213,8 @@ pub struct Packing {
     pub history: Vec<IterationStat>,
     /// Things the user should know (features thinner than the cell size).
     pub warnings: Vec<String>,
+    /// The GPU adapter the interior stage ran on, if it ran on one.
+    pub gpu: Option<String>,
 }
 
 impl Packing {

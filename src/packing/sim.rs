@@ -61,6 +61,10 @@ pub(super) struct Sim<'a> {
     history: Vec<IterationStat>,
     reports: Vec<StageReport>,
     iteration: u32,
+    /// The GPU kernels once opened (interior stage, `Backend::Gpu`).
+    gpu: Option<crate::gpu::packing::GpuStepper>,
+    gpu_name: Option<String>,
+    notes: Vec<String>,
 }
 
 /// Packs cells for `geometry` under `field` (paper Section 6).
@@ -106,6 +110,9 @@ pub fn pack(
         history: Vec::new(),
         reports: Vec::new(),
         iteration: 0,
+        gpu: None,
+        gpu_name: None,
+        notes: Vec::new(),
     };
     sim.seed_corners();
     let seeded = sim.seed_edges();
@@ -228,6 +235,112 @@ impl<'a> Sim<'a> {
         }
     }
 
+    /// Iterations of the stage, at most `left`: one on the CPU, a batch of
+    /// `gpu_batch` on the GPU (interior stage, `Backend::Gpu`). Returns the
+    /// median relative speed and the number of iterations done.
+    fn iterate_some(&mut self, stage: PackStage, it: u32, left: u32, mobile: &[u32], progress: &mut dyn FnMut(Progress)) -> (f64, u32) {
+        if stage == PackStage::Interior && self.opts.backend == super::Backend::Gpu {
+            let steps = self.opts.gpu_batch.clamp(1, left.max(1));
+            match self.iterate_gpu(stage, it + steps, steps, mobile, progress) {
+                Ok(median) => return (median, steps),
+                Err(e) => {
+                    self.notes.push(format!("GPU packing failed ({e}); the interior stage continues on the CPU"));
+                    self.opts.backend = super::Backend::Cpu;
+                    self.gpu = None;
+                }
+            }
+        }
+        (self.iterate(stage, it + 1, mobile, progress), 1)
+    }
+
+    /// `steps` interior iterations on the GPU (forces and integration of
+    /// the mobile cells against all cells), then, on the CPU, the interior
+    /// constraint (projected back inside where a cell got closer than the
+    /// wall margin or left) and M re-sampled.
+    fn iterate_gpu(&mut self, stage: PackStage, it: u32, steps: u32, mobile: &[u32], progress: &mut dyn FnMut(Progress)) -> Result<f64, crate::gpu::GpuError> {
+        use crate::gpu::packing::GpuStepper;
+        use crate::gpu::{AdapterChoice, GpuContext};
+        let n = self.x.len();
+        let mut is_mobile = vec![false; n];
+        for &i in mobile {
+            is_mobile[i as usize] = true;
+        }
+        let mut cells = super::kernel::CellSet {
+            x: self.x.clone(),
+            v: self.v.clone(),
+            frame: self.frame.clone(),
+            size: self.size.clone(),
+            mobile: is_mobile,
+        };
+        let dynamics = self.opts.dynamics;
+        let mut stepper = match self.gpu.take() {
+            Some(s) => s.reload(&cells, &dynamics)?,
+            None => {
+                let ctx = GpuContext::new(AdapterChoice::Any)?;
+                self.gpu_name = Some(ctx.describe());
+                GpuStepper::new(ctx, &cells, &dynamics, 4)?
+            }
+        };
+        stepper.step(steps);
+        stepper.download(&mut cells)?;
+        self.gpu = Some(stepper);
+        let margin_of = |d: f64| WALL_MARGIN * d;
+        let next: Vec<(DVec3, DVec3, f64, Metric)> = mobile
+            .par_iter()
+            .map(|&i| {
+                let i = i as usize;
+                let (mut x1, mut v1) = (cells.x[i], cells.v[i]);
+                let margin = margin_of(self.size[i]);
+                let (sp, inside) = self.query.project(x1);
+                let clearance = if !inside || sp.distance < margin {
+                    let nrm = self.query.normal(&sp);
+                    x1 = sp.point - nrm * margin;
+                    v1 -= nrm * v1.dot(nrm).max(0.0);
+                    margin
+                } else {
+                    sp.distance
+                };
+                (x1, v1, clearance, self.metric(x1, self.kind[i]))
+            })
+            .collect();
+        let dt = dynamics.dt;
+        let mut speeds = Vec::with_capacity(mobile.len());
+        for (&i, (x, v, clear, m)) in mobile.iter().zip(next) {
+            let i = i as usize;
+            self.x[i] = x;
+            self.v[i] = v;
+            self.clearance[i] = clear;
+            self.travel[i] = 0.0;
+            self.frame[i] = m.frame;
+            self.size[i] = m.size;
+            speeds.push(v.length() * dt / m.size);
+        }
+        self.lists = None;
+        let mean_speed = speeds.iter().sum::<f64>() / speeds.len().max(1) as f64;
+        let median_speed = if speeds.is_empty() {
+            0.0
+        } else {
+            let mid = speeds.len() / 2;
+            *speeds.select_nth_unstable_by(mid, f64::total_cmp).1
+        };
+        self.iteration += steps;
+        self.history.push(IterationStat {
+            stage,
+            iteration: self.iteration,
+            mean_speed,
+            median_speed,
+            cells: mobile.len(),
+        });
+        progress(Progress::Iteration {
+            stage,
+            iteration: it,
+            max: self.opts.max_iterations,
+            mean_speed,
+            cells: mobile.len(),
+        });
+        Ok(median_speed)
+    }
+
     /// One iteration over the moving cells: gather forces, integrate,
     /// constrain, re-sample M. Returns the median relative speed.
     fn iterate(&mut self, stage: PackStage, it: u32, mobile: &[u32], progress: &mut dyn FnMut(Progress)) -> f64 {
@@ -321,10 +434,12 @@ impl<'a> Sim<'a> {
         // keep them inside the cap so a stage never runs past it.
         let main_cap = opts.max_iterations.saturating_sub(3 * CLEANUP_RELAX).max(opts.min_iterations);
         let mut it = 0;
+        let mut next_population = opts.population_interval;
         while it < main_cap && !mobile.is_empty() {
-            it += 1;
-            let median_speed = self.iterate(stage, it, &mobile, progress);
-            if !population_settled && it % opts.population_interval == 0 {
+            let (median_speed, steps) = self.iterate_some(stage, it, main_cap - it, &mobile, progress);
+            it += steps;
+            if !population_settled && it >= next_population {
+                next_population = it + opts.population_interval;
                 let (added, removed) = self.population(stage);
                 report.added += added;
                 report.removed += removed;
@@ -348,9 +463,11 @@ impl<'a> Sim<'a> {
                 break;
             }
             mobile = self.mobile(stage);
-            for _ in 0..CLEANUP_RELAX {
-                it += 1;
-                self.iterate(stage, it, &mobile, progress);
+            let mut relaxed = 0;
+            while relaxed < CLEANUP_RELAX {
+                let (_, steps) = self.iterate_some(stage, it, CLEANUP_RELAX - relaxed, &mobile, progress);
+                relaxed += steps;
+                it += steps;
             }
         }
         report.removed += self.remove_crowded(stage.kind());
@@ -479,7 +596,8 @@ impl<'a> Sim<'a> {
     }
 
     fn finish(self) -> Packing {
-        let warnings = self.thin_feature_warning().into_iter().collect();
+        let mut warnings: Vec<String> = self.thin_feature_warning().into_iter().collect();
+        warnings.extend(self.notes.iter().cloned());
         let cells = (0..self.x.len())
             .map(|i| Cell {
                 x: self.x[i],
@@ -495,6 +613,7 @@ impl<'a> Sim<'a> {
             stages: self.reports,
             history: self.history,
             warnings,
+            gpu: self.gpu_name,
         }
     }
 }
