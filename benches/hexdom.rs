@@ -191,7 +191,7 @@ fn run_case(name: &str, g: &Geometry, dir: DirectionSpec, size: SizeSpec) -> (He
     );
     let n: usize = cnt.iter().sum();
     let row = format!(
-        "| {name} | hexpack | {} | {:.1} ({:.1}%) | {:.1} ({:.1}%) | {:.1} ({:.1}%) | {:.1} | {} ({:.0}%) | {} ({:.0}%) | {} ({:.0}%) | {} | {} | {:.3} | {} |",
+        "| {name} | hexpack | {} | {:.1} ({:.1}%) | {:.1} ({:.1}%) | {:.1} ({:.1}%) | {:.1} | {} ({:.0}%) | {} ({:.0}%) | {} ({:.0}%) | {} | {} | {:.3} | {} |{}",
         m.nodes.len(),
         vol[0],
         100.0 * vol[0] / total,
@@ -210,6 +210,7 @@ fn run_case(name: &str, g: &Geometry, dir: DirectionSpec, size: SizeSpec) -> (He
         if c.ok() { "yes".to_string() } else { format!("NO: {}", c.summary()) },
         c.worst_quality,
         c.nonconforming_quads,
+        if cnt[2] > 0 { format!(" pyramids {} ({:.1} vol, {:.1}%); {} with a new apex, {} elements split back |", cnt[2], vol[2], 100.0 * vol[2] / total, m.stats.pyramids_new_apex, m.stats.reverted_elements) } else { String::new() },
     );
     println!("{row}");
     let sj: Vec<f64> = m.hexes.iter().map(|h| hexpack::hexdom::min_scaled_jacobian(hexpack::hexdom::ElementKind::Hex, &m.points(h))).collect();
