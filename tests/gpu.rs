@@ -99,7 +99,7 @@ fn packing_structs_match_wgsl() {
             offset_of!(PackParams, max_step),
             offset_of!(PackParams, model),
             offset_of!(PackParams, buckets),
-            offset_of!(PackParams, pad),
+            offset_of!(PackParams, flags),
         ]
         .map(|o| o as u32)
     );
@@ -208,4 +208,50 @@ fn gpu_and_cpu_backends_give_equally_good_meshes() {
         hex.push(out.report.table.hex.volume_percent);
     }
     assert!((hex[0] - hex[1]).abs() <= 2.0, "hex volume CPU {:.1} % vs GPU {:.1} %", hex[0], hex[1]);
+}
+
+/// With the field grid bound, the kernel re-samples frame and size after
+/// every step as the CPU does (`FieldGrid::at`): 20 steps of a block under
+/// a cylindrical, graded field agree with the CPU loop to 1e-3 d.
+#[test]
+fn gpu_resamples_the_field_grid_like_the_cpu() {
+    use glam::DVec3;
+    use hexpack::field::{DirectionSpec, Field, FieldGrid, SizeSpec};
+    use hexpack::geometry::{shapes, Aabb, Geometry, GeometryOptions};
+    use hexpack::gpu::packing::GpuStepper;
+    use hexpack::packing::kernel::CpuStepper;
+    use hexpack::packing::{Dynamics, NeighbourSearch};
+    let Some(ctx) = device() else { return };
+    let g = Geometry::from_soup(&shapes::cuboid(DVec3::splat(-6.0), DVec3::splat(6.0)), &GeometryOptions::default()).unwrap();
+    let field = Field::from_specs(
+        &g,
+        &DirectionSpec::Cylindrical { point: DVec3::new(-9.0, 0.0, 0.0), axis: DVec3::Z },
+        &SizeSpec::Graded { from: DVec3::new(-6.0, 0.0, 0.0), from_size: 0.9, to: DVec3::new(6.0, 0.0, 0.0), to_size: 1.1 },
+    );
+    let grid = FieldGrid::sample(&field, Aabb { min: DVec3::splat(-7.0), max: DVec3::splat(7.0) }, 0.5, 1 << 20);
+    let mut cpu_cells = test_cells(9, 8);
+    for i in 0..cpu_cells.len() {
+        let m = grid.at(cpu_cells.x[i]);
+        cpu_cells.frame[i] = m.frame;
+        cpu_cells.size[i] = m.size;
+    }
+    let mut gpu_cells = cpu_cells.clone();
+    let dynamics = Dynamics::default();
+    let mut cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6);
+    for _ in 0..20 {
+        cpu.step(&mut cpu_cells, &dynamics);
+        for i in 0..cpu_cells.len() {
+            if cpu_cells.mobile[i] {
+                let m = grid.at(cpu_cells.x[i]);
+                cpu_cells.frame[i] = m.frame;
+                cpu_cells.size[i] = m.size;
+            }
+        }
+    }
+    let mut gpu = GpuStepper::with_field(ctx, &gpu_cells, &dynamics, 4, &grid).unwrap();
+    gpu.step(20);
+    gpu.download(&mut gpu_cells).unwrap();
+    let worst = cpu_cells.x.iter().zip(&gpu_cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+    eprintln!("field-grid re-sampling: max |x_gpu - x_cpu| = {worst:.3e} d after 20 steps");
+    assert!(worst <= 1e-3, "{worst:e}");
 }

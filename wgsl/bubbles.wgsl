@@ -2,8 +2,10 @@
 // 6; the same model as src/packing/model.rs, in f32): for each cell, the
 // cells of the 27 buckets around its own, main bubble f(w) plus the
 // sub-bubble pushes (model 0: as the paper, 1: reciprocal, 2: main only),
-// then m x'' = F - c x' by semi-implicit Euler with the step cap.
-// Prepended: shared/cells.wgsl.
+// then m x'' = F - c x' by semi-implicit Euler with the step cap, and
+// (flags bit 0) the frame and size re-sampled from the field grid at the
+// new position, as the CPU does every iteration.
+// Prepended: shared/cells.wgsl, shared/field_grid.wgsl.
 
 const SUB_DIAMETER: f32 = 0.7320508;
 const W_MAX: f32 = 1.5;
@@ -139,6 +141,12 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     me.vel = v;
     me.pos = me.pos + v * prm.dt;
+    if ((prm.flags & 1u) != 0u) {
+        let node = grid_nearest(me.pos);
+        me.u = vec4<f32>(node.u.xyz, 0.0);
+        me.v = vec4<f32>(node.v.xyz, 0.0);
+        me.size = grid_size(me.pos);
+    }
     next[i] = me;
     next_pos[i] = vec4<f32>(me.pos, me.size);
 }

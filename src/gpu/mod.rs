@@ -39,7 +39,7 @@ pub mod shaders {
             ("shared/cells.wgsl", CELLS.to_string()),
             ("sort.wgsl", format!("{CELLS}\n{SORT}")),
             ("scan.wgsl", SCAN.to_string()),
-            ("bubbles.wgsl", format!("{CELLS}\n{BUBBLES}")),
+            ("bubbles.wgsl", format!("{CELLS}\n{FIELD_GRID}\n{BUBBLES}")),
         ]
     }
 }

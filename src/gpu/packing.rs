@@ -19,6 +19,7 @@
 //! run; the CPU path is the deterministic one.
 
 use super::{shaders, GpuContext, GpuError};
+use crate::field::FieldGrid;
 use crate::packing::kernel::CellSet;
 use crate::packing::model::{Dynamics, ForceModel, REACH};
 use bytemuck::{Pod, Zeroable};
@@ -57,7 +58,8 @@ pub struct PackParams {
     /// 0 paper, 1 reciprocal, 2 main only.
     pub model: u32,
     pub buckets: u32,
-    pub pad: u32,
+    /// Bit 0: re-sample frame and size from the field grid each step.
+    pub flags: u32,
 }
 
 /// Length of one scan level (`ScanInfo` in wgsl/scan.wgsl).
@@ -128,7 +130,7 @@ impl Kernels {
         let d = &ctx.device;
         let sort_m = module(d, "sort", format!("{}\n{}", shaders::CELLS, shaders::SORT));
         let scan_m = module(d, "scan", shaders::SCAN.to_string());
-        let bub_m = module(d, "bubbles", format!("{}\n{}", shaders::CELLS, shaders::BUBBLES));
+        let bub_m = module(d, "bubbles", format!("{}\n{}\n{}", shaders::CELLS, shaders::FIELD_GRID, shaders::BUBBLES));
         Self {
             keys_pipe: pipeline(d, &sort_m, "cell_keys"),
             scatter_pipe: pipeline(d, &sort_m, "scatter"),
@@ -159,6 +161,9 @@ pub struct GpuStepper {
     id_cur: usize,
     /// Step bind groups reading `cells[i]`, writing `cells[1 - i]`.
     step_binds: [wgpu::BindGroup; 2],
+    /// The field grid (step kernel, group 1) and its buffers.
+    field_bind: wgpu::BindGroup,
+    _field_buffers: [wgpu::Buffer; 2],
     k: Kernels,
     levels: Vec<ScanLevel>,
     /// Iterations between re-sorts.
@@ -209,24 +214,33 @@ impl GpuStepper {
     /// Uploads `cells` and prepares the kernels. `resort_every` sets how
     /// often the buffer is re-sorted (and so the bucket side).
     pub fn new(ctx: GpuContext, cells: &CellSet, dynamics: &Dynamics, resort_every: u32) -> Result<Self, GpuError> {
-        Self::with_kernels(Kernels::compile(ctx), cells, dynamics, resort_every)
+        Self::with_kernels(Kernels::compile(ctx), cells, dynamics, resort_every, None)
     }
 
     /// New cells (and dynamics) on the same kernels: the buffers are made
-    /// afresh, the compiled pipelines kept.
-    pub fn reload(self, cells: &CellSet, dynamics: &Dynamics) -> Result<Self, GpuError> {
+    /// afresh, the compiled pipelines kept. With `field`, the moving cells
+    /// take their frame and size from that grid after every step.
+    pub fn reload(self, cells: &CellSet, dynamics: &Dynamics, field: Option<&FieldGrid>) -> Result<Self, GpuError> {
         let every = self.resort_every;
-        Self::with_kernels(self.k, cells, dynamics, every)
+        Self::with_kernels(self.k, cells, dynamics, every, field)
     }
 
-    fn with_kernels(k: Kernels, cells: &CellSet, dynamics: &Dynamics, resort_every: u32) -> Result<Self, GpuError> {
+    /// Like [`Self::new`], the moving cells re-oriented from `field`.
+    pub fn with_field(ctx: GpuContext, cells: &CellSet, dynamics: &Dynamics, resort_every: u32, field: &FieldGrid) -> Result<Self, GpuError> {
+        Self::with_kernels(Kernels::compile(ctx), cells, dynamics, resort_every, Some(field))
+    }
+
+    fn with_kernels(k: Kernels, cells: &CellSet, dynamics: &Dynamics, resort_every: u32, field: Option<&FieldGrid>) -> Result<Self, GpuError> {
         let ctx = &k.ctx;
         let n = cells.len() as u32;
         if n == 0 {
             return Err(GpuError::Execution("no cells".into()));
         }
         let resort_every = resort_every.max(1);
-        let dmax = cells.size.iter().cloned().fold(0.0, f64::max);
+        // The largest size a cell can take: its own, or any the field grid
+        // can give it.
+        let grid_max = field.map(|f| f.nodes.iter().map(|g| g.u[3] as f64).fold(0.0, f64::max)).unwrap_or(0.0);
+        let dmax = cells.size.iter().cloned().fold(grid_max, f64::max);
         // Two cells may each drift max_step d per iteration between sorts.
         let h = (REACH + 2.0 * dynamics.max_step * resort_every as f64) * dmax * (1.0 + 1e-6);
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
@@ -253,7 +267,7 @@ impl GpuStepper {
             max_step: dynamics.max_step as f32,
             model: model_code(dynamics.model),
             buckets: buckets as u32,
-            pad: 0,
+            flags: field.is_some() as u32,
         };
         let d = &ctx.device;
         let cell_bytes = n as u64 * std::mem::size_of::<GpuCell>() as u64;
@@ -319,11 +333,31 @@ impl GpuStepper {
             grid: grid_bytes,
             total: 2 * cell_bytes + 3 * n as u64 * 4 + 3 * n as u64 * 16 + grid_bytes,
         };
+        // The field grid (group 1); a one-node stand-in when there is none.
+        let (nodes_bytes, info) = match field {
+            Some(f) => (
+                f.as_bytes().to_vec(),
+                [f.origin.x as f32, f.origin.y as f32, f.origin.z as f32, f.spacing as f32, f32::from_bits(f.dims[0]), f32::from_bits(f.dims[1]), f32::from_bits(f.dims[2]), 0.0],
+            ),
+            None => (vec![0u8; 32], [0.0, 0.0, 0.0, 1.0, f32::from_bits(1), f32::from_bits(1), f32::from_bits(1), 0.0]),
+        };
+        let grid_nodes = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("field-nodes"), contents: &nodes_bytes, usage: wgpu::BufferUsages::STORAGE });
+        let grid_info = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("field-info"), contents: bytemuck::cast_slice(&info), usage: wgpu::BufferUsages::UNIFORM });
+        let field_bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("field"),
+            layout: &step_pipe.get_bind_group_layout(1),
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: grid_nodes.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: grid_info.as_entire_binding() },
+            ],
+        });
         let step_binds = [0usize, 1].map(|i| {
             let (c, p) = ([&cells_a, &cells_b], [&pos_a, &pos_b]);
             bind(d, step_pipe, &[(0, &params_buf), (1, c[i]), (2, &starts), (3, c[1 - i]), (5, p[i]), (6, p[1 - i])])
         });
         let mut s = Self {
+            field_bind,
+            _field_buffers: [grid_nodes, grid_info],
             step_binds,
             id_cur: 0,
             params,
@@ -428,6 +462,7 @@ impl GpuStepper {
                 let mut p = enc.begin_compute_pass(&Default::default());
                 p.set_pipeline(&self.k.step_pipe);
                 p.set_bind_group(0, &self.step_binds[self.cur], &[]);
+                p.set_bind_group(1, &self.field_bind, &[]);
                 let (x, y) = groups(self.params.n);
                 p.dispatch_workgroups(x, y, 1);
             }

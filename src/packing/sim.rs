@@ -273,12 +273,18 @@ impl<'a> Sim<'a> {
             mobile: is_mobile,
         };
         let dynamics = self.opts.dynamics;
+        // Interior cells take M from the field grid (as `metric` does on
+        // the CPU), so the kernel re-samples it every step.
+        let field = self.grid_field.as_ref().filter(|_| stage == PackStage::Interior);
         let mut stepper = match self.gpu.take() {
-            Some(s) => s.reload(&cells, &dynamics)?,
+            Some(s) => s.reload(&cells, &dynamics, field)?,
             None => {
                 let ctx = GpuContext::new(AdapterChoice::Any)?;
                 self.gpu_name = Some(ctx.describe());
-                GpuStepper::new(ctx, &cells, &dynamics, 4)?
+                match field {
+                    Some(f) => GpuStepper::with_field(ctx, &cells, &dynamics, 4, f)?,
+                    None => GpuStepper::new(ctx, &cells, &dynamics, 4)?,
+                }
             }
         };
         stepper.step(steps);

@@ -27,7 +27,7 @@ struct PackParams {
     max_step: f32,
     model: u32,     // 0 paper, 1 reciprocal, 2 main only
     buckets: u32,
-    pad: u32,
+    flags: u32,     // bit 0: re-sample frame and size from the field grid each step
 }
 
 fn bucket_coords(p: vec3<f32>, prm: PackParams) -> vec3<u32> {
