@@ -25,6 +25,7 @@ fn main() {
     match mode {
         "suite" => suite(&sizes.unwrap_or_else(|| vec![1000, 4000, 16000]), args.get(2).map(String::as_str)),
         "conform" => conform(&sizes.unwrap_or_else(|| vec![4000, 16000]), args.get(2).map(String::as_str)),
+        "worst" => worst(&sizes.unwrap_or_else(|| vec![1000]), args.get(2).map(String::as_str)),
         "scale" => scale(&sizes.unwrap_or_else(|| vec![10_000, 100_000, 1_000_000])),
         other => panic!("unknown mode {other}: suite | scale"),
     }
@@ -75,6 +76,49 @@ fn conform(sizes: &[u32], only: Option<&str>) {
                     c.by_boundary,
                     c.remove.len()
                 );
+            }
+        }
+    }
+}
+
+/// The five worst tets of each case: ratio, boundary faces (patches),
+/// node places.
+fn worst(sizes: &[u32], only: Option<&str>) {
+    for (name, soup) in &parts() {
+        if only.is_some_and(|o| !name.contains(o)) {
+            continue;
+        }
+        let g = Geometry::from_soup(soup, &GeometryOptions::default()).expect("built-in part");
+        for &(dname, dir) in &directions() {
+            for &n in sizes {
+                let field = Field::from_specs(&g, &dir, &SizeSpec::Auto { nodes: n });
+                let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).expect("packing");
+                let nodes = MeshNodes::from_packing(&p);
+                let m = tetrahedralize(&g, &nodes, &TetOptions::default()).expect("tets");
+                let bmap: std::collections::HashMap<[u32; 3], u32> = m
+                    .boundary
+                    .iter()
+                    .map(|b| {
+                        let mut k = b.nodes;
+                        k.sort_unstable();
+                        (k, b.patch)
+                    })
+                    .collect();
+                let mut r: Vec<(f64, usize)> = m.tets.iter().enumerate().map(|(i, t)| (hexpack::tetmesh::radius_ratio(t.map(|v| m.nodes[v as usize])), i)).collect();
+                r.sort_by(|a, b| b.0.total_cmp(&a.0));
+                println!("{name} {dname} {n}:");
+                for &(ratio, i) in r.iter().take(5) {
+                    let t = m.tets[i];
+                    let faces: Vec<String> = (0..4)
+                        .filter_map(|k| {
+                            let mut f = hexpack::tetmesh::face_of(t, k);
+                            f.sort_unstable();
+                            bmap.get(&f).map(|p| format!("patch {p}"))
+                        })
+                        .collect();
+                    let places: Vec<String> = t.iter().map(|&v| format!("{:?}", m.place[v as usize])).collect();
+                    println!("  ratio {ratio:.3e}: boundary faces {faces:?}, nodes {places:?}");
+                }
             }
         }
     }
