@@ -290,33 +290,43 @@ impl<'a> Sim<'a> {
         stepper.step(steps);
         stepper.download(&mut cells)?;
         self.gpu = Some(stepper);
-        let margin_of = |d: f64| WALL_MARGIN * d;
-        let next: Vec<(DVec3, DVec3, f64, Metric)> = mobile
+        // The surface distance is 1-Lipschitz and a cell moves at most
+        // max_step d per iteration, so a cell whose clearance exceeds that
+        // bound (summed since its last check) plus the margin cannot have
+        // reached the wall: only the others are projected (as the CPU path
+        // does per step).
+        let bound = steps as f64 * dynamics.max_step;
+        let next: Vec<(DVec3, DVec3, f64, f64, Metric)> = mobile
             .par_iter()
             .map(|&i| {
                 let i = i as usize;
                 let (mut x1, mut v1) = (cells.x[i], cells.v[i]);
-                let margin = margin_of(self.size[i]);
-                let (sp, inside) = self.query.project(x1);
-                let clearance = if !inside || sp.distance < margin {
-                    let nrm = self.query.normal(&sp);
-                    x1 = sp.point - nrm * margin;
-                    v1 -= nrm * v1.dot(nrm).max(0.0);
-                    margin
+                let margin = WALL_MARGIN * self.size[i];
+                let travel = self.travel[i] + bound * self.size[i];
+                let (clearance, travel) = if travel >= self.clearance[i] - margin {
+                    let (sp, inside) = self.query.project(x1);
+                    if !inside || sp.distance < margin {
+                        let nrm = self.query.normal(&sp);
+                        x1 = sp.point - nrm * margin;
+                        v1 -= nrm * v1.dot(nrm).max(0.0);
+                        (margin, 0.0)
+                    } else {
+                        (sp.distance, 0.0)
+                    }
                 } else {
-                    sp.distance
+                    (self.clearance[i], travel)
                 };
-                (x1, v1, clearance, self.metric(x1, self.kind[i]))
+                (x1, v1, clearance, travel, self.metric(x1, self.kind[i]))
             })
             .collect();
         let dt = dynamics.dt;
         let mut speeds = Vec::with_capacity(mobile.len());
-        for (&i, (x, v, clear, m)) in mobile.iter().zip(next) {
+        for (&i, (x, v, clear, travel, m)) in mobile.iter().zip(next) {
             let i = i as usize;
             self.x[i] = x;
             self.v[i] = v;
             self.clearance[i] = clear;
-            self.travel[i] = 0.0;
+            self.travel[i] = travel;
             self.frame[i] = m.frame;
             self.size[i] = m.size;
             speeds.push(v.length() * dt / m.size);
