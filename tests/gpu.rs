@@ -6,20 +6,14 @@
 //! HEXPACK_REQUIRE_GPU=1 (set by ci/test.sh), where it fails.
 
 use hexpack::field::GridNode;
-use hexpack::gpu::{shaders, AdapterChoice, GpuContext};
+use hexpack::gpu::shaders;
+
+mod common;
+use common::device;
 
 #[test]
 fn smoke_kernel_runs_on_a_vulkan_adapter() {
-    let ctx = match GpuContext::new(AdapterChoice::Any) {
-        Ok(c) => c,
-        Err(e) => {
-            if std::env::var("HEXPACK_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("HEXPACK_REQUIRE_GPU=1 but no device: {e}");
-            }
-            eprintln!("skipping: {e}");
-            return;
-        }
-    };
+    let Some(ctx) = device() else { return };
     eprintln!("adapter: {}", ctx.describe());
     let input: Vec<f32> = (0..1000).map(|i| i as f32 * 0.5).collect();
     let out = ctx.smoke(&input).unwrap();
@@ -107,19 +101,6 @@ fn packing_structs_match_wgsl() {
     let (size, offsets) = struct_layout(&scan, "ScanInfo");
     assert_eq!(size, size_of::<ScanInfo>());
     assert_eq!(offsets, [offset_of!(ScanInfo, len) as u32, 4, 8, 12]);
-}
-
-fn device() -> Option<GpuContext> {
-    match GpuContext::new(AdapterChoice::Any) {
-        Ok(c) => Some(c),
-        Err(e) => {
-            if std::env::var("HEXPACK_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("HEXPACK_REQUIRE_GPU=1 but no device: {e}");
-            }
-            eprintln!("skipping: {e}");
-            None
-        }
-    }
 }
 
 /// A jittered lattice with turned frames and graded sizes (sizes 0.8 to

@@ -7,18 +7,8 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-fn python() -> Option<String> {
-    match std::env::var("HEXPACK_PYTHON") {
-        Ok(p) if !p.is_empty() => Some(p),
-        _ => {
-            if std::env::var("HEXPACK_REQUIRE_PYTHON").as_deref() == Ok("1") {
-                panic!("HEXPACK_REQUIRE_PYTHON=1 but HEXPACK_PYTHON is not set");
-            }
-            eprintln!("skipping: HEXPACK_PYTHON not set");
-            None
-        }
-    }
-}
+mod common;
+use common::python;
 
 #[test]
 fn meshio_reads_the_packed_cells() {

@@ -10,24 +10,13 @@
 use glam::DVec3;
 use hexpack::field::Frame;
 use hexpack::gpu::packing::GpuStepper;
-use hexpack::gpu::{AdapterChoice, GpuContext};
 use hexpack::packing::kernel::{CellSet, CpuStepper};
 use hexpack::packing::{Dynamics, ForceModel, NeighbourSearch};
 use std::io::Write;
 use std::process::Command;
 
-fn python() -> Option<String> {
-    match std::env::var("HEXPACK_PYTHON") {
-        Ok(p) if !p.is_empty() => Some(p),
-        _ => {
-            if std::env::var("HEXPACK_REQUIRE_PYTHON").as_deref() == Ok("1") {
-                panic!("HEXPACK_REQUIRE_PYTHON=1 but HEXPACK_PYTHON is not set");
-            }
-            eprintln!("skipping: HEXPACK_PYTHON not set");
-            None
-        }
-    }
-}
+mod common;
+use common::{device, python};
 
 /// A jittered 7^3 lattice, frames turning across it, sizes 0.8-1.2,
 /// random velocities: every term of the model is exercised.
@@ -121,16 +110,7 @@ fn cpu_backend_matches_the_warp_reference() {
 #[test]
 fn gpu_backend_matches_the_warp_reference() {
     let Some(py) = python() else { return };
-    let ctx = match GpuContext::new(AdapterChoice::Any) {
-        Ok(c) => c,
-        Err(e) => {
-            if std::env::var("HEXPACK_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("HEXPACK_REQUIRE_GPU=1 but no device: {e}");
-            }
-            eprintln!("skipping: {e}");
-            return;
-        }
-    };
+    let Some(ctx) = device() else { return };
     let c = cells();
     let dy = Dynamics::default();
     let r = reference(&py, &c, &dy);

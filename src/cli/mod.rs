@@ -538,20 +538,25 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packin
         } => {
             if last.elapsed().as_millis() > 200 {
                 last = Instant::now();
-                let width = 30usize;
-                let filled = (width * iteration.min(max) as usize) / max.max(1) as usize;
-                eprint!(
-                    "\r  {:<8} [{}{}] {iteration:>4}/{max}  cells {cells:>8}  mean speed {mean_speed:.2e} ",
-                    format!("{stage:?}"),
-                    "#".repeat(filled),
-                    ".".repeat(width - filled)
-                );
+                progress_bar(stage, iteration, max, cells, mean_speed, t0.elapsed().as_secs_f64());
             }
         }
     })?;
     eprintln!();
     print_packing(g, &packing, t0.elapsed().as_secs_f64());
     Ok(packing)
+}
+
+/// One progress line (overwritten in place) for a packing iteration.
+fn progress_bar(stage: hexpack::packing::PackStage, iteration: u32, max: u32, cells: usize, mean_speed: f64, seconds: f64) {
+    let width = 30usize;
+    let filled = (width * iteration.min(max) as usize) / max.max(1) as usize;
+    eprint!(
+        "\r  {:<8} [{}{}] {iteration:>4}/{max}  cells {cells:>8}  mean speed {mean_speed:.2e}  {seconds:.0} s ",
+        format!("{stage:?}"),
+        "#".repeat(filled),
+        ".".repeat(width - filled)
+    );
 }
 
 /// The packing stage's per-stage lines and figures.
@@ -663,15 +668,7 @@ fn run_pipeline(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64) -> Resu
         Event::Packing(Progress::Iteration { stage, iteration, max, mean_speed, cells }) => {
             if last.elapsed().as_millis() > 200 {
                 last = Instant::now();
-                let width = 30usize;
-                let filled = (width * iteration.min(max) as usize) / max.max(1) as usize;
-                eprint!(
-                    "\r  {:<8} [{}{}] {iteration:>4}/{max}  cells {cells:>8}  mean speed {mean_speed:.2e}  {:.0} s ",
-                    format!("{stage:?}"),
-                    "#".repeat(filled),
-                    ".".repeat(width - filled),
-                    stage_start.elapsed().as_secs_f64()
-                );
+                progress_bar(stage, iteration, max, cells, mean_speed, stage_start.elapsed().as_secs_f64());
             }
         }
         Event::Done(stage, secs) => {

@@ -332,7 +332,15 @@ impl<'a> Sim<'a> {
             speeds.push(v.length() * dt / m.size);
         }
         self.lists = None;
-        let mean_speed = speeds.iter().sum::<f64>() / speeds.len().max(1) as f64;
+        Ok(self.record(stage, it, steps, &mut speeds, progress))
+    }
+
+    /// Records `steps` iterations ending at stage iteration `it` with the
+    /// moving cells' relative speeds (history, progress); returns the
+    /// median speed.
+    fn record(&mut self, stage: PackStage, it: u32, steps: u32, speeds: &mut [f64], progress: &mut dyn FnMut(Progress)) -> f64 {
+        let cells = speeds.len();
+        let mean_speed = speeds.iter().sum::<f64>() / cells.max(1) as f64;
         let median_speed = if speeds.is_empty() {
             0.0
         } else {
@@ -345,16 +353,16 @@ impl<'a> Sim<'a> {
             iteration: self.iteration,
             mean_speed,
             median_speed,
-            cells: mobile.len(),
+            cells,
         });
         progress(Progress::Iteration {
             stage,
             iteration: it,
             max: self.opts.max_iterations,
             mean_speed,
-            cells: mobile.len(),
+            cells,
         });
-        Ok(median_speed)
+        median_speed
     }
 
     /// One iteration over the moving cells: gather forces, integrate,
@@ -385,7 +393,6 @@ impl<'a> Sim<'a> {
                 (x, v, c, clear, travel, m)
             })
             .collect();
-        let mut speed = 0.0;
         let mut speeds = Vec::with_capacity(mobile.len());
         for (&i, (x, v, c, clear, travel, m)) in mobile.iter().zip(next) {
             let i = i as usize;
@@ -397,32 +404,9 @@ impl<'a> Sim<'a> {
             self.frame[i] = m.frame;
             self.size[i] = m.size;
             let rel = v.length() * dt / m.size;
-            speed += rel;
             speeds.push(rel);
         }
-        let mean_speed = speed / mobile.len().max(1) as f64;
-        let median_speed = if speeds.is_empty() {
-            0.0
-        } else {
-            let mid = speeds.len() / 2;
-            *speeds.select_nth_unstable_by(mid, f64::total_cmp).1
-        };
-        self.iteration += 1;
-        self.history.push(IterationStat {
-            stage,
-            iteration: self.iteration,
-            mean_speed,
-            median_speed,
-            cells: mobile.len(),
-        });
-        progress(Progress::Iteration {
-            stage,
-            iteration: it,
-            max: self.opts.max_iterations,
-            mean_speed,
-            cells: mobile.len(),
-        });
-        median_speed
+        self.record(stage, it, 1, &mut speeds, progress)
     }
 
     fn run_stage(&mut self, stage: PackStage, seeded: usize, progress: &mut dyn FnMut(Progress)) {
