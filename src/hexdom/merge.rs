@@ -141,7 +141,6 @@ fn pattern1(tet: [u32; 4], x: &[DVec3], g: &Graph, min_q: f64, out: &mut Vec<Com
     }
     let c = corners[best];
     let (a, b, cc, d) = (tet[c[0]], tet[c[1]], tet[c[2]], tet[c[3]]);
-    let xa = x[a as usize];
     let j = |n: u32, m1: u32, m2: u32, m3: u32| corner_jacobian(x[n as usize], x[m1 as usize], x[m2 as usize], x[m3 as usize]);
     let c5 = g.common(b, d);
     let c2 = g.common(b, cc);
@@ -166,7 +165,6 @@ fn pattern1(tet: [u32; 4], x: &[DVec3], g: &Graph, min_q: f64, out: &mut Vec<Com
                     if !distinct(&h) {
                         continue;
                     }
-                    let _ = xa;
                     let pts = h.map(|i| x[i as usize]);
                     let q = min_scaled_jacobian(ElementKind::Hex, &pts);
                     if q > min_q {
@@ -311,8 +309,7 @@ enum Reject {
 }
 
 /// The mesh being converted.
-struct Builder<'a> {
-    x: &'a [DVec3],
+struct Builder {
     tets: Vec<[u32; 4]>,
     alive: Vec<bool>,
     inc: Incidence,
@@ -333,7 +330,28 @@ fn same_cycle(t: [u32; 3], u: [u32; 3]) -> bool {
     t == u || t == [u[1], u[2], u[0]] || t == [u[2], u[0], u[1]]
 }
 
-impl Builder<'_> {
+/// What [`Builder::create_all`] made: the elements, the tets of each, and
+/// the combinations discarded by condition 1 and by condition 2.
+type Made<const N: usize> = (Vec<[u32; N]>, Vec<Vec<[u32; 4]>>, usize, usize);
+
+impl Builder {
+    /// Makes the elements of `combos`, best first, where conditions 1 and 2
+    /// allow.
+    fn create_all<const N: usize>(&mut self, kind: ElementKind, combos: Vec<Combo<N>>) -> Made<N> {
+        let (mut made, mut tets, mut c1, mut c2) = (Vec::new(), Vec::new(), 0, 0);
+        for c in combos {
+            match self.try_make(kind, &c.nodes) {
+                Ok(src) => {
+                    made.push(c.nodes);
+                    tets.push(src);
+                }
+                Err(Reject::Condition1) => c1 += 1,
+                Err(Reject::Condition2) => c2 += 1,
+            }
+        }
+        (made, tets, c1, c2)
+    }
+
     /// Tries to merge the tets on `nodes` into one element of `kind`
     /// (conditions 1 and 2 of Sections 8.3 and 8.5).
     fn try_make(&mut self, kind: ElementKind, nodes: &[u32]) -> Result<Vec<[u32; 4]>, Reject> {
@@ -443,7 +461,6 @@ pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
     let tets: Vec<[u32; 4]> = tm.tets.iter().map(|t| vtk_tet(*t)).collect();
     let mut stats = HexDomStats::default();
     let mut b = Builder {
-        x,
         inc: Incidence::new(n, &tets),
         alive: vec![true; tets.len()],
         tets,
@@ -483,16 +500,8 @@ pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
         let mut all = p1;
         all.extend(p2);
         let all = dedup_sort(all);
-        for c in all {
-            match b.try_make(ElementKind::Hex, &c.nodes) {
-                Ok(src) => {
-                    hexes.push(c.nodes);
-                    sources.hexes.push(src);
-                }
-                Err(Reject::Condition1) => stats.hex_rejected_condition1 += 1,
-                Err(Reject::Condition2) => stats.hex_rejected_condition2 += 1,
-            }
-        }
+        let made = b.create_all(ElementKind::Hex, all);
+        (hexes, sources.hexes, stats.hex_rejected_condition1, stats.hex_rejected_condition2) = made;
     }
     stats.seconds_hexes = t0.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
@@ -509,16 +518,8 @@ pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
             .collect();
         let c = dedup_sort(c);
         stats.prism_candidates = c.len();
-        for c in c {
-            match b.try_make(ElementKind::Prism, &c.nodes) {
-                Ok(src) => {
-                    prisms.push(c.nodes);
-                    sources.prisms.push(src);
-                }
-                Err(Reject::Condition1) => stats.prism_rejected_condition1 += 1,
-                Err(Reject::Condition2) => stats.prism_rejected_condition2 += 1,
-            }
-        }
+        let made = b.create_all(ElementKind::Prism, c);
+        (prisms, sources.prisms, stats.prism_rejected_condition1, stats.prism_rejected_condition2) = made;
     }
     stats.seconds_prisms = t1.elapsed().as_secs_f64();
     let mut boundary = b.boundary_quads.clone();
@@ -527,7 +528,6 @@ pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
         patch: f.patch,
     }));
     let tets = b.tets.iter().zip(&b.alive).filter(|(_, &a)| a).map(|(t, _)| *t).collect();
-    let _ = b.x;
     let mesh = HexDomMesh {
         nodes: x.clone(),
         place: tm.place.clone(),

@@ -5,19 +5,25 @@
 use crate::packing::Cell;
 use std::io::{self, Write};
 
-/// Writes cells as an ASCII .vtu document.
-pub fn write_cells(cells: &[Cell], out: &mut impl Write) -> io::Result<()> {
-    let n = cells.len();
+/// The document's head up to the opening of `<Cells>`: header, piece
+/// sizes and the points.
+fn begin(out: &mut impl Write, points: impl Iterator<Item = glam::DVec3>, n: usize, cells: usize) -> io::Result<()> {
     writeln!(out, r#"<?xml version="1.0"?>"#)?;
     writeln!(out, r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">"#)?;
     writeln!(out, "<UnstructuredGrid>")?;
-    writeln!(out, r#"<Piece NumberOfPoints="{n}" NumberOfCells="{n}">"#)?;
+    writeln!(out, r#"<Piece NumberOfPoints="{n}" NumberOfCells="{cells}">"#)?;
     writeln!(out, "<Points>")?;
     writeln!(out, r#"<DataArray type="Float64" NumberOfComponents="3" format="ascii">"#)?;
-    for c in cells {
-        writeln!(out, "{} {} {}", c.x.x, c.x.y, c.x.z)?;
+    for p in points {
+        writeln!(out, "{} {} {}", p.x, p.y, p.z)?;
     }
-    writeln!(out, "</DataArray>\n</Points>\n<Cells>")?;
+    writeln!(out, "</DataArray>\n</Points>\n<Cells>")
+}
+
+/// Writes cells as an ASCII .vtu document.
+pub fn write_cells(cells: &[Cell], out: &mut impl Write) -> io::Result<()> {
+    let n = cells.len();
+    begin(out, cells.iter().map(|c| c.x), n, n)?;
     writeln!(out, r#"<DataArray type="Int64" Name="connectivity" format="ascii">"#)?;
     for i in 0..n {
         writeln!(out, "{i}")?;
@@ -71,16 +77,7 @@ pub fn write_tets(mesh: &crate::tetmesh::TetMesh, with_boundary: bool, out: &mut
     let n = mesh.nodes.len();
     let nb = if with_boundary { mesh.boundary.len() } else { 0 };
     let nc = mesh.tets.len() + nb;
-    writeln!(out, r#"<?xml version="1.0"?>"#)?;
-    writeln!(out, r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">"#)?;
-    writeln!(out, "<UnstructuredGrid>")?;
-    writeln!(out, r#"<Piece NumberOfPoints="{n}" NumberOfCells="{nc}">"#)?;
-    writeln!(out, "<Points>")?;
-    writeln!(out, r#"<DataArray type="Float64" NumberOfComponents="3" format="ascii">"#)?;
-    for p in &mesh.nodes {
-        writeln!(out, "{} {} {}", p.x, p.y, p.z)?;
-    }
-    writeln!(out, "</DataArray>\n</Points>\n<Cells>")?;
+    begin(out, mesh.nodes.iter().copied(), n, nc)?;
     writeln!(out, r#"<DataArray type="Int64" Name="connectivity" format="ascii">"#)?;
     for t in &mesh.tets {
         // Ours: orient3d(t0, t1, t2, t3) > 0, i.e. t3 below t0 t1 t2; VTK
@@ -157,16 +154,7 @@ pub fn write_hexdom(m: &crate::hexdom::HexDomMesh, with_boundary: bool, out: &mu
     let facets: &[crate::hexdom::BoundaryFacet] = if with_boundary { &m.boundary } else { &[] };
     let n = m.nodes.len();
     let nc = volume.len() + facets.len();
-    writeln!(out, r#"<?xml version="1.0"?>"#)?;
-    writeln!(out, r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">"#)?;
-    writeln!(out, "<UnstructuredGrid>")?;
-    writeln!(out, r#"<Piece NumberOfPoints="{n}" NumberOfCells="{nc}">"#)?;
-    writeln!(out, "<Points>")?;
-    writeln!(out, r#"<DataArray type="Float64" NumberOfComponents="3" format="ascii">"#)?;
-    for p in &m.nodes {
-        writeln!(out, "{} {} {}", p.x, p.y, p.z)?;
-    }
-    writeln!(out, "</DataArray>\n</Points>\n<Cells>")?;
+    begin(out, m.nodes.iter().copied(), n, nc)?;
     writeln!(out, r#"<DataArray type="Int64" Name="connectivity" format="ascii">"#)?;
     let line = |v: &[u32]| v.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(" ");
     for (_, e) in &volume {
