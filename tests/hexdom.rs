@@ -29,6 +29,15 @@ fn run(soup: &TriangleSoup, direction: DirectionSpec, size: SizeSpec, conforming
 }
 
 fn assert_valid(name: &str, out: &Meshed) {
+    assert_valid_within(name, out, 1e-3);
+}
+
+/// `bulge`: how far the volume enclosed by the hex-dominant boundary
+/// (quads as bilinear patches) may differ from the tet boundary's,
+/// relatively: the two splits of a quad differ by its fold, which on a
+/// doubly curved patch at a coarse size (d ~ 0.6 of the torus' minor
+/// radius below) is a few per mille of the volume.
+fn assert_valid_within(name: &str, out: &Meshed, bulge: f64) {
     let c = check(&out.mesh);
     let t = &out.report.table;
     eprintln!(
@@ -46,7 +55,7 @@ fn assert_valid(name: &str, out: &Meshed) {
     // Merging keeps the tet mesh's volume up to the bilinear bulge of the
     // boundary quads (curved patches) and the non-conforming quads' gaps.
     let tet_volume = hexpack::tetmesh::validate(&out.tets).volume;
-    assert!((c.enclosed_volume - tet_volume).abs() <= 1e-3 * tet_volume, "{name}: {} vs {tet_volume}", c.enclosed_volume);
+    assert!((c.enclosed_volume - tet_volume).abs() <= bulge * tet_volume, "{name}: {} vs {tet_volume}", c.enclosed_volume);
     assert!(c.gap_volume.abs() <= 5e-3 * tet_volume, "{name}: gaps {}", c.gap_volume);
 }
 
@@ -69,6 +78,24 @@ fn parts_convert_validly_with_and_without_pyramids() {
         assert_eq!(c.nonconforming_quads, 0, "{name}: strictly conforming");
         assert!(c.gap_volume.abs() < 1e-9 * c.volume, "{name}: no gaps left");
         assert_eq!(conf.mesh.stats.nonconforming_left, 0);
+    }
+}
+
+/// Curved parts (no flat face for the lattice to lock onto): valid with and
+/// without pyramids, under both fields.
+#[test]
+fn curved_parts_convert_validly() {
+    let parts: [(&str, TriangleSoup); 2] = [("sphere", shapes::sphere(DVec3::ZERO, 3.0, 3)), ("torus", shapes::torus(4.0, 1.5, 64, 32))];
+    for (name, soup) in &parts {
+        for dir in [DirectionSpec::Boundary, DirectionSpec::Global { u: DVec3::X, v: DVec3::Y }] {
+            for conforming in [false, true] {
+                let out = run(soup, dir, SizeSpec::Auto { nodes: 700 }, conforming);
+                assert_valid_within(&format!("{name} {dir:?} conforming {conforming}"), &out, 1e-2);
+                if conforming {
+                    assert_eq!(check(&out.mesh).nonconforming_quads, 0, "{name}");
+                }
+            }
+        }
     }
 }
 
