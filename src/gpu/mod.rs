@@ -71,6 +71,10 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    /// The first uncaptured device error or the device-lost reason, if any
+    /// (wgpu would panic on an uncaptured error; we record it and report
+    /// it from [`GpuContext::check`] so callers can fall back).
+    failure: std::sync::Arc<std::sync::Mutex<Option<String>>>,
 }
 
 impl GpuContext {
@@ -114,12 +118,35 @@ impl GpuContext {
             adapter: info.name.clone(),
             message: e.to_string(),
         })?;
+        let failure = std::sync::Arc::new(std::sync::Mutex::new(None::<String>));
+        let record = failure.clone();
+        device.on_uncaptured_error(std::sync::Arc::new(move |e: wgpu::Error| {
+            if let Ok(mut f) = record.lock() {
+                f.get_or_insert_with(|| e.to_string());
+            }
+        }));
+        let record = failure.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            if let Ok(mut f) = record.lock() {
+                f.get_or_insert_with(|| format!("device lost ({reason:?}): {message}"));
+            }
+        });
         Ok(Self {
             device,
             queue,
             info,
             limits,
+            failure,
         })
+    }
+
+    /// An error if the device reported one (out of memory, validation,
+    /// device lost) since it was opened.
+    pub fn check(&self) -> Result<(), GpuError> {
+        match self.failure.lock().ok().and_then(|f| f.clone()) {
+            Some(m) => Err(GpuError::Execution(m)),
+            None => Ok(()),
+        }
     }
 
     /// One line naming the adapter, for logs.

@@ -288,6 +288,8 @@ impl GpuStepper {
             })
             .collect();
         let ids: Vec<u32> = (0..n).collect();
+        // Allocation failures are reported as an error, not a panic.
+        let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
         let cells_a = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("cells-a"), contents: bytemuck::cast_slice(&host), usage });
         let cells_b = storage(d, "cells-b", cell_bytes);
@@ -304,6 +306,9 @@ impl GpuStepper {
             contents: bytemuck::bytes_of(&params),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
+        if let Some(e) = pollster::block_on(oom.pop()) {
+            return Err(GpuError::Execution(format!("out of GPU memory for {n} cells ({cell_bytes} bytes a cell buffer): {e}")));
+        }
         let (scan_pipe, add_pipe, step_pipe) = (&k.scan_pipe, &k.add_pipe, &k.step_pipe);
         // Scan levels over starts (buckets + 1 values), then over each
         // level's block sums until one block is left.
@@ -473,13 +478,14 @@ impl GpuStepper {
         self.k.ctx.queue.submit([enc.finish()]);
     }
 
-    /// Waits for the queued work.
+    /// Waits for the queued work; an error if the device failed.
     pub fn finish(&self) -> Result<(), GpuError> {
         self.k.ctx
             .device
             .poll(wgpu::PollType::wait_indefinitely())
             .map(|_| ())
-            .map_err(|e| GpuError::Execution(e.to_string()))
+            .map_err(|e| GpuError::Execution(e.to_string()))?;
+        self.k.ctx.check()
     }
 
     fn read(&self, buf: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>, GpuError> {
@@ -499,6 +505,7 @@ impl GpuStepper {
         });
         d.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| GpuError::Execution(e.to_string()))?;
         rx.recv().map_err(|e| GpuError::Execution(e.to_string()))?.map_err(|e| GpuError::Execution(e.to_string()))?;
+        self.k.ctx.check()?;
         let view = staging.get_mapped_range(..).map_err(|e| GpuError::Execution(e.to_string()))?;
         let out = view[..bytes as usize].to_vec();
         drop(view);
