@@ -55,6 +55,24 @@ fn directions() -> Vec<(&'static str, DirectionSpec)> {
 fn conform(sizes: &[u32], only: Option<&str>) {
     println!("| part | direction | nodes | boundary triangles | conforming | by removing interior nodes | spoilt by boundary nodes | interior nodes to remove |");
     println!("|---|---|---|---|---|---|---|---|");
+    packed_cases(sizes, only, |name, dname, g, nodes| {
+        let b = hexpack::tetmesh::surface::triangulate_boundary(g, &nodes).expect("boundary");
+        let c = hexpack::tetmesh::conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &b.triangles);
+        println!(
+            "| {name} | {dname} | {} | {} | {} | {} | {} | {} |",
+            nodes.x.len(),
+            b.triangles.len(),
+            c.conforming,
+            c.by_removal,
+            c.by_boundary,
+            c.remove.len()
+        );
+    });
+}
+
+/// Packs every built-in part (or those whose name contains `only`) under
+/// each directionality at each size and hands over the nodes.
+fn packed_cases(sizes: &[u32], only: Option<&str>, mut each: impl FnMut(&str, &str, &Geometry, MeshNodes)) {
     for (name, soup) in &parts() {
         if only.is_some_and(|o| !name.contains(o)) {
             continue;
@@ -64,18 +82,7 @@ fn conform(sizes: &[u32], only: Option<&str>) {
             for &n in sizes {
                 let field = Field::from_specs(&g, &dir, &SizeSpec::Auto { nodes: n });
                 let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).expect("packing");
-                let nodes = MeshNodes::from_packing(&p);
-                let b = hexpack::tetmesh::surface::triangulate_boundary(&g, &nodes).expect("boundary");
-                let c = hexpack::tetmesh::conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &b.triangles);
-                println!(
-                    "| {name} | {dname} | {} | {} | {} | {} | {} | {} |",
-                    nodes.x.len(),
-                    b.triangles.len(),
-                    c.conforming,
-                    c.by_removal,
-                    c.by_boundary,
-                    c.remove.len()
-                );
+                each(name, dname, &g, MeshNodes::from_packing(&p));
             }
         }
     }
@@ -84,44 +91,34 @@ fn conform(sizes: &[u32], only: Option<&str>) {
 /// The five worst tets of each case: ratio, boundary faces (patches),
 /// node places.
 fn worst(sizes: &[u32], only: Option<&str>) {
-    for (name, soup) in &parts() {
-        if only.is_some_and(|o| !name.contains(o)) {
-            continue;
+    packed_cases(sizes, only, |name, dname, g, nodes| {
+        let n = nodes.x.len();
+        let m = tetrahedralize(g, &nodes, &TetOptions::default()).expect("tets");
+        let bmap: std::collections::HashMap<[u32; 3], u32> = m
+            .boundary
+            .iter()
+            .map(|b| {
+                let mut k = b.nodes;
+                k.sort_unstable();
+                (k, b.patch)
+            })
+            .collect();
+        let mut r: Vec<(f64, usize)> = m.tets.iter().enumerate().map(|(i, t)| (hexpack::tetmesh::radius_ratio(t.map(|v| m.nodes[v as usize])), i)).collect();
+        r.sort_by(|a, b| b.0.total_cmp(&a.0));
+        println!("{name} {dname} {n}:");
+        for &(ratio, i) in r.iter().take(5) {
+            let t = m.tets[i];
+            let faces: Vec<String> = (0..4)
+                .filter_map(|k| {
+                    let mut f = hexpack::tetmesh::face_of(t, k);
+                    f.sort_unstable();
+                    bmap.get(&f).map(|p| format!("patch {p}"))
+                })
+                .collect();
+            let places: Vec<String> = t.iter().map(|&v| format!("{:?}", m.place[v as usize])).collect();
+            println!("  ratio {ratio:.3e}: boundary faces {faces:?}, nodes {places:?}");
         }
-        let g = Geometry::from_soup(soup, &GeometryOptions::default()).expect("built-in part");
-        for &(dname, dir) in &directions() {
-            for &n in sizes {
-                let field = Field::from_specs(&g, &dir, &SizeSpec::Auto { nodes: n });
-                let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).expect("packing");
-                let nodes = MeshNodes::from_packing(&p);
-                let m = tetrahedralize(&g, &nodes, &TetOptions::default()).expect("tets");
-                let bmap: std::collections::HashMap<[u32; 3], u32> = m
-                    .boundary
-                    .iter()
-                    .map(|b| {
-                        let mut k = b.nodes;
-                        k.sort_unstable();
-                        (k, b.patch)
-                    })
-                    .collect();
-                let mut r: Vec<(f64, usize)> = m.tets.iter().enumerate().map(|(i, t)| (hexpack::tetmesh::radius_ratio(t.map(|v| m.nodes[v as usize])), i)).collect();
-                r.sort_by(|a, b| b.0.total_cmp(&a.0));
-                println!("{name} {dname} {n}:");
-                for &(ratio, i) in r.iter().take(5) {
-                    let t = m.tets[i];
-                    let faces: Vec<String> = (0..4)
-                        .filter_map(|k| {
-                            let mut f = hexpack::tetmesh::face_of(t, k);
-                            f.sort_unstable();
-                            bmap.get(&f).map(|p| format!("patch {p}"))
-                        })
-                        .collect();
-                    let places: Vec<String> = t.iter().map(|&v| format!("{:?}", m.place[v as usize])).collect();
-                    println!("  ratio {ratio:.3e}: boundary faces {faces:?}, nodes {places:?}");
-                }
-            }
-        }
-    }
+    });
 }
 
 fn suite(sizes: &[u32], only: Option<&str>) {
