@@ -541,39 +541,32 @@ pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
     (mesh, sources)
 }
 
+/// Removes the elements of `kind` that own any of `quads` (with their
+/// source lists), their tets into `freed`. Returns how many.
+fn split_off<const N: usize>(kind: ElementKind, elems: &mut Vec<[u32; N]>, src: &mut Vec<Vec<[u32; 4]>>, quads: &FastSet<[u32; 4]>, freed: &mut Vec<[u32; 4]>) -> usize {
+    let owns = |e: &[u32; N]| kind.faces().iter().filter(|f| f.len() == 4).any(|f| quads.contains(&sorted([e[f[0]], e[f[1]], e[f[2]], e[f[3]]])));
+    let (mut keep, mut keep_src, mut n) = (Vec::new(), Vec::new(), 0);
+    for (e, s) in elems.drain(..).zip(src.drain(..)) {
+        if owns(&e) {
+            freed.extend(s);
+            n += 1;
+        } else {
+            keep.push(e);
+            keep_src.push(s);
+        }
+    }
+    *elems = keep;
+    *src = keep_src;
+    n
+}
+
 /// Splits the hexes and prisms that own any of `quads` (sorted keys) back
 /// into the tets they were merged from; their boundary quads become the
 /// tets' boundary triangles again. Returns how many were split.
 pub fn revert(m: &mut HexDomMesh, src: &mut Sources, quads: &FastSet<[u32; 4]>) -> usize {
-    let owns = |kind: ElementKind, e: &[u32]| {
-        kind.faces().iter().filter(|f| f.len() == 4).any(|f| quads.contains(&sorted([e[f[0]], e[f[1]], e[f[2]], e[f[3]]])))
-    };
     let mut freed: Vec<[u32; 4]> = Vec::new();
-    let mut n = 0;
-    let (mut hexes, mut hsrc) = (Vec::new(), Vec::new());
-    for (h, s) in m.hexes.drain(..).zip(src.hexes.drain(..)) {
-        if owns(ElementKind::Hex, &h) {
-            freed.extend(&s);
-            n += 1;
-        } else {
-            hexes.push(h);
-            hsrc.push(s);
-        }
-    }
-    let (mut prisms, mut psrc) = (Vec::new(), Vec::new());
-    for (p, s) in m.prisms.drain(..).zip(src.prisms.drain(..)) {
-        if owns(ElementKind::Prism, &p) {
-            freed.extend(&s);
-            n += 1;
-        } else {
-            prisms.push(p);
-            psrc.push(s);
-        }
-    }
-    m.hexes = hexes;
-    m.prisms = prisms;
-    src.hexes = hsrc;
-    src.prisms = psrc;
+    let n = split_off(ElementKind::Hex, &mut m.hexes, &mut src.hexes, quads, &mut freed)
+        + split_off(ElementKind::Prism, &mut m.prisms, &mut src.prisms, quads, &mut freed);
     // Boundary quads made of freed tets' faces go back to triangles.
     let mut faces: FastMap<[u32; 3], [u32; 3]> = FastMap::default();
     for t in &freed {
