@@ -9,7 +9,7 @@ use hexpack::field::GridNode;
 use hexpack::gpu::shaders;
 
 mod common;
-use common::device;
+use common::{device, test_cells};
 
 #[test]
 fn smoke_kernel_runs_on_a_vulkan_adapter() {
@@ -94,6 +94,57 @@ fn packing_structs_match_wgsl() {
             offset_of!(PackParams, model),
             offset_of!(PackParams, buckets),
             offset_of!(PackParams, flags),
+            offset_of!(PackParams, wall_margin),
+            offset_of!(PackParams, pad),
+            offset_of!(PackParams, pad) + 4,
+            offset_of!(PackParams, pad) + 8,
+        ]
+        .map(|o| o as u32)
+    );
+    // Both grids' info blocks are one host struct.
+    use hexpack::gpu::packing::GridInfo;
+    for (src, name) in [(shaders::FIELD_GRID, "FieldGridInfo"), (shaders::DISTANCE_GRID, "DistanceGridInfo")] {
+        let (size, offsets) = struct_layout(&parse(src, name), name);
+        assert_eq!(size, size_of::<GridInfo>(), "{name}");
+        assert_eq!(offsets, [offset_of!(GridInfo, origin) as u32, offset_of!(GridInfo, dims) as u32], "{name}");
+    }
+    // The population kernels' records.
+    use hexpack::gpu::population::{Candidate, CrowdRecord, PopParams};
+    let pop_src = format!("{}\n{}\n{}\n{}", shaders::CELLS, shaders::FIELD_GRID, shaders::DISTANCE_GRID, shaders::POPULATION);
+    let pop = parse(&pop_src, "population.wgsl");
+    let (size, offsets) = struct_layout(&pop, "PopParams");
+    assert_eq!(size, size_of::<PopParams>());
+    assert_eq!(
+        offsets,
+        [
+            offset_of!(PopParams, tolerance),
+            offset_of!(PopParams, spacing),
+            offset_of!(PopParams, min_clear),
+            offset_of!(PopParams, slack),
+            offset_of!(PopParams, from_id),
+            offset_of!(PopParams, cap),
+            offset_of!(PopParams, count),
+            offset_of!(PopParams, pad),
+        ]
+        .map(|o| o as u32)
+    );
+    let (size, offsets) = struct_layout(&pop, "CrowdRecord");
+    assert_eq!(size, size_of::<CrowdRecord>());
+    assert_eq!(
+        offsets,
+        [offset_of!(CrowdRecord, slot), offset_of!(CrowdRecord, id), offset_of!(CrowdRecord, count), offset_of!(CrowdRecord, pad), offset_of!(CrowdRecord, blockers)].map(|o| o as u32)
+    );
+    let (size, offsets) = struct_layout(&pop, "Candidate");
+    assert_eq!(size, size_of::<Candidate>());
+    assert_eq!(
+        offsets,
+        [
+            offset_of!(Candidate, pos),
+            offset_of!(Candidate, size),
+            offset_of!(Candidate, source),
+            offset_of!(Candidate, dir),
+            offset_of!(Candidate, source_size),
+            offset_of!(Candidate, pad),
         ]
         .map(|o| o as u32)
     );
@@ -101,24 +152,6 @@ fn packing_structs_match_wgsl() {
     let (size, offsets) = struct_layout(&scan, "ScanInfo");
     assert_eq!(size, size_of::<ScanInfo>());
     assert_eq!(offsets, [offset_of!(ScanInfo, len) as u32, 4, 8, 12]);
-}
-
-/// A jittered lattice with turned frames and graded sizes (sizes 0.8 to
-/// 1.2 d across the block), centred on the origin: the cases where the
-/// sub-bubble terms and the grid's reach matter.
-fn test_cells(n: usize, seed: u64) -> hexpack::packing::kernel::CellSet {
-    use glam::DVec3;
-    use hexpack::field::Frame;
-    let mut c = hexpack::packing::kernel::CellSet::jittered_lattice(n, 1.0, 0.15, seed);
-    let centre = DVec3::splat((n - 1) as f64 / 2.0);
-    for i in 0..c.len() {
-        c.x[i] -= centre;
-        let p = c.x[i];
-        c.size[i] = 1.0 + 0.2 * (p.x / centre.x);
-        let a = 0.3 * (p.y / centre.y);
-        c.frame[i] = Frame::from_uv(DVec3::new(a.cos(), a.sin(), 0.1 * a), DVec3::new(-a.sin(), a.cos(), 0.0));
-    }
-    c
 }
 
 #[test]

@@ -4,8 +4,12 @@
 // sub-bubble pushes (model 0: as the paper, 1: reciprocal, 2: main only),
 // then m x'' = F - c x' by semi-implicit Euler with the step cap, and
 // (flags bit 0) the frame and size re-sampled from the field grid at the
-// new position, as the CPU does every iteration.
-// Prepended: shared/cells.wgsl, shared/field_grid.wgsl.
+// new position, as the CPU does every iteration, and (flags bit 1) the cell
+// kept wall_margin d inside the domain: where the distance grid says it is
+// closer (or outside) it moves back along the distance gradient and loses
+// its outward velocity, as the CPU's projection does.
+// Prepended: shared/cells.wgsl, shared/field_grid.wgsl,
+// shared/distance_grid.wgsl.
 
 const SUB_DIAMETER: f32 = 0.7320508;
 const W_MAX: f32 = 1.5;
@@ -111,7 +115,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
         return;
     }
     var f = vec3<f32>(0.0);
-    if (cur[i].mobile != 0u) {
+    if (cur[i].mobile == 1u) {
         f = total_force(i);
     }
     force_out[i] = vec4<f32>(f, 0.0);
@@ -125,7 +129,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     var me = cur[i];
-    if (me.mobile == 0u) {
+    if (me.mobile != 1u) {
         me.vel = vec3<f32>(0.0);
         next[i] = me;
         next_pos[i] = vec4<f32>(me.pos, me.size);
@@ -139,8 +143,19 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (v2 > limit * limit) {
         v *= limit / sqrt(v2);
     }
+    var x = me.pos + v * prm.dt;
+    if ((prm.flags & 2u) != 0u) {
+        let sd = dist_at(x);
+        let margin = prm.wall_margin * me.size;
+        let g2 = dot(sd.xyz, sd.xyz);
+        if (sd.w > -margin && g2 > 0.0) {
+            let n = sd.xyz / sqrt(g2);
+            x -= n * (sd.w + margin);
+            v -= n * max(dot(v, n), 0.0);
+        }
+    }
     me.vel = v;
-    me.pos = me.pos + v * prm.dt;
+    me.pos = x;
     if ((prm.flags & 1u) != 0u) {
         let node = grid_nearest(me.pos);
         me.u = vec4<f32>(node.u.xyz, 0.0);

@@ -15,7 +15,12 @@ fn cell_keys(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     if (i >= prm.n) {
         return;
     }
-    let k = bucket_index(bucket_coords(cells_in[i].pos, prm), prm);
+    // Deleted cells go to the sentinel bucket past the grid: sorted last,
+    // where no bucket range reaches them.
+    var k = prm.buckets;
+    if (cells_in[i].mobile != DEAD) {
+        k = bucket_index(bucket_coords(cells_in[i].pos, prm), prm);
+    }
     keys[i] = k;
     atomicAdd(&counts[k], 1u);
 }

@@ -6,6 +6,7 @@
 //! [`SurfaceQuery`] / [`SegmentIndex`] for the field and packing stages.
 
 mod bvh;
+mod distance_grid;
 mod error;
 mod features;
 mod io;
@@ -17,6 +18,7 @@ mod summary;
 mod surface;
 
 pub use bvh::{Bvh, Nearest};
+pub use distance_grid::DistanceGrid;
 pub use error::{DegenerateReport, EdgeReport, Pt, SourceKind, SurfaceError, TriSource};
 pub use features::{FeatureCurve, FeatureOptions, FeatureSegment, Features, Patch};
 pub use io::{parse_obj, parse_stl, parse_stl_ascii, read_surface, write_stl_binary, TriangleSoup};

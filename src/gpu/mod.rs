@@ -7,6 +7,7 @@
 //! back to the CPU path with a message.
 
 pub mod packing;
+pub mod population;
 
 use std::borrow::Cow;
 use wgpu::util::DeviceExt;
@@ -29,6 +30,10 @@ pub mod shaders {
     pub const SCAN: &str = include_str!("../../wgsl/scan.wgsl");
     /// Bubble forces and integration.
     pub const BUBBLES: &str = include_str!("../../wgsl/bubbles.wgsl");
+    /// Shared distance-grid lookup (containment).
+    pub const DISTANCE_GRID: &str = include_str!("../../wgsl/shared/distance_grid.wgsl");
+    /// Population statistics: speeds, crowding, sparse-spot candidates.
+    pub const POPULATION: &str = include_str!("../../wgsl/population.wgsl");
 
     /// Every shader as compiled (shared parts prepended), with its file
     /// name, for validation tests.
@@ -39,7 +44,9 @@ pub mod shaders {
             ("shared/cells.wgsl", CELLS.to_string()),
             ("sort.wgsl", format!("{CELLS}\n{SORT}")),
             ("scan.wgsl", SCAN.to_string()),
-            ("bubbles.wgsl", format!("{CELLS}\n{FIELD_GRID}\n{BUBBLES}")),
+            ("shared/distance_grid.wgsl", DISTANCE_GRID.to_string()),
+            ("bubbles.wgsl", format!("{CELLS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{BUBBLES}")),
+            ("population.wgsl", format!("{CELLS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{POPULATION}")),
         ]
     }
 }

@@ -17,9 +17,16 @@
 //! exact. Within a bucket the scatter's order depends on atomics, so the
 //! summation order (and the last bits of the result) can differ from run to
 //! run; the CPU path is the deterministic one.
+//!
+//! The cells stay on the device for a whole stage: containment by the
+//! distance grid in the step kernel, and population control through the
+//! statistics kernels of wgsl/population.wgsl (`super::population`):
+//! deleted cells are marked and sorted out of range, added cells are
+//! appended into spare capacity.
 
 use super::{shaders, GpuContext, GpuError};
 use crate::field::FieldGrid;
+use crate::geometry::DistanceGrid;
 use crate::packing::kernel::CellSet;
 use crate::packing::model::{Dynamics, ForceModel, REACH};
 use bytemuck::{Pod, Zeroable};
@@ -58,8 +65,23 @@ pub struct PackParams {
     /// 0 paper, 1 reciprocal, 2 main only.
     pub model: u32,
     pub buckets: u32,
-    /// Bit 0: re-sample frame and size from the field grid each step.
+    /// Bit 0: re-sample frame and size from the field grid each step;
+    /// bit 1: keep moving cells `wall_margin` d inside by the distance grid.
     pub flags: u32,
+    pub wall_margin: f32,
+    pub pad: [u32; 3],
+}
+
+/// Origin, spacing and node counts of a sampled grid (`FieldGridInfo` in
+/// wgsl/shared/field_grid.wgsl, `DistanceGridInfo` in
+/// wgsl/shared/distance_grid.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GridInfo {
+    pub origin: [f32; 3],
+    pub spacing: f32,
+    pub dims: [u32; 3],
+    pub pad: u32,
 }
 
 /// Length of one scan level (`ScanInfo` in wgsl/scan.wgsl).
@@ -87,7 +109,7 @@ fn model_code(m: ForceModel) -> u32 {
 
 /// A 2-D workgroup grid for `n` threads of `WG` (the shaders index rows of
 /// `nwg.x * 64`).
-fn groups(n: u32) -> (u32, u32) {
+pub(super) fn groups(n: u32) -> (u32, u32) {
     let g = n.div_ceil(WG).max(1);
     if g <= MAX_GROUPS {
         (g, 1)
@@ -112,16 +134,19 @@ pub struct GpuMemory {
     pub total: u64,
 }
 
-/// The compiled kernels (compiled once; buffers come and go with
-/// [`GpuStepper::reload`]).
+/// The compiled kernels (compiled once; buffers come and go).
 pub struct Kernels {
-    ctx: GpuContext,
+    pub(super) ctx: GpuContext,
     keys_pipe: wgpu::ComputePipeline,
     scatter_pipe: wgpu::ComputePipeline,
     scan_pipe: wgpu::ComputePipeline,
     add_pipe: wgpu::ComputePipeline,
     step_pipe: wgpu::ComputePipeline,
     force_pipe: wgpu::ComputePipeline,
+    pub(super) stats_pipe: wgpu::ComputePipeline,
+    pub(super) crowd_pipe: wgpu::ComputePipeline,
+    pub(super) cand_pipe: wgpu::ComputePipeline,
+    pub(super) dead_pipe: wgpu::ComputePipeline,
 }
 
 impl Kernels {
@@ -130,7 +155,9 @@ impl Kernels {
         let d = &ctx.device;
         let sort_m = module(d, "sort", format!("{}\n{}", shaders::CELLS, shaders::SORT));
         let scan_m = module(d, "scan", shaders::SCAN.to_string());
-        let bub_m = module(d, "bubbles", format!("{}\n{}\n{}", shaders::CELLS, shaders::FIELD_GRID, shaders::BUBBLES));
+        let grids = format!("{}\n{}\n{}", shaders::CELLS, shaders::FIELD_GRID, shaders::DISTANCE_GRID);
+        let bub_m = module(d, "bubbles", format!("{grids}\n{}", shaders::BUBBLES));
+        let pop_m = module(d, "population", format!("{grids}\n{}", shaders::POPULATION));
         Self {
             keys_pipe: pipeline(d, &sort_m, "cell_keys"),
             scatter_pipe: pipeline(d, &sort_m, "scatter"),
@@ -138,40 +165,113 @@ impl Kernels {
             add_pipe: pipeline(d, &scan_m, "add_block_sums"),
             step_pipe: pipeline(d, &bub_m, "step"),
             force_pipe: pipeline(d, &bub_m, "forces"),
+            stats_pipe: pipeline(d, &pop_m, "speed_stats"),
+            crowd_pipe: pipeline(d, &pop_m, "crowding"),
+            cand_pipe: pipeline(d, &pop_m, "candidates"),
+            dead_pipe: pipeline(d, &pop_m, "mark_dead"),
             ctx,
         }
     }
 }
 
-/// The interior kernel on a device.
-pub struct GpuStepper {
-    params: PackParams,
-    params_buf: wgpu::Buffer,
-    cells: [wgpu::Buffer; 2],
+/// How a [`GpuStepper`] is set up beyond the cells and the dynamics.
+#[derive(Clone, Copy, Debug)]
+pub struct StepperSetup<'a> {
+    /// Iterations between re-sorts (sets the bucket side).
+    pub resort_every: u32,
+    /// Re-sample each moving cell's frame and size from this grid after
+    /// every step (as the CPU's interior stage does).
+    pub field: Option<&'a FieldGrid>,
+    /// Keep moving cells `wall_margin` d inside the domain by this grid.
+    pub distance: Option<&'a DistanceGrid>,
+    /// Interior cells' least distance to the wall, times d.
+    pub wall_margin: f64,
+    /// Room for this many added cells before the buffers must grow.
+    pub spare: usize,
+}
+
+impl Default for StepperSetup<'_> {
+    fn default() -> Self {
+        Self {
+            resort_every: 4,
+            field: None,
+            distance: None,
+            wall_margin: 0.1,
+            spare: 0,
+        }
+    }
+}
+
+/// The per-cell buffers (sized for `capacity` cells).
+pub(super) struct CellBuffers {
+    pub(super) capacity: u32,
+    pub(super) cells: [wgpu::Buffer; 2],
     /// Centre and size of each cell (what the candidate test reads).
-    pos: [wgpu::Buffer; 2],
-    ids: [wgpu::Buffer; 2],
+    pub(super) pos: [wgpu::Buffer; 2],
+    pub(super) ids: [wgpu::Buffer; 2],
     keys: wgpu::Buffer,
+    forces: wgpu::Buffer,
+}
+
+impl CellBuffers {
+    fn new(d: &wgpu::Device, capacity: u32) -> Self {
+        let c = capacity as u64;
+        let cell = std::mem::size_of::<GpuCell>() as u64;
+        Self {
+            capacity,
+            cells: [storage(d, "cells-a", c * cell), storage(d, "cells-b", c * cell)],
+            pos: [storage(d, "pos-a", c * 16), storage(d, "pos-b", c * 16)],
+            ids: [storage(d, "ids-a", c * 4), storage(d, "ids-b", c * 4)],
+            keys: storage(d, "keys", c * 4),
+            forces: storage(d, "forces", c * 16),
+        }
+    }
+
+    fn bytes(&self) -> u64 {
+        self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 2 * 16 + 3 * 4 + 16)
+    }
+}
+
+/// The field and distance grids the kernels sample (group 1).
+struct GridBuffers {
+    nodes: wgpu::Buffer,
+    info: wgpu::Buffer,
+    dist: wgpu::Buffer,
+    dist_info: wgpu::Buffer,
+    bytes: u64,
+}
+
+/// The interior kernel on a device: cells resident in GPU buffers, sorted
+/// by bucket, stepped, counted and (population control) deleted and added
+/// without leaving the device.
+pub struct GpuStepper {
+    pub(super) params: PackParams,
+    pub(super) params_buf: wgpu::Buffer,
+    pub(super) bufs: CellBuffers,
     counts: wgpu::Buffer,
-    starts: wgpu::Buffer,
-    force_buf: wgpu::Buffer,
+    pub(super) starts: wgpu::Buffer,
     /// Which of `cells` holds the current state, which of `ids` the
     /// current order's ids (they change only when re-sorting).
-    cur: usize,
-    id_cur: usize,
+    pub(super) cur: usize,
+    pub(super) id_cur: usize,
     /// Step bind groups reading `cells[i]`, writing `cells[1 - i]`.
     step_binds: [wgpu::BindGroup; 2],
-    /// The field grid (step kernel, group 1) and its buffers.
-    field_bind: wgpu::BindGroup,
-    _field_buffers: [wgpu::Buffer; 2],
-    k: Kernels,
+    /// The field and distance grids for the step and candidate kernels.
+    step_grids: wgpu::BindGroup,
+    pub(super) cand_grids: wgpu::BindGroup,
+    _grids: GridBuffers,
+    pub(super) k: Kernels,
     levels: Vec<ScanLevel>,
+    /// Id the next added cell gets (ids are the upload order, then the
+    /// order of addition).
+    pub(super) next_id: u32,
     /// Iterations between re-sorts.
     pub resort_every: u32,
     since_sort: u32,
     /// Re-sorts so far.
     pub sorts: u32,
     pub memory: GpuMemory,
+    pub(super) pop: Option<super::population::PopBuffers>,
 }
 
 fn module(d: &wgpu::Device, name: &str, src: String) -> wgpu::ShaderModule {
@@ -192,54 +292,86 @@ fn pipeline(d: &wgpu::Device, m: &wgpu::ShaderModule, entry: &str) -> wgpu::Comp
     })
 }
 
-fn storage(d: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
+pub(super) fn storage(d: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
     d.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
-        size: size.max(16),
+        size: size.max(16).next_multiple_of(4),
         usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     })
 }
 
-fn bind(d: &wgpu::Device, p: &wgpu::ComputePipeline, entries: &[(u32, &wgpu::Buffer)]) -> wgpu::BindGroup {
+pub(super) fn bind(d: &wgpu::Device, p: &wgpu::ComputePipeline, group: u32, entries: &[(u32, &wgpu::Buffer)]) -> wgpu::BindGroup {
     let e: Vec<wgpu::BindGroupEntry> = entries.iter().map(|(b, buf)| wgpu::BindGroupEntry { binding: *b, resource: buf.as_entire_binding() }).collect();
     d.create_bind_group(&wgpu::BindGroupDescriptor {
         label: None,
-        layout: &p.get_bind_group_layout(0),
+        layout: &p.get_bind_group_layout(group),
         entries: &e,
     })
+}
+
+fn uniform<T: Pod>(d: &wgpu::Device, label: &str, value: &T) -> wgpu::Buffer {
+    d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents: bytemuck::bytes_of(value),
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+    })
+}
+
+fn init(d: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+    d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents: bytes, usage: wgpu::BufferUsages::STORAGE })
+}
+
+impl GpuCell {
+    /// Cell `i` of `cells`.
+    pub fn from_set(cells: &CellSet, i: usize) -> Self {
+        GpuCell {
+            pos: cells.x[i].as_vec3().to_array(),
+            size: cells.size[i] as f32,
+            vel: cells.v[i].as_vec3().to_array(),
+            mobile: cells.mobile[i] as u32,
+            u: cells.frame[i].u.as_vec3().extend(0.0).to_array(),
+            v: cells.frame[i].v.as_vec3().extend(0.0).to_array(),
+        }
+    }
+
+    pub fn position(&self) -> DVec3 {
+        DVec3::new(self.pos[0] as f64, self.pos[1] as f64, self.pos[2] as f64)
+    }
+
+    pub fn velocity(&self) -> DVec3 {
+        DVec3::new(self.vel[0] as f64, self.vel[1] as f64, self.vel[2] as f64)
+    }
+}
+
+impl GridInfo {
+    fn new(origin: DVec3, spacing: f64, dims: [u32; 3]) -> Self {
+        GridInfo { origin: origin.as_vec3().to_array(), spacing: spacing as f32, dims, pad: 0 }
+    }
 }
 
 impl GpuStepper {
     /// Uploads `cells` and prepares the kernels. `resort_every` sets how
     /// often the buffer is re-sorted (and so the bucket side).
     pub fn new(ctx: GpuContext, cells: &CellSet, dynamics: &Dynamics, resort_every: u32) -> Result<Self, GpuError> {
-        Self::with_kernels(Kernels::compile(ctx), cells, dynamics, resort_every, None)
-    }
-
-    /// New cells (and dynamics) on the same kernels: the buffers are made
-    /// afresh, the compiled pipelines kept. With `field`, the moving cells
-    /// take their frame and size from that grid after every step.
-    pub fn reload(self, cells: &CellSet, dynamics: &Dynamics, field: Option<&FieldGrid>) -> Result<Self, GpuError> {
-        let every = self.resort_every;
-        Self::with_kernels(self.k, cells, dynamics, every, field)
+        Self::create(Kernels::compile(ctx), cells, dynamics, &StepperSetup { resort_every, ..Default::default() })
     }
 
     /// Like [`Self::new`], the moving cells re-oriented from `field`.
     pub fn with_field(ctx: GpuContext, cells: &CellSet, dynamics: &Dynamics, resort_every: u32, field: &FieldGrid) -> Result<Self, GpuError> {
-        Self::with_kernels(Kernels::compile(ctx), cells, dynamics, resort_every, Some(field))
+        Self::create(Kernels::compile(ctx), cells, dynamics, &StepperSetup { resort_every, field: Some(field), ..Default::default() })
     }
 
-    fn with_kernels(k: Kernels, cells: &CellSet, dynamics: &Dynamics, resort_every: u32, field: Option<&FieldGrid>) -> Result<Self, GpuError> {
-        let ctx = &k.ctx;
+    /// Uploads `cells` on compiled `k` as `setup` says.
+    pub fn create(k: Kernels, cells: &CellSet, dynamics: &Dynamics, setup: &StepperSetup) -> Result<Self, GpuError> {
         let n = cells.len() as u32;
         if n == 0 {
             return Err(GpuError::Execution("no cells".into()));
         }
-        let resort_every = resort_every.max(1);
+        let resort_every = setup.resort_every.max(1);
         // The largest size a cell can take: its own, or any the field grid
         // can give it.
-        let grid_max = field.map(|f| f.nodes.iter().map(|g| g.u[3] as f64).fold(0.0, f64::max)).unwrap_or(0.0);
+        let grid_max = setup.field.map(|f| f.nodes.iter().map(|g| g.u[3] as f64).fold(0.0, f64::max)).unwrap_or(0.0);
         let dmax = cells.size.iter().cloned().fold(grid_max, f64::max);
         // Two cells may each drift max_step d per iteration between sorts.
         let h = (REACH + 2.0 * dynamics.max_step * resort_every as f64) * dmax * (1.0 + 1e-6);
@@ -255,6 +387,13 @@ impl GpuStepper {
         if buckets >= u32::MAX as u64 / 2 {
             return Err(GpuError::Execution(format!("{buckets} grid buckets are too many")));
         }
+        let mut flags = 0;
+        if setup.field.is_some() {
+            flags |= 1;
+        }
+        if setup.distance.is_some() {
+            flags |= 2;
+        }
         let params = PackParams {
             origin: lo.as_vec3().to_array(),
             h: h as f32,
@@ -267,130 +406,126 @@ impl GpuStepper {
             max_step: dynamics.max_step as f32,
             model: model_code(dynamics.model),
             buckets: buckets as u32,
-            flags: field.is_some() as u32,
+            flags,
+            wall_margin: setup.wall_margin as f32,
+            pad: [0; 3],
         };
+        let capacity = n.saturating_add(setup.spare.min(u32::MAX as usize / 2) as u32);
+        let ctx = &k.ctx;
+        check_size(ctx, capacity)?;
         let d = &ctx.device;
-        let cell_bytes = n as u64 * std::mem::size_of::<GpuCell>() as u64;
-        if cell_bytes > ctx.limits.max_storage_buffer_binding_size as u64 || cell_bytes > ctx.limits.max_buffer_size {
-            return Err(GpuError::Execution(format!(
-                "{n} cells need a {cell_bytes}-byte buffer; the adapter allows {}",
-                ctx.limits.max_storage_buffer_binding_size
-            )));
-        }
-        let host: Vec<GpuCell> = (0..cells.len())
-            .map(|i| GpuCell {
-                pos: cells.x[i].as_vec3().to_array(),
-                size: cells.size[i] as f32,
-                vel: cells.v[i].as_vec3().to_array(),
-                mobile: cells.mobile[i] as u32,
-                u: cells.frame[i].u.as_vec3().extend(0.0).to_array(),
-                v: cells.frame[i].v.as_vec3().extend(0.0).to_array(),
-            })
-            .collect();
+        let host: Vec<GpuCell> = (0..cells.len()).map(|i| GpuCell::from_set(cells, i)).collect();
         let ids: Vec<u32> = (0..n).collect();
         // Allocation failures are reported as an error, not a panic.
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-        let cells_a = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("cells-a"), contents: bytemuck::cast_slice(&host), usage });
-        let cells_b = storage(d, "cells-b", cell_bytes);
-        let pos_a = storage(d, "pos-a", n as u64 * 16);
-        let pos_b = storage(d, "pos-b", n as u64 * 16);
-        let ids_a = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("ids-a"), contents: bytemuck::cast_slice(&ids), usage });
-        let ids_b = storage(d, "ids-b", n as u64 * 4);
-        let keys = storage(d, "keys", n as u64 * 4);
-        let counts = storage(d, "counts", (buckets + 1) * 4);
-        let starts = storage(d, "starts", (buckets + 1) * 4);
-        let force_buf = storage(d, "forces", n as u64 * 16);
-        let params_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("params"),
-            contents: bytemuck::bytes_of(&params),
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        });
-        if let Some(e) = pollster::block_on(oom.pop()) {
-            return Err(GpuError::Execution(format!("out of GPU memory for {n} cells ({cell_bytes} bytes a cell buffer): {e}")));
-        }
-        let (scan_pipe, add_pipe, step_pipe) = (&k.scan_pipe, &k.add_pipe, &k.step_pipe);
-        // Scan levels over starts (buckets + 1 values), then over each
-        // level's block sums until one block is left.
+        let bufs = CellBuffers::new(d, capacity);
+        ctx.queue.write_buffer(&bufs.cells[0], 0, bytemuck::cast_slice(&host));
+        ctx.queue.write_buffer(&bufs.ids[0], 0, bytemuck::cast_slice(&ids));
+        // One slot past the grid for the deleted cells, one for the end.
+        let slots = buckets + 2;
+        let counts = storage(d, "counts", slots * 4);
+        let starts = storage(d, "starts", slots * 4);
+        let params_buf = uniform(d, "params", &params);
+        // The field grid and the distance grid; one-node stand-ins where
+        // there is none.
+        let (nodes_bytes, info) = match setup.field {
+            Some(f) => (f.as_bytes().to_vec(), GridInfo::new(f.origin, f.spacing, f.dims)),
+            None => (vec![0u8; 32], GridInfo::new(DVec3::ZERO, 1.0, [1, 1, 1])),
+        };
+        let (dist_bytes, dist_info) = match setup.distance {
+            Some(g) => (g.as_bytes().to_vec(), GridInfo::new(g.origin, g.spacing, g.dims)),
+            None => (vec![0u8; 16], GridInfo::new(DVec3::ZERO, 1.0, [1, 1, 1])),
+        };
+        let grids = GridBuffers {
+            bytes: (nodes_bytes.len() + dist_bytes.len()) as u64,
+            nodes: init(d, "field-nodes", &nodes_bytes),
+            info: uniform(d, "field-info", &info),
+            dist: init(d, "distance", &dist_bytes),
+            dist_info: uniform(d, "distance-info", &dist_info),
+        };
+        // Scan levels over starts, then over each level's block sums until
+        // one block is left.
         let mut levels: Vec<ScanLevel> = Vec::new();
-        let mut len = (buckets + 1) as u32;
-        let mut grid_bytes = (buckets + 1) * 8;
+        let mut len = slots as u32;
+        let mut grid_bytes = slots * 8;
         loop {
             let blocks = len.div_ceil(SCAN_BLOCK);
             let sums = storage(d, "scan-sums", blocks as u64 * 4);
             grid_bytes += blocks as u64 * 4;
-            let info = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("scan-info"),
-                contents: bytemuck::bytes_of(&ScanInfo { len, pad: [0; 3] }),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
+            let info = uniform(d, "scan-info", &ScanInfo { len, pad: [0; 3] });
             let data = levels.last().map(|l| &l.sums).unwrap_or(&starts);
-            let bind_scan = bind(d, scan_pipe, &[(0, &info), (1, data), (2, &sums)]);
-            let bind_add = (blocks > 1).then(|| bind(d, add_pipe, &[(0, &info), (1, data), (2, &sums)]));
+            let bind_scan = bind(d, &k.scan_pipe, 0, &[(0, &info), (1, data), (2, &sums)]);
+            let bind_add = (blocks > 1).then(|| bind(d, &k.add_pipe, 0, &[(0, &info), (1, data), (2, &sums)]));
             levels.push(ScanLevel { blocks, sums, bind_scan, bind_add });
             if blocks <= 1 {
                 break;
             }
             len = blocks;
         }
+        if let Some(e) = pollster::block_on(oom.pop()) {
+            return Err(GpuError::Execution(format!("out of GPU memory for {capacity} cells: {e}")));
+        }
+        let grid_group = |p: &wgpu::ComputePipeline| bind(d, p, 1, &[(0, &grids.nodes), (1, &grids.info), (2, &grids.dist), (3, &grids.dist_info)]);
+        let step_grids = grid_group(&k.step_pipe);
+        let cand_grids = grid_group(&k.cand_pipe);
+        let step_binds = step_binds(d, &k.step_pipe, &params_buf, &starts, &bufs);
         let memory = GpuMemory {
-            cells: 2 * cell_bytes + 3 * n as u64 * 4 + 3 * n as u64 * 16,
-            grid: grid_bytes,
-            total: 2 * cell_bytes + 3 * n as u64 * 4 + 3 * n as u64 * 16 + grid_bytes,
+            cells: bufs.bytes(),
+            grid: grid_bytes + grids.bytes,
+            total: bufs.bytes() + grid_bytes + grids.bytes,
         };
-        // The field grid (group 1); a one-node stand-in when there is none.
-        let (nodes_bytes, info) = match field {
-            Some(f) => (
-                f.as_bytes().to_vec(),
-                [f.origin.x as f32, f.origin.y as f32, f.origin.z as f32, f.spacing as f32, f32::from_bits(f.dims[0]), f32::from_bits(f.dims[1]), f32::from_bits(f.dims[2]), 0.0],
-            ),
-            None => (vec![0u8; 32], [0.0, 0.0, 0.0, 1.0, f32::from_bits(1), f32::from_bits(1), f32::from_bits(1), 0.0]),
-        };
-        let grid_nodes = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("field-nodes"), contents: &nodes_bytes, usage: wgpu::BufferUsages::STORAGE });
-        let grid_info = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("field-info"), contents: bytemuck::cast_slice(&info), usage: wgpu::BufferUsages::UNIFORM });
-        let field_bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("field"),
-            layout: &step_pipe.get_bind_group_layout(1),
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: grid_nodes.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: grid_info.as_entire_binding() },
-            ],
-        });
-        let step_binds = [0usize, 1].map(|i| {
-            let (c, p) = ([&cells_a, &cells_b], [&pos_a, &pos_b]);
-            bind(d, step_pipe, &[(0, &params_buf), (1, c[i]), (2, &starts), (3, c[1 - i]), (5, p[i]), (6, p[1 - i])])
-        });
         let mut s = Self {
-            field_bind,
-            _field_buffers: [grid_nodes, grid_info],
-            step_binds,
-            id_cur: 0,
             params,
             params_buf,
-            cells: [cells_a, cells_b],
-            pos: [pos_a, pos_b],
-            ids: [ids_a, ids_b],
-            keys,
+            bufs,
             counts,
             starts,
-            force_buf,
             cur: 0,
+            id_cur: 0,
+            step_binds,
+            step_grids,
+            cand_grids,
+            _grids: grids,
             levels,
+            next_id: n,
             resort_every,
             since_sort: 0,
             sorts: 0,
             memory,
+            pop: None,
             k,
         };
-        let mut enc = s.k.ctx.device.create_command_encoder(&Default::default());
-        s.encode_sort(&mut enc);
-        s.k.ctx.queue.submit([enc.finish()]);
+        s.sort_now();
         Ok(s)
     }
 
     /// The adapter, in words.
     pub fn describe(&self) -> String {
         self.k.ctx.describe()
+    }
+
+    /// Cells in the buffer (moving and fixed; deleted ones are dropped at
+    /// the sort after their deletion).
+    pub fn len(&self) -> u32 {
+        self.params.n
+    }
+
+    /// The id the next added cell gets: every id below it was uploaded or
+    /// added (and may since have been deleted).
+    pub fn next_id(&self) -> u32 {
+        self.next_id
+    }
+
+    /// True when no cell is left.
+    pub fn is_empty(&self) -> bool {
+        self.params.n == 0
+    }
+
+    /// Records and submits a re-sort.
+    pub(super) fn sort_now(&mut self) {
+        let mut enc = self.k.ctx.device.create_command_encoder(&Default::default());
+        self.encode_sort(&mut enc);
+        self.k.ctx.queue.submit([enc.finish()]);
     }
 
     /// Records a re-sort: keys and counts, scan, scatter into the other
@@ -400,9 +535,10 @@ impl GpuStepper {
         let (src, dst) = (self.cur, 1 - self.cur);
         let (isrc, idst) = (self.id_cur, 1 - self.id_cur);
         let n = self.params.n;
-        let buckets = self.params.buckets as u64;
+        let slots = self.params.buckets as u64 + 2;
+        let b = &self.bufs;
         enc.clear_buffer(&self.counts, 0, None);
-        let kb = bind(d, &self.k.keys_pipe, &[(0, &self.params_buf), (1, &self.cells[src]), (2, &self.keys), (3, &self.counts)]);
+        let kb = bind(d, &self.k.keys_pipe, 0, &[(0, &self.params_buf), (1, &b.cells[src]), (2, &b.keys), (3, &self.counts)]);
         {
             let mut p = enc.begin_compute_pass(&Default::default());
             p.set_pipeline(&self.k.keys_pipe);
@@ -410,7 +546,7 @@ impl GpuStepper {
             let (x, y) = groups(n);
             p.dispatch_workgroups(x, y, 1);
         }
-        enc.copy_buffer_to_buffer(&self.counts, 0, &self.starts, 0, (buckets + 1) * 4);
+        enc.copy_buffer_to_buffer(&self.counts, 0, &self.starts, 0, slots * 4);
         {
             let mut p = enc.begin_compute_pass(&Default::default());
             p.set_pipeline(&self.k.scan_pipe);
@@ -430,16 +566,17 @@ impl GpuStepper {
         let sb = bind(
             d,
             &self.k.scatter_pipe,
+            0,
             &[
                 (0, &self.params_buf),
-                (1, &self.cells[src]),
-                (2, &self.keys),
+                (1, &b.cells[src]),
+                (2, &b.keys),
                 (3, &self.counts),
                 (4, &self.starts),
-                (5, &self.cells[dst]),
-                (6, &self.ids[isrc]),
-                (7, &self.ids[idst]),
-                (8, &self.pos[dst]),
+                (5, &b.cells[dst]),
+                (6, &b.ids[isrc]),
+                (7, &b.ids[idst]),
+                (8, &b.pos[dst]),
             ],
         );
         {
@@ -455,6 +592,43 @@ impl GpuStepper {
         self.sorts += 1;
     }
 
+    /// Writes the params (after a change of the cell count) for the next
+    /// submission.
+    pub(super) fn write_params(&self) {
+        self.k.ctx.queue.write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
+    }
+
+    /// Makes room for `extra` more cells: new, larger buffers, the live
+    /// cells and their ids copied over on the device.
+    pub(super) fn reserve(&mut self, extra: u32) -> Result<(), GpuError> {
+        let need = self.params.n as u64 + extra as u64;
+        if need <= self.bufs.capacity as u64 {
+            return Ok(());
+        }
+        let capacity = u32::try_from(need + need / 2).map_err(|_| GpuError::Execution(format!("{need} cells are too many for one buffer")))?;
+        check_size(&self.k.ctx, capacity)?;
+        let d = self.k.ctx.device.clone();
+        let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let fresh = CellBuffers::new(&d, capacity);
+        if let Some(e) = pollster::block_on(oom.pop()) {
+            return Err(GpuError::Execution(format!("out of GPU memory growing to {capacity} cells: {e}")));
+        }
+        let n = self.params.n as u64;
+        let mut enc = d.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&self.bufs.cells[self.cur], 0, &fresh.cells[0], 0, n * std::mem::size_of::<GpuCell>() as u64);
+        enc.copy_buffer_to_buffer(&self.bufs.pos[self.cur], 0, &fresh.pos[0], 0, n * 16);
+        enc.copy_buffer_to_buffer(&self.bufs.ids[self.id_cur], 0, &fresh.ids[0], 0, n * 4);
+        self.k.ctx.queue.submit([enc.finish()]);
+        self.memory.cells = fresh.bytes();
+        self.memory.total = self.memory.cells + self.memory.grid;
+        self.bufs = fresh;
+        self.cur = 0;
+        self.id_cur = 0;
+        self.step_binds = step_binds(&d, &self.k.step_pipe, &self.params_buf, &self.starts, &self.bufs);
+        self.pop = None;
+        Ok(())
+    }
+
     /// Records `iterations` steps (re-sorting when due) and submits them.
     pub fn step(&mut self, iterations: u32) {
         let d = self.k.ctx.device.clone();
@@ -467,7 +641,7 @@ impl GpuStepper {
                 let mut p = enc.begin_compute_pass(&Default::default());
                 p.set_pipeline(&self.k.step_pipe);
                 p.set_bind_group(0, &self.step_binds[self.cur], &[]);
-                p.set_bind_group(1, &self.field_bind, &[]);
+                p.set_bind_group(1, &self.step_grids, &[]);
                 let (x, y) = groups(self.params.n);
                 p.dispatch_workgroups(x, y, 1);
             }
@@ -488,8 +662,10 @@ impl GpuStepper {
         self.k.ctx.check()
     }
 
-    fn read(&self, buf: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>, GpuError> {
+    /// The first `bytes` of `buf`, read back.
+    pub(super) fn read(&self, buf: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>, GpuError> {
         let d = &self.k.ctx.device;
+        let bytes = bytes.next_multiple_of(4);
         let staging = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
             size: bytes.max(16),
@@ -497,7 +673,9 @@ impl GpuStepper {
             mapped_at_creation: false,
         });
         let mut enc = d.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes);
+        if bytes > 0 {
+            enc.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes);
+        }
         self.k.ctx.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
         staging.map_async(wgpu::MapMode::Read, .., move |r| {
@@ -514,46 +692,54 @@ impl GpuStepper {
     }
 
     fn ids(&self) -> Result<Vec<u32>, GpuError> {
-        let raw = self.read(&self.ids[self.id_cur], self.params.n as u64 * 4)?;
-        Ok(bytemuck::cast_slice::<u8, u32>(&raw).to_vec())
+        let raw = self.read(&self.bufs.ids[self.id_cur], self.params.n as u64 * 4)?;
+        Ok(bytemuck::pod_collect_to_vec::<u8, u32>(&raw))
     }
 
-    /// The force (divided by k) on every cell, in the caller's order, from
-    /// the current positions (zero for fixed cells).
+    /// The force (divided by k) on every cell, by id, from the current
+    /// positions (zero for fixed and deleted cells).
     pub fn forces(&mut self) -> Result<Vec<DVec3>, GpuError> {
         let d = self.k.ctx.device.clone();
         let mut enc = d.create_command_encoder(&Default::default());
         if self.since_sort > 0 {
             self.encode_sort(&mut enc);
         }
-        let b = bind(&d, &self.k.force_pipe, &[(0, &self.params_buf), (1, &self.cells[self.cur]), (2, &self.starts), (4, &self.force_buf), (5, &self.pos[self.cur])]);
+        let b = &self.bufs;
+        let fb = bind(&d, &self.k.force_pipe, 0, &[(0, &self.params_buf), (1, &b.cells[self.cur]), (2, &self.starts), (4, &b.forces), (5, &b.pos[self.cur])]);
         {
             let mut p = enc.begin_compute_pass(&Default::default());
             p.set_pipeline(&self.k.force_pipe);
-            p.set_bind_group(0, &b, &[]);
+            p.set_bind_group(0, &fb, &[]);
             let (x, y) = groups(self.params.n);
             p.dispatch_workgroups(x, y, 1);
         }
         self.k.ctx.queue.submit([enc.finish()]);
-        let raw = self.read(&self.force_buf, self.params.n as u64 * 16)?;
-        let f: &[[f32; 4]] = bytemuck::cast_slice(&raw);
+        let raw = self.read(&self.bufs.forces, self.params.n as u64 * 16)?;
+        let f: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&raw);
         let ids = self.ids()?;
-        let mut out = vec![DVec3::ZERO; f.len()];
+        let mut out = vec![DVec3::ZERO; self.next_id as usize];
         for (slot, &id) in ids.iter().enumerate() {
             out[id as usize] = DVec3::new(f[slot][0] as f64, f[slot][1] as f64, f[slot][2] as f64);
         }
         Ok(out)
     }
 
-    /// Positions and velocities into `cells` (same order as uploaded).
-    pub fn download(&self, cells: &mut CellSet) -> Result<(), GpuError> {
-        let raw = self.read(&self.cells[self.cur], self.params.n as u64 * std::mem::size_of::<GpuCell>() as u64)?;
-        let c: &[GpuCell] = bytemuck::cast_slice(&raw);
+    /// Every live cell with its id, in buffer order.
+    pub fn download_live(&self) -> Result<Vec<(u32, GpuCell)>, GpuError> {
+        let raw = self.read(&self.bufs.cells[self.cur], self.params.n as u64 * std::mem::size_of::<GpuCell>() as u64)?;
+        let c: Vec<GpuCell> = bytemuck::pod_collect_to_vec(&raw);
         let ids = self.ids()?;
-        for (slot, &id) in ids.iter().enumerate() {
-            let g = &c[slot];
-            cells.x[id as usize] = DVec3::new(g.pos[0] as f64, g.pos[1] as f64, g.pos[2] as f64);
-            cells.v[id as usize] = DVec3::new(g.vel[0] as f64, g.vel[1] as f64, g.vel[2] as f64);
+        Ok(ids.into_iter().zip(c.iter().copied()).collect())
+    }
+
+    /// Positions and velocities into `cells` (the cells uploaded, by id;
+    /// added cells are skipped).
+    pub fn download(&self, cells: &mut CellSet) -> Result<(), GpuError> {
+        for (id, g) in self.download_live()? {
+            if let Some(x) = cells.x.get_mut(id as usize) {
+                *x = g.position();
+                cells.v[id as usize] = g.velocity();
+            }
         }
         Ok(())
     }
@@ -562,4 +748,21 @@ impl GpuStepper {
     pub fn params(&self) -> PackParams {
         self.params
     }
+}
+
+/// An error unless one cell buffer of `capacity` cells fits the adapter's
+/// binding limits.
+fn check_size(ctx: &GpuContext, capacity: u32) -> Result<(), GpuError> {
+    let bytes = capacity as u64 * std::mem::size_of::<GpuCell>() as u64;
+    if bytes > ctx.limits.max_storage_buffer_binding_size || bytes > ctx.limits.max_buffer_size {
+        return Err(GpuError::Execution(format!(
+            "{capacity} cells need a {bytes}-byte buffer; the adapter allows {}",
+            ctx.limits.max_storage_buffer_binding_size
+        )));
+    }
+    Ok(())
+}
+
+fn step_binds(d: &wgpu::Device, pipe: &wgpu::ComputePipeline, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers) -> [wgpu::BindGroup; 2] {
+    [0usize, 1].map(|i| bind(d, pipe, 0, &[(0, params), (1, &b.cells[i]), (2, starts), (3, &b.cells[1 - i]), (5, &b.pos[i]), (6, &b.pos[1 - i])]))
 }

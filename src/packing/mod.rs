@@ -22,6 +22,7 @@ pub mod metrics;
 pub mod model;
 mod neighbours;
 mod seed;
+mod gpu_stage;
 mod sim;
 
 pub use curves::CurvePath;
@@ -100,11 +101,13 @@ pub enum Backend {
     /// Rayon over the cores (deterministic).
     #[default]
     Cpu,
-    /// WGSL kernels (`gpu::packing::GpuStepper`) in batches of
-    /// `PackOptions::gpu_batch` iterations; between batches the CPU keeps the
-    /// cells inside the domain, re-samples M and runs population control. If
-    /// no device can be opened the stage falls back to the CPU with a
-    /// warning.
+    /// WGSL kernels (`gpu::packing::GpuStepper`), the cells resident on
+    /// the device for the whole interior stage: forces, integration,
+    /// containment by a distance grid and M from the field grid every step;
+    /// speed statistics every `PackOptions::gpu_batch` iterations and
+    /// population control from the device's crowding and sparse-spot
+    /// records (`packing::gpu_stage`). If no device can be opened, or one
+    /// fails, the stage runs on the CPU with a warning.
     Gpu,
 }
 
@@ -113,8 +116,8 @@ pub enum Backend {
 pub struct PackOptions {
     /// Where the interior stage runs.
     pub backend: Backend,
-    /// Interior iterations per GPU batch (the CPU constrains and re-orients
-    /// between batches).
+    /// Interior iterations per GPU batch (the speed statistics, and so the
+    /// convergence test, are read after each batch).
     pub gpu_batch: u32,
     /// Mass, damping, time step.
     pub dynamics: Dynamics,

@@ -30,10 +30,10 @@ pub(super) enum Constraint {
 const POPULATION_QUIET: f64 = 0.002;
 
 /// Iterations of relaxation after each clean-up deletion.
-const CLEANUP_RELAX: u32 = 30;
+pub(super) const CLEANUP_RELAX: u32 = 30;
 
 /// Interior cells are kept at least this fraction of d inside the surface.
-const WALL_MARGIN: f64 = 0.1;
+pub(super) const WALL_MARGIN: f64 = 0.1;
 
 pub(super) struct Sim<'a> {
     pub(super) geometry: &'a Geometry,
@@ -57,14 +57,13 @@ pub(super) struct Sim<'a> {
     /// Patches around each corner vertex.
     pub(super) corner_patches: HashMap<u32, Vec<u32>>,
     /// Neighbour lists, rebuilt when stale or when cells are added/removed.
-    lists: Option<NeighbourLists>,
-    history: Vec<IterationStat>,
+    pub(super) lists: Option<NeighbourLists>,
+    pub(super) history: Vec<IterationStat>,
     reports: Vec<StageReport>,
-    iteration: u32,
-    /// The GPU kernels once opened (interior stage, `Backend::Gpu`).
-    gpu: Option<crate::gpu::packing::GpuStepper>,
-    gpu_name: Option<String>,
-    notes: Vec<String>,
+    pub(super) iteration: u32,
+    /// The adapter the interior stage ran on (`Backend::Gpu`).
+    pub(super) gpu_name: Option<String>,
+    pub(super) notes: Vec<String>,
 }
 
 /// Packs cells for `geometry` under `field` (paper Section 6).
@@ -110,7 +109,6 @@ pub fn pack(
         history: Vec::new(),
         reports: Vec::new(),
         iteration: 0,
-        gpu: None,
         gpu_name: None,
         notes: Vec::new(),
     };
@@ -119,7 +117,9 @@ pub fn pack(
     sim.run_stage(PackStage::Edges, seeded, progress);
     let seeded = sim.seed_faces();
     sim.run_stage(PackStage::Faces, seeded, progress);
-    if opts.interior_field == InteriorField::Grid {
+    // The GPU kernels sample M from the grid, so the GPU backend always
+    // has one (and the CPU parts of that stage read it too).
+    if opts.interior_field == InteriorField::Grid || opts.backend == super::Backend::Gpu {
         let bbox = geometry.surface.bbox().expanded(field.size.max());
         sim.grid_field = Some(FieldGrid::sample(field, bbox, 0.5 * field.size.min(), 1 << 24));
     }
@@ -170,7 +170,7 @@ impl<'a> Sim<'a> {
         self.x.len() as u32 - 1
     }
 
-    fn mobile(&self, stage: PackStage) -> Vec<u32> {
+    pub(super) fn mobile(&self, stage: PackStage) -> Vec<u32> {
         let kind = stage.kind();
         (0..self.x.len() as u32).filter(|&i| self.kind[i as usize] == kind).collect()
     }
@@ -235,106 +235,6 @@ impl<'a> Sim<'a> {
         }
     }
 
-    /// Iterations of the stage, at most `left`: one on the CPU, a batch of
-    /// `gpu_batch` on the GPU (interior stage, `Backend::Gpu`). Returns the
-    /// median relative speed and the number of iterations done.
-    fn iterate_some(&mut self, stage: PackStage, it: u32, left: u32, mobile: &[u32], progress: &mut dyn FnMut(Progress)) -> (f64, u32) {
-        if stage == PackStage::Interior && self.opts.backend == super::Backend::Gpu {
-            let steps = self.opts.gpu_batch.clamp(1, left.max(1));
-            match self.iterate_gpu(stage, it + steps, steps, mobile, progress) {
-                Ok(median) => return (median, steps),
-                Err(e) => {
-                    self.notes.push(format!("GPU packing failed ({e}); the interior stage continues on the CPU"));
-                    self.opts.backend = super::Backend::Cpu;
-                    self.gpu = None;
-                }
-            }
-        }
-        (self.iterate(stage, it + 1, mobile, progress), 1)
-    }
-
-    /// `steps` interior iterations on the GPU (forces and integration of
-    /// the mobile cells against all cells), then, on the CPU, the interior
-    /// constraint (projected back inside where a cell got closer than the
-    /// wall margin or left) and M re-sampled.
-    fn iterate_gpu(&mut self, stage: PackStage, it: u32, steps: u32, mobile: &[u32], progress: &mut dyn FnMut(Progress)) -> Result<f64, crate::gpu::GpuError> {
-        use crate::gpu::packing::GpuStepper;
-        use crate::gpu::{AdapterChoice, GpuContext};
-        let n = self.x.len();
-        let mut is_mobile = vec![false; n];
-        for &i in mobile {
-            is_mobile[i as usize] = true;
-        }
-        let mut cells = super::kernel::CellSet {
-            x: self.x.clone(),
-            v: self.v.clone(),
-            frame: self.frame.clone(),
-            size: self.size.clone(),
-            mobile: is_mobile,
-        };
-        let dynamics = self.opts.dynamics;
-        // Interior cells take M from the field grid (as `metric` does on
-        // the CPU), so the kernel re-samples it every step.
-        let field = self.grid_field.as_ref().filter(|_| stage == PackStage::Interior);
-        let mut stepper = match self.gpu.take() {
-            Some(s) => s.reload(&cells, &dynamics, field)?,
-            None => {
-                let ctx = GpuContext::new(AdapterChoice::Any)?;
-                self.gpu_name = Some(ctx.describe());
-                match field {
-                    Some(f) => GpuStepper::with_field(ctx, &cells, &dynamics, 4, f)?,
-                    None => GpuStepper::new(ctx, &cells, &dynamics, 4)?,
-                }
-            }
-        };
-        stepper.step(steps);
-        stepper.download(&mut cells)?;
-        self.gpu = Some(stepper);
-        // The surface distance is 1-Lipschitz and a cell moves at most
-        // max_step d per iteration, so a cell whose clearance exceeds that
-        // bound (summed since its last check) plus the margin cannot have
-        // reached the wall: only the others are projected (as the CPU path
-        // does per step).
-        let bound = steps as f64 * dynamics.max_step;
-        let next: Vec<(DVec3, DVec3, f64, f64, Metric)> = mobile
-            .par_iter()
-            .map(|&i| {
-                let i = i as usize;
-                let (mut x1, mut v1) = (cells.x[i], cells.v[i]);
-                let margin = WALL_MARGIN * self.size[i];
-                let travel = self.travel[i] + bound * self.size[i];
-                let (clearance, travel) = if travel >= self.clearance[i] - margin {
-                    let (sp, inside) = self.query.project(x1);
-                    if !inside || sp.distance < margin {
-                        let nrm = self.query.normal(&sp);
-                        x1 = sp.point - nrm * margin;
-                        v1 -= nrm * v1.dot(nrm).max(0.0);
-                        (margin, 0.0)
-                    } else {
-                        (sp.distance, 0.0)
-                    }
-                } else {
-                    (self.clearance[i], travel)
-                };
-                (x1, v1, clearance, travel, self.metric(x1, self.kind[i]))
-            })
-            .collect();
-        let dt = dynamics.dt;
-        let mut speeds = Vec::with_capacity(mobile.len());
-        for (&i, (x, v, clear, travel, m)) in mobile.iter().zip(next) {
-            let i = i as usize;
-            self.x[i] = x;
-            self.v[i] = v;
-            self.clearance[i] = clear;
-            self.travel[i] = travel;
-            self.frame[i] = m.frame;
-            self.size[i] = m.size;
-            speeds.push(v.length() * dt / m.size);
-        }
-        self.lists = None;
-        Ok(self.record(stage, it, steps, &mut speeds, progress))
-    }
-
     /// Records `steps` iterations ending at stage iteration `it` with the
     /// moving cells' relative speeds (history, progress); returns the
     /// median speed.
@@ -347,6 +247,14 @@ impl<'a> Sim<'a> {
             let mid = speeds.len() / 2;
             *speeds.select_nth_unstable_by(mid, f64::total_cmp).1
         };
+        self.record_speeds(stage, it, steps, cells, mean_speed, median_speed, progress);
+        median_speed
+    }
+
+    /// Records `steps` iterations ending at stage iteration `it` from
+    /// speed statistics already taken.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn record_speeds(&mut self, stage: PackStage, it: u32, steps: u32, cells: usize, mean_speed: f64, median_speed: f64, progress: &mut dyn FnMut(Progress)) {
         self.iteration += steps;
         self.history.push(IterationStat {
             stage,
@@ -362,7 +270,6 @@ impl<'a> Sim<'a> {
             mean_speed,
             cells,
         });
-        median_speed
     }
 
     /// One iteration over the moving cells: gather forces, integrate,
@@ -411,7 +318,6 @@ impl<'a> Sim<'a> {
 
     fn run_stage(&mut self, stage: PackStage, seeded: usize, progress: &mut dyn FnMut(Progress)) {
         let t0 = Instant::now();
-        let opts = self.opts;
         let mut report = StageReport {
             stage,
             iterations: 0,
@@ -422,22 +328,61 @@ impl<'a> Sim<'a> {
             cells: 0,
             seconds: 0.0,
         };
-        let mut mobile = self.mobile(stage);
         progress(Progress::StageStart {
             stage,
-            cells: mobile.len(),
+            cells: self.mobile(stage).len(),
         });
+        let mut done = false;
+        if stage == PackStage::Interior && self.opts.backend == super::Backend::Gpu {
+            let (history, iteration) = (self.history.len(), self.iteration);
+            match self.run_interior_gpu(&mut report, progress) {
+                Ok(()) => done = true,
+                Err(e) => {
+                    // The cells are as the stage found them (the GPU stage
+                    // writes back only at its end): start again on the CPU.
+                    self.notes.push(format!("GPU packing failed ({e}); the interior stage ran on the CPU"));
+                    self.opts.backend = super::Backend::Cpu;
+                    self.history.truncate(history);
+                    self.iteration = iteration;
+                    report = StageReport { iterations: 0, converged: false, added: 0, removed: 0, ..report };
+                }
+            }
+        }
+        if !done {
+            self.run_stage_cpu(stage, &mut report, progress);
+        }
+        report.cells = self.mobile(stage).len();
+        report.seconds = t0.elapsed().as_secs_f64();
+        self.reports.push(report);
+    }
+
+    /// The iteration cap before the clean-up: the clean-up may relax for up
+    /// to 3 CLEANUP_RELAX iterations, kept inside the cap so a stage never
+    /// runs past it.
+    pub(super) fn main_cap(&self) -> u32 {
+        self.opts.max_iterations.saturating_sub(3 * CLEANUP_RELAX).max(self.opts.min_iterations)
+    }
+
+    /// Whether a population pass that changed `changed` of `mobile` cells
+    /// ends population control.
+    pub(super) fn population_quiet(changed: usize, mobile: usize) -> bool {
+        changed as f64 <= (POPULATION_QUIET * mobile as f64).max(1.0)
+    }
+
+    /// The stage's loop on the CPU: iterate, population control until
+    /// quiet, convergence on the median speed, then the crowding clean-up.
+    fn run_stage_cpu(&mut self, stage: PackStage, report: &mut StageReport, progress: &mut dyn FnMut(Progress)) {
+        let opts = self.opts;
+        let mut mobile = self.mobile(stage);
         let population_until = (opts.population_until * opts.max_iterations as f64) as u32;
         // Population control runs until a pass changes (almost) nothing.
         let mut population_settled = stage == PackStage::Edges;
-        // The clean-up below may relax for up to 3 CLEANUP_RELAX iterations;
-        // keep them inside the cap so a stage never runs past it.
-        let main_cap = opts.max_iterations.saturating_sub(3 * CLEANUP_RELAX).max(opts.min_iterations);
+        let main_cap = self.main_cap();
         let mut it = 0;
         let mut next_population = opts.population_interval;
         while it < main_cap && !mobile.is_empty() {
-            let (median_speed, steps) = self.iterate_some(stage, it, main_cap - it, &mobile, progress);
-            it += steps;
+            let median_speed = self.iterate(stage, it + 1, &mobile, progress);
+            it += 1;
             if !population_settled && it >= next_population {
                 next_population = it + opts.population_interval;
                 let (added, removed) = self.population(stage);
@@ -446,8 +391,7 @@ impl<'a> Sim<'a> {
                 if added + removed > 0 {
                     mobile = self.mobile(stage);
                 }
-                let quiet = (added + removed) as f64 <= (POPULATION_QUIET * mobile.len() as f64).max(1.0);
-                population_settled = quiet || it >= population_until;
+                population_settled = Self::population_quiet(added + removed, mobile.len()) || it >= population_until;
             }
             if it >= opts.min_iterations && population_settled && median_speed < opts.tolerance {
                 report.converged = true;
@@ -463,19 +407,13 @@ impl<'a> Sim<'a> {
                 break;
             }
             mobile = self.mobile(stage);
-            let mut relaxed = 0;
-            while relaxed < CLEANUP_RELAX {
-                let (_, steps) = self.iterate_some(stage, it, CLEANUP_RELAX - relaxed, &mobile, progress);
-                relaxed += steps;
-                it += steps;
+            for _ in 0..CLEANUP_RELAX {
+                it += 1;
+                self.iterate(stage, it, &mobile, progress);
             }
         }
         report.removed += self.remove_crowded(stage.kind());
-        mobile = self.mobile(stage);
         report.iterations = it;
-        report.cells = mobile.len();
-        report.seconds = t0.elapsed().as_secs_f64();
-        self.reports.push(report);
     }
 
     /// Deletes cells of `kind` that are closer than `crowd_spacing` times
@@ -584,7 +522,7 @@ impl<'a> Sim<'a> {
         (self.x.len() - before, removed)
     }
 
-    fn retain(&mut self, alive: &[bool]) {
+    pub(super) fn retain(&mut self, alive: &[bool]) {
         macro_rules! keep {
             ($($f:ident),*) => {$(
                 let mut k = alive.iter();

@@ -32,3 +32,21 @@ pub fn device() -> Option<hexpack::gpu::GpuContext> {
         }
     }
 }
+
+/// A jittered lattice with turned frames and graded sizes (sizes 0.8 to
+/// 1.2 d across the block), centred on the origin: the cases where the
+/// sub-bubble terms and the grid's reach matter.
+pub fn test_cells(n: usize, seed: u64) -> hexpack::packing::kernel::CellSet {
+    use glam::DVec3;
+    use hexpack::field::Frame;
+    let mut c = hexpack::packing::kernel::CellSet::jittered_lattice(n, 1.0, 0.15, seed);
+    let centre = DVec3::splat((n - 1) as f64 / 2.0);
+    for i in 0..c.len() {
+        c.x[i] -= centre;
+        let p = c.x[i];
+        c.size[i] = 1.0 + 0.2 * (p.x / centre.x);
+        let a = 0.3 * (p.y / centre.y);
+        c.frame[i] = Frame::from_uv(DVec3::new(a.cos(), a.sin(), 0.1 * a), DVec3::new(-a.sin(), a.cos(), 0.0));
+    }
+    c
+}

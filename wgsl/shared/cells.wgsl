@@ -2,7 +2,8 @@
 // PackParams; layouts checked against naga in tests/gpu.rs).
 //
 // A cell (paper Section 6): centre and edge length d, velocity and whether
-// it moves, frame axes u and v (w = cross(u, v)). 64 bytes.
+// it moves (mobile: 0 fixed, 1 moving, 2 deleted by population control),
+// frame axes u and v (w = cross(u, v)). 64 bytes.
 struct Cell {
     pos: vec3<f32>,
     size: f32,
@@ -26,9 +27,16 @@ struct PackParams {
     dt: f32,
     max_step: f32,
     model: u32,     // 0 paper, 1 reciprocal, 2 main only
-    buckets: u32,
-    flags: u32,     // bit 0: re-sample frame and size from the field grid each step
+    buckets: u32,   // grid buckets; bucket `buckets` holds deleted cells (sorted last)
+    flags: u32,     // bit 0: re-sample frame and size from the field grid each step;
+                    // bit 1: keep cells wall_margin d inside by the distance grid
+    wall_margin: f32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
+
+const DEAD: u32 = 2u;
 
 fn bucket_coords(p: vec3<f32>, prm: PackParams) -> vec3<u32> {
     let c = clamp(floor((p - prm.origin) / prm.h), vec3<f32>(0.0), vec3<f32>(prm.dims - vec3<u32>(1u)));

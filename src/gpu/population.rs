@@ -1,0 +1,283 @@
+//! Population control on the GPU (wgsl/population.wgsl): the statistics
+//! the staged packing needs between batches of iterations (paper Section
+//! 6: convergence, where cells are crowded, where the packing is sparse),
+//! computed over the resident cell buffer so the host reads back a few
+//! counters and the flagged cells, never the whole buffer; and the edits
+//! that follow (deletion marks, appended cells).
+
+use super::packing::{bind, groups, storage, GpuCell, GpuStepper};
+use super::GpuError;
+use bytemuck::{Pod, Zeroable};
+
+/// Parameters of one population kernel (`PopParams` in
+/// wgsl/population.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct PopParams {
+    pub tolerance: f32,
+    pub spacing: f32,
+    pub min_clear: f32,
+    pub slack: f32,
+    pub from_id: u32,
+    pub cap: u32,
+    pub count: u32,
+    pub pad: u32,
+}
+
+/// Most blockers a crowding record lists.
+pub const MAX_BLOCKERS: usize = 8;
+
+/// A moving cell closer than the crowding spacing to fixed or older cells
+/// (`CrowdRecord` in wgsl/population.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct CrowdRecord {
+    /// Its slot in the current order (valid until the next sort).
+    pub slot: u32,
+    pub id: u32,
+    /// Blockers found; the first `MAX_BLOCKERS` are listed.
+    pub count: u32,
+    pub pad: u32,
+    pub blockers: [u32; MAX_BLOCKERS],
+}
+
+impl CrowdRecord {
+    /// The listed blockers' ids.
+    pub fn listed(&self) -> &[u32] {
+        &self.blockers[..(self.count as usize).min(MAX_BLOCKERS)]
+    }
+}
+
+/// A lattice point next to a cell with no cell near it (`Candidate` in
+/// wgsl/population.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct Candidate {
+    pub pos: [f32; 3],
+    /// M's size at `pos`.
+    pub size: f32,
+    /// Id of the cell it grows from.
+    pub source: u32,
+    /// 2 axis + 1 if along the negative axis (axes u, v, w).
+    pub dir: u32,
+    /// Size of that cell.
+    pub source_size: f32,
+    pub pad: u32,
+}
+
+/// Quarter-octave bins of the relative-speed histogram (wgsl/population.wgsl).
+const HIST_BINS: usize = 160;
+/// Counters before the histogram in the counter buffer.
+const STAT_HEAD: usize = 4;
+
+/// Speeds of the moving cells after a batch.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpeedStats {
+    /// Moving cells.
+    pub moving: u32,
+    /// Of those, how many are slower than the tolerance asked for.
+    pub below: u32,
+    /// Mean relative speed |v| dt / d.
+    pub mean: f64,
+    /// The median, to a quarter octave (the histogram bin's geometric
+    /// centre); whether it is below the tolerance is exact: `converged`.
+    pub median: f64,
+}
+
+impl SpeedStats {
+    /// Whether the median speed is below the tolerance: more than half the
+    /// moving cells are (the CPU takes element len/2 of the sorted speeds).
+    pub fn converged(&self) -> bool {
+        self.below > self.moving / 2
+    }
+}
+
+/// The population kernels' buffers, made on first use.
+pub(crate) struct PopBuffers {
+    params: wgpu::Buffer,
+    counters: wgpu::Buffer,
+    crowd: wgpu::Buffer,
+    cands: wgpu::Buffer,
+    partials: wgpu::Buffer,
+    dead: wgpu::Buffer,
+    crowd_cap: u32,
+    cand_cap: u32,
+}
+
+impl GpuStepper {
+    fn pop_buffers(&mut self) -> &PopBuffers {
+        if self.pop.is_none() {
+            let d = &self.k.ctx.device;
+            let capacity = self.bufs.capacity;
+            let crowd_cap = (capacity / 8).max(4096);
+            let cand_cap = (capacity / 4).max(8192);
+            let (x, y) = groups(capacity);
+            self.pop = Some(PopBuffers {
+                params: d.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("pop-params"),
+                    size: std::mem::size_of::<PopParams>() as u64,
+                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                }),
+                counters: storage(d, "pop-counters", ((STAT_HEAD + HIST_BINS) * 4) as u64),
+                crowd: storage(d, "crowd", crowd_cap as u64 * std::mem::size_of::<CrowdRecord>() as u64),
+                cands: storage(d, "candidates", cand_cap as u64 * std::mem::size_of::<Candidate>() as u64),
+                partials: storage(d, "speed-sums", x as u64 * y as u64 * 4),
+                dead: storage(d, "dead-slots", crowd_cap as u64 * 4),
+                crowd_cap,
+                cand_cap,
+            });
+        }
+        self.pop.as_ref().expect("made above")
+    }
+
+    /// Runs `pipe` over the live cells with `bindings` of group 0 (and the
+    /// grids in group 1 for the candidates) after writing `prm` and
+    /// clearing the counters.
+    fn run_pop(&mut self, which: Kernel, prm: PopParams, threads: u32) {
+        self.pop_buffers();
+        let pop = self.pop.as_ref().expect("made above");
+        let d = &self.k.ctx.device;
+        let q = &self.k.ctx.queue;
+        q.write_buffer(&pop.params, 0, bytemuck::bytes_of(&prm));
+        let b = &self.bufs;
+        let (cells, pos, ids) = (&b.cells[self.cur], &b.pos[self.cur], &b.ids[self.id_cur]);
+        let (pipe, group) = match which {
+            Kernel::Stats => (&self.k.stats_pipe, bind(d, &self.k.stats_pipe, 0, &[(0, &self.params_buf), (1, cells), (5, &pop.params), (6, &pop.counters), (9, &pop.partials)])),
+            Kernel::Crowding => (
+                &self.k.crowd_pipe,
+                bind(d, &self.k.crowd_pipe, 0, &[(0, &self.params_buf), (1, cells), (2, &self.starts), (3, pos), (4, ids), (5, &pop.params), (6, &pop.counters), (7, &pop.crowd)]),
+            ),
+            Kernel::Candidates => (
+                &self.k.cand_pipe,
+                bind(d, &self.k.cand_pipe, 0, &[(0, &self.params_buf), (1, cells), (2, &self.starts), (3, pos), (4, ids), (5, &pop.params), (6, &pop.counters), (8, &pop.cands)]),
+            ),
+            Kernel::MarkDead => (&self.k.dead_pipe, bind(d, &self.k.dead_pipe, 0, &[(5, &pop.params), (10, &pop.dead), (11, cells)])),
+        };
+        let mut enc = d.create_command_encoder(&Default::default());
+        enc.clear_buffer(&pop.counters, 0, None);
+        {
+            let mut p = enc.begin_compute_pass(&Default::default());
+            p.set_pipeline(pipe);
+            p.set_bind_group(0, &group, &[]);
+            if which == Kernel::Candidates {
+                p.set_bind_group(1, &self.cand_grids, &[]);
+            }
+            let (x, y) = groups(threads);
+            p.dispatch_workgroups(x, y, 1);
+        }
+        q.submit([enc.finish()]);
+    }
+
+    fn counters(&self, words: usize) -> Result<Vec<u32>, GpuError> {
+        let pop = self.pop.as_ref().expect("population buffers exist");
+        Ok(bytemuck::pod_collect_to_vec::<u8, u32>(&self.read(&pop.counters, words as u64 * 4)?))
+    }
+
+    /// Speeds of the moving cells; `tolerance` is the relative speed
+    /// counted as converged.
+    pub fn speed_stats(&mut self, tolerance: f64) -> Result<SpeedStats, GpuError> {
+        let n = self.params.n;
+        self.run_pop(Kernel::Stats, PopParams { tolerance: tolerance as f32, ..Default::default() }, n);
+        let c = self.counters(STAT_HEAD + HIST_BINS)?;
+        let (x, y) = groups(n);
+        let pop = self.pop.as_ref().expect("population buffers exist");
+        let sums = self.read(&pop.partials, x as u64 * y as u64 * 4)?;
+        let sum: f64 = bytemuck::pod_collect_to_vec::<u8, f32>(&sums).iter().map(|&v| v as f64).sum();
+        let moving = c[0];
+        let hist = &c[STAT_HEAD..];
+        let mut median = 0.0;
+        let mut seen = 0u64;
+        for (bin, &count) in hist.iter().enumerate() {
+            seen += count as u64;
+            if seen > moving as u64 / 2 {
+                median = 2f64.powf((bin as f64 - HIST_BINS as f64 + 0.5) / 4.0);
+                break;
+            }
+        }
+        Ok(SpeedStats {
+            moving,
+            below: c[1],
+            mean: sum / moving.max(1) as f64,
+            median,
+        })
+    }
+
+    /// The moving cells closer than `spacing` times the mean size to a
+    /// fixed cell or an older one, with their blockers; and how many did
+    /// not fit the record buffer (handled at a later call).
+    pub fn crowded(&mut self, spacing: f64) -> Result<(Vec<CrowdRecord>, u32), GpuError> {
+        let cap = self.pop_buffers().crowd_cap;
+        self.run_pop(Kernel::Crowding, PopParams { spacing: spacing as f32, cap, ..Default::default() }, self.params.n);
+        let c = self.counters(2)?;
+        let found = c[0].min(cap);
+        let pop = self.pop.as_ref().expect("population buffers exist");
+        let raw = self.read(&pop.crowd, found as u64 * std::mem::size_of::<CrowdRecord>() as u64)?;
+        Ok((bytemuck::pod_collect_to_vec::<u8, CrowdRecord>(&raw), c[1]))
+    }
+
+    /// Sparse spots: for every live cell with id >= `from_id`, the lattice
+    /// points one size away along +-u, +-v, +-w (midpoint rule) at least
+    /// `min_clear` d inside (less `slack`, the distance grid's error) with
+    /// no cell closer than `spacing` times the mean size. Needs the field
+    /// and distance grids. Also returns how many did not fit.
+    pub fn candidates(&mut self, spacing: f64, min_clear: f64, slack: f64, from_id: u32) -> Result<(Vec<Candidate>, u32), GpuError> {
+        let cap = self.pop_buffers().cand_cap;
+        let prm = PopParams { spacing: spacing as f32, min_clear: min_clear as f32, slack: slack as f32, from_id, cap, ..Default::default() };
+        self.run_pop(Kernel::Candidates, prm, self.params.n);
+        let c = self.counters(2)?;
+        let found = c[0].min(cap);
+        let pop = self.pop.as_ref().expect("population buffers exist");
+        let raw = self.read(&pop.cands, found as u64 * std::mem::size_of::<Candidate>() as u64)?;
+        Ok((bytemuck::pod_collect_to_vec::<u8, Candidate>(&raw), c[1]))
+    }
+
+    /// Deletes the cells in `slots` (slots of the current order, as
+    /// [`Self::crowded`] gave them) and re-sorts them out of range.
+    pub fn delete(&mut self, slots: &[u32]) -> Result<(), GpuError> {
+        let cap = self.pop_buffers().crowd_cap as usize;
+        let live = self.params.n;
+        if slots.iter().any(|&s| s >= live) {
+            return Err(GpuError::Execution("deletion of a slot past the live cells".into()));
+        }
+        for chunk in slots.chunks(cap) {
+            let pop = self.pop.as_ref().expect("population buffers exist");
+            self.k.ctx.queue.write_buffer(&pop.dead, 0, bytemuck::cast_slice(chunk));
+            self.run_pop(Kernel::MarkDead, PopParams { count: chunk.len() as u32, ..Default::default() }, chunk.len() as u32);
+        }
+        // The sort runs over all slots; the deleted ones land past the
+        // live ones, which the count then ends before.
+        self.sort_now();
+        self.params.n = live - slots.len() as u32;
+        self.write_params();
+        Ok(())
+    }
+
+    /// Appends `cells` (new ids from `next_id` on, in order) and re-sorts;
+    /// returns the first new id. Grows the buffers when they are full.
+    pub fn append(&mut self, cells: &[GpuCell]) -> Result<u32, GpuError> {
+        let first = self.next_id;
+        if cells.is_empty() {
+            return Ok(first);
+        }
+        self.reserve(cells.len() as u32)?;
+        let n = self.params.n as u64;
+        let ids: Vec<u32> = (first..first + cells.len() as u32).collect();
+        let q = &self.k.ctx.queue;
+        q.write_buffer(&self.bufs.cells[self.cur], n * std::mem::size_of::<GpuCell>() as u64, bytemuck::cast_slice(cells));
+        q.write_buffer(&self.bufs.ids[self.id_cur], n * 4, bytemuck::cast_slice(&ids));
+        self.params.n += cells.len() as u32;
+        self.next_id += cells.len() as u32;
+        self.write_params();
+        self.sort_now();
+        Ok(first)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kernel {
+    Stats,
+    Crowding,
+    Candidates,
+    MarkDead,
+}
