@@ -95,9 +95,9 @@ fn packing_structs_match_wgsl() {
             offset_of!(PackParams, buckets),
             offset_of!(PackParams, flags),
             offset_of!(PackParams, wall_margin),
+            offset_of!(PackParams, span),
             offset_of!(PackParams, pad),
             offset_of!(PackParams, pad) + 4,
-            offset_of!(PackParams, pad) + 8,
         ]
         .map(|o| o as u32)
     );
@@ -172,27 +172,36 @@ fn gpu_and_cpu_forces_agree() {
     assert!(worst <= 1e-5 * scale, "relative force error {:.2e}", worst / scale);
 }
 
+/// 100 iterations on both backends, for the bucket layouts the GPU can
+/// use: (re-sort every 4, 27 buckets of the full reach) and (every
+/// iteration, 125 buckets of half the reach).
 #[test]
 fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
-    use hexpack::gpu::packing::GpuStepper;
+    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
     use hexpack::packing::kernel::CpuStepper;
     use hexpack::packing::{Dynamics, NeighbourSearch};
     let Some(ctx) = device() else { return };
-    let mut cpu_cells = test_cells(10, 5);
-    let mut gpu_cells = cpu_cells.clone();
+    let start = test_cells(10, 5);
+    let mut cpu_cells = start.clone();
     let dynamics = Dynamics::default();
     let mut cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6);
-    let mut gpu = GpuStepper::new(ctx, &gpu_cells, &dynamics, 4).unwrap();
     for _ in 0..100 {
         cpu.step(&mut cpu_cells, &dynamics);
     }
-    gpu.step(100);
-    gpu.download(&mut gpu_cells).unwrap();
-    let worst = cpu_cells.x.iter().zip(&gpu_cells.x).zip(&cpu_cells.size).map(|((a, b), d)| a.distance(*b) / d).fold(0.0, f64::max);
-    let moved = test_cells(10, 5).x.iter().zip(&cpu_cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
-    eprintln!("largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts)", gpu.sorts);
+    let moved = start.x.iter().zip(&cpu_cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
     assert!(moved > 0.05, "the cells did move");
-    assert!(worst <= 1e-3, "trajectories differ by {worst:.3e} d");
+    let mut kernels = Some(Kernels::compile(ctx));
+    for (resort_every, span) in [(4, 1), (1, 2)] {
+        let mut gpu_cells = start.clone();
+        let setup = StepperSetup { resort_every, span, ..Default::default() };
+        let mut gpu = GpuStepper::create(kernels.take().unwrap(), &gpu_cells, &dynamics, &setup).unwrap();
+        gpu.step(100);
+        gpu.download(&mut gpu_cells).unwrap();
+        let worst = cpu_cells.x.iter().zip(&gpu_cells.x).zip(&cpu_cells.size).map(|((a, b), d)| a.distance(*b) / d).fold(0.0, f64::max);
+        eprintln!("re-sort every {resort_every}, span {span}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts)", gpu.sorts);
+        assert!(worst <= 1e-3, "trajectories differ by {worst:.3e} d");
+        kernels = Some(gpu.into_kernels());
+    }
 }
 
 /// The whole pipeline with the interior packing on the GPU (lavapipe in CI)

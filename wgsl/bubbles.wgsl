@@ -1,6 +1,6 @@
 // Bubble forces and integration over the sorted cell buffer (paper Section
 // 6; the same model as src/packing/model.rs, in f32): for each cell, the
-// cells of the 27 buckets around its own, main bubble f(w) plus the
+// cells of the (2 span + 1)^3 buckets around its own, main bubble f(w) plus the
 // sub-bubble pushes (model 0: as the paper, 1: reciprocal, 2: main only),
 // then m x'' = F - c x' by semi-implicit Euler with the step cap, and
 // (flags bit 0) the frame and size re-sampled from the field grid at the
@@ -38,6 +38,7 @@ fn sub_push(rel: vec3<f32>, d_recv: f32, d_own: f32, u: vec3<f32>, v: vec3<f32>,
     let q = vec3<f32>(dot(rel, u), dot(rel, v), dot(rel, w));
     let half = 0.5 * d_own;
     let rsum = 0.5 * d_recv + 0.5 * SUB_DIAMETER * d_own;
+    let inv_rsum = 1.0 / rsum;
     let lim2 = (W_MAX * rsum) * (W_MAX * rsum);
     var local = vec3<f32>(0.0);
     for (var c = 0u; c < 8u; c++) {
@@ -47,16 +48,17 @@ fn sub_push(rel: vec3<f32>, d_recv: f32, d_own: f32, u: vec3<f32>, v: vec3<f32>,
         if (l2 >= lim2 || l2 == 0.0) {
             continue;
         }
-        let l = sqrt(l2);
-        local += diff * (bubble_force(l / rsum) / l);
+        // f(l / rsum) / l with one reciprocal square root.
+        let inv_l = inverseSqrt(l2);
+        local += diff * (bubble_force(l2 * inv_l * inv_rsum) * inv_l);
     }
     return u * local.x + v * local.y + w * local.z;
 }
 
 // Pair force for cells already known to be within reach (dist2 > 0).
 fn pair_force(rel: vec3<f32>, dist2: f32, da: f32, ua: vec3<f32>, va: vec3<f32>, db: f32, ub: vec3<f32>, vb: vec3<f32>) -> vec3<f32> {
-    let dist = sqrt(dist2);
-    let main = rel * (bubble_force(dist / (0.5 * da + 0.5 * db)) / dist);
+    let inv_dist = inverseSqrt(dist2);
+    let main = rel * (bubble_force(dist2 * inv_dist * 2.0 / (da + db)) * inv_dist);
     if (prm.model == 2u) {
         return main;
     }
@@ -74,20 +76,21 @@ fn total_force(i: u32) -> vec3<f32> {
     let me = cur[i];
     let c = vec3<i32>(bucket_coords(mp.xyz, prm));
     let dims = vec3<i32>(prm.dims);
+    let span = i32(prm.span);
     var f = vec3<f32>(0.0);
-    for (var dz = -1; dz <= 1; dz++) {
+    for (var dz = -span; dz <= span; dz++) {
         let z = c.z + dz;
         if (z < 0 || z >= dims.z) {
             continue;
         }
-        for (var dy = -1; dy <= 1; dy++) {
+        for (var dy = -span; dy <= span; dy++) {
             let y = c.y + dy;
             if (y < 0 || y >= dims.y) {
                 continue;
             }
-            // The three buckets along x are contiguous in the sorted buffer.
-            let x0 = max(c.x - 1, 0);
-            let x1 = min(c.x + 1, dims.x - 1);
+            // The buckets along x are contiguous in the sorted buffer.
+            let x0 = max(c.x - span, 0);
+            let x1 = min(c.x + span, dims.x - 1);
             let row = u32(dims.x) * (u32(y) + u32(dims.y) * u32(z));
             let first = starts[row + u32(x0)];
             let last = starts[row + u32(x1) + 1u];

@@ -113,7 +113,7 @@ fn speed_stats(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     }
 }
 
-// crowding and occupied walk the 27 buckets around a point the way
+// crowding and occupied walk the (2 span + 1)^3 buckets around a point the way
 // bubbles.wgsl's total_force does (WGSL has no closures to share the loop).
 
 @compute @workgroup_size(64)
@@ -126,23 +126,24 @@ fn crowding(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     let my_id = ids[i];
     let c = vec3<i32>(bucket_coords(mp.xyz, prm));
     let dims = vec3<i32>(prm.dims);
+    let span = i32(prm.span);
     var rec: CrowdRecord;
     rec.slot = i;
     rec.id = my_id;
     rec.count = 0u;
-    for (var dz = -1; dz <= 1; dz++) {
+    for (var dz = -span; dz <= span; dz++) {
         let z = c.z + dz;
         if (z < 0 || z >= dims.z) {
             continue;
         }
-        for (var dy = -1; dy <= 1; dy++) {
+        for (var dy = -span; dy <= span; dy++) {
             let y = c.y + dy;
             if (y < 0 || y >= dims.y) {
                 continue;
             }
             let row = u32(dims.x) * (u32(y) + u32(dims.y) * u32(z));
-            let first = starts[row + u32(max(c.x - 1, 0))];
-            let last = starts[row + u32(min(c.x + 1, dims.x - 1)) + 1u];
+            let first = starts[row + u32(max(c.x - span, 0))];
+            let last = starts[row + u32(min(c.x + span, dims.x - 1)) + 1u];
             for (var j = first; j < last; j++) {
                 if (j == i) {
                     continue;
@@ -179,19 +180,20 @@ fn crowding(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
 fn occupied(p: vec3<f32>, size: f32) -> bool {
     let c = vec3<i32>(bucket_coords(p, prm));
     let dims = vec3<i32>(prm.dims);
-    for (var dz = -1; dz <= 1; dz++) {
+    let span = i32(prm.span);
+    for (var dz = -span; dz <= span; dz++) {
         let z = c.z + dz;
         if (z < 0 || z >= dims.z) {
             continue;
         }
-        for (var dy = -1; dy <= 1; dy++) {
+        for (var dy = -span; dy <= span; dy++) {
             let y = c.y + dy;
             if (y < 0 || y >= dims.y) {
                 continue;
             }
             let row = u32(dims.x) * (u32(y) + u32(dims.y) * u32(z));
-            let first = starts[row + u32(max(c.x - 1, 0))];
-            let last = starts[row + u32(min(c.x + 1, dims.x - 1)) + 1u];
+            let first = starts[row + u32(max(c.x - span, 0))];
+            let last = starts[row + u32(min(c.x + span, dims.x - 1)) + 1u];
             for (var j = first; j < last; j++) {
                 let op = pos[j];
                 let rel = p - op.xyz;

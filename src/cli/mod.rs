@@ -137,9 +137,13 @@ enum Command {
         /// Timed iterations per run (after warm-up).
         #[arg(long, default_value_t = 20)]
         iterations: u32,
-        /// GPU re-sort interval in iterations.
-        #[arg(long, default_value_t = 4)]
-        resort_every: u32,
+        /// GPU re-sort intervals in iterations (each is run).
+        #[arg(long, value_delimiter = ',', default_value = "4")]
+        resort_every: Vec<u32>,
+        /// Buckets searched either side of a cell's own (1: 27 buckets of
+        /// the full reach, 2: 125 of half); each is run.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        span: Vec<u32>,
         /// Accept a software adapter (lavapipe) for the GPU runs.
         #[arg(long)]
         allow_software: bool,
@@ -498,9 +502,10 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             cpu_max,
             iterations,
             resort_every,
+            span,
             allow_software,
         } => {
-            bench_pack(&cells, cpu_max, iterations.max(1), resort_every, allow_software)?;
+            bench_pack(&cells, cpu_max, iterations.max(1), &resort_every, &span, allow_software)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::GpuInfo => {
@@ -785,25 +790,35 @@ fn build_field(g: &Geometry, (direction, size): (DirectionSpec, SizeSpec)) -> Fi
 }
 
 /// `hexpack bench-pack`: GPU and CPU interior packing on the same cells.
-fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, resort_every: u32, allow_software: bool) -> Result<()> {
-    use hexpack::gpu::packing::GpuStepper;
+fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, resort_every: &[u32], spans: &[u32], allow_software: bool) -> Result<()> {
+    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
     use hexpack::gpu::{AdapterChoice, GpuContext};
     use hexpack::packing::kernel::{CellSet, CpuStepper};
     use hexpack::packing::{Dynamics, NeighbourSearch};
     let dynamics = Dynamics::default();
     let choice = if allow_software { AdapterChoice::Any } else { AdapterChoice::HardwareOnly };
-    println!("CPU: {} threads; timed iterations {iterations}; GPU re-sort every {resort_every}", rayon::current_num_threads());
+    println!("CPU: {} threads; timed iterations {iterations}; GPU re-sort every {resort_every:?}, span {spans:?}", rayon::current_num_threads());
+    let mut kernels = match GpuContext::new(choice) {
+        Ok(ctx) => Some(Kernels::compile(ctx)),
+        Err(e) => {
+            println!("GPU: {e}");
+            None
+        }
+    };
     for &target in sizes {
         let side = ((target as f64).cbrt().round() as usize).max(3) + 2;
         let cells = CellSet::jittered_lattice(side, 1.0, 0.1, 7);
         let n = cells.len();
         let mobile = cells.mobile.iter().filter(|&&m| m).count();
-        let mut gpu_rate = None;
-        match GpuContext::new(choice) {
-            Ok(ctx) => {
-                let name = ctx.describe();
+        // The best GPU rate over the settings tried.
+        let mut gpu_rate: Option<f64> = None;
+        for &every in resort_every {
+            for &span in spans {
+                let Some(k) = kernels.take() else { continue };
+                let name = k.describe();
                 let t = Instant::now();
-                let mut g = GpuStepper::new(ctx, &cells, &dynamics, resort_every)?;
+                let setup = StepperSetup { resort_every: every, span, ..Default::default() };
+                let mut g = GpuStepper::create(k, &cells, &dynamics, &setup)?;
                 g.finish()?;
                 let upload = t.elapsed().as_secs_f64();
                 g.step(4);
@@ -812,19 +827,18 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, resort_every: u32, a
                 g.step(iterations);
                 g.finish()?;
                 let per = t.elapsed().as_secs_f64() / iterations as f64;
-                gpu_rate = Some(n as f64 / per);
+                let rate = n as f64 / per;
+                gpu_rate = Some(gpu_rate.map_or(rate, |r: f64| r.max(rate)));
                 println!(
-                    "GPU {name}: {n:>9} cells ({mobile} moving): {:>9.3} ms/iteration (sort amortised), {:.3e} cell-iterations/s; upload + first sort {:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                    "GPU {name}: {n:>9} cells ({mobile} moving), re-sort every {every}, span {span}: {:>9.3} ms/iteration (sort amortised), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
                     per * 1e3,
-                    n as f64 / per,
-                    upload,
                     g.memory.total as f64 / (1u64 << 20) as f64,
                     g.memory.cells as f64 / (1u64 << 20) as f64,
                     g.memory.grid as f64 / (1u64 << 20) as f64,
                     g.params().buckets
                 );
+                kernels = Some(g.into_kernels());
             }
-            Err(e) => println!("GPU: {e}"),
         }
         if target <= cpu_max {
             let mut c = cells.clone();

@@ -6,11 +6,11 @@
 //! Per re-sort: bucket keys and counts, an exclusive scan of the counts
 //! into bucket starts, a scatter into bucket order (ids carried along so
 //! results map back to the caller's order). Per iteration: one kernel that
-//! sums, for each cell, the pair forces from the cells of the 27 buckets
+//! sums, for each cell, the pair forces from the cells of the (2 span + 1)^3 buckets
 //! around it and integrates m x'' = F - c x' (ping-pong buffers, so every
 //! force sees the old positions); the candidates' distance test reads a
 //! separate 16-byte centre+size buffer, the frames only for cells within
-//! reach. The bucket side is the interaction reach
+//! reach. `span` bucket sides cover the interaction reach
 //! of the largest cell plus the drift allowed between re-sorts: a cell
 //! moves at most `max_step` d per iteration (the integrator's cap), so
 //! re-sorting every `resort_every` iterations needs no readback to stay
@@ -69,7 +69,11 @@ pub struct PackParams {
     /// bit 1: keep moving cells `wall_margin` d inside by the distance grid.
     pub flags: u32,
     pub wall_margin: f32,
-    pub pad: [u32; 3],
+    /// Buckets searched on either side (the bucket side is the reach
+    /// divided by it): 1 searches 27 buckets, 2 searches 125 smaller ones,
+    /// about half the volume.
+    pub span: u32,
+    pub pad: [u32; 2],
 }
 
 /// Origin, spacing and node counts of a sampled grid (`FieldGridInfo` in
@@ -150,6 +154,11 @@ pub struct Kernels {
 }
 
 impl Kernels {
+    /// The adapter, in words.
+    pub fn describe(&self) -> String {
+        self.ctx.describe()
+    }
+
     /// Compiles the packing kernels on `ctx`.
     pub fn compile(ctx: GpuContext) -> Self {
         let d = &ctx.device;
@@ -188,6 +197,8 @@ pub struct StepperSetup<'a> {
     pub wall_margin: f64,
     /// Room for this many added cells before the buffers must grow.
     pub spare: usize,
+    /// Buckets searched on either side (`PackParams::span`).
+    pub span: u32,
 }
 
 impl Default for StepperSetup<'_> {
@@ -198,6 +209,7 @@ impl Default for StepperSetup<'_> {
             distance: None,
             wall_margin: 0.1,
             spare: 0,
+            span: 1,
         }
     }
 }
@@ -374,7 +386,8 @@ impl GpuStepper {
         let grid_max = setup.field.map(|f| f.nodes.iter().map(|g| g.u[3] as f64).fold(0.0, f64::max)).unwrap_or(0.0);
         let dmax = cells.size.iter().cloned().fold(grid_max, f64::max);
         // Two cells may each drift max_step d per iteration between sorts.
-        let h = (REACH + 2.0 * dynamics.max_step * resort_every as f64) * dmax * (1.0 + 1e-6);
+        let span = setup.span.clamp(1, 4);
+        let h = (REACH + 2.0 * dynamics.max_step * resort_every as f64) * dmax * (1.0 + 1e-6) / span as f64;
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
         for p in &cells.x {
             lo = lo.min(*p);
@@ -408,7 +421,8 @@ impl GpuStepper {
             buckets: buckets as u32,
             flags,
             wall_margin: setup.wall_margin as f32,
-            pad: [0; 3],
+            span,
+            pad: [0; 2],
         };
         let capacity = n.saturating_add(setup.spare.min(u32::MAX as usize / 2) as u32);
         let ctx = &k.ctx;
@@ -502,6 +516,11 @@ impl GpuStepper {
     /// The adapter, in words.
     pub fn describe(&self) -> String {
         self.k.ctx.describe()
+    }
+
+    /// The compiled kernels back, for other cells (the buffers go).
+    pub fn into_kernels(self) -> Kernels {
+        self.k
     }
 
     /// Cells in the buffer (moving and fixed; deleted ones are dropped at

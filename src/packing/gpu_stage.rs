@@ -32,6 +32,12 @@ const GROWTH_ROUNDS: u32 = 32;
 /// `grow_interior` on the CPU).
 const GROW_CLEAR: f64 = 0.45;
 
+/// Bucket layout of the stage's kernels: re-sort every iteration into
+/// buckets of half the reach (125 searched), measured the fastest by
+/// `hexpack bench-pack` (benches/RESULTS.md).
+const RESORT_EVERY: u32 = 1;
+const SPAN: u32 = 2;
+
 /// Distance-grid spacing, times the smallest cell size, and its node cap.
 const DISTANCE_SPACING: f64 = 0.5;
 const DISTANCE_NODES: usize = 1 << 22;
@@ -68,11 +74,13 @@ impl Sim<'_> {
         let ctx = GpuContext::new(AdapterChoice::Any)?;
         self.gpu_name = Some(ctx.describe());
         let setup = StepperSetup {
-            resort_every: 4,
+            resort_every: RESORT_EVERY,
+            span: SPAN,
             field: Some(field),
             distance: Some(&distance),
             wall_margin: WALL_MARGIN,
             spare: (n0 / 4).max(4096),
+            ..StepperSetup::default()
         };
         let mut g = GpuStepper::create(Kernels::compile(ctx), &cells, &opts.dynamics, &setup)?;
         let batch = opts.gpu_batch.max(1);

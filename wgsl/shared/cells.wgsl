@@ -13,8 +13,8 @@ struct Cell {
     v: vec4<f32>,
 }
 
-// The uniform grid over the cells (bucket side h >= the interaction reach
-// of the largest cell plus the drift allowed between re-sorts) and the
+// The uniform grid over the cells (span x bucket side h >= the interaction
+// reach of the largest cell plus the drift allowed between re-sorts) and the
 // dynamics (src/packing/model.rs, Dynamics).
 struct PackParams {
     origin: vec3<f32>,
@@ -31,9 +31,9 @@ struct PackParams {
     flags: u32,     // bit 0: re-sample frame and size from the field grid each step;
                     // bit 1: keep cells wall_margin d inside by the distance grid
     wall_margin: f32,
+    span: u32,      // buckets searched either side (the bucket side is reach / span)
     pad0: u32,
     pad1: u32,
-    pad2: u32,
 }
 
 const DEAD: u32 = 2u;
