@@ -216,15 +216,7 @@ fn candidates_and_appended_cells_match_brute_force() {
         let p = DVec3::new(c.pos[0] as f64, c.pos[1] as f64, c.pos[2] as f64);
         if taken.iter().all(|t| t.distance(p) >= accept * c.size as f64) {
             taken.push(p);
-            let m = grid.at(p);
-            new.push(GpuCell {
-                pos: p.as_vec3().to_array(),
-                size: m.size as f32,
-                vel: [0.0; 3],
-                mobile: 1,
-                u: m.frame.u.as_vec3().extend(0.0).to_array(),
-                v: m.frame.v.as_vec3().extend(0.0).to_array(),
-            });
+            new.push(GpuCell::new(p, &grid.at(p), true));
         }
     }
     let first = gpu.append(&new).unwrap();

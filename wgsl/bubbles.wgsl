@@ -8,7 +8,7 @@
 // kept wall_margin d inside the domain: where the distance grid says it is
 // closer (or outside) it moves back along the distance gradient and loses
 // its outward velocity, as the CPU's projection does.
-// Prepended: shared/cells.wgsl, shared/field_grid.wgsl,
+// Prepended: shared/cells.wgsl, shared/buckets.wgsl, shared/field_grid.wgsl,
 // shared/distance_grid.wgsl.
 
 const SUB_DIAMETER: f32 = 0.7320508;
@@ -75,36 +75,19 @@ fn total_force(i: u32) -> vec3<f32> {
     let mp = cur_pos[i];
     let me = cur[i];
     let c = vec3<i32>(bucket_coords(mp.xyz, prm));
-    let dims = vec3<i32>(prm.dims);
-    let span = i32(prm.span);
     var f = vec3<f32>(0.0);
-    for (var dz = -span; dz <= span; dz++) {
-        let z = c.z + dz;
-        if (z < 0 || z >= dims.z) {
-            continue;
-        }
-        for (var dy = -span; dy <= span; dy++) {
-            let y = c.y + dy;
-            if (y < 0 || y >= dims.y) {
+    for (var r = 0u; r < neighbourhood_rows(); r++) {
+        let slots = row_slots(c, r);
+        for (var j = slots.x; j < slots.y; j++) {
+            let op = cur_pos[j];
+            let rel = mp.xyz - op.xyz;
+            let dist2 = dot(rel, rel);
+            let reach = REACH * max(mp.w, op.w);
+            if (j == i || dist2 >= reach * reach || dist2 == 0.0) {
                 continue;
             }
-            // The buckets along x are contiguous in the sorted buffer.
-            let x0 = max(c.x - span, 0);
-            let x1 = min(c.x + span, dims.x - 1);
-            let row = u32(dims.x) * (u32(y) + u32(dims.y) * u32(z));
-            let first = starts[row + u32(x0)];
-            let last = starts[row + u32(x1) + 1u];
-            for (var j = first; j < last; j++) {
-                let op = cur_pos[j];
-                let rel = mp.xyz - op.xyz;
-                let dist2 = dot(rel, rel);
-                let reach = REACH * max(mp.w, op.w);
-                if (j == i || dist2 >= reach * reach || dist2 == 0.0) {
-                    continue;
-                }
-                let o = cur[j];
-                f += pair_force(rel, dist2, mp.w, me.u.xyz, me.v.xyz, op.w, o.u.xyz, o.v.xyz);
-            }
+            let o = cur[j];
+            f += pair_force(rel, dist2, mp.w, me.u.xyz, me.v.xyz, op.w, o.u.xyz, o.v.xyz);
         }
     }
     return f;

@@ -13,7 +13,7 @@
 //    within accept x the mean size: where the packing is sparse;
 //  - mark_dead: cells the host deleted (sorted out of range by the next
 //    sort).
-// Prepended: shared/cells.wgsl, shared/field_grid.wgsl,
+// Prepended: shared/cells.wgsl, shared/buckets.wgsl, shared/field_grid.wgsl,
 // shared/distance_grid.wgsl.
 
 struct PopParams {
@@ -113,9 +113,6 @@ fn speed_stats(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     }
 }
 
-// crowding and occupied walk the (2 span + 1)^3 buckets around a point the way
-// bubbles.wgsl's total_force does (WGSL has no closures to share the loop).
-
 @compute @workgroup_size(64)
 fn crowding(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = flat_index(gid, nwg);
@@ -125,43 +122,29 @@ fn crowding(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     let mp = pos[i];
     let my_id = ids[i];
     let c = vec3<i32>(bucket_coords(mp.xyz, prm));
-    let dims = vec3<i32>(prm.dims);
-    let span = i32(prm.span);
     var rec: CrowdRecord;
     rec.slot = i;
     rec.id = my_id;
     rec.count = 0u;
-    for (var dz = -span; dz <= span; dz++) {
-        let z = c.z + dz;
-        if (z < 0 || z >= dims.z) {
-            continue;
-        }
-        for (var dy = -span; dy <= span; dy++) {
-            let y = c.y + dy;
-            if (y < 0 || y >= dims.y) {
+    for (var r = 0u; r < neighbourhood_rows(); r++) {
+        let slots = row_slots(c, r);
+        for (var j = slots.x; j < slots.y; j++) {
+            if (j == i) {
                 continue;
             }
-            let row = u32(dims.x) * (u32(y) + u32(dims.y) * u32(z));
-            let first = starts[row + u32(max(c.x - span, 0))];
-            let last = starts[row + u32(min(c.x + span, dims.x - 1)) + 1u];
-            for (var j = first; j < last; j++) {
-                if (j == i) {
-                    continue;
+            let op = pos[j];
+            let rel = mp.xyz - op.xyz;
+            let lim = pop.spacing * 0.5 * (mp.w + op.w);
+            if (dot(rel, rel) >= lim * lim) {
+                continue;
+            }
+            let other = ids[j];
+            let m = cells[j].mobile;
+            if (m == 0u || (m == 1u && other < my_id)) {
+                if (rec.count < 8u) {
+                    rec.blockers[rec.count] = other;
                 }
-                let op = pos[j];
-                let rel = mp.xyz - op.xyz;
-                let lim = pop.spacing * 0.5 * (mp.w + op.w);
-                if (dot(rel, rel) >= lim * lim) {
-                    continue;
-                }
-                let other = ids[j];
-                let m = cells[j].mobile;
-                if (m == 0u || (m == 1u && other < my_id)) {
-                    if (rec.count < 8u) {
-                        rec.blockers[rec.count] = other;
-                    }
-                    rec.count += 1u;
-                }
+                rec.count += 1u;
             }
         }
     }
@@ -179,28 +162,14 @@ fn crowding(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
 // `size`.
 fn occupied(p: vec3<f32>, size: f32) -> bool {
     let c = vec3<i32>(bucket_coords(p, prm));
-    let dims = vec3<i32>(prm.dims);
-    let span = i32(prm.span);
-    for (var dz = -span; dz <= span; dz++) {
-        let z = c.z + dz;
-        if (z < 0 || z >= dims.z) {
-            continue;
-        }
-        for (var dy = -span; dy <= span; dy++) {
-            let y = c.y + dy;
-            if (y < 0 || y >= dims.y) {
-                continue;
-            }
-            let row = u32(dims.x) * (u32(y) + u32(dims.y) * u32(z));
-            let first = starts[row + u32(max(c.x - span, 0))];
-            let last = starts[row + u32(min(c.x + span, dims.x - 1)) + 1u];
-            for (var j = first; j < last; j++) {
-                let op = pos[j];
-                let rel = p - op.xyz;
-                let lim = pop.spacing * 0.5 * (size + op.w);
-                if (dot(rel, rel) < lim * lim) {
-                    return true;
-                }
+    for (var r = 0u; r < neighbourhood_rows(); r++) {
+        let slots = row_slots(c, r);
+        for (var j = slots.x; j < slots.y; j++) {
+            let op = pos[j];
+            let rel = p - op.xyz;
+            let lim = pop.spacing * 0.5 * (size + op.w);
+            if (dot(rel, rel) < lim * lim) {
+                return true;
             }
         }
     }

@@ -30,6 +30,8 @@ pub mod shaders {
     pub const SCAN: &str = include_str!("../../wgsl/scan.wgsl");
     /// Bubble forces and integration.
     pub const BUBBLES: &str = include_str!("../../wgsl/bubbles.wgsl");
+    /// Shared neighbourhood walk over the sorted cell buffer.
+    pub const BUCKETS: &str = include_str!("../../wgsl/shared/buckets.wgsl");
     /// Shared distance-grid lookup (containment).
     pub const DISTANCE_GRID: &str = include_str!("../../wgsl/shared/distance_grid.wgsl");
     /// Population statistics: speeds, crowding, sparse-spot candidates.
@@ -45,8 +47,8 @@ pub mod shaders {
             ("sort.wgsl", format!("{CELLS}\n{SORT}")),
             ("scan.wgsl", SCAN.to_string()),
             ("shared/distance_grid.wgsl", DISTANCE_GRID.to_string()),
-            ("bubbles.wgsl", format!("{CELLS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{BUBBLES}")),
-            ("population.wgsl", format!("{CELLS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{POPULATION}")),
+            ("bubbles.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{BUBBLES}")),
+            ("population.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{POPULATION}")),
         ]
     }
 }

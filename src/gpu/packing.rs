@@ -164,7 +164,7 @@ impl Kernels {
         let d = &ctx.device;
         let sort_m = module(d, "sort", format!("{}\n{}", shaders::CELLS, shaders::SORT));
         let scan_m = module(d, "scan", shaders::SCAN.to_string());
-        let grids = format!("{}\n{}\n{}", shaders::CELLS, shaders::FIELD_GRID, shaders::DISTANCE_GRID);
+        let grids = format!("{}\n{}\n{}\n{}", shaders::CELLS, shaders::BUCKETS, shaders::FIELD_GRID, shaders::DISTANCE_GRID);
         let bub_m = module(d, "bubbles", format!("{grids}\n{}", shaders::BUBBLES));
         let pop_m = module(d, "population", format!("{grids}\n{}", shaders::POPULATION));
         Self {
@@ -335,15 +335,23 @@ fn init(d: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
 }
 
 impl GpuCell {
+    /// A cell at rest at `x` with M's size and frame there.
+    pub fn new(x: DVec3, metric: &crate::field::Metric, mobile: bool) -> Self {
+        GpuCell {
+            pos: x.as_vec3().to_array(),
+            size: metric.size as f32,
+            vel: [0.0; 3],
+            mobile: mobile as u32,
+            u: metric.frame.u.as_vec3().extend(0.0).to_array(),
+            v: metric.frame.v.as_vec3().extend(0.0).to_array(),
+        }
+    }
+
     /// Cell `i` of `cells`.
     pub fn from_set(cells: &CellSet, i: usize) -> Self {
         GpuCell {
-            pos: cells.x[i].as_vec3().to_array(),
-            size: cells.size[i] as f32,
             vel: cells.v[i].as_vec3().to_array(),
-            mobile: cells.mobile[i] as u32,
-            u: cells.frame[i].u.as_vec3().extend(0.0).to_array(),
-            v: cells.frame[i].v.as_vec3().extend(0.0).to_array(),
+            ..Self::new(cells.x[i], &crate::field::Metric { frame: cells.frame[i], size: cells.size[i] }, cells.mobile[i])
         }
     }
 

@@ -214,17 +214,7 @@ impl Sim<'_> {
             if accepted.is_empty() {
                 break;
             }
-            let cells: Vec<GpuCell> = accepted
-                .iter()
-                .map(|(p, m)| GpuCell {
-                    pos: p.as_vec3().to_array(),
-                    size: m.size as f32,
-                    vel: [0.0; 3],
-                    mobile: 1,
-                    u: m.frame.u.as_vec3().extend(0.0).to_array(),
-                    v: m.frame.v.as_vec3().extend(0.0).to_array(),
-                })
-                .collect();
+            let cells: Vec<GpuCell> = accepted.iter().map(|(p, m)| GpuCell::new(*p, m, true)).collect();
             let first = g.append(&cells)?;
             added += cells.len();
             // With candidates left over, look again from the same cells.
