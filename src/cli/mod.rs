@@ -585,7 +585,7 @@ fn print_packing(g: &Geometry, packing: &Packing, seconds: f64) {
     if let Some(g) = &packing.gpu {
         println!("packing: interior stage on the GPU ({g})");
     }
-    let m = PackingMetrics::measure(&packing, &g.query());
+    let m = PackingMetrics::measure(packing, &g.query());
     println!(
         "packing: {} cells ({} corner, {} edge, {} face, {} interior), {} iterations  [{:.2} s]",
         m.cells,
@@ -641,7 +641,7 @@ fn print_tetmesh(mesh: &TetMesh, seconds: f64) {
         "tet mesh: flips 2-3 {}, 3-2 {}, 4-4 {}, edge removal (5-7) {}  [{:.2} s]",
         s.flips_23, s.flips_32, s.flips_44, s.edge_removals, s.seconds_flips
     );
-    let v = validate(&mesh);
+    let v = validate(mesh);
     let h = mesh.radius_ratios();
     println!(
         "tet mesh: {} nodes, {} tets, valid ({} interior faces, volume {:.6}, enclosed {:.6}, error {:.1e}), radius ratio > 7: {:.2} %, max {:.1}  [{:.2} s]",

@@ -192,7 +192,7 @@ pub fn check(m: &HexDomMesh) -> MeshCheck {
         let u = &f.quads[k];
         match u.len() {
             1 => {
-                if let Some(&b) = boundary.get(&k.to_vec()) {
+                if let Some(&b) = boundary.get(k.as_slice()) {
                     used_boundary[b] = true;
                     if !same_cycle(m.boundary[b].corners(), &u[0].nodes) {
                         c.bad_faces += 1;
@@ -230,7 +230,7 @@ pub fn check(m: &HexDomMesh) -> MeshCheck {
                 if in_split.contains_key(k) {
                     continue;
                 }
-                if let Some(&b) = boundary.get(&k.to_vec()) {
+                if let Some(&b) = boundary.get(k.as_slice()) {
                     used_boundary[b] = true;
                     if !same_cycle(m.boundary[b].corners(), &u[0].nodes[..3]) {
                         c.bad_faces += 1;

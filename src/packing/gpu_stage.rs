@@ -80,7 +80,6 @@ impl Sim<'_> {
             distance: Some(&distance),
             wall_margin: WALL_MARGIN,
             spare: (n0 / 4).max(4096),
-            ..StepperSetup::default()
         };
         let mut g = GpuStepper::create(Kernels::compile(ctx), &cells, &opts.dynamics, &setup)?;
         let batch = opts.gpu_batch.max(1);
