@@ -41,14 +41,16 @@ fn assert_valid_within(name: &str, out: &Meshed, bulge: f64) {
     let c = check(&out.mesh);
     let t = &out.report.table;
     eprintln!(
-        "{name}: {} hexes ({:.1} % vol), {} prisms, {} pyramids, {} tets; {}; nc quads {}",
+        "{name}: {} hexes ({:.1} % vol), {} prisms, {} pyramids, {} tets; {}; nc quads {}, gaps {:.4} of {:.4}",
         t.hex.count,
         t.hex.volume_percent,
         t.prism.count,
         t.pyramid.count,
         t.tet.count,
         c.summary(),
-        c.nonconforming_quads
+        c.nonconforming_quads,
+        c.gap_volume,
+        hexpack::tetmesh::validate(&out.tets).volume
     );
     assert!(c.ok(), "{name}: {}", c.summary());
     assert!(c.worst_quality > 0.0);

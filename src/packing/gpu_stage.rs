@@ -162,10 +162,10 @@ impl Sim<'_> {
     /// Grows cells into the sparse spots the device finds (the CPU's
     /// `grow_interior`: lattice steps along the frame axes, at least
     /// `GROW_CLEAR` d inside by the exact surface, no cell closer than
-    /// `accept_spacing`), round after round from the cells just added.
+    /// `interior_spacing`), round after round from the cells just added.
     /// Returns how many were added.
     fn gpu_grow(&mut self, g: &mut GpuStepper, distance: &DistanceGrid) -> Result<usize, GpuError> {
-        let spacing = self.opts.accept_spacing;
+        let spacing = self.opts.interior_spacing;
         let slack = 0.5 * distance.spacing;
         let h = self.field.size.max();
         let key = |p: DVec3| {

@@ -139,6 +139,18 @@ pub struct PackOptions {
     /// A new cell is grown only where no cell is closer than this times the
     /// mean of the two sizes.
     pub accept_spacing: f64,
+    /// The same for interior cells, seeded and grown along the frame axes.
+    /// Below sqrt(3)/2 = 0.866 a lattice step from one cell can land on the
+    /// body centre of another lattice's cube, and where lattices grown from
+    /// different boundary cells meet the interior is seeded much denser
+    /// than it settles (mechanical part, 20k nodes: 19 952 interior cells
+    /// seeded for 13 495 kept; population control then deletes the surplus
+    /// for hundreds of iterations at 100k). 0.9 measured better there
+    /// (80 vs 140 iterations at 20k, 160 vs 300 at 100k, hex volume 97.0 %
+    /// at 100k) but is not the default yet: on the coarse torus test case
+    /// it doubles the non-conforming gap volume, 0.87 there exposes an
+    /// invalid pyramid conversion and 1.0 a tet-front stall (issue notes).
+    pub interior_spacing: f64,
     /// Cells closer than this times the mean of their sizes are crowded: one
     /// of them is deleted.
     pub crowd_spacing: f64,
@@ -165,6 +177,7 @@ impl Default for PackOptions {
             population_interval: 20,
             population_until: 0.6,
             accept_spacing: 0.8,
+            interior_spacing: 0.8,
             crowd_spacing: 0.6,
             interior_field: InteriorField::Grid,
             neighbours: NeighbourSearch::Auto,

@@ -230,7 +230,7 @@ impl<'a> Sim<'a> {
     /// Grows interior cells from every existing cell along +-u, +-v, +-w
     /// (the initial seeding and the "add where sparse" step alike).
     pub(super) fn grow_interior(&mut self) -> usize {
-        let spacing = self.opts.accept_spacing;
+        let spacing = self.opts.interior_spacing;
         let mut prox = Proximity::new(self, self.max_size());
         let before = self.x.len();
         let mut queue: VecDeque<u32> = (0..self.x.len() as u32).collect();
