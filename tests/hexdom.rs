@@ -197,3 +197,24 @@ proptest! {
         }
     }
 }
+
+/// Regression (found with `interior_spacing` 0.87 on the coarse torus): a
+/// hex merged from tets that include a flat tet of its boundary quad's four
+/// nodes, split back during the conforming conversion, must return its
+/// boundary quad as the triangles the tets actually expose (the flat tet
+/// has the faces of both splits); it left two open faces before.
+#[test]
+fn reverted_hex_with_a_flat_boundary_tet_keeps_a_closed_boundary() {
+    let g = Geometry::from_soup(&shapes::torus(4.0, 1.5, 64, 32), &GeometryOptions::default()).unwrap();
+    let opts = MeshOptions {
+        direction: DirectionSpec::Boundary,
+        size: SizeSpec::Auto { nodes: 700 },
+        pack: hexpack::packing::PackOptions { interior_spacing: 0.87, ..Default::default() },
+        hexdom: HexDomOptions { conforming: true, ..HexDomOptions::default() },
+        ..MeshOptions::default()
+    };
+    let out = mesh(&g, &opts, &mut |_| {}).unwrap();
+    assert!(out.mesh.stats.reverted_elements > 0);
+    assert_valid_within("torus, interior spacing 0.87, conforming", &out, 1e-2);
+    assert_eq!(check(&out.mesh).nonconforming_quads, 0);
+}

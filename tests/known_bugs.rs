@@ -1,12 +1,10 @@
 //! Known bugs, found 2026-12-15 while trying `PackOptions::interior_spacing`
 //! away from its default; each test states what should hold and fails
-//! today. Ignored so CI stays green: run them with `cargo test --release
+//! today (move it to its stage's tests once fixed). Ignored so CI stays green: run them with `cargo test --release
 //! --test known_bugs -- --ignored`.
 
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
 use hexpack::geometry::{shapes, Geometry, GeometryOptions};
-use hexpack::hexdom::HexDomOptions;
-use hexpack::mesher::{mesh, MeshOptions};
 use hexpack::packing::{pack, PackOptions};
 use hexpack::tetmesh::{conform, surface, tetrahedralize, MeshNodes, TetOptions};
 
@@ -27,22 +25,4 @@ fn front_meshes_a_nearly_empty_interior() {
     let c = conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &b.triangles);
     assert_eq!(c.conforming, b.triangles.len(), "the boundary is Delaunay-conforming");
     tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
-}
-
-/// The coarse torus of tests/hexdom.rs with `interior_spacing` 0.87 and
-/// `--conforming`: the pyramid conversion leaves two open tet faces and
-/// two boundary facets of no element (the final check catches it and
-/// `mesh` returns `Invalid`).
-#[test]
-#[ignore = "known bug: the conforming conversion leaves a hole on the coarse torus"]
-fn conforming_torus_with_interior_spacing_0_87_is_valid() {
-    let g = Geometry::from_soup(&shapes::torus(4.0, 1.5, 64, 32), &GeometryOptions::default()).unwrap();
-    let opts = MeshOptions {
-        direction: DirectionSpec::Boundary,
-        size: SizeSpec::Auto { nodes: 700 },
-        pack: PackOptions { interior_spacing: 0.87, ..PackOptions::default() },
-        hexdom: HexDomOptions { conforming: true, ..HexDomOptions::default() },
-        ..MeshOptions::default()
-    };
-    mesh(&g, &opts, &mut |_| {}).unwrap();
 }

@@ -567,12 +567,16 @@ pub fn revert(m: &mut HexDomMesh, src: &mut Sources, quads: &FastSet<[u32; 4]>) 
     let mut freed: Vec<[u32; 4]> = Vec::new();
     let n = split_off(ElementKind::Hex, &mut m.hexes, &mut src.hexes, quads, &mut freed)
         + split_off(ElementKind::Prism, &mut m.prisms, &mut src.prisms, quads, &mut freed);
-    // Boundary quads made of freed tets' faces go back to triangles.
-    let mut faces: FastMap<[u32; 3], [u32; 3]> = FastMap::default();
+    // Boundary quads made of freed tets' faces go back to triangles: the
+    // split whose two triangles each bound one freed tet only (a flat tet
+    // of the quad's four nodes, which a hex can be merged from, has the
+    // faces of both splits; the other split's are shared with the tets
+    // behind it).
+    let mut faces: FastMap<[u32; 3], ([u32; 3], u32)> = FastMap::default();
     for t in &freed {
         for f in ElementKind::Tet.faces() {
             let tri = [t[f[0]], t[f[1]], t[f[2]]];
-            faces.insert(sorted(tri), tri);
+            faces.entry(sorted(tri)).or_insert((tri, 0)).1 += 1;
         }
     }
     let mut boundary = Vec::with_capacity(m.boundary.len());
@@ -583,10 +587,10 @@ pub fn revert(m: &mut HexDomMesh, src: &mut Sources, quads: &FastSet<[u32; 4]>) 
         }
         let q = b.nodes;
         let splits = [[[q[0], q[1], q[2]], [q[0], q[2], q[3]]], [[q[1], q[2], q[3]], [q[1], q[3], q[0]]]];
-        match splits.iter().find(|s| s.iter().all(|t| faces.contains_key(&sorted(*t)))) {
+        match splits.iter().find(|s| s.iter().all(|t| faces.get(&sorted(*t)).is_some_and(|f| f.1 == 1))) {
             Some(s) => {
                 for t in s {
-                    let tri = faces[&sorted(*t)];
+                    let tri = faces[&sorted(*t)].0;
                     boundary.push(BoundaryFacet { nodes: [tri[0], tri[1], tri[2], NONE], patch: b.patch });
                 }
             }
