@@ -147,9 +147,12 @@ pub struct PackOptions {
     /// seeded for 13 495 kept; population control then deletes the surplus
     /// for hundreds of iterations at 100k). 0.9 measured better there
     /// (80 vs 140 iterations at 20k, 160 vs 300 at 100k, hex volume 97.0 %
-    /// at 100k) but is not the default yet: on the coarse torus test case
-    /// it doubles the non-conforming gap volume, 0.87 there exposes an
-    /// invalid pyramid conversion and 1.0 a tet-front stall (issue notes).
+    /// at 100k) but is not the default yet: on the coarse torus of
+    /// tests/hexdom.rs it raises the non-conforming gap volume from 7e-4 to
+    /// 5.2e-3 of the volume. (Trying it found two bugs: at 0.87 a split-back
+    /// hex reopened its boundary quad, fixed; at 1.0, where ties at exactly
+    /// d block the growth, the tet front stalls on the nearly empty
+    /// interior, tests/known_bugs.rs.)
     pub interior_spacing: f64,
     /// Cells closer than this times the mean of their sizes are crowded: one
     /// of them is deleted.
