@@ -1,0 +1,32 @@
+#!/bin/bash
+# The GPU measurements of issue 6 on a device machine (run there from the
+# repository root, with `.gl` (Vulkan loader debs) and `.bin` (the stripped
+# release binary and mechanical_part.stl) carried; both are git-ignored):
+#   here:  cargo build --release && mkdir -p .bin && strip -o .bin/hexpack target/release/hexpack
+#          cp ../shared/geometry/mechanical_part.stl .bin/
+#   there: bash benches/device-run.sh        (BUDGET=seconds, NODES=pipeline size)
+# Writes card.txt, gpuinfo.txt, mem.txt (nvidia-smi samples), bench.txt and
+# pipe.txt (the 1M-node pipeline with per-stage times) under $OUT.
+R=$PWD
+OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
+for f in .gl/*.deb; do dpkg -x "$f" /; done; ldconfig
+nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.sm --format=csv | tee "$OUT/card.txt"
+nproc | tee -a "$OUT/card.txt"
+.bin/hexpack gpu-info > "$OUT/gpuinfo.txt" 2>&1 || {
+    export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+    .bin/hexpack gpu-info > "$OUT/gpuinfo.txt" 2>&1
+}
+cat "$OUT/gpuinfo.txt"
+(nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
+MON=$!
+timeout 240 .bin/hexpack bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 \
+    --resort-every "${RESORT:-1,2,4}" --span 1,2 2>&1 | tee "$OUT/bench.txt"
+kill $MON
+echo "bench done at $SECONDS s" | tee -a "$OUT/bench.txt"
+left=$(( ${BUDGET:-570} - SECONDS ))
+if [ "$left" -gt 10 ]; then
+    (cd /tmp && timeout "$left" "$R/.bin/hexpack" mesh "$R/.bin/mechanical_part.stl" --nodes "${NODES:-1000000}" \
+        --backend gpu -o /tmp/m.msh --report "$OUT/report.json" > "$OUT/pipe.txt" 2>&1)
+    echo "pipeline rc $? at $SECONDS s" >> "$OUT/pipe.txt"
+    tr '\r' '\n' < "$OUT/pipe.txt" | grep -E "^(backend|packing|tet mesh|hex-dominant|mesh|  hex|  prism|  tet|check|seconds|wrote|error|warning|pipeline)" | tail -40
+fi
