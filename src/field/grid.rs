@@ -39,22 +39,10 @@ impl FieldGrid {
     /// (coarsened so the grid has at most `max_nodes` nodes). Parallel and
     /// deterministic.
     pub fn sample(field: &Field, bounds: Aabb, spacing: f64, max_nodes: usize) -> Self {
-        let ext = bounds.extent().max(DVec3::splat(1e-12));
-        let mut h = spacing.max(1e-12);
-        let count = |h: f64| -> [u32; 3] {
-            [
-                (ext.x / h).ceil() as u32 + 1,
-                (ext.y / h).ceil() as u32 + 1,
-                (ext.z / h).ceil() as u32 + 1,
-            ]
-        };
-        let total = |d: [u32; 3]| d[0] as usize * d[1] as usize * d[2] as usize;
-        while total(count(h)) > max_nodes.max(8) {
-            h *= 1.1;
-        }
-        let dims = count(h);
+        let (h, dims) = bounds.grid(spacing, max_nodes);
+        let total = dims[0] as usize * dims[1] as usize * dims[2] as usize;
         let origin = bounds.min;
-        let nodes = (0..total(dims))
+        let nodes = (0..total)
             .into_par_iter()
             .map(|i| {
                 let x = i as u32 % dims[0];

@@ -98,6 +98,20 @@ impl Aabb {
         self.min.cmple(o.max).all() && o.min.cmple(self.max).all()
     }
 
+    /// A regular grid over the box: the node spacing (`spacing`, coarsened
+    /// by 10 % steps until there are at most `max_nodes` nodes) and the
+    /// nodes per axis (the first at `min`, the last at or past `max`).
+    pub fn grid(&self, spacing: f64, max_nodes: usize) -> (f64, [u32; 3]) {
+        let ext = self.extent().max(DVec3::splat(1e-12));
+        let count = |h: f64| [(ext.x / h).ceil() as u32 + 1, (ext.y / h).ceil() as u32 + 1, (ext.z / h).ceil() as u32 + 1];
+        let total = |d: [u32; 3]| d[0] as usize * d[1] as usize * d[2] as usize;
+        let mut h = spacing.max(1e-12);
+        while total(count(h)) > max_nodes.max(8) {
+            h *= 1.1;
+        }
+        (h, count(h))
+    }
+
     /// The box grown by `margin` on every side.
     pub fn expanded(&self, margin: f64) -> Aabb {
         Aabb {
