@@ -9,7 +9,6 @@ use super::{Field, Frame, Metric};
 use crate::geometry::Aabb;
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
-use rayon::prelude::*;
 
 /// One grid node. Twin of the WGSL struct `GridNode` in
 /// `wgsl/shared/field_grid.wgsl`: `u` holds (u.x, u.y, u.z, d) and `v`
@@ -39,25 +38,15 @@ impl FieldGrid {
     /// (coarsened so the grid has at most `max_nodes` nodes). Parallel and
     /// deterministic.
     pub fn sample(field: &Field, bounds: Aabb, spacing: f64, max_nodes: usize) -> Self {
-        let (h, dims) = bounds.grid(spacing, max_nodes);
-        let total = dims[0] as usize * dims[1] as usize * dims[2] as usize;
-        let origin = bounds.min;
-        let nodes = (0..total)
-            .into_par_iter()
-            .map(|i| {
-                let x = i as u32 % dims[0];
-                let y = (i as u32 / dims[0]) % dims[1];
-                let z = i as u32 / (dims[0] * dims[1]);
-                let p = origin + DVec3::new(x as f64, y as f64, z as f64) * h;
-                let m = field.at(p);
-                GridNode {
-                    u: [m.frame.u.x as f32, m.frame.u.y as f32, m.frame.u.z as f32, m.size as f32],
-                    v: [m.frame.v.x as f32, m.frame.v.y as f32, m.frame.v.z as f32, 0.0],
-                }
-            })
-            .collect();
+        let (h, dims, nodes) = bounds.sample_grid(spacing, max_nodes, |p| {
+            let m = field.at(p);
+            GridNode {
+                u: [m.frame.u.x as f32, m.frame.u.y as f32, m.frame.u.z as f32, m.size as f32],
+                v: [m.frame.v.x as f32, m.frame.v.y as f32, m.frame.v.z as f32, 0.0],
+            }
+        });
         FieldGrid {
-            origin,
+            origin: bounds.min,
             spacing: h,
             dims,
             nodes,

@@ -9,7 +9,6 @@
 
 use super::{Aabb, SurfaceQuery};
 use glam::DVec3;
-use rayon::prelude::*;
 
 /// Signed distance (negative inside, as [`SurfaceQuery::signed_distance`])
 /// on a grid of `dims` nodes from `origin` at `spacing`, x fastest.
@@ -26,19 +25,8 @@ impl DistanceGrid {
     /// `spacing`, coarsened (by 10 % steps) until at most `max_nodes` nodes.
     /// Parallel and deterministic.
     pub fn sample(query: &SurfaceQuery, bounds: Aabb, spacing: f64, max_nodes: usize) -> Self {
-        let (h, dims) = bounds.grid(spacing, max_nodes);
-        let total = dims[0] as usize * dims[1] as usize * dims[2] as usize;
-        let origin = bounds.min;
-        let values = (0..total)
-            .into_par_iter()
-            .map(|i| {
-                let x = i as u32 % dims[0];
-                let y = (i as u32 / dims[0]) % dims[1];
-                let z = i as u32 / (dims[0] * dims[1]);
-                query.signed_distance(origin + DVec3::new(x as f64, y as f64, z as f64) * h) as f32
-            })
-            .collect();
-        DistanceGrid { origin, spacing: h, dims, values }
+        let (h, dims, values) = bounds.sample_grid(spacing, max_nodes, |p| query.signed_distance(p) as f32);
+        DistanceGrid { origin: bounds.min, spacing: h, dims, values }
     }
 
     /// Largest difference between the interpolated and the true distance

@@ -98,10 +98,13 @@ impl Aabb {
         self.min.cmple(o.max).all() && o.min.cmple(self.max).all()
     }
 
-    /// A regular grid over the box: the node spacing (`spacing`, coarsened
-    /// by 10 % steps until there are at most `max_nodes` nodes) and the
-    /// nodes per axis (the first at `min`, the last at or past `max`).
-    pub fn grid(&self, spacing: f64, max_nodes: usize) -> (f64, [u32; 3]) {
+    /// Samples `f` at the nodes of a regular grid over the box, in
+    /// parallel, x fastest, then y, then z. Returns the node spacing
+    /// (`spacing`, coarsened by 10 % steps until there are at most
+    /// `max_nodes` nodes), the nodes per axis (the first at `min`, the last
+    /// at or past `max`) and the values.
+    pub fn sample_grid<T: Send>(&self, spacing: f64, max_nodes: usize, f: impl Fn(DVec3) -> T + Sync) -> (f64, [u32; 3], Vec<T>) {
+        use rayon::prelude::*;
         let ext = self.extent().max(DVec3::splat(1e-12));
         let count = |h: f64| [(ext.x / h).ceil() as u32 + 1, (ext.y / h).ceil() as u32 + 1, (ext.z / h).ceil() as u32 + 1];
         let total = |d: [u32; 3]| d[0] as usize * d[1] as usize * d[2] as usize;
@@ -109,7 +112,17 @@ impl Aabb {
         while total(count(h)) > max_nodes.max(8) {
             h *= 1.1;
         }
-        (h, count(h))
+        let dims = count(h);
+        let values = (0..total(dims))
+            .into_par_iter()
+            .map(|i| {
+                let x = i as u32 % dims[0];
+                let y = (i as u32 / dims[0]) % dims[1];
+                let z = i as u32 / (dims[0] * dims[1]);
+                f(self.min + DVec3::new(x as f64, y as f64, z as f64) * h)
+            })
+            .collect();
+        (h, dims, values)
     }
 
     /// The box grown by `margin` on every side.

@@ -177,19 +177,19 @@ impl Sim<'_> {
         for _ in 0..GROWTH_ROUNDS {
             let (mut found, late) = g.candidates(spacing, GROW_CLEAR, slack, from)?;
             found.sort_unstable_by_key(|c| (c.source, c.dir));
-            let checked: Vec<Option<(DVec3, f64, crate::field::Metric)>> = found
+            let checked: Vec<Option<(DVec3, crate::field::Metric)>> = found
                 .par_iter()
                 .map(|c| {
                     let p = DVec3::new(c.pos[0] as f64, c.pos[1] as f64, c.pos[2] as f64);
                     let (sp, inside) = self.query.project(p);
-                    (inside && sp.distance >= GROW_CLEAR * c.source_size as f64).then(|| (p, sp.distance, self.metric(p, CellKind::Interior)))
+                    (inside && sp.distance >= GROW_CLEAR * c.source_size as f64).then(|| (p, self.metric(p, CellKind::Interior)))
                 })
                 .collect();
             // In order, against the cells accepted this round (the device
             // checked the others).
             let mut near: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
             let mut accepted: Vec<(DVec3, crate::field::Metric)> = Vec::new();
-            for (p, _, m) in checked.into_iter().flatten() {
+            for (p, m) in checked.into_iter().flatten() {
                 let k = key(p);
                 let mut crowded = false;
                 'search: for dz in -1..=1 {
@@ -255,22 +255,10 @@ impl Sim<'_> {
             .into_par_iter()
             .filter(|&i| self.kind[i] == CellKind::Interior)
             .map(|i| {
-                let (mut x, mut v) = (self.x[i], self.v[i]);
+                let (x, v) = (self.x[i], self.v[i]);
                 let margin = WALL_MARGIN * self.size[i];
                 let grid_clearance = -distance.at(x);
-                let clearance = if grid_clearance - bound > margin {
-                    grid_clearance - bound
-                } else {
-                    let (sp, inside) = self.query.project(x);
-                    if !inside || sp.distance < margin {
-                        let n = self.query.normal(&sp);
-                        x = sp.point - n * margin;
-                        v -= n * v.dot(n).max(0.0);
-                        margin
-                    } else {
-                        sp.distance
-                    }
-                };
+                let (x, v, clearance) = if grid_clearance - bound > margin { (x, v, grid_clearance - bound) } else { self.keep_inside(x, v, margin) };
                 (i, x, v, clearance, self.metric(x, CellKind::Interior))
             })
             .collect();

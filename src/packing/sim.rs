@@ -219,19 +219,25 @@ impl<'a> Sim<'a> {
                 let mut clearance = self.clearance[iu];
                 let mut moved = travel;
                 if travel >= clearance - margin {
-                    let (sp, inside) = self.query.project(x1);
-                    if !inside || sp.distance < margin {
-                        let n = self.query.normal(&sp);
-                        x1 = sp.point - n * margin;
-                        v1 -= n * v1.dot(n).max(0.0);
-                        clearance = margin;
-                    } else {
-                        clearance = sp.distance;
-                    }
+                    (x1, v1, clearance) = self.keep_inside(x1, v1, margin);
                     moved = 0.0;
                 }
                 (x1, v1, Constraint::Interior, clearance, moved)
             }
+        }
+    }
+
+    /// An interior cell at `x` moving at `v`, kept `margin` inside: where
+    /// it is outside or closer to the wall it goes to the closest surface
+    /// point less `margin` along the normal and loses its outward velocity.
+    /// Returns the position, velocity and exact clearance.
+    pub(super) fn keep_inside(&self, x: DVec3, v: DVec3, margin: f64) -> (DVec3, DVec3, f64) {
+        let (sp, inside) = self.query.project(x);
+        if !inside || sp.distance < margin {
+            let n = self.query.normal(&sp);
+            (sp.point - n * margin, v - n * v.dot(n).max(0.0), margin)
+        } else {
+            (x, v, sp.distance)
         }
     }
 
