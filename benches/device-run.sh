@@ -5,8 +5,10 @@
 #   here:  cargo build --release && mkdir -p .bin && strip -o .bin/hexpack target/release/hexpack
 #          cp ../shared/geometry/mechanical_part.stl .bin/
 #   there: bash benches/device-run.sh        (BUDGET=seconds, NODES=pipeline size)
-# Writes card.txt, gpuinfo.txt, mem.txt (nvidia-smi samples), bench.txt and
-# pipe.txt (the 1M-node pipeline with per-stage times) under $OUT.
+# Writes card.txt, gpuinfo.txt, mem.txt (nvidia-smi samples), bench.txt
+# (throughput sweep), probe.txt (the 10M iteration split into sort, walk,
+# listing and pair forces) and pipe.txt (the 1M-node pipeline with
+# per-stage times) under $OUT.
 R=$PWD
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 for f in .gl/*.deb; do dpkg -x "$f" /; done; ldconfig
@@ -17,11 +19,14 @@ nproc | tee -a "$OUT/card.txt"
     .bin/hexpack gpu-info > "$OUT/gpuinfo.txt" 2>&1
 }
 cat "$OUT/gpuinfo.txt"
+short() { sed -e 's/GPU NVIDIA [^:]*://' -e 's/cell-iterations.s; upload/cell-it\/s; upload/'; }
 (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
 MON=$!
 timeout 240 .bin/hexpack bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 \
-    --resort-every "${RESORT:-1,2,4}" --span 1,2 2>&1 | tee "$OUT/bench.txt"
+    --resort-every "${RESORT:-1,2}" --span 2,3 --checks full,bounds 2>&1 | short | tee "$OUT/bench.txt"
 kill $MON
+timeout 120 .bin/hexpack bench-pack --cells 10000000 --cpu-max 0 --iterations 20 --resort-every 1,2 --span 2 \
+    --probe 0,1,2 --force-model reciprocal,paper 2>&1 | short | tee "$OUT/probe.txt"
 echo "bench done at $SECONDS s" | tee -a "$OUT/bench.txt"
 left=$(( ${BUDGET:-570} - SECONDS ))
 if [ "$left" -gt 10 ]; then

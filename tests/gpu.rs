@@ -160,7 +160,7 @@ fn gpu_and_cpu_forces_agree() {
     use hexpack::packing::kernel::CpuStepper;
     use hexpack::packing::{Dynamics, NeighbourSearch};
     let Some(ctx) = device() else { return };
-    let cells = test_cells(10, 3);
+    let cells = test_cells(10, 3, 2.8);
     let dynamics = Dynamics::default();
     let cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6).forces(&cells, dynamics.model);
     let mut gpu = GpuStepper::new(ctx, &cells, &dynamics, 4).unwrap();
@@ -181,7 +181,7 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     use hexpack::packing::kernel::CpuStepper;
     use hexpack::packing::{Dynamics, NeighbourSearch};
     let Some(ctx) = device() else { return };
-    let start = test_cells(10, 5);
+    let start = test_cells(10, 5, 0.15);
     let mut cpu_cells = start.clone();
     let dynamics = Dynamics::default();
     let mut cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6);
@@ -191,7 +191,7 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     let moved = start.x.iter().zip(&cpu_cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
     assert!(moved > 0.05, "the cells did move");
     let mut kernels = Some(Kernels::compile(ctx));
-    for (resort_every, span) in [(4, 1), (1, 2)] {
+    for (resort_every, span) in [(4, 1), (1, 2), (2, 3)] {
         let mut gpu_cells = start.clone();
         let setup = StepperSetup { resort_every, span, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &gpu_cells, &dynamics, &setup).unwrap();
@@ -252,7 +252,7 @@ fn gpu_resamples_the_field_grid_like_the_cpu() {
         &SizeSpec::Graded { from: DVec3::new(-6.0, 0.0, 0.0), from_size: 0.9, to: DVec3::new(6.0, 0.0, 0.0), to_size: 1.1 },
     );
     let grid = FieldGrid::sample(&field, Aabb { min: DVec3::splat(-7.0), max: DVec3::splat(7.0) }, 0.5, 1 << 20);
-    let mut cpu_cells = test_cells(9, 8);
+    let mut cpu_cells = test_cells(9, 8, 0.3);
     for i in 0..cpu_cells.len() {
         let m = grid.at(cpu_cells.x[i]);
         cpu_cells.frame[i] = m.frame;

@@ -37,7 +37,7 @@ fn distance_grid_keeps_cells_inside_like_the_exact_projection() {
         cells.v[i] = DVec3::new(0.0, 0.0, -limit);
     }
     let margin = 0.1;
-    let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &dynamics, &StepperSetup { distance: Some(&distance), wall_margin: margin, ..Default::default() }).unwrap();
+    let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &dynamics, &StepperSetup { distance: Some(&distance), wall_margin: margin, span: 2, ..Default::default() }).unwrap();
     let mut cpu_cells = cells.clone();
     let mut cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6);
     for _ in 0..30 {
@@ -73,7 +73,7 @@ fn distance_grid_keeps_cells_inside_like_the_exact_projection() {
 #[test]
 fn speed_statistics_match_the_cells() {
     let Some(ctx) = device() else { return };
-    let cells = test_cells(9, 2);
+    let cells = test_cells(9, 2, 0.3);
     let dynamics = Dynamics::default();
     let mut gpu = GpuStepper::new(ctx, &cells, &dynamics, 4).unwrap();
     gpu.step(5);
@@ -112,7 +112,7 @@ fn blockers(c: &CellSet, i: usize, spacing: f64) -> BTreeSet<u32> {
 #[test]
 fn crowding_records_and_deletion_match_brute_force() {
     let Some(ctx) = device() else { return };
-    let mut cells = test_cells(9, 6);
+    let mut cells = test_cells(9, 6, 0.3);
     // Near-duplicates: of moving cells, and next to fixed cells.
     let n = cells.len();
     for i in (0..n).step_by(7) {
@@ -165,7 +165,7 @@ fn candidates_and_appended_cells_match_brute_force() {
     let bbox = g.surface.bbox().expanded(1.0);
     let grid = FieldGrid::sample(&field, bbox, 0.5, 1 << 20);
     let distance = DistanceGrid::sample(&q, bbox, 0.25, 1 << 20);
-    let full = test_cells(11, 9);
+    let full = test_cells(11, 9, 2.8);
     // Holes: every 9th cell taken out.
     let keep: Vec<usize> = (0..full.len()).filter(|i| i % 9 != 4).collect();
     let mut cells = CellSet {
@@ -177,7 +177,7 @@ fn candidates_and_appended_cells_match_brute_force() {
     };
     cells.v.iter_mut().for_each(|v| *v = DVec3::ZERO);
     let (accept, clear, slack) = (0.8, 0.45, 0.0);
-    let setup = StepperSetup { field: Some(&grid), distance: Some(&distance), ..Default::default() };
+    let setup = StepperSetup { field: Some(&grid), distance: Some(&distance), span: 3, ..Default::default() };
     let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &Dynamics::default(), &setup).unwrap();
     let (found, late) = gpu.candidates(accept, clear, slack, 0).unwrap();
     assert_eq!(late, 0);

@@ -11,6 +11,11 @@
 // Prepended: shared/cells.wgsl, shared/buckets.wgsl, shared/field_grid.wgsl,
 // shared/distance_grid.wgsl.
 
+// Measurement probe (src/gpu/packing.rs, KernelOptions::probe): 0 the
+// model; 1 the neighbourhood walk and listing alone; 2 the walk and the
+// distance tests alone (nothing listed).
+override PROBE: u32 = 0u;
+
 const SUB_DIAMETER: f32 = 0.7320508;
 const W_MAX: f32 = 1.5;
 const REACH: f32 = 2.1650635;
@@ -24,6 +29,10 @@ const REACH: f32 = 2.1650635;
 // reads only these; the frames are loaded for cells within reach.
 @group(0) @binding(5) var<storage, read> cur_pos: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> next_pos: array<vec4<f32>>;
+// The frames as quaternions (cells.wgsl, frame_quat), what the pair force
+// reads of a neighbour beside its centre.
+@group(0) @binding(7) var<storage, read> cur_quat: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read_write> next_quat: array<vec4<f32>>;
 
 fn bubble_force(w: f32) -> f32 {
     if (w < 0.0 || w > W_MAX) {
@@ -33,9 +42,10 @@ fn bubble_force(w: f32) -> f32 {
 }
 
 // Push on a main bubble of size d_recv at offset rel from the centre of a
-// cell of size d_own and frame (u, v, w), by that cell's 8 sub-bubbles.
-fn sub_push(rel: vec3<f32>, d_recv: f32, d_own: f32, u: vec3<f32>, v: vec3<f32>, w: vec3<f32>) -> vec3<f32> {
-    let q = vec3<f32>(dot(rel, u), dot(rel, v), dot(rel, w));
+// cell of size d_own and frame q (a quaternion), by that cell's 8
+// sub-bubbles.
+fn sub_push(rel: vec3<f32>, d_recv: f32, d_own: f32, q: vec4<f32>) -> vec3<f32> {
+    let p = quat_unrotate(q, rel);
     let half = 0.5 * d_own;
     let rsum = 0.5 * d_recv + 0.5 * SUB_DIAMETER * d_own;
     let inv_rsum = 1.0 / rsum;
@@ -43,7 +53,7 @@ fn sub_push(rel: vec3<f32>, d_recv: f32, d_own: f32, u: vec3<f32>, v: vec3<f32>,
     var local = vec3<f32>(0.0);
     for (var c = 0u; c < 8u; c++) {
         let corner = vec3<f32>(select(-1.0, 1.0, (c & 1u) != 0u), select(-1.0, 1.0, (c & 2u) != 0u), select(-1.0, 1.0, (c & 4u) != 0u));
-        let diff = q - corner * half;
+        let diff = p - corner * half;
         let l2 = dot(diff, diff);
         if (l2 >= lim2 || l2 == 0.0) {
             continue;
@@ -52,44 +62,97 @@ fn sub_push(rel: vec3<f32>, d_recv: f32, d_own: f32, u: vec3<f32>, v: vec3<f32>,
         let inv_l = inverseSqrt(l2);
         local += diff * (bubble_force(l2 * inv_l * inv_rsum) * inv_l);
     }
-    return u * local.x + v * local.y + w * local.z;
+    return quat_rotate(q, local);
 }
 
 // Pair force for cells already known to be within reach (dist2 > 0).
-fn pair_force(rel: vec3<f32>, dist2: f32, da: f32, ua: vec3<f32>, va: vec3<f32>, db: f32, ub: vec3<f32>, vb: vec3<f32>) -> vec3<f32> {
+fn pair_force(rel: vec3<f32>, dist2: f32, da: f32, qa: vec4<f32>, db: f32, qb: vec4<f32>) -> vec3<f32> {
     let inv_dist = inverseSqrt(dist2);
     let main = rel * (bubble_force(dist2 * inv_dist * 2.0 / (da + db)) * inv_dist);
     if (prm.model == 2u) {
         return main;
     }
-    let wb = cross(ub, vb);
-    let from_b = sub_push(rel, da, db, ub, vb, wb);
+    let from_b = sub_push(rel, da, db, qb);
     if (prm.model == 0u) {
         return main + from_b;
     }
-    let wa = cross(ua, va);
-    return main + (from_b - sub_push(-rel, db, da, ua, va, wa)) * 0.5;
+    return main + (from_b - sub_push(-rel, db, da, qa)) * 0.5;
 }
 
+// Neighbours listed before their pair forces are summed (a chunk; longer
+// lists are summed chunk by chunk, in the same order). The list is each
+// thread's private array: a workgroup-memory list cut the occupancy the
+// latency-bound walk needs and ran 2x slower (benches/RESULTS.md).
+const LIST: u32 = 64u;
+
+// Adds the pair forces on cell i from the `count` listed cells, in order.
+fn add_listed(list: ptr<function, array<u32, LIST>>, count: u32, mp: vec4<f32>, mq: vec4<f32>, f: ptr<function, vec3<f32>>) {
+    if (PROBE == 1u) {
+        // Keep the list live without a pair force.
+        if (count > 0u) {
+            (*f).x += f32((*list)[count - 1u]) * 1e-30;
+        }
+        return;
+    }
+    if (PROBE == 2u) {
+        (*f).x += f32(count) * 1e-30;
+        return;
+    }
+    for (var k = 0u; k < count; k++) {
+        let j = (*list)[k];
+        let op = cur_pos[j];
+        let rel = mp.xyz - op.xyz;
+        *f += pair_force(rel, dot(rel, rel), mp.w, mq, op.w, cur_quat[j]);
+    }
+}
+
+// True when the cell in slot j (centre and size op) is within reach of
+// cell i (centre and size mp) and not i itself.
+fn within_reach(i: u32, mp: vec4<f32>, j: u32, op: vec4<f32>) -> bool {
+    let rel = mp.xyz - op.xyz;
+    let dist2 = dot(rel, rel);
+    let reach = REACH * max(mp.w, op.w);
+    return j != i && dist2 < reach * reach && dist2 != 0.0;
+}
+
+// Lists slot j (the list summed and emptied when full).
+fn push(list: ptr<function, array<u32, LIST>>, count: ptr<function, u32>, j: u32, mp: vec4<f32>, mq: vec4<f32>, f: ptr<function, vec3<f32>>) {
+    if (PROBE == 2u) {
+        *count = (*count + 1u) % LIST;
+        return;
+    }
+    (*list)[*count] = j;
+    *count += 1u;
+    if (*count == LIST) {
+        add_listed(list, *count, mp, mq, f);
+        *count = 0u;
+    }
+}
+
+// The force on cell i: the walk over the buckets within reach (the ball of
+// span bucket sides, row by row) only tests distances and lists the cells
+// within reach; the pair forces are then summed over the list. The lanes
+// of a wave thus run the costly pair force together instead of each
+// waiting on the others' in-reach neighbours, candidate by candidate.
 fn total_force(i: u32) -> vec3<f32> {
     let mp = cur_pos[i];
-    let me = cur[i];
+    let mq = cur_quat[i];
     let c = vec3<i32>(bucket_coords(mp.xyz, prm));
+    let t = bucket_point(mp.xyz);
+    // Slack for the rounding of t (a few ulps of the bucket count).
+    let radius = f32(prm.span) + 1e-2;
     var f = vec3<f32>(0.0);
+    var list: array<u32, LIST>;
+    var count = 0u;
     for (var r = 0u; r < neighbourhood_rows(); r++) {
-        let slots = row_slots(c, r);
+        let slots = row_slots_near(t, c, r, radius);
         for (var j = slots.x; j < slots.y; j++) {
-            let op = cur_pos[j];
-            let rel = mp.xyz - op.xyz;
-            let dist2 = dot(rel, rel);
-            let reach = REACH * max(mp.w, op.w);
-            if (j == i || dist2 >= reach * reach || dist2 == 0.0) {
-                continue;
+            if (within_reach(i, mp, j, cur_pos[j])) {
+                push(&list, &count, j, mp, mq, &f);
             }
-            let o = cur[j];
-            f += pair_force(rel, dist2, mp.w, me.u.xyz, me.v.xyz, op.w, o.u.xyz, o.v.xyz);
         }
     }
+    add_listed(&list, count, mp, mq, &f);
     return f;
 }
 
@@ -119,6 +182,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         me.vel = vec3<f32>(0.0);
         next[i] = me;
         next_pos[i] = vec4<f32>(me.pos, me.size);
+        next_quat[i] = cur_quat[i];
         return;
     }
     let f = total_force(i);
@@ -147,6 +211,9 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         me.u = vec4<f32>(node.u.xyz, 0.0);
         me.v = vec4<f32>(node.v.xyz, 0.0);
         me.size = grid_size(me.pos);
+        next_quat[i] = frame_quat(me.u.xyz, me.v.xyz);
+    } else {
+        next_quat[i] = cur_quat[i];
     }
     next[i] = me;
     next_pos[i] = vec4<f32>(me.pos, me.size);

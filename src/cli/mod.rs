@@ -144,6 +144,19 @@ enum Command {
         /// the full reach, 2: 125 of half); each is run.
         #[arg(long, value_delimiter = ',', default_value = "1")]
         span: Vec<u32>,
+        /// wgpu's run-time checks in the kernels: full, bounds (the
+        /// default: bounds checks kept, loop and division guards off),
+        /// none; each is run.
+        #[arg(long, value_delimiter = ',', default_value = "bounds")]
+        checks: Vec<String>,
+        /// Measurement probes: 0 the model, 1 the neighbourhood walk
+        /// alone (no pair force); each is run.
+        #[arg(long, value_delimiter = ',', default_value = "0")]
+        probe: Vec<u32>,
+        /// Force models: reciprocal (the default), paper, main-only; each
+        /// is run; the CPU runs the first.
+        #[arg(long, value_delimiter = ',', default_value = "reciprocal")]
+        force_model: Vec<String>,
         /// Accept a software adapter (lavapipe) for the GPU runs.
         #[arg(long)]
         allow_software: bool,
@@ -503,9 +516,33 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             iterations,
             resort_every,
             span,
+            checks,
+            probe,
+            force_model,
             allow_software,
         } => {
-            bench_pack(&cells, cpu_max, iterations.max(1), &resort_every, &span, allow_software)?;
+            use hexpack::gpu::packing::{KernelOptions, ShaderChecks};
+            let mut kernels = Vec::new();
+            for c in &checks {
+                let checks = match c.as_str() {
+                    "full" => ShaderChecks::Full,
+                    "bounds" => ShaderChecks::Bounds,
+                    "none" => ShaderChecks::None,
+                    other => anyhow::bail!("--checks: unknown '{other}' (full, bounds or none)"),
+                };
+                kernels.extend(probe.iter().map(|&probe| KernelOptions { checks, probe }));
+            }
+            let models = force_model
+                .iter()
+                .map(|m| match m.as_str() {
+                    "reciprocal" => Ok(ForceModel::Reciprocal),
+                    "paper" => Ok(ForceModel::Paper),
+                    "main-only" => Ok(ForceModel::MainOnly),
+                    other => Err(anyhow::anyhow!("--force-model: unknown '{other}' (reciprocal, paper or main-only)")),
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let layouts = Layouts { resort_every, span, kernels, models };
+            bench_pack(&cells, cpu_max, iterations.max(1), &layouts, allow_software)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::GpuInfo => {
@@ -789,17 +826,34 @@ fn build_field(g: &Geometry, (direction, size): (DirectionSpec, SizeSpec)) -> Fi
     field
 }
 
+/// The GPU settings `bench-pack` sweeps (every combination is run).
+struct Layouts {
+    resort_every: Vec<u32>,
+    span: Vec<u32>,
+    /// Kernel compilations: run-time checks and measurement probes.
+    kernels: Vec<hexpack::gpu::packing::KernelOptions>,
+    /// Force models (the CPU runs the first).
+    models: Vec<hexpack::packing::ForceModel>,
+}
+
 /// `hexpack bench-pack`: GPU and CPU interior packing on the same cells.
-fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, resort_every: &[u32], spans: &[u32], allow_software: bool) -> Result<()> {
+fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, allow_software: bool) -> Result<()> {
     use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
     use hexpack::gpu::{AdapterChoice, GpuContext};
     use hexpack::packing::kernel::{CellSet, CpuStepper};
     use hexpack::packing::{Dynamics, NeighbourSearch};
-    let dynamics = Dynamics::default();
+    let cpu_model = layouts.models.first().copied().unwrap_or(Dynamics::default().model);
     let choice = if allow_software { AdapterChoice::Any } else { AdapterChoice::HardwareOnly };
-    println!("CPU: {} threads; timed iterations {iterations}; GPU re-sort every {resort_every:?}, span {spans:?}", rayon::current_num_threads());
-    let mut kernels = match GpuContext::new(choice) {
-        Ok(ctx) => Some(Kernels::compile(ctx)),
+    println!(
+        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; GPU re-sort every {:?}, span {:?}, kernels {:?}, models {:?}",
+        rayon::current_num_threads(),
+        layouts.resort_every,
+        layouts.span,
+        layouts.kernels,
+        layouts.models
+    );
+    let mut ctx = match GpuContext::new(choice) {
+        Ok(ctx) => Some(ctx),
         Err(e) => {
             println!("GPU: {e}");
             None
@@ -810,12 +864,18 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, resort_every: &[u32]
         let cells = CellSet::jittered_lattice(side, 1.0, 0.1, 7);
         let n = cells.len();
         let mobile = cells.mobile.iter().filter(|&&m| m).count();
-        // The best GPU rate over the settings tried.
+        // The best GPU rate over the settings that compute the CPU's model.
         let mut gpu_rate: Option<f64> = None;
-        for &every in resort_every {
-            for &span in spans {
-                let Some(k) = kernels.take() else { continue };
+        for kopts in &layouts.kernels {
+            let Some(c) = ctx.take() else { break };
+            let mut kernels = Some(Kernels::compile_with(c, kopts));
+            let combos = layouts.models.iter().flat_map(|&m| {
+                layouts.resort_every.iter().flat_map(move |&e| layouts.span.iter().map(move |&s| (m, e, s)))
+            });
+            for (model, every, span) in combos {
+                let Some(k) = kernels.take() else { break };
                 let name = k.describe();
+                let dynamics = Dynamics { model, ..Dynamics::default() };
                 let t = Instant::now();
                 let setup = StepperSetup { resort_every: every, span, ..Default::default() };
                 let mut g = GpuStepper::create(k, &cells, &dynamics, &setup)?;
@@ -828,10 +888,20 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, resort_every: &[u32]
                 g.finish()?;
                 let per = t.elapsed().as_secs_f64() / iterations as f64;
                 let rate = n as f64 / per;
-                gpu_rate = Some(gpu_rate.map_or(rate, |r: f64| r.max(rate)));
+                if model == cpu_model && kopts.probe == 0 {
+                    gpu_rate = Some(gpu_rate.map_or(rate, |r: f64| r.max(rate)));
+                }
+                // The sort alone, for the split of the iteration's time.
+                let t = Instant::now();
+                g.resort(iterations);
+                g.finish()?;
+                let sort = t.elapsed().as_secs_f64() / iterations as f64;
                 println!(
-                    "GPU {name}: {n:>9} cells ({mobile} moving), re-sort every {every}, span {span}: {:>9.3} ms/iteration (sort amortised), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                    "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every}, span {span}: {:>9.3} ms/iteration (sort amortised; one sort {:.3} ms), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                    kopts.checks,
+                    kopts.probe,
                     per * 1e3,
+                    sort * 1e3,
                     g.memory.total as f64 / (1u64 << 20) as f64,
                     g.memory.cells as f64 / (1u64 << 20) as f64,
                     g.memory.grid as f64 / (1u64 << 20) as f64,
@@ -839,8 +909,10 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, resort_every: &[u32]
                 );
                 kernels = Some(g.into_kernels());
             }
+            ctx = kernels.map(Kernels::into_context);
         }
         if target <= cpu_max {
+            let dynamics = Dynamics { model: cpu_model, ..Dynamics::default() };
             let mut c = cells.clone();
             let mut s = CpuStepper::new(NeighbourSearch::Grid, 0.6);
             s.step(&mut c, &dynamics);

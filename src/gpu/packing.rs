@@ -159,27 +159,70 @@ impl Kernels {
         self.ctx.describe()
     }
 
-    /// Compiles the packing kernels on `ctx`.
+    /// Compiles the packing kernels on `ctx`, with the default options.
     pub fn compile(ctx: GpuContext) -> Self {
+        Self::compile_with(ctx, &KernelOptions::default())
+    }
+
+    /// Compiles the packing kernels on `ctx`.
+    pub fn compile_with(ctx: GpuContext, opts: &KernelOptions) -> Self {
         let d = &ctx.device;
-        let sort_m = module(d, "sort", format!("{}\n{}", shaders::CELLS, shaders::SORT));
-        let scan_m = module(d, "scan", shaders::SCAN.to_string());
+        let checks = opts.checks;
+        let sort_m = module(d, "sort", format!("{}\n{}", shaders::CELLS, shaders::SORT), checks);
+        let scan_m = module(d, "scan", shaders::SCAN.to_string(), checks);
         let grids = format!("{}\n{}\n{}\n{}", shaders::CELLS, shaders::BUCKETS, shaders::FIELD_GRID, shaders::DISTANCE_GRID);
-        let bub_m = module(d, "bubbles", format!("{grids}\n{}", shaders::BUBBLES));
-        let pop_m = module(d, "population", format!("{grids}\n{}", shaders::POPULATION));
+        let bub_m = module(d, "bubbles", format!("{grids}\n{}", shaders::BUBBLES), checks);
+        let pop_m = module(d, "population", format!("{grids}\n{}", shaders::POPULATION), checks);
+        let bub_constants = [("PROBE", opts.probe as f64)];
         Self {
-            keys_pipe: pipeline(d, &sort_m, "cell_keys"),
-            scatter_pipe: pipeline(d, &sort_m, "scatter"),
-            scan_pipe: pipeline(d, &scan_m, "scan_blocks"),
-            add_pipe: pipeline(d, &scan_m, "add_block_sums"),
-            step_pipe: pipeline(d, &bub_m, "step"),
-            force_pipe: pipeline(d, &bub_m, "forces"),
-            stats_pipe: pipeline(d, &pop_m, "speed_stats"),
-            crowd_pipe: pipeline(d, &pop_m, "crowding"),
-            cand_pipe: pipeline(d, &pop_m, "candidates"),
-            dead_pipe: pipeline(d, &pop_m, "mark_dead"),
+            keys_pipe: pipeline(d, &sort_m, "cell_keys", &[]),
+            scatter_pipe: pipeline(d, &sort_m, "scatter", &[]),
+            scan_pipe: pipeline(d, &scan_m, "scan_blocks", &[]),
+            add_pipe: pipeline(d, &scan_m, "add_block_sums", &[]),
+            step_pipe: pipeline(d, &bub_m, "step", &bub_constants),
+            force_pipe: pipeline(d, &bub_m, "forces", &bub_constants),
+            stats_pipe: pipeline(d, &pop_m, "speed_stats", &[]),
+            crowd_pipe: pipeline(d, &pop_m, "crowding", &[]),
+            cand_pipe: pipeline(d, &pop_m, "candidates", &[]),
+            dead_pipe: pipeline(d, &pop_m, "mark_dead", &[]),
             ctx,
         }
+    }
+
+    /// The device back (to compile the kernels again with other options).
+    pub fn into_context(self) -> GpuContext {
+        self.ctx
+    }
+}
+
+/// What wgpu's shader translation adds to the kernels at run time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShaderChecks {
+    /// wgpu's defaults: buffer bounds checks, a guard on every loop
+    /// against running forever, guarded integer division.
+    Full,
+    /// Bounds checks only: every loop of the kernels counts over a finite
+    /// range and every divisor is a nonzero bucket or row count, so the
+    /// loop guards and division guards protect nothing.
+    Bounds,
+    /// None (for measuring what the bounds checks cost).
+    None,
+}
+
+/// How the kernels are compiled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct KernelOptions {
+    pub checks: ShaderChecks,
+    /// Measurement probe in the force kernels: 0 computes the model; 1
+    /// walks the neighbourhood and lists the cells within reach but sums
+    /// no pair force; 2 walks and tests distances, listing nothing (the
+    /// bench times the parts apart this way).
+    pub probe: u32,
+}
+
+impl Default for KernelOptions {
+    fn default() -> Self {
+        Self { checks: ShaderChecks::Bounds, probe: 0 }
     }
 }
 
@@ -220,6 +263,9 @@ pub(super) struct CellBuffers {
     pub(super) cells: [wgpu::Buffer; 2],
     /// Centre and size of each cell (what the candidate test reads).
     pub(super) pos: [wgpu::Buffer; 2],
+    /// Each cell's frame as a quaternion (what the pair force reads of a
+    /// neighbour beside its centre).
+    quat: [wgpu::Buffer; 2],
     pub(super) ids: [wgpu::Buffer; 2],
     keys: wgpu::Buffer,
     forces: wgpu::Buffer,
@@ -233,6 +279,7 @@ impl CellBuffers {
             capacity,
             cells: [storage(d, "cells-a", c * cell), storage(d, "cells-b", c * cell)],
             pos: [storage(d, "pos-a", c * 16), storage(d, "pos-b", c * 16)],
+            quat: [storage(d, "quat-a", c * 16), storage(d, "quat-b", c * 16)],
             ids: [storage(d, "ids-a", c * 4), storage(d, "ids-b", c * 4)],
             keys: storage(d, "keys", c * 4),
             forces: storage(d, "forces", c * 16),
@@ -240,7 +287,7 @@ impl CellBuffers {
     }
 
     fn bytes(&self) -> u64 {
-        self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 2 * 16 + 3 * 4 + 16)
+        self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 4 * 16 + 3 * 4 + 16)
     }
 }
 
@@ -286,20 +333,36 @@ pub struct GpuStepper {
     pub(super) pop: Option<super::population::PopBuffers>,
 }
 
-fn module(d: &wgpu::Device, name: &str, src: String) -> wgpu::ShaderModule {
-    d.create_shader_module(wgpu::ShaderModuleDescriptor {
+fn module(d: &wgpu::Device, name: &str, src: String, checks: ShaderChecks) -> wgpu::ShaderModule {
+    let desc = wgpu::ShaderModuleDescriptor {
         label: Some(name),
         source: wgpu::ShaderSource::Wgsl(Cow::Owned(src)),
-    })
+    };
+    let runtime = match checks {
+        ShaderChecks::Full => return d.create_shader_module(desc),
+        ShaderChecks::Bounds => {
+            // The kernels' loops all count over finite ranges (bucket slots,
+            // rows, corners, scan levels) and their integer divisors are row
+            // widths, piece counts and block sides, never zero, so the loop
+            // and division guards change no result.
+            wgpu::ShaderRuntimeChecks { force_loop_bounding: false, int_div_checks: false, ..wgpu::ShaderRuntimeChecks::checked() }
+        }
+        // SAFETY: as above; and every index the kernels form is a slot
+        // below the cell count, a bucket below the bucket count or a grid
+        // node clamped into the grid (the parity tests run this way too).
+        ShaderChecks::None => wgpu::ShaderRuntimeChecks::unchecked(),
+    };
+    // SAFETY: see the checks above.
+    unsafe { d.create_shader_module_trusted(desc, runtime) }
 }
 
-fn pipeline(d: &wgpu::Device, m: &wgpu::ShaderModule, entry: &str) -> wgpu::ComputePipeline {
+fn pipeline(d: &wgpu::Device, m: &wgpu::ShaderModule, entry: &str, constants: &[(&str, f64)]) -> wgpu::ComputePipeline {
     d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some(entry),
         layout: None,
         module: m,
         entry_point: Some(entry),
-        compilation_options: Default::default(),
+        compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
         cache: None,
     })
 }
@@ -393,9 +456,13 @@ impl GpuStepper {
         // can give it.
         let grid_max = setup.field.map(|f| f.nodes.iter().map(|g| g.u[3] as f64).fold(0.0, f64::max)).unwrap_or(0.0);
         let dmax = cells.size.iter().cloned().fold(grid_max, f64::max);
-        // Two cells may each drift max_step d per iteration between sorts.
+        // A neighbour's bucket is where it was at the last sort: it may
+        // have drifted max_step d per iteration since (the cell itself is
+        // placed by its current position). The step right after a sort
+        // sees no drift; the population kernels, run after a step, see one
+        // iteration's, which their radii (below one d) leave room for.
         let span = setup.span.clamp(1, 4);
-        let h = (REACH + 2.0 * dynamics.max_step * resort_every as f64) * dmax * (1.0 + 1e-6) / span as f64;
+        let h = (REACH + dynamics.max_step * (resort_every - 1) as f64) * dmax * (1.0 + 1e-6) / span as f64;
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
         for p in &cells.x {
             lo = lo.min(*p);
@@ -548,6 +615,16 @@ impl GpuStepper {
         self.params.n == 0
     }
 
+    /// Records `times` re-sorts in one submission (the bench times the
+    /// sort apart from the step this way).
+    pub fn resort(&mut self, times: u32) {
+        let mut enc = self.k.ctx.device.create_command_encoder(&Default::default());
+        for _ in 0..times {
+            self.encode_sort(&mut enc);
+        }
+        self.k.ctx.queue.submit([enc.finish()]);
+    }
+
     /// Records and submits a re-sort.
     pub(super) fn sort_now(&mut self) {
         let mut enc = self.k.ctx.device.create_command_encoder(&Default::default());
@@ -604,6 +681,7 @@ impl GpuStepper {
                 (6, &b.ids[isrc]),
                 (7, &b.ids[idst]),
                 (8, &b.pos[dst]),
+                (9, &b.quat[dst]),
             ],
         );
         {
@@ -644,6 +722,7 @@ impl GpuStepper {
         let mut enc = d.create_command_encoder(&Default::default());
         enc.copy_buffer_to_buffer(&self.bufs.cells[self.cur], 0, &fresh.cells[0], 0, n * std::mem::size_of::<GpuCell>() as u64);
         enc.copy_buffer_to_buffer(&self.bufs.pos[self.cur], 0, &fresh.pos[0], 0, n * 16);
+        enc.copy_buffer_to_buffer(&self.bufs.quat[self.cur], 0, &fresh.quat[0], 0, n * 16);
         enc.copy_buffer_to_buffer(&self.bufs.ids[self.id_cur], 0, &fresh.ids[0], 0, n * 4);
         self.k.ctx.queue.submit([enc.finish()]);
         self.memory.cells = fresh.bytes();
@@ -732,7 +811,7 @@ impl GpuStepper {
             self.encode_sort(&mut enc);
         }
         let b = &self.bufs;
-        let fb = bind(&d, &self.k.force_pipe, 0, &[(0, &self.params_buf), (1, &b.cells[self.cur]), (2, &self.starts), (4, &b.forces), (5, &b.pos[self.cur])]);
+        let fb = bind(&d, &self.k.force_pipe, 0, &[(0, &self.params_buf), (1, &b.cells[self.cur]), (2, &self.starts), (4, &b.forces), (5, &b.pos[self.cur]), (7, &b.quat[self.cur])]);
         {
             let mut p = enc.begin_compute_pass(&Default::default());
             p.set_pipeline(&self.k.force_pipe);
@@ -791,5 +870,5 @@ fn check_size(ctx: &GpuContext, capacity: u32) -> Result<(), GpuError> {
 }
 
 fn step_binds(d: &wgpu::Device, pipe: &wgpu::ComputePipeline, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers) -> [wgpu::BindGroup; 2] {
-    [0usize, 1].map(|i| bind(d, pipe, 0, &[(0, params), (1, &b.cells[i]), (2, starts), (3, &b.cells[1 - i]), (5, &b.pos[i]), (6, &b.pos[1 - i])]))
+    [0usize, 1].map(|i| bind(d, pipe, 0, &[(0, params), (1, &b.cells[i]), (2, starts), (3, &b.cells[1 - i]), (5, &b.pos[i]), (6, &b.pos[1 - i]), (7, &b.quat[i]), (8, &b.quat[1 - i])]))
 }

@@ -35,8 +35,14 @@ pub fn device() -> Option<hexpack::gpu::GpuContext> {
 
 /// A jittered lattice with turned frames and graded sizes (sizes 0.8 to
 /// 1.2 d across the block), centred on the origin: the cases where the
-/// sub-bubble terms and the grid's reach matter.
-pub fn test_cells(n: usize, seed: u64) -> hexpack::packing::kernel::CellSet {
+/// sub-bubble terms and the grid's reach matter. The frames turn up to
+/// `turn` rad about z and about x across the block: 0.15 to 0.3 is a
+/// smooth field the cells settle in (at 0.3 two runs of 100 iterations
+/// already part by 1e-4 d: the packing amplifies rounding); 2.8 gives
+/// frames of every orientation (every case of the kernels'
+/// frame-to-quaternion conversion), too rough a field for trajectories to
+/// stay close (the packing is chaotic there).
+pub fn test_cells(n: usize, seed: u64, turn: f64) -> hexpack::packing::kernel::CellSet {
     use glam::DVec3;
     use hexpack::field::Frame;
     let mut c = hexpack::packing::kernel::CellSet::jittered_lattice(n, 1.0, 0.15, seed);
@@ -45,8 +51,8 @@ pub fn test_cells(n: usize, seed: u64) -> hexpack::packing::kernel::CellSet {
         c.x[i] -= centre;
         let p = c.x[i];
         c.size[i] = 1.0 + 0.2 * (p.x / centre.x);
-        let a = 0.3 * (p.y / centre.y);
-        c.frame[i] = Frame::from_uv(DVec3::new(a.cos(), a.sin(), 0.1 * a), DVec3::new(-a.sin(), a.cos(), 0.0));
+        let q = glam::DQuat::from_rotation_z(turn * p.y / centre.y) * glam::DQuat::from_rotation_x(turn * p.z / centre.z);
+        c.frame[i] = Frame::from_uv(q * DVec3::X, q * DVec3::Y);
     }
     c
 }

@@ -46,3 +46,39 @@ fn bucket_coords(p: vec3<f32>, prm: PackParams) -> vec3<u32> {
 fn bucket_index(c: vec3<u32>, prm: PackParams) -> u32 {
     return c.x + prm.dims.x * (c.y + prm.dims.y * c.z);
 }
+
+// A cell's frame as a unit quaternion (x, y, z, w): the rotation taking
+// the local axes to u, v, w = cross(u, v). The pair force reads the
+// neighbours' frames this way, 16 bytes instead of 32 (Shepperd's method,
+// from the largest diagonal term for accuracy).
+fn frame_quat(u: vec3<f32>, v: vec3<f32>) -> vec4<f32> {
+    let w = cross(u, v);
+    let tr = u.x + v.y + w.z;
+    var q: vec4<f32>;
+    if (tr > 0.0) {
+        let s = 2.0 * sqrt(tr + 1.0);
+        q = vec4<f32>(v.z - w.y, w.x - u.z, u.y - v.x, 0.25 * s * s) / s;
+    } else if (u.x > v.y && u.x > w.z) {
+        let s = 2.0 * sqrt(1.0 + u.x - v.y - w.z);
+        q = vec4<f32>(0.25 * s * s, v.x + u.y, w.x + u.z, v.z - w.y) / s;
+    } else if (v.y > w.z) {
+        let s = 2.0 * sqrt(1.0 + v.y - u.x - w.z);
+        q = vec4<f32>(v.x + u.y, 0.25 * s * s, w.y + v.z, w.x - u.z) / s;
+    } else {
+        let s = 2.0 * sqrt(1.0 + w.z - u.x - v.y);
+        q = vec4<f32>(w.x + u.z, w.y + v.z, 0.25 * s * s, u.y - v.x) / s;
+    }
+    return normalize(q);
+}
+
+// x rotated by q (local to world coordinates).
+fn quat_rotate(q: vec4<f32>, x: vec3<f32>) -> vec3<f32> {
+    let t = 2.0 * cross(q.xyz, x);
+    return x + q.w * t + cross(q.xyz, t);
+}
+
+// x rotated by the inverse of q (world to local coordinates).
+fn quat_unrotate(q: vec4<f32>, x: vec3<f32>) -> vec3<f32> {
+    let t = 2.0 * cross(x, q.xyz);
+    return x + q.w * t + cross(t, q.xyz);
+}
