@@ -6,13 +6,14 @@
 //! Per re-sort: bucket keys and counts, an exclusive scan of the counts
 //! into bucket starts, a scatter into bucket order (ids carried along so
 //! results map back to the caller's order). Per iteration: one kernel that
-//! sums, for each cell, the pair forces from the cells of the (2 span + 1)^3 buckets
-//! around it and integrates m x'' = F - c x' (ping-pong buffers, so every
-//! force sees the old positions); the candidates' distance test reads a
-//! separate 16-byte centre+size buffer, the frames only for cells within
-//! reach. `span` bucket sides cover the interaction reach
-//! of the largest cell plus the drift allowed between re-sorts: a cell
-//! moves at most `max_step` d per iteration (the integrator's cap), so
+//! walks, for each cell, the rows of the (2 span + 1)^3 buckets around it
+//! that the ball of reach can touch, lists the cells within reach (the
+//! distance test reads a separate 16-byte centre+size buffer), sums their
+//! pair forces (reading their frames as 16-byte quaternions) and
+//! integrates m x'' = F - c x' (ping-pong buffers, so every force sees the
+//! old positions). `span` bucket sides cover the interaction reach of the
+//! largest cell plus the drift a neighbour may make since the last sort: a
+//! cell moves at most `max_step` d per iteration (the integrator's cap), so
 //! re-sorting every `resort_every` iterations needs no readback to stay
 //! exact. Within a bucket the scatter's order depends on atomics, so the
 //! summation order (and the last bits of the result) can differ from run to

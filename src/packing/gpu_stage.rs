@@ -33,8 +33,9 @@ const GROWTH_ROUNDS: u32 = 32;
 const GROW_CLEAR: f64 = 0.45;
 
 /// Bucket layout of the stage's kernels: re-sort every iteration into
-/// buckets of half the reach (125 searched), measured the fastest by
-/// `hexpack bench-pack` (benches/RESULTS.md).
+/// buckets of half the reach (the rows of 125 searched, trimmed to the
+/// ball): the fastest on lavapipe, within 6 % of the fastest (every 2) on
+/// the H100 (`hexpack bench-pack`, benches/RESULTS.md).
 const RESORT_EVERY: u32 = 1;
 const SPAN: u32 = 2;
 
