@@ -14,6 +14,27 @@ use hexpack::tetmesh::{conform, surface, tetrahedralize, MeshNodes, TetOptions};
 /// yet the advancing front stalls (`FrontStalled` near the top face after
 /// 10 inserted nodes): the front should mesh any node set with a conforming
 /// boundary.
+///
+/// Diagnosis (2026-12-15, a debug dump of the waiting faces when the front
+/// first gets stuck, before any node is inserted): 172 faces wait. They are
+/// interior front faces from two nodes of curve 12 (the circle of radius
+/// 4.5 at z = 5.5, the rim of the top face) down to a node of patch 5 at
+/// z = 0. For each, the verified Delaunay apex is another rim node, and the
+/// tet would have a face of three rim nodes in the top face's plane that is
+/// not one of its boundary triangles (`lies_on_boundary`), so it is
+/// refused, and with no interior nodes nothing else closes the face. So
+/// the Delaunay tets the front builds do not contain the top face's
+/// triangulation: the rim nodes are nearly co-circular, and the top
+/// patch's triangulator decides in-circle on coordinates projected into a
+/// tangent plane (rounded) while the front decides in-sphere on the
+/// original coordinates, so the two can split the same near-co-circular
+/// quads differently (or the conformity check accepts ties the in-sphere
+/// breaks the other way). Next step: decide the surface triangulator's
+/// tests with the 3D in-sphere on the original coordinates (an apex off the
+/// patch plane), or let the front flip a pair of coplanar boundary
+/// triangles of one patch to the diagonal its Delaunay tet wants. Tried
+/// without effect: widening the front's candidate search past 5.2 h when
+/// nothing is found, and turning off the all-boundary sliver rule.
 #[test]
 #[ignore = "known bug: the front stalls on a nearly empty interior"]
 fn front_meshes_a_nearly_empty_interior() {
