@@ -7,6 +7,7 @@
 //! tetmesh -> hexdom -> quality / io. Stages that have not landed yet are
 //! listed by [`pipeline::Stage`].
 
+pub mod fasthash;
 pub mod field;
 pub mod geometry;
 pub mod gpu;

@@ -605,11 +605,12 @@ fn progress_bar(stage: hexpack::packing::PackStage, iteration: u32, max: u32, ce
 fn print_packing(g: &Geometry, packing: &Packing, seconds: f64) {
     for s in &packing.stages {
         println!(
-            "packing {:<8?} {:>4} iterations ({}), seeded {}, +{} -{}, {} cells  [{:.2} s]",
+            "packing {:<8?} {:>4} iterations ({}), seeded {} in {:.2} s, +{} -{}, {} cells  [{:.2} s]",
             s.stage,
             s.iterations,
             if s.converged { "converged" } else { "cap" },
             s.seeded,
+            s.seed_seconds,
             s.added,
             s.removed,
             s.cells,

@@ -205,8 +205,11 @@ pub struct StageReport {
     pub removed: usize,
     /// Cells of this stage's kind at the end.
     pub cells: usize,
-    /// Wall time.
+    /// Wall time of the iterations (with population control).
     pub seconds: f64,
+    /// Wall time of the seeding before them (for the interior, the field
+    /// grid the stage samples M from too).
+    pub seed_seconds: f64,
 }
 
 /// One iteration of the history (the paper's Figure 8).

@@ -12,19 +12,21 @@
 use super::sim::{Constraint, Sim};
 use super::CellKind;
 use glam::DVec3;
-use std::collections::{HashMap, VecDeque};
+use rayon::prelude::*;
+use crate::fasthash::FastMap;
+use std::collections::VecDeque;
 
 /// A spatial hash for proximity tests while cells are being added.
 struct Proximity {
     h: f64,
-    buckets: HashMap<[i64; 3], Vec<u32>>,
+    buckets: FastMap<[i64; 3], Vec<u32>>,
 }
 
 impl Proximity {
     fn new(sim: &Sim, h: f64) -> Self {
         let mut p = Proximity {
             h,
-            buckets: HashMap::new(),
+            buckets: FastMap::default(),
         };
         for i in 0..sim.x.len() {
             p.insert(sim.x[i], i as u32);
@@ -228,33 +230,46 @@ impl<'a> Sim<'a> {
     }
 
     /// Grows interior cells from every existing cell along +-u, +-v, +-w
-    /// (the initial seeding and the "add where sparse" step alike).
+    /// (the initial seeding and the "add where sparse" step alike),
+    /// breadth first. A wave's candidate points depend only on their source
+    /// cells and the geometry, so they are found in parallel (the exact
+    /// surface projection is the cost); they are then accepted one by one
+    /// in queue order against the cells placed so far: the same cells in
+    /// the same order as one cell at a time.
     pub(super) fn grow_interior(&mut self) -> usize {
         let spacing = self.opts.interior_spacing;
         let mut prox = Proximity::new(self, self.max_size());
         let before = self.x.len();
-        let mut queue: VecDeque<u32> = (0..self.x.len() as u32).collect();
-        while let Some(i) = queue.pop_front() {
-            let iu = i as usize;
-            let (xi, di, fi) = (self.x[iu], self.size[iu], self.frame[iu]);
-            for axis in [fi.u, fi.v, fi.w] {
-                for dir in [axis, -axis] {
-                    let x = xi + self.midpoint_step(xi, dir, di, CellKind::Interior);
-                    let (sp, inside) = self.query.project(x);
-                    if !inside || sp.distance < 0.45 * di {
-                        continue;
-                    }
-                    let m = self.metric(x, CellKind::Interior);
-                    if prox.crowded(self, x, m.size, spacing, |_| true) {
-                        continue;
-                    }
-                    let j = self.push(x, CellKind::Interior, Constraint::Interior, 0);
-                    self.clearance[j as usize] = sp.distance;
-                    self.travel[j as usize] = 0.0;
-                    prox.insert(x, j);
-                    queue.push_back(j);
+        let mut wave: Vec<u32> = (0..self.x.len() as u32).collect();
+        while !wave.is_empty() {
+            let found: Vec<[Option<(DVec3, f64)>; 6]> = {
+                let sim = &*self;
+                wave.par_iter()
+                    .map(|&i| {
+                        let iu = i as usize;
+                        let (xi, di, fi) = (sim.x[iu], sim.size[iu], sim.frame[iu]);
+                        let dirs = [fi.u, -fi.u, fi.v, -fi.v, fi.w, -fi.w];
+                        dirs.map(|dir| {
+                            let x = xi + sim.midpoint_step(xi, dir, di, CellKind::Interior);
+                            let (sp, inside) = sim.query.project(x);
+                            (inside && sp.distance >= 0.45 * di).then_some((x, sp.distance))
+                        })
+                    })
+                    .collect()
+            };
+            let mut next = Vec::new();
+            for (x, clearance) in found.into_iter().flatten().flatten() {
+                let m = self.metric(x, CellKind::Interior);
+                if prox.crowded(self, x, m.size, spacing, |_| true) {
+                    continue;
                 }
+                let j = self.push(x, CellKind::Interior, Constraint::Interior, 0);
+                self.clearance[j as usize] = clearance;
+                self.travel[j as usize] = 0.0;
+                prox.insert(x, j);
+                next.push(j);
             }
+            wave = next;
         }
         self.x.len() - before
     }

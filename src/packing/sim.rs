@@ -112,11 +112,14 @@ pub fn pack(
         gpu_name: None,
         notes: Vec::new(),
     };
+    let t = Instant::now();
     sim.seed_corners();
     let seeded = sim.seed_edges();
-    sim.run_stage(PackStage::Edges, seeded, progress);
+    sim.run_stage(PackStage::Edges, seeded, t.elapsed().as_secs_f64(), progress);
+    let t = Instant::now();
     let seeded = sim.seed_faces();
-    sim.run_stage(PackStage::Faces, seeded, progress);
+    sim.run_stage(PackStage::Faces, seeded, t.elapsed().as_secs_f64(), progress);
+    let t = Instant::now();
     // The GPU kernels sample M from the grid, so the GPU backend always
     // has one (and the CPU parts of that stage read it too).
     if opts.interior_field == InteriorField::Grid || opts.backend == super::Backend::Gpu {
@@ -124,7 +127,7 @@ pub fn pack(
         sim.grid_field = Some(FieldGrid::sample(field, bbox, 0.5 * field.size.min(), 1 << 24));
     }
     let seeded = sim.grow_interior();
-    sim.run_stage(PackStage::Interior, seeded, progress);
+    sim.run_stage(PackStage::Interior, seeded, t.elapsed().as_secs_f64(), progress);
     Ok(sim.finish())
 }
 
@@ -322,7 +325,9 @@ impl<'a> Sim<'a> {
         self.record(stage, it, 1, &mut speeds, progress)
     }
 
-    fn run_stage(&mut self, stage: PackStage, seeded: usize, progress: &mut dyn FnMut(Progress)) {
+    /// Runs a stage seeded with `seeded` cells (seeding took
+    /// `seed_seconds`).
+    fn run_stage(&mut self, stage: PackStage, seeded: usize, seed_seconds: f64, progress: &mut dyn FnMut(Progress)) {
         let t0 = Instant::now();
         let mut report = StageReport {
             stage,
@@ -333,6 +338,7 @@ impl<'a> Sim<'a> {
             removed: 0,
             cells: 0,
             seconds: 0.0,
+            seed_seconds,
         };
         progress(Progress::StageStart {
             stage,
