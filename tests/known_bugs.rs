@@ -29,12 +29,17 @@ use hexpack::tetmesh::{conform, surface, tetrahedralize, MeshNodes, TetOptions};
 /// tangent plane (rounded) while the front decides in-sphere on the
 /// original coordinates, so the two can split the same near-co-circular
 /// quads differently (or the conformity check accepts ties the in-sphere
-/// breaks the other way). Next step: decide the surface triangulator's
-/// tests with the 3D in-sphere on the original coordinates (an apex off the
-/// patch plane), or let the front flip a pair of coplanar boundary
-/// triangles of one patch to the diagonal its Delaunay tet wants. Tried
-/// without effect: widening the front's candidate search past 5.2 h when
-/// nothing is found, and turning off the all-boundary sliver rule.
+/// breaks the other way). Tried without effect: widening the front's
+/// candidate search past 5.2 h when nothing is found; turning off the
+/// all-boundary sliver rule; deciding the surface triangulator's in-circle
+/// with the exact 3D in-sphere (an apex off the plane, the front's
+/// tie-break) wherever the four nodes are exactly coplanar. So the rim
+/// nodes are likely not exactly coplanar, or the front's tets left the
+/// Delaunay tetrahedralization earlier. Next: dump the first non-Delaunay
+/// pick the front takes (a pick that is not the verified first one), and
+/// check each top-face triangle against the 3D in-sphere of its
+/// neighbours; or let the front flip a pair of nearly coplanar boundary
+/// triangles of one patch to the diagonal its Delaunay tet wants.
 #[test]
 #[ignore = "known bug: the front stalls on a nearly empty interior"]
 fn front_meshes_a_nearly_empty_interior() {
