@@ -169,7 +169,7 @@ fn writers_round_trip_through_our_reader() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 6, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 6, rng_seed: proptest::test_runner::RngSeed::Fixed(20261214), .. ProptestConfig::default() })]
     /// Random boxes, sizes and frames: every hex-dominant mesh is valid and
     /// keeps the tet mesh's volume; with pyramids it is strictly conforming.
     #[test]

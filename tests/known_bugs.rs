@@ -52,3 +52,21 @@ fn front_meshes_a_nearly_empty_interior() {
     assert_eq!(c.conforming, b.triangles.len(), "the boundary is Delaunay-conforming");
     tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
 }
+
+/// Found by `tests/hexdom.rs`'s `random_boxes_convert_validly` on
+/// 2026-12-15 (a random case; proptest's minimal input): the tet front
+/// stalls on a plain box with a turned global frame (`FrontStalled` near
+/// (0.17, 1.71, 0.81) after 18 inserted nodes).
+#[test]
+#[ignore = "known bug: the front stalls on this box"]
+fn front_meshes_a_turned_box() {
+    use glam::DVec3;
+    let soup = shapes::cuboid(DVec3::ZERO, DVec3::new(1.8284778015025958, 3.8247385473922404, 2.0314135366091373));
+    let angle: f64 = 1.1251903610618796;
+    let dir = DirectionSpec::Global { u: DVec3::new(angle.cos(), angle.sin(), 0.0), v: DVec3::new(-angle.sin(), angle.cos(), 0.3) };
+    let g = Geometry::from_soup(&soup, &GeometryOptions::default()).unwrap();
+    let field = Field::from_specs(&g, &dir, &SizeSpec::Uniform(0.475630570777127));
+    let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap();
+    let nodes = MeshNodes::from_packing(&p);
+    tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
+}

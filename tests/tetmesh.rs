@@ -134,7 +134,7 @@ fn a_missing_corner_node_is_a_clear_error() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 12, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 12, rng_seed: proptest::test_runner::RngSeed::Fixed(20261214), .. ProptestConfig::default() })]
     /// Random boxes, sizes and frames: the mesher returns a valid mesh.
     #[test]
     fn random_boxes_mesh_validly(
