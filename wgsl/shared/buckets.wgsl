@@ -18,17 +18,27 @@ fn run_slots(y: u32, z: u32, x0: u32, x1: u32) -> vec2<u32> {
     return vec2<u32>(starts[row + x0], starts[row + x1 + 1u]);
 }
 
-// Slots [x, y) of row `r` around bucket `c` (empty outside the grid).
-fn row_slots(c: vec3<i32>, r: u32) -> vec2<u32> {
+// Row `r` of the neighbourhood of bucket `c`: its (y, z), or (-1, -1)
+// where it lies outside the grid.
+fn row_yz(c: vec3<i32>, r: u32) -> vec2<i32> {
     let span = i32(prm.span);
     let w = 2u * prm.span + 1u;
-    let dims = vec3<i32>(prm.dims);
     let y = c.y + i32(r % w) - span;
     let z = c.z + i32(r / w) - span;
-    if (y < 0 || y >= dims.y || z < 0 || z >= dims.z) {
+    if (y < 0 || y >= i32(prm.dims.y) || z < 0 || z >= i32(prm.dims.z)) {
+        return vec2<i32>(-1);
+    }
+    return vec2<i32>(y, z);
+}
+
+// Slots [x, y) of row `r` around bucket `c` (empty outside the grid).
+fn row_slots(c: vec3<i32>, r: u32) -> vec2<u32> {
+    let yz = row_yz(c, r);
+    if (yz.x < 0) {
         return vec2<u32>(0u);
     }
-    return run_slots(u32(y), u32(z), u32(max(c.x - span, 0)), u32(min(c.x + span, dims.x - 1)));
+    let span = i32(prm.span);
+    return run_slots(u32(yz.x), u32(yz.y), u32(max(c.x - span, 0)), u32(min(c.x + span, i32(prm.dims.x) - 1)));
 }
 
 // A point's position in bucket units, clamped onto the grid box (cells
@@ -43,14 +53,13 @@ fn bucket_point(p: vec3<f32>) -> vec3<f32> {
 // ends the ball cannot reach are left out, about 2/3 of the
 // (2 span + 1)^3 block's volume for radius = span.
 fn row_slots_near(t: vec3<f32>, c: vec3<i32>, r: u32, radius: f32) -> vec2<u32> {
-    let span = i32(prm.span);
-    let w = 2u * prm.span + 1u;
-    let dims = vec3<i32>(prm.dims);
-    let y = c.y + i32(r % w) - span;
-    let z = c.z + i32(r / w) - span;
-    if (y < 0 || y >= dims.y || z < 0 || z >= dims.z) {
+    let yz = row_yz(c, r);
+    if (yz.x < 0) {
         return vec2<u32>(0u);
     }
+    let y = yz.x;
+    let z = yz.y;
+    let span = i32(prm.span);
     let gy = max(max(f32(y) - t.y, t.y - f32(y + 1)), 0.0);
     let gz = max(max(f32(z) - t.z, t.z - f32(z + 1)), 0.0);
     let e2 = radius * radius - gy * gy - gz * gz;
@@ -59,7 +68,7 @@ fn row_slots_near(t: vec3<f32>, c: vec3<i32>, r: u32, radius: f32) -> vec2<u32> 
     }
     let e = sqrt(e2);
     let x0 = max(max(i32(floor(t.x - e)), c.x - span), 0);
-    let x1 = min(min(i32(floor(t.x + e)), c.x + span), dims.x - 1);
+    let x1 = min(min(i32(floor(t.x + e)), c.x + span), i32(prm.dims.x) - 1);
     if (x0 > x1) {
         return vec2<u32>(0u);
     }
