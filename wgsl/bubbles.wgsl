@@ -1,7 +1,8 @@
 // Bubble forces and integration over the sorted cell buffer (paper Section
 // 6; the same model as src/packing/model.rs, in f32): for each cell, the
 // cells within reach among the (2 span + 1)^3 buckets around its own (the
-// rows trimmed to the ball), main bubble f(w) plus the sub-bubble pushes (model 0: as the paper, 1: reciprocal, 2: main only),
+// rows trimmed to the ball), main bubble f(w) plus the sub-bubble pushes
+// (model 0: as the paper, 1: reciprocal, 2: main only),
 // then m x'' = F - c x' by semi-implicit Euler with the step cap, and
 // (flags bit 0) the frame and size re-sampled from the field grid at the
 // new position, as the CPU does every iteration, and (flags bit 1) the cell

@@ -344,16 +344,17 @@ fn module(d: &wgpu::Device, name: &str, src: String, checks: ShaderChecks) -> wg
         ShaderChecks::Bounds => {
             // The kernels' loops all count over finite ranges (bucket slots,
             // rows, corners, scan levels) and their integer divisors are row
-            // widths, piece counts and block sides, never zero, so the loop
-            // and division guards change no result.
+            // widths and bucket counts, never zero, so the loop and division
+            // guards change no result.
             wgpu::ShaderRuntimeChecks { force_loop_bounding: false, int_div_checks: false, ..wgpu::ShaderRuntimeChecks::checked() }
         }
-        // SAFETY: as above; and every index the kernels form is a slot
-        // below the cell count, a bucket below the bucket count or a grid
-        // node clamped into the grid (the parity tests run this way too).
+        // As above; and every index the kernels form is a slot below the
+        // cell count, a bucket below the bucket count or a grid node clamped
+        // into the grid (only `bench-pack --checks none` compiles this way).
         ShaderChecks::None => wgpu::ShaderRuntimeChecks::unchecked(),
     };
-    // SAFETY: see the checks above.
+    // SAFETY: the checks left out guard against nothing these kernels do
+    // (see each case above).
     unsafe { d.create_shader_module_trusted(desc, runtime) }
 }
 
@@ -460,8 +461,10 @@ impl GpuStepper {
         // A neighbour's bucket is where it was at the last sort: it may
         // have drifted max_step d per iteration since (the cell itself is
         // placed by its current position). The step right after a sort
-        // sees no drift; the population kernels, run after a step, see one
-        // iteration's, which their radii (below one d) leave room for.
+        // sees no drift, the k-th after it k - 1 iterations'; the population
+        // kernels, run after a step, see up to `resort_every` iterations',
+        // one more than the allowance, which their radii (below one d, far
+        // under the reach less max_step) leave room for.
         let span = setup.span.clamp(1, 4);
         let h = (REACH + dynamics.max_step * (resort_every - 1) as f64) * dmax * (1.0 + 1e-6) / span as f64;
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
