@@ -96,8 +96,12 @@ fn packing_structs_match_wgsl() {
             offset_of!(PackParams, flags),
             offset_of!(PackParams, wall_margin),
             offset_of!(PackParams, span),
+            offset_of!(PackParams, list_width),
+            offset_of!(PackParams, list_stride),
+            offset_of!(PackParams, skin),
             offset_of!(PackParams, pad),
             offset_of!(PackParams, pad) + 4,
+            offset_of!(PackParams, pad) + 8,
         ]
         .map(|o| o as u32)
     );
@@ -173,8 +177,10 @@ fn gpu_and_cpu_forces_agree() {
 }
 
 /// 100 iterations on both backends, for the bucket layouts the GPU can
-/// use: (re-sort every 4, 27 buckets of the full reach) and (every
-/// iteration, 125 buckets of half the reach).
+/// use: (re-sort every 4, 27 buckets of the full reach), (every
+/// iteration, 125 buckets of half the reach), (every 2, 343 buckets), each
+/// with the neighbour lists and walking the buckets every step; and lists
+/// with a skin so thin and re-sorts so rare that motion forces most builds.
 #[test]
 fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
@@ -191,16 +197,56 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     let moved = start.x.iter().zip(&cpu_cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
     assert!(moved > 0.05, "the cells did move");
     let mut kernels = Some(Kernels::compile(ctx));
-    for (resort_every, span) in [(4, 1), (1, 2), (2, 3)] {
+    let layouts = [(4, 1), (1, 2), (2, 3)].into_iter().flat_map(|(e, s)| [(e, s, Some(0.3)), (e, s, None)]).chain([(50, 2, Some(0.02))]);
+    for (resort_every, span, skin) in layouts {
         let mut gpu_cells = start.clone();
-        let setup = StepperSetup { resort_every, span, ..Default::default() };
+        let setup = StepperSetup { resort_every, span, skin, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &gpu_cells, &dynamics, &setup).unwrap();
         gpu.step(100);
         gpu.download(&mut gpu_cells).unwrap();
+        let lists = gpu.list_stats().unwrap();
         let worst = cpu_cells.x.iter().zip(&gpu_cells.x).zip(&cpu_cells.size).map(|((a, b), d)| a.distance(*b) / d).fold(0.0, f64::max);
-        eprintln!("re-sort every {resort_every}, span {span}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts)", gpu.sorts);
+        eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.sorts);
         assert!(worst <= 1e-3, "trajectories differ by {worst:.3e} d");
+        assert_eq!(lists.is_some(), skin.is_some());
+        if let Some(l) = lists {
+            // Every sort forces a build; the thin skin needs more.
+            assert!(l.builds >= gpu.sorts);
+            if skin == Some(0.02) {
+                assert!(l.builds > 2 * gpu.sorts, "{} builds, {} sorts", l.builds, gpu.sorts);
+            }
+        }
         kernels = Some(gpu.into_kernels());
+    }
+}
+
+/// The neighbour lists hold the cells the walk finds, in the walk's order:
+/// 100 steps with lists and walking every step agree to rounding (the
+/// kernels compile the pair force apart, so a fused multiply-add may fall
+/// differently), with forced rebuilds as well as motion-driven ones.
+#[test]
+fn listed_and_walked_steps_agree() {
+    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::Dynamics;
+    let Some(ctx) = device() else { return };
+    let start = test_cells(9, 11, 0.15);
+    let dynamics = Dynamics::default();
+    let mut kernels = Some(Kernels::compile(ctx));
+    let mut runs = Vec::new();
+    for skin in [None, Some(0.05), Some(0.5)] {
+        let mut cells = start.clone();
+        let setup = StepperSetup { resort_every: 8, span: 2, skin, ..Default::default() };
+        let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dynamics, &setup).unwrap();
+        gpu.step(100);
+        gpu.download(&mut cells).unwrap();
+        eprintln!("skin {skin:?}: {} sorts, lists {:?}", gpu.sorts, gpu.list_stats().unwrap());
+        runs.push(cells);
+        kernels = Some(gpu.into_kernels());
+    }
+    for (k, run) in runs.iter().enumerate().skip(1) {
+        let worst = runs[0].x.iter().zip(&run.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+        eprintln!("run {k}: max |x_listed - x_walked| = {worst:.3e}");
+        assert!(worst <= 1e-5, "listed and walked steps differ by {worst:.3e}");
     }
 }
 

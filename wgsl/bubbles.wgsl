@@ -34,6 +34,14 @@ const REACH: f32 = 2.1650635;
 // reads of a neighbour beside its centre.
 @group(0) @binding(7) var<storage, read> cur_quat: array<vec4<f32>>;
 @group(0) @binding(8) var<storage, read_write> next_quat: array<vec4<f32>>;
+// The neighbour lists (lists.wgsl; step_listed only): entry k of the cell
+// in slot i at nlist[k * list_stride + i] (neighbouring lanes read
+// neighbouring words), its entry count, its centre and size when the lists
+// were built, and the lists' state (the max e slots).
+@group(0) @binding(9) var<storage, read> nlist: array<u32>;
+@group(0) @binding(10) var<storage, read> ncount: array<u32>;
+@group(0) @binding(11) var<storage, read> build_pos: array<vec4<f32>>;
+@group(0) @binding(12) var<storage, read_write> lstate: array<atomic<u32>>;
 
 fn bubble_force(w: f32) -> f32 {
     if (w < 0.0 || w > W_MAX) {
@@ -42,27 +50,50 @@ fn bubble_force(w: f32) -> f32 {
     return (1.25 * w - 2.375) * w * w + 1.125;
 }
 
+// f(l / rsum) / l for a sub-bubble at squared distance l2 (zero at or past
+// the cut-off W_MAX rsum, and for l2 = 0 as the CPU skips it).
+fn corner_push(l2: f32, inv_rsum: f32, lim2: f32) -> f32 {
+    let inv_l = inverseSqrt(l2);
+    let w = l2 * inv_l * inv_rsum;
+    let g = ((1.25 * w - 2.375) * w * w + 1.125) * inv_l;
+    return select(0.0, g, l2 < lim2 && l2 > 0.0);
+}
+
 // Push on a main bubble of size d_recv at offset rel from the centre of a
 // cell of size d_own and frame q (a quaternion), by that cell's 8
-// sub-bubbles.
+// sub-bubbles. In the cell's frame the offset to the corner with signs s is
+// p - s half, so each axis has two differences, a = p - half (corners on the
+// + side) and b = p + half (- side): the eight squared distances are sums
+// of their squares, and the push sum_c (p - s_c half) g_c is, per axis,
+// a (sum of g on the + side) + b (sum on the - side). Branch-free: the
+// lanes of a wave run the corners in step whichever are in range.
 fn sub_push(rel: vec3<f32>, d_recv: f32, d_own: f32, q: vec4<f32>) -> vec3<f32> {
     let p = quat_unrotate(q, rel);
     let half = 0.5 * d_own;
     let rsum = 0.5 * d_recv + 0.5 * SUB_DIAMETER * d_own;
     let inv_rsum = 1.0 / rsum;
     let lim2 = (W_MAX * rsum) * (W_MAX * rsum);
-    var local = vec3<f32>(0.0);
-    for (var c = 0u; c < 8u; c++) {
-        let corner = vec3<f32>(select(-1.0, 1.0, (c & 1u) != 0u), select(-1.0, 1.0, (c & 2u) != 0u), select(-1.0, 1.0, (c & 4u) != 0u));
-        let diff = p - corner * half;
-        let l2 = dot(diff, diff);
-        if (l2 >= lim2 || l2 == 0.0) {
-            continue;
-        }
-        // f(l / rsum) / l with one reciprocal square root.
-        let inv_l = inverseSqrt(l2);
-        local += diff * (bubble_force(l2 * inv_l * inv_rsum) * inv_l);
-    }
+    let a = p - vec3<f32>(half);
+    let b = p + vec3<f32>(half);
+    let a2 = a * a;
+    let b2 = b * b;
+    // Corner c has x on the + side when bit 0 is set, y bit 1, z bit 2
+    // (the CPU's CORNERS order).
+    let s00 = b2.x + b2.y;
+    let s10 = a2.x + b2.y;
+    let s01 = b2.x + a2.y;
+    let s11 = a2.x + a2.y;
+    let g0 = corner_push(s00 + b2.z, inv_rsum, lim2);
+    let g1 = corner_push(s10 + b2.z, inv_rsum, lim2);
+    let g2 = corner_push(s01 + b2.z, inv_rsum, lim2);
+    let g3 = corner_push(s11 + b2.z, inv_rsum, lim2);
+    let g4 = corner_push(s00 + a2.z, inv_rsum, lim2);
+    let g5 = corner_push(s10 + a2.z, inv_rsum, lim2);
+    let g6 = corner_push(s01 + a2.z, inv_rsum, lim2);
+    let g7 = corner_push(s11 + a2.z, inv_rsum, lim2);
+    let all = ((g0 + g1) + (g2 + g3)) + ((g4 + g5) + (g6 + g7));
+    let plus = vec3<f32>((g1 + g3) + (g5 + g7), (g2 + g3) + (g6 + g7), (g4 + g5) + (g6 + g7));
+    let local = a * plus + b * (vec3<f32>(all) - plus);
     return quat_rotate(q, local);
 }
 
@@ -171,22 +202,41 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     force_out[i] = vec4<f32>(f, 0.0);
 }
 
-@compute @workgroup_size(64)
-fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
-    let i = gid.x + gid.y * nwg.x * 64u;
-    if (i >= prm.n) {
-        return;
+// The force on cell i from its neighbour list: the listed cells within
+// reach now, in the list's (the walk's) order, so the same cells in the
+// same order as total_force while the list holds (lists.wgsl). A list that
+// overflowed its room walks the buckets instead.
+fn listed_force(i: u32) -> vec3<f32> {
+    let count = ncount[i];
+    if (count > prm.list_width) {
+        return total_force(i);
     }
-    var me = cur[i];
+    let mp = cur_pos[i];
+    let mq = cur_quat[i];
+    var f = vec3<f32>(0.0);
+    for (var k = 0u; k < count; k++) {
+        let j = nlist[k * prm.list_stride + i];
+        let op = cur_pos[j];
+        if (within_reach(i, mp, j, op)) {
+            let rel = mp.xyz - op.xyz;
+            f += pair_force(rel, dot(rel, rel), mp.w, mq, op.w, cur_quat[j]);
+        }
+    }
+    return f;
+}
+
+// m x'' = F - c x' for cell i (its state `cell`, its force f): the new state
+// written to the next buffers; returns the new centre and size.
+fn integrate(i: u32, cell: Cell, f: vec3<f32>) -> vec4<f32> {
+    var me = cell;
     if (me.mobile != 1u) {
         me.vel = vec3<f32>(0.0);
         next[i] = me;
-        next_pos[i] = vec4<f32>(me.pos, me.size);
+        let fixed = vec4<f32>(me.pos, me.size);
+        next_pos[i] = fixed;
         next_quat[i] = cur_quat[i];
-        return;
+        return fixed;
     }
-    let f = total_force(i);
     let accel = (f * (prm.k * me.size) - me.vel * prm.damping) / prm.mass;
     var v = me.vel + accel * prm.dt;
     let limit = prm.max_step * me.size / prm.dt;
@@ -217,5 +267,55 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         next_quat[i] = cur_quat[i];
     }
     next[i] = me;
-    next_pos[i] = vec4<f32>(me.pos, me.size);
+    let np = vec4<f32>(me.pos, me.size);
+    next_pos[i] = np;
+    return np;
+}
+
+// One step, the neighbours found by walking the buckets.
+@compute @workgroup_size(64)
+fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
+    let i = gid.x + gid.y * nwg.x * 64u;
+    if (i >= prm.n) {
+        return;
+    }
+    let me = cur[i];
+    var f = vec3<f32>(0.0);
+    if (me.mobile == 1u) {
+        f = total_force(i);
+    }
+    _ = integrate(i, me, f);
+}
+
+var<workgroup> wg_e: array<f32, 64>;
+
+// One step, the neighbours read from the lists; each workgroup's max e
+// (lists.wgsl) goes to one of the E_SLOTS words of lstate.
+@compute @workgroup_size(64)
+fn step_listed(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
+    let i = gid.x + gid.y * nwg.x * 64u;
+    var e = 0.0;
+    if (i < prm.n) {
+        let me = cur[i];
+        var f = vec3<f32>(0.0);
+        if (me.mobile == 1u) {
+            f = listed_force(i);
+        }
+        let np = integrate(i, me, f);
+        let bp = build_pos[i];
+        e = length(np.xyz - bp.xyz) + REACH * abs(np.w - bp.w);
+    }
+    wg_e[lid] = e;
+    workgroupBarrier();
+    for (var s = 32u; s > 0u; s >>= 1u) {
+        if (lid < s) {
+            wg_e[lid] = max(wg_e[lid], wg_e[lid + s]);
+        }
+        workgroupBarrier();
+    }
+    if (lid == 0u) {
+        atomicMax(&lstate[(wid.x + wid.y) % 32u], bitcast<u32>(wg_e[0]));
+    }
 }

@@ -144,6 +144,15 @@ enum Command {
         /// the full reach, 2: 125 of half); each is run.
         #[arg(long, value_delimiter = ',', default_value = "1")]
         span: Vec<u32>,
+        /// Neighbour-list skins, times the largest d, or `off` (walk the
+        /// buckets every step); each is run.
+        #[arg(long, value_delimiter = ',', default_value = "0.3")]
+        skin: Vec<String>,
+        /// Iterations after which a timing window of `--iterations` starts
+        /// (one run, windows in ascending order; the cells relax from the
+        /// jittered lattice, so late windows see less motion).
+        #[arg(long, value_delimiter = ',', default_value = "4")]
+        timed_from: Vec<u32>,
         /// wgpu's run-time checks in the kernels: full, bounds (the
         /// default: bounds checks kept, loop and division guards off),
         /// none; each is run.
@@ -517,11 +526,20 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             iterations,
             resort_every,
             span,
+            skin,
+            mut timed_from,
             checks,
             probe,
             force_model,
             allow_software,
         } => {
+            let skins = skin
+                .iter()
+                .map(|s| match s.as_str() {
+                    "off" => Ok(None),
+                    v => v.parse::<f64>().ok().filter(|x| x.is_finite() && *x >= 0.0).map(Some).ok_or_else(|| anyhow::anyhow!("--skin: '{v}' is neither 'off' nor a length >= 0")),
+                })
+                .collect::<Result<Vec<_>>>()?;
             use hexpack::gpu::packing::{KernelOptions, ShaderChecks};
             let mut kernels = Vec::new();
             for c in &checks {
@@ -542,7 +560,9 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                     other => Err(anyhow::anyhow!("--force-model: unknown '{other}' (reciprocal, paper or main-only)")),
                 })
                 .collect::<Result<Vec<_>>>()?;
-            let layouts = Layouts { resort_every, span, kernels, models };
+            timed_from.sort_unstable();
+            timed_from.dedup();
+            let layouts = Layouts { resort_every, span, skins, timed_from, kernels, models };
             bench_pack(&cells, cpu_max, iterations.max(1), &layouts, allow_software)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -832,6 +852,11 @@ fn build_field(g: &Geometry, (direction, size): (DirectionSpec, SizeSpec)) -> Fi
 struct Layouts {
     resort_every: Vec<u32>,
     span: Vec<u32>,
+    /// Neighbour-list skins (`None`: walk every step).
+    skins: Vec<Option<f64>>,
+    /// Iterations (from the jittered lattice) at which timing windows
+    /// start, ascending; the first gives the GPU / CPU ratio.
+    timed_from: Vec<u32>,
     /// Kernel compilations: run-time checks and measurement probes.
     kernels: Vec<hexpack::gpu::packing::KernelOptions>,
     /// Force models (the CPU runs the first).
@@ -847,10 +872,11 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
     let cpu_model = layouts.models.first().copied().unwrap_or(Dynamics::default().model);
     let choice = if allow_software { AdapterChoice::Any } else { AdapterChoice::HardwareOnly };
     println!(
-        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; GPU re-sort every {:?}, span {:?}, kernels {:?}, models {:?}",
+        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; GPU re-sort every {:?}, span {:?}, skin {:?}, kernels {:?}, models {:?}",
         rayon::current_num_threads(),
         layouts.resort_every,
         layouts.span,
+        layouts.skins,
         layouts.kernels,
         layouts.models
     );
@@ -872,43 +898,60 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
             let Some(c) = ctx.take() else { break };
             let mut kernels = Some(Kernels::compile_with(c, kopts));
             let combos = layouts.models.iter().flat_map(|&m| {
-                layouts.resort_every.iter().flat_map(move |&e| layouts.span.iter().map(move |&s| (m, e, s)))
+                layouts.resort_every.iter().flat_map(move |&e| layouts.span.iter().flat_map(move |&s| layouts.skins.iter().map(move |&k| (m, e, s, k))))
             });
-            for (model, every, span) in combos {
+            for (model, every, span, skin) in combos {
                 let Some(k) = kernels.take() else { break };
                 let name = k.describe();
                 let dynamics = Dynamics { model, ..Dynamics::default() };
                 let t = Instant::now();
-                let setup = StepperSetup { resort_every: every, span, ..Default::default() };
+                let setup = StepperSetup { resort_every: every, span, skin, ..Default::default() };
                 let mut g = GpuStepper::create(k, &cells, &dynamics, &setup)?;
                 g.finish()?;
                 let upload = t.elapsed().as_secs_f64();
-                g.step(4);
-                g.finish()?;
-                let t = Instant::now();
-                g.step(iterations);
-                g.finish()?;
-                let per = t.elapsed().as_secs_f64() / iterations as f64;
-                let rate = n as f64 / per;
-                if model == cpu_model && kopts.probe == 0 {
-                    gpu_rate = Some(gpu_rate.map_or(rate, |r: f64| r.max(rate)));
+                // The timed windows, in order, on one run.
+                let mut done = 0;
+                for (w, &from) in layouts.timed_from.iter().enumerate() {
+                    if from > done {
+                        g.step(from - done);
+                        g.finish()?;
+                    }
+                    let lists0 = g.list_stats()?;
+                    let t = Instant::now();
+                    g.step(iterations);
+                    g.finish()?;
+                    let per = t.elapsed().as_secs_f64() / iterations as f64;
+                    done = from.max(done) + iterations;
+                    let lists = match (lists0, g.list_stats()?) {
+                        (Some(a), Some(b)) => format!("lists of {} ({} builds timed, {} overflowed)", b.width, b.builds - a.builds, b.overflows),
+                        _ => "no lists".to_string(),
+                    };
+                    let rate = n as f64 / per;
+                    if w == 0 && model == cpu_model && kopts.probe == 0 {
+                        gpu_rate = Some(gpu_rate.map_or(rate, |r: f64| r.max(rate)));
+                    }
+                    // The sort alone, for the split of the iteration's time
+                    // (it forces a list build at the next step: timed last).
+                    let sort = if w + 1 == layouts.timed_from.len() {
+                        let t = Instant::now();
+                        g.resort(iterations);
+                        g.finish()?;
+                        format!("; one sort {:.3} ms", t.elapsed().as_secs_f64() / iterations as f64 * 1e3)
+                    } else {
+                        String::new()
+                    };
+                    println!(
+                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every}, span {span}, skin {skin:?}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                        kopts.checks,
+                        kopts.probe,
+                        from + iterations,
+                        per * 1e3,
+                        g.memory.total as f64 / (1u64 << 20) as f64,
+                        g.memory.cells as f64 / (1u64 << 20) as f64,
+                        g.memory.grid as f64 / (1u64 << 20) as f64,
+                        g.params().buckets
+                    );
                 }
-                // The sort alone, for the split of the iteration's time.
-                let t = Instant::now();
-                g.resort(iterations);
-                g.finish()?;
-                let sort = t.elapsed().as_secs_f64() / iterations as f64;
-                println!(
-                    "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every}, span {span}: {:>9.3} ms/iteration (sort amortised; one sort {:.3} ms), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
-                    kopts.checks,
-                    kopts.probe,
-                    per * 1e3,
-                    sort * 1e3,
-                    g.memory.total as f64 / (1u64 << 20) as f64,
-                    g.memory.cells as f64 / (1u64 << 20) as f64,
-                    g.memory.grid as f64 / (1u64 << 20) as f64,
-                    g.params().buckets
-                );
                 kernels = Some(g.into_kernels());
             }
             ctx = kernels.map(Kernels::into_context);

@@ -34,6 +34,8 @@ pub mod shaders {
     pub const BUCKETS: &str = include_str!("../../wgsl/shared/buckets.wgsl");
     /// Shared distance-grid lookup (containment).
     pub const DISTANCE_GRID: &str = include_str!("../../wgsl/shared/distance_grid.wgsl");
+    /// Neighbour lists: build, rebuild decision, invalidation.
+    pub const LISTS: &str = include_str!("../../wgsl/lists.wgsl");
     /// Population statistics: speeds, crowding, sparse-spot candidates.
     pub const POPULATION: &str = include_str!("../../wgsl/population.wgsl");
 
@@ -48,6 +50,7 @@ pub mod shaders {
             ("scan.wgsl", SCAN.to_string()),
             ("shared/distance_grid.wgsl", DISTANCE_GRID.to_string()),
             ("bubbles.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{BUBBLES}")),
+            ("lists.wgsl", format!("{CELLS}\n{BUCKETS}\n{LISTS}")),
             ("population.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{POPULATION}")),
         ]
     }

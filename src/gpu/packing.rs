@@ -74,7 +74,14 @@ pub struct PackParams {
     /// divided by it): 1 searches 27 buckets, 2 searches 125 smaller ones,
     /// about half the volume.
     pub span: u32,
-    pub pad: [u32; 2],
+    /// Neighbour-list entries each cell has room for (0: no lists; the
+    /// step walks the buckets).
+    pub list_width: u32,
+    /// Words between a cell's consecutive list entries (the capacity).
+    pub list_stride: u32,
+    /// How far beyond its reach a cell's list reaches (absolute length).
+    pub skin: f32,
+    pub pad: [u32; 3],
 }
 
 /// Origin, spacing and node counts of a sampled grid (`FieldGridInfo` in
@@ -147,6 +154,10 @@ pub struct Kernels {
     scan_pipe: wgpu::ComputePipeline,
     add_pipe: wgpu::ComputePipeline,
     step_pipe: wgpu::ComputePipeline,
+    step_list_pipe: wgpu::ComputePipeline,
+    build_pipe: wgpu::ComputePipeline,
+    decide_pipe: wgpu::ComputePipeline,
+    invalidate_pipe: wgpu::ComputePipeline,
     force_pipe: wgpu::ComputePipeline,
     pub(super) stats_pipe: wgpu::ComputePipeline,
     pub(super) crowd_pipe: wgpu::ComputePipeline,
@@ -174,6 +185,7 @@ impl Kernels {
         let grids = format!("{}\n{}\n{}\n{}", shaders::CELLS, shaders::BUCKETS, shaders::FIELD_GRID, shaders::DISTANCE_GRID);
         let bub_m = module(d, "bubbles", format!("{grids}\n{}", shaders::BUBBLES), checks);
         let pop_m = module(d, "population", format!("{grids}\n{}", shaders::POPULATION), checks);
+        let list_m = module(d, "lists", format!("{}\n{}\n{}", shaders::CELLS, shaders::BUCKETS, shaders::LISTS), checks);
         let bub_constants = [("PROBE", opts.probe as f64)];
         Self {
             keys_pipe: pipeline(d, &sort_m, "cell_keys", &[]),
@@ -181,6 +193,10 @@ impl Kernels {
             scan_pipe: pipeline(d, &scan_m, "scan_blocks", &[]),
             add_pipe: pipeline(d, &scan_m, "add_block_sums", &[]),
             step_pipe: pipeline(d, &bub_m, "step", &bub_constants),
+            step_list_pipe: pipeline(d, &bub_m, "step_listed", &bub_constants),
+            build_pipe: pipeline(d, &list_m, "build_lists", &[]),
+            decide_pipe: pipeline(d, &list_m, "decide", &[]),
+            invalidate_pipe: pipeline(d, &list_m, "invalidate", &[]),
             force_pipe: pipeline(d, &bub_m, "forces", &bub_constants),
             stats_pipe: pipeline(d, &pop_m, "speed_stats", &[]),
             crowd_pipe: pipeline(d, &pop_m, "crowding", &[]),
@@ -243,6 +259,11 @@ pub struct StepperSetup<'a> {
     pub spare: usize,
     /// Buckets searched on either side (`PackParams::span`).
     pub span: u32,
+    /// Neighbour lists (wgsl/lists.wgsl) reaching this far beyond the
+    /// reach, times the largest d; `None` walks the buckets every step.
+    /// Lists are left out too where the adapter's binding size leaves
+    /// room for fewer than [`MIN_LIST_WIDTH`] entries a cell.
+    pub skin: Option<f64>,
 }
 
 impl Default for StepperSetup<'_> {
@@ -254,8 +275,30 @@ impl Default for StepperSetup<'_> {
             wall_margin: 0.1,
             spare: 0,
             span: 1,
+            skin: Some(DEFAULT_SKIN),
         }
     }
+}
+
+/// The neighbour lists' skin by default, times the largest d: a list then
+/// holds about 1.4 times the cells within reach, and lasts while no cell
+/// has moved 0.15 d.
+pub const DEFAULT_SKIN: f64 = 0.3;
+/// Most neighbour-list entries a cell gets room for (about 1.5 times the
+/// cells within reach plus skin in the lattice packing).
+pub const MAX_LIST_WIDTH: u32 = 64;
+/// Fewest entries worth keeping lists for (below it the step walks).
+pub const MIN_LIST_WIDTH: u32 = 16;
+
+/// The neighbour lists (wgsl/lists.wgsl) of `capacity` cells.
+struct ListBuffers {
+    /// Entries a cell has room for.
+    width: u32,
+    /// Entry k of slot i at word k * capacity + i.
+    entries: wgpu::Buffer,
+    counts: wgpu::Buffer,
+    /// Centre and size of each cell at the last build.
+    built_at: wgpu::Buffer,
 }
 
 /// The per-cell buffers (sized for `capacity` cells).
@@ -270,13 +313,25 @@ pub(super) struct CellBuffers {
     pub(super) ids: [wgpu::Buffer; 2],
     keys: wgpu::Buffer,
     forces: wgpu::Buffer,
+    lists: Option<ListBuffers>,
 }
 
 impl CellBuffers {
-    fn new(d: &wgpu::Device, capacity: u32) -> Self {
+    /// Buffers for `capacity` cells; neighbour lists too when `lists` and
+    /// a list buffer of at least [`MIN_LIST_WIDTH`] entries a cell fits in
+    /// `max_binding` bytes.
+    fn new(d: &wgpu::Device, capacity: u32, lists: bool, max_binding: u64) -> Self {
         let c = capacity as u64;
         let cell = std::mem::size_of::<GpuCell>() as u64;
+        let width = (max_binding / (4 * c.max(1))).min(MAX_LIST_WIDTH as u64) as u32;
+        let lists = (lists && width >= MIN_LIST_WIDTH).then(|| ListBuffers {
+            width,
+            entries: storage(d, "list-entries", c * width as u64 * 4),
+            counts: storage(d, "list-counts", c * 4),
+            built_at: storage(d, "list-built-at", c * 16),
+        });
         Self {
+            lists,
             capacity,
             cells: [storage(d, "cells-a", c * cell), storage(d, "cells-b", c * cell)],
             pos: [storage(d, "pos-a", c * 16), storage(d, "pos-b", c * 16)],
@@ -288,7 +343,13 @@ impl CellBuffers {
     }
 
     fn bytes(&self) -> u64 {
-        self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 4 * 16 + 3 * 4 + 16)
+        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 4 + 4 + 16);
+        self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 4 * 16 + 3 * 4 + 16 + lists)
+    }
+
+    /// The lists' width, 0 without lists.
+    fn list_width(&self) -> u32 {
+        self.lists.as_ref().map_or(0, |l| l.width)
     }
 }
 
@@ -314,10 +375,17 @@ pub struct GpuStepper {
     /// current order's ids (they change only when re-sorting).
     pub(super) cur: usize,
     pub(super) id_cur: usize,
-    /// Step bind groups reading `cells[i]`, writing `cells[1 - i]`.
+    /// Step bind groups reading `cells[i]`, writing `cells[1 - i]` (the
+    /// listed step's where there are lists).
     step_binds: [wgpu::BindGroup; 2],
-    /// The field and distance grids for the step and candidate kernels.
-    step_grids: wgpu::BindGroup,
+    /// List builds reading `pos[i]`, and the decide / invalidate kernels'
+    /// bind groups, where there are lists.
+    list_binds: Option<ListBinds>,
+    /// The lists' state (wgsl/lists.wgsl, lstate).
+    list_state: wgpu::Buffer,
+    /// The field and distance grids for the step kernels (walking, listed)
+    /// and the candidate kernel.
+    step_grids: [wgpu::BindGroup; 2],
     pub(super) cand_grids: wgpu::BindGroup,
     _grids: GridBuffers,
     pub(super) k: Kernels,
@@ -464,9 +532,11 @@ impl GpuStepper {
         // sees no drift, the k-th after it k - 1 iterations'; the population
         // kernels, run after a step, see up to `resort_every` iterations',
         // one more than the allowance, which their radii (below one d, far
-        // under the reach less max_step) leave room for.
+        // under the reach less max_step) leave room for. The list build
+        // looks the skin further.
         let span = setup.span.clamp(1, 4);
-        let h = (REACH + dynamics.max_step * (resort_every - 1) as f64) * dmax * (1.0 + 1e-6) / span as f64;
+        let skin = setup.skin.unwrap_or(0.0).max(0.0);
+        let h = (REACH + skin + dynamics.max_step * (resort_every - 1) as f64) * dmax * (1.0 + 1e-6) / span as f64;
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
         for p in &cells.x {
             lo = lo.min(*p);
@@ -486,7 +556,7 @@ impl GpuStepper {
         if setup.distance.is_some() {
             flags |= 2;
         }
-        let params = PackParams {
+        let mut params = PackParams {
             origin: lo.as_vec3().to_array(),
             h: h as f32,
             dims: [dims.x as u32, dims.y as u32, dims.z as u32],
@@ -501,17 +571,23 @@ impl GpuStepper {
             flags,
             wall_margin: setup.wall_margin as f32,
             span,
-            pad: [0; 2],
+            list_width: 0,
+            list_stride: 0,
+            skin: (skin * dmax) as f32,
+            pad: [0; 3],
         };
         let capacity = n.saturating_add(setup.spare.min(u32::MAX as usize / 2) as u32);
         let ctx = &k.ctx;
         check_size(ctx, capacity)?;
         let d = &ctx.device;
+        let max_binding = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
         let host: Vec<GpuCell> = (0..cells.len()).map(|i| GpuCell::from_set(cells, i)).collect();
         let ids: Vec<u32> = (0..n).collect();
         // Allocation failures are reported as an error, not a panic.
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let bufs = CellBuffers::new(d, capacity);
+        let bufs = CellBuffers::new(d, capacity, setup.skin.is_some(), max_binding);
+        params.list_width = bufs.list_width();
+        params.list_stride = capacity;
         ctx.queue.write_buffer(&bufs.cells[0], 0, bytemuck::cast_slice(&host));
         ctx.queue.write_buffer(&bufs.ids[0], 0, bytemuck::cast_slice(&ids));
         // One slot past the grid for the deleted cells, one for the end.
@@ -559,9 +635,11 @@ impl GpuStepper {
             return Err(GpuError::Execution(format!("out of GPU memory for {capacity} cells: {e}")));
         }
         let grid_group = |p: &wgpu::ComputePipeline| bind(d, p, 1, &[(0, &grids.nodes), (1, &grids.info), (2, &grids.dist), (3, &grids.dist_info)]);
-        let step_grids = grid_group(&k.step_pipe);
+        let step_grids = [grid_group(&k.step_pipe), grid_group(&k.step_list_pipe)];
         let cand_grids = grid_group(&k.cand_pipe);
-        let step_binds = step_binds(d, &k.step_pipe, &params_buf, &starts, &bufs);
+        let list_state = storage(d, "list-state", LIST_STATE_WORDS * 4);
+        let step_binds = step_binds(d, &k, &params_buf, &starts, &bufs, &list_state);
+        let list_binds = list_binds(d, &k, &params_buf, &starts, &bufs, &list_state);
         let memory = GpuMemory {
             cells: bufs.bytes(),
             grid: grid_bytes + grids.bytes,
@@ -576,6 +654,8 @@ impl GpuStepper {
             cur: 0,
             id_cur: 0,
             step_binds,
+            list_binds,
+            list_state,
             step_grids,
             cand_grids,
             _grids: grids,
@@ -695,10 +775,33 @@ impl GpuStepper {
             let (x, y) = groups(n);
             p.dispatch_workgroups(x, y, 1);
         }
+        self.encode_invalidate(enc);
         self.cur = dst;
         self.id_cur = idst;
         self.since_sort = 0;
         self.sorts += 1;
+    }
+
+    /// Records the lists' invalidation (after their slots moved): the next
+    /// step rebuilds them.
+    fn encode_invalidate(&self, enc: &mut wgpu::CommandEncoder) {
+        if let Some(lb) = &self.list_binds {
+            let mut p = enc.begin_compute_pass(&Default::default());
+            p.set_pipeline(&self.k.invalidate_pipe);
+            p.set_bind_group(0, &lb.invalidate, &[]);
+            p.dispatch_workgroups(1, 1, 1);
+        }
+    }
+
+    /// Neighbour-list builds so far and the lists that overflowed their
+    /// room at the last one (`None` without lists).
+    pub fn list_stats(&self) -> Result<Option<ListStats>, GpuError> {
+        if self.list_binds.is_none() {
+            return Ok(None);
+        }
+        let raw = self.read(&self.list_state, LIST_STATE_WORDS * 4)?;
+        let w: Vec<u32> = bytemuck::pod_collect_to_vec(&raw);
+        Ok(Some(ListStats { width: self.params.list_width, builds: w[33], overflows: w[34] }))
     }
 
     /// Writes the params (after a change of the cell count) for the next
@@ -718,7 +821,9 @@ impl GpuStepper {
         check_size(&self.k.ctx, capacity)?;
         let d = self.k.ctx.device.clone();
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let fresh = CellBuffers::new(&d, capacity);
+        let lim = &self.k.ctx.limits;
+        let max_binding = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
+        let fresh = CellBuffers::new(&d, capacity, self.bufs.lists.is_some(), max_binding);
         if let Some(e) = pollster::block_on(oom.pop()) {
             return Err(GpuError::Execution(format!("out of GPU memory growing to {capacity} cells: {e}")));
         }
@@ -734,7 +839,15 @@ impl GpuStepper {
         self.bufs = fresh;
         self.cur = 0;
         self.id_cur = 0;
-        self.step_binds = step_binds(&d, &self.k.step_pipe, &self.params_buf, &self.starts, &self.bufs);
+        self.params.list_width = self.bufs.list_width();
+        self.params.list_stride = capacity;
+        self.write_params();
+        self.step_binds = step_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, &self.list_state);
+        self.list_binds = list_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, &self.list_state);
+        // The fresh lists are empty.
+        let mut enc = d.create_command_encoder(&Default::default());
+        self.encode_invalidate(&mut enc);
+        self.k.ctx.queue.submit([enc.finish()]);
         self.pop = None;
         Ok(())
     }
@@ -749,10 +862,23 @@ impl GpuStepper {
             }
             {
                 let mut p = enc.begin_compute_pass(&Default::default());
-                p.set_pipeline(&self.k.step_pipe);
-                p.set_bind_group(0, &self.step_binds[self.cur], &[]);
-                p.set_bind_group(1, &self.step_grids, &[]);
                 let (x, y) = groups(self.params.n);
+                let (step_pipe, grids) = if let Some(lb) = &self.list_binds {
+                    // Rebuild the lists first where the last step's max e
+                    // (or a re-sort) says so.
+                    p.set_pipeline(&self.k.decide_pipe);
+                    p.set_bind_group(0, &lb.decide, &[]);
+                    p.dispatch_workgroups(1, 1, 1);
+                    p.set_pipeline(&self.k.build_pipe);
+                    p.set_bind_group(0, &lb.build[self.cur], &[]);
+                    p.dispatch_workgroups(x, y, 1);
+                    (&self.k.step_list_pipe, &self.step_grids[1])
+                } else {
+                    (&self.k.step_pipe, &self.step_grids[0])
+                };
+                p.set_pipeline(step_pipe);
+                p.set_bind_group(0, &self.step_binds[self.cur], &[]);
+                p.set_bind_group(1, grids, &[]);
                 p.dispatch_workgroups(x, y, 1);
             }
             // The step keeps the order, so the ids stay valid.
@@ -873,6 +999,50 @@ fn check_size(ctx: &GpuContext, capacity: u32) -> Result<(), GpuError> {
     Ok(())
 }
 
-fn step_binds(d: &wgpu::Device, pipe: &wgpu::ComputePipeline, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers) -> [wgpu::BindGroup; 2] {
-    [0usize, 1].map(|i| bind(d, pipe, 0, &[(0, params), (1, &b.cells[i]), (2, starts), (3, &b.cells[1 - i]), (5, &b.pos[i]), (6, &b.pos[1 - i]), (7, &b.quat[i]), (8, &b.quat[1 - i])]))
+/// Words of the lists' state buffer (wgsl/lists.wgsl, lstate).
+const LIST_STATE_WORDS: u64 = 36;
+
+/// The neighbour lists in numbers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ListStats {
+    /// Entries a cell has room for.
+    pub width: u32,
+    /// Builds so far (each re-sort forces one; so does motion past the
+    /// skin).
+    pub builds: u32,
+    /// Lists longer than their room at the last build (those cells walk).
+    pub overflows: u32,
+}
+
+/// Bind groups of the list kernels.
+struct ListBinds {
+    /// Building from `pos[i]`.
+    build: [wgpu::BindGroup; 2],
+    decide: wgpu::BindGroup,
+    invalidate: wgpu::BindGroup,
+}
+
+/// The step's bind groups: the listed step where `b` has lists.
+fn step_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: &wgpu::Buffer) -> [wgpu::BindGroup; 2] {
+    [0usize, 1].map(|i| {
+        let mut e = vec![(0, params), (1, &b.cells[i]), (2, starts), (3, &b.cells[1 - i]), (5, &b.pos[i]), (6, &b.pos[1 - i]), (7, &b.quat[i]), (8, &b.quat[1 - i])];
+        match &b.lists {
+            Some(l) => {
+                e.extend([(9, &l.entries), (10, &l.counts), (11, &l.built_at), (12, state)]);
+                bind(d, &k.step_list_pipe, 0, &e)
+            }
+            None => bind(d, &k.step_pipe, 0, &e),
+        }
+    })
+}
+
+fn list_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: &wgpu::Buffer) -> Option<ListBinds> {
+    let l = b.lists.as_ref()?;
+    Some(ListBinds {
+        build: [0usize, 1].map(|i| {
+            bind(d, &k.build_pipe, 0, &[(0, params), (1, &b.pos[i]), (2, starts), (3, &l.entries), (4, &l.counts), (5, &l.built_at), (6, state), (7, &b.cells[i])])
+        }),
+        decide: bind(d, &k.decide_pipe, 0, &[(0, params), (6, state)]),
+        invalidate: bind(d, &k.invalidate_pipe, 0, &[(6, state)]),
+    })
 }

@@ -32,11 +32,11 @@ const GROWTH_ROUNDS: u32 = 32;
 /// `grow_interior` on the CPU).
 const GROW_CLEAR: f64 = 0.45;
 
-/// Bucket layout of the stage's kernels: re-sort every iteration into
-/// buckets of half the reach (the rows of 125 searched, trimmed to the
-/// ball): the fastest on lavapipe, within 6 % of the fastest (every 2) on
-/// the H100 (`hexpack bench-pack`, benches/RESULTS.md).
-const RESORT_EVERY: u32 = 1;
+/// Bucket layout of the stage's kernels: buckets of about half the reach
+/// (the rows of 125 searched, trimmed to the ball), re-sorted every 4
+/// iterations, and neighbour lists (a re-sort forces a list build, so
+/// re-sorting every iteration would rebuild them every iteration).
+const RESORT_EVERY: u32 = 4;
 const SPAN: u32 = 2;
 
 /// Distance-grid spacing, times the smallest cell size, and its node cap.
@@ -81,6 +81,7 @@ impl Sim<'_> {
             distance: Some(&distance),
             wall_margin: WALL_MARGIN,
             spare: (n0 / 4).max(4096),
+            skin: Some(crate::gpu::packing::DEFAULT_SKIN),
         };
         let mut g = GpuStepper::create(Kernels::compile(ctx), &cells, &opts.dynamics, &setup)?;
         let batch = opts.gpu_batch.max(1);

@@ -14,8 +14,9 @@ struct Cell {
 }
 
 // The uniform grid over the cells (span x bucket side h >= the interaction
-// reach of the largest cell plus the drift allowed between re-sorts) and the
-// dynamics (src/packing/model.rs, Dynamics).
+// reach of the largest cell plus the neighbour lists' skin plus the drift
+// allowed between re-sorts), the dynamics (src/packing/model.rs, Dynamics)
+// and the neighbour lists' shape (lists.wgsl).
 struct PackParams {
     origin: vec3<f32>,
     h: f32,
@@ -32,8 +33,12 @@ struct PackParams {
                     // bit 1: keep cells wall_margin d inside by the distance grid
     wall_margin: f32,
     span: u32,      // buckets searched either side (the bucket side is reach / span)
+    list_width: u32,  // neighbour-list entries a cell has room for (0: no lists)
+    list_stride: u32, // slots between a cell's entries (the buffer capacity)
+    skin: f32,        // list radius beyond the reach (absolute, lists.wgsl)
     pad0: u32,
     pad1: u32,
+    pad2: u32,
 }
 
 const DEAD: u32 = 2u;

@@ -1,0 +1,98 @@
+// Neighbour lists (Verlet lists) for the step kernel (bubbles.wgsl,
+// step_listed): each cell's list holds the cells within its reach plus a
+// skin, in the walk's slot order, so that a step reads a list instead of
+// walking the buckets and testing every candidate. A list stays exact while
+// no pair it leaves out can have come within reach: with e = |x - x0| +
+// REACH |d - d0| per cell (x0, d0 its centre and size when the lists were
+// built), a pair's distance shrinks by at most e_a + e_b and its reach grows
+// by at most as much, so the lists hold while 2 max e <= skin. The step
+// kernel reduces max e; `decide` turns it into the rebuild flag that
+// `build_lists` reads, so the lists are rebuilt on the device exactly when
+// needed, without a readback. A re-sort moves every slot, so it ends with
+// `invalidate` (max e set to infinity). A list longer than its room keeps
+// its true count; the step walks the buckets for that cell instead.
+// Prepended: shared/cells.wgsl, shared/buckets.wgsl.
+
+const REACH: f32 = 2.1650635;
+// lstate words: 0 .. E_SLOTS the step's max e per workgroup (spread over
+// slots against atomic contention), then the rebuild flag, the builds so
+// far and the lists that overflowed their room at the last build.
+const E_SLOTS: u32 = 32u;
+const REBUILD: u32 = 32u;
+const BUILDS: u32 = 33u;
+const OVERFLOWS: u32 = 34u;
+
+@group(0) @binding(0) var<uniform> prm: PackParams;
+@group(0) @binding(1) var<storage, read> cur_pos: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read> starts: array<u32>;
+@group(0) @binding(3) var<storage, read_write> nlist: array<u32>;
+@group(0) @binding(4) var<storage, read_write> ncount: array<u32>;
+@group(0) @binding(5) var<storage, read_write> build_pos: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> lstate: array<atomic<u32>>;
+@group(0) @binding(7) var<storage, read> cur_cells: array<Cell>;
+
+// One thread: the rebuild flag from the last step's max e (NaN rebuilds),
+// the max e slots emptied for the next step.
+@compute @workgroup_size(1)
+fn decide() {
+    var m = 0u;
+    for (var s = 0u; s < E_SLOTS; s++) {
+        m = max(m, atomicLoad(&lstate[s]));
+        atomicStore(&lstate[s], 0u);
+    }
+    let e = bitcast<f32>(m);
+    let rebuild = !(2.0 * e <= prm.skin);
+    atomicStore(&lstate[REBUILD], u32(rebuild));
+    if (rebuild) {
+        atomicAdd(&lstate[BUILDS], 1u);
+        atomicStore(&lstate[OVERFLOWS], 0u);
+    }
+}
+
+// One thread, after a re-sort: the lists name old slots, so the next step
+// rebuilds them.
+@compute @workgroup_size(1)
+fn invalidate() {
+    atomicStore(&lstate[0], 0x7f800000u);
+}
+
+// Cell i's list: the cells within REACH max(d_i, d_j) + skin (coincident
+// ones too: they may part), in the walk's order (bucket rows, then slots).
+// Fixed cells feel no force and get an empty list.
+@compute @workgroup_size(64)
+fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    if (atomicLoad(&lstate[REBUILD]) == 0u) {
+        return;
+    }
+    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
+    let i = gid.x + gid.y * nwg.x * 64u;
+    if (i >= prm.n) {
+        return;
+    }
+    let mp = cur_pos[i];
+    build_pos[i] = mp;
+    var count = 0u;
+    if (cur_cells[i].mobile == 1u) {
+        let c = vec3<i32>(bucket_coords(mp.xyz, prm));
+        let t = bucket_point(mp.xyz);
+        let radius = f32(prm.span) + 1e-2;
+        for (var r = 0u; r < neighbourhood_rows(); r++) {
+            let slots = row_slots_near(t, c, r, radius);
+            for (var j = slots.x; j < slots.y; j++) {
+                let op = cur_pos[j];
+                let rel = mp.xyz - op.xyz;
+                let reach = REACH * max(mp.w, op.w) + prm.skin;
+                if (j != i && dot(rel, rel) < reach * reach) {
+                    if (count < prm.list_width) {
+                        nlist[count * prm.list_stride + i] = j;
+                    }
+                    count += 1u;
+                }
+            }
+        }
+    }
+    ncount[i] = count;
+    if (count > prm.list_width) {
+        atomicAdd(&lstate[OVERFLOWS], 1u);
+    }
+}
