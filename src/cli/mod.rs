@@ -952,6 +952,18 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         g.params().buckets
                     );
                 }
+                if let Some(p) = g.profile(8)? {
+                    let m = p.more.max(1) as f64;
+                    println!(
+                        "  device split: one sort {:.3} ms, the list build it forces {:.3} ms, the step after {:.3} ms; then per step: list check and builds {:.3} ms, step {:.3} ms ({} steps)",
+                        p.sort,
+                        p.forced_build,
+                        p.first_step,
+                        p.checks / m,
+                        p.steps / m,
+                        p.more
+                    );
+                }
                 kernels = Some(g.into_kernels());
             }
             ctx = kernels.map(Kernels::into_context);

@@ -83,6 +83,9 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    /// Whether passes can be timed on the device (timestamp queries, for
+    /// `bench-pack`'s split of an iteration).
+    pub timestamps: bool,
     /// The first uncaptured device error or the device-lost reason, if any
     /// (wgpu would panic on an uncaptured error; we record it and report
     /// it from [`GpuContext::check`] so callers can fall back).
@@ -120,9 +123,10 @@ impl GpuContext {
             })?;
         let info = adapter.get_info();
         let limits = adapter.limits();
+        let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("hexpack"),
-            required_features: wgpu::Features::empty(),
+            required_features: features,
             required_limits: limits.clone(),
             ..Default::default()
         }))
@@ -148,6 +152,7 @@ impl GpuContext {
             queue,
             info,
             limits,
+            timestamps: features.contains(wgpu::Features::TIMESTAMP_QUERY),
             failure,
         })
     }

@@ -719,6 +719,12 @@ impl GpuStepper {
     /// Records a re-sort: keys and counts, scan, scatter into the other
     /// buffer (which becomes current).
     fn encode_sort(&mut self, enc: &mut wgpu::CommandEncoder) {
+        self.encode_sort_timed(enc, None);
+    }
+
+    /// [`Self::encode_sort`], its first pass's start and last pass's end
+    /// written to queries `q, q + 1` of `ts` where given.
+    fn encode_sort_timed(&mut self, enc: &mut wgpu::CommandEncoder, ts: Option<(&wgpu::QuerySet, u32)>) {
         let d = &self.k.ctx.device;
         let (src, dst) = (self.cur, 1 - self.cur);
         let (isrc, idst) = (self.id_cur, 1 - self.id_cur);
@@ -728,7 +734,7 @@ impl GpuStepper {
         enc.clear_buffer(&self.counts, 0, None);
         let kb = bind(d, &self.k.keys_pipe, 0, &[(0, &self.params_buf), (1, &b.cells[src]), (2, &b.keys), (3, &self.counts)]);
         {
-            let mut p = enc.begin_compute_pass(&Default::default());
+            let mut p = enc.begin_compute_pass(&timed(ts.map(|(q, i)| (q, Some(i), None))));
             p.set_pipeline(&self.k.keys_pipe);
             p.set_bind_group(0, &kb, &[]);
             let (x, y) = groups(n);
@@ -769,7 +775,7 @@ impl GpuStepper {
             ],
         );
         {
-            let mut p = enc.begin_compute_pass(&Default::default());
+            let mut p = enc.begin_compute_pass(&timed(ts.map(|(q, i)| (q, None, Some(i + 1)))));
             p.set_pipeline(&self.k.scatter_pipe);
             p.set_bind_group(0, &sb, &[]);
             let (x, y) = groups(n);
@@ -860,32 +866,78 @@ impl GpuStepper {
             if self.since_sort >= self.resort_every {
                 self.encode_sort(&mut enc);
             }
-            {
-                let mut p = enc.begin_compute_pass(&Default::default());
-                let (x, y) = groups(self.params.n);
-                let (step_pipe, grids) = if let Some(lb) = &self.list_binds {
-                    // Rebuild the lists first where the last step's max e
-                    // (or a re-sort) says so.
-                    p.set_pipeline(&self.k.decide_pipe);
-                    p.set_bind_group(0, &lb.decide, &[]);
-                    p.dispatch_workgroups(1, 1, 1);
-                    p.set_pipeline(&self.k.build_pipe);
-                    p.set_bind_group(0, &lb.build[self.cur], &[]);
-                    p.dispatch_workgroups(x, y, 1);
-                    (&self.k.step_list_pipe, &self.step_grids[1])
-                } else {
-                    (&self.k.step_pipe, &self.step_grids[0])
-                };
-                p.set_pipeline(step_pipe);
-                p.set_bind_group(0, &self.step_binds[self.cur], &[]);
-                p.set_bind_group(1, grids, &[]);
-                p.dispatch_workgroups(x, y, 1);
-            }
-            // The step keeps the order, so the ids stay valid.
-            self.cur = 1 - self.cur;
-            self.since_sort += 1;
+            self.encode_step(&mut enc, None);
         }
         self.k.ctx.queue.submit([enc.finish()]);
+    }
+
+    /// Records one step: where there are lists, a pass that rebuilds them
+    /// where the last step's max e (or a re-sort) says so, then the step
+    /// pass. Each pass's start and end go to queries `q .. q + 4` of `ts`
+    /// where given.
+    fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder, ts: Option<(&wgpu::QuerySet, u32)>) {
+        let (x, y) = groups(self.params.n);
+        let (step_pipe, grids) = if let Some(lb) = &self.list_binds {
+            let mut p = enc.begin_compute_pass(&timed(ts.map(|(q, i)| (q, Some(i), Some(i + 1)))));
+            p.set_pipeline(&self.k.decide_pipe);
+            p.set_bind_group(0, &lb.decide, &[]);
+            p.dispatch_workgroups(1, 1, 1);
+            p.set_pipeline(&self.k.build_pipe);
+            p.set_bind_group(0, &lb.build[self.cur], &[]);
+            p.dispatch_workgroups(x, y, 1);
+            (&self.k.step_list_pipe, &self.step_grids[1])
+        } else {
+            (&self.k.step_pipe, &self.step_grids[0])
+        };
+        {
+            let mut p = enc.begin_compute_pass(&timed(ts.map(|(q, i)| (q, Some(i + 2), Some(i + 3)))));
+            p.set_pipeline(step_pipe);
+            p.set_bind_group(0, &self.step_binds[self.cur], &[]);
+            p.set_bind_group(1, grids, &[]);
+            p.dispatch_workgroups(x, y, 1);
+        }
+        // The step keeps the order, so the ids stay valid.
+        self.cur = 1 - self.cur;
+        self.since_sort += 1;
+    }
+
+    /// Device times of the parts of an iteration, in ms, where the adapter
+    /// times passes: a re-sort, the list build it forces and the step
+    /// after it, then `more` steps' list checks (and any builds motion
+    /// needs) and steps, summed. `None` where passes cannot be timed.
+    pub fn profile(&mut self, more: u32) -> Result<Option<IterationSplit>, GpuError> {
+        if !self.k.ctx.timestamps {
+            return Ok(None);
+        }
+        let d = self.k.ctx.device.clone();
+        let count = 6 + 4 * more;
+        let qs = d.create_query_set(&wgpu::QuerySetDescriptor { label: Some("profile"), ty: wgpu::QueryType::Timestamp, count });
+        let resolved = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("profile-resolved"),
+            size: count as u64 * 8,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let mut enc = d.create_command_encoder(&Default::default());
+        self.encode_sort_timed(&mut enc, Some((&qs, 0)));
+        self.encode_step(&mut enc, Some((&qs, 2)));
+        for k in 0..more {
+            self.encode_step(&mut enc, Some((&qs, 6 + 4 * k)));
+        }
+        enc.resolve_query_set(&qs, 0..count, &resolved, 0);
+        self.k.ctx.queue.submit([enc.finish()]);
+        let raw = self.read(&resolved, count as u64 * 8)?;
+        let t: Vec<u64> = bytemuck::pod_collect_to_vec(&raw);
+        let ms = |a: usize| t[a + 1].saturating_sub(t[a]) as f64 * self.k.ctx.queue.get_timestamp_period() as f64 * 1e-6;
+        let lists = self.list_binds.is_some();
+        Ok(Some(IterationSplit {
+            sort: ms(0),
+            forced_build: if lists { ms(2) } else { 0.0 },
+            first_step: ms(4),
+            checks: (0..more as usize).map(|k| if lists { ms(6 + 4 * k) } else { 0.0 }).sum(),
+            steps: (0..more as usize).map(|k| ms(8 + 4 * k)).sum(),
+            more,
+        }))
     }
 
     /// Waits for the queued work; an error if the device failed.
@@ -997,6 +1049,31 @@ fn check_size(ctx: &GpuContext, capacity: u32) -> Result<(), GpuError> {
         )));
     }
     Ok(())
+}
+
+/// A compute pass descriptor writing the given timestamps.
+fn timed<'a>(ts: Option<(&'a wgpu::QuerySet, Option<u32>, Option<u32>)>) -> wgpu::ComputePassDescriptor<'a> {
+    wgpu::ComputePassDescriptor {
+        label: None,
+        timestamp_writes: ts.map(|(query_set, b, e)| wgpu::ComputePassTimestampWrites { query_set, beginning_of_pass_write_index: b, end_of_pass_write_index: e }),
+    }
+}
+
+/// Device times of an iteration's parts ([`GpuStepper::profile`]), in ms.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IterationSplit {
+    /// One re-sort (keys, scan, scatter).
+    pub sort: f64,
+    /// The list build the re-sort forces.
+    pub forced_build: f64,
+    /// The step after it.
+    pub first_step: f64,
+    /// Steps timed after it.
+    pub more: u32,
+    /// Their list checks and any builds motion needed, summed.
+    pub checks: f64,
+    /// Their step passes, summed.
+    pub steps: f64,
 }
 
 /// Words of the lists' state buffer (wgsl/lists.wgsl, lstate).
