@@ -30,6 +30,11 @@ const OVERFLOWS: u32 = 34u;
 @group(0) @binding(5) var<storage, read_write> build_pos: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> lstate: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read> cur_cells: array<Cell>;
+// The rebuild flag as `decide` writes it and as `build_lists` reads it (one
+// buffer, bound apart): every thread of the build reads it, a plain load
+// where an atomic one would queue on one address.
+@group(0) @binding(8) var<storage, read_write> rebuild_out: array<u32>;
+@group(0) @binding(9) var<storage, read> rebuild_in: array<u32>;
 
 // One thread: the rebuild flag from the last step's max e (NaN rebuilds),
 // the max e slots emptied for the next step.
@@ -43,6 +48,7 @@ fn decide() {
     let e = bitcast<f32>(m);
     let rebuild = !(2.0 * e <= prm.skin);
     atomicStore(&lstate[REBUILD], u32(rebuild));
+    rebuild_out[0] = u32(rebuild);
     if (rebuild) {
         atomicAdd(&lstate[BUILDS], 1u);
         atomicStore(&lstate[OVERFLOWS], 0u);
@@ -61,7 +67,7 @@ fn invalidate() {
 // Fixed cells feel no force and get an empty list.
 @compute @workgroup_size(64)
 fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    if (atomicLoad(&lstate[REBUILD]) == 0u) {
+    if (rebuild_in[0] == 0u) {
         return;
     }
     // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.

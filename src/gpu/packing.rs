@@ -381,8 +381,9 @@ pub struct GpuStepper {
     /// List builds reading `pos[i]`, and the decide / invalidate kernels'
     /// bind groups, where there are lists.
     list_binds: Option<ListBinds>,
-    /// The lists' state (wgsl/lists.wgsl, lstate).
+    /// The lists' state (wgsl/lists.wgsl, lstate) and rebuild flag.
     list_state: wgpu::Buffer,
+    list_flag: wgpu::Buffer,
     /// The field and distance grids for the step kernels (walking, listed)
     /// and the candidate kernel.
     step_grids: [wgpu::BindGroup; 2],
@@ -638,8 +639,9 @@ impl GpuStepper {
         let step_grids = [grid_group(&k.step_pipe), grid_group(&k.step_list_pipe)];
         let cand_grids = grid_group(&k.cand_pipe);
         let list_state = storage(d, "list-state", LIST_STATE_WORDS * 4);
+        let list_flag = storage(d, "list-flag", 4);
         let step_binds = step_binds(d, &k, &params_buf, &starts, &bufs, &list_state);
-        let list_binds = list_binds(d, &k, &params_buf, &starts, &bufs, &list_state);
+        let list_binds = list_binds(d, &k, &params_buf, &starts, &bufs, [&list_state, &list_flag]);
         let memory = GpuMemory {
             cells: bufs.bytes(),
             grid: grid_bytes + grids.bytes,
@@ -656,6 +658,7 @@ impl GpuStepper {
             step_binds,
             list_binds,
             list_state,
+            list_flag,
             step_grids,
             cand_grids,
             _grids: grids,
@@ -849,7 +852,7 @@ impl GpuStepper {
         self.params.list_stride = capacity;
         self.write_params();
         self.step_binds = step_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, &self.list_state);
-        self.list_binds = list_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, &self.list_state);
+        self.list_binds = list_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, [&self.list_state, &self.list_flag]);
         // The fresh lists are empty.
         let mut enc = d.create_command_encoder(&Default::default());
         self.encode_invalidate(&mut enc);
@@ -1113,13 +1116,16 @@ fn step_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgp
     })
 }
 
-fn list_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: &wgpu::Buffer) -> Option<ListBinds> {
+/// The list kernels' bind groups; `state` is the lists' state and their
+/// rebuild flag.
+fn list_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: [&wgpu::Buffer; 2]) -> Option<ListBinds> {
     let l = b.lists.as_ref()?;
+    let [state, flag] = state;
     Some(ListBinds {
         build: [0usize, 1].map(|i| {
-            bind(d, &k.build_pipe, 0, &[(0, params), (1, &b.pos[i]), (2, starts), (3, &l.entries), (4, &l.counts), (5, &l.built_at), (6, state), (7, &b.cells[i])])
+            bind(d, &k.build_pipe, 0, &[(0, params), (1, &b.pos[i]), (2, starts), (3, &l.entries), (4, &l.counts), (5, &l.built_at), (6, state), (7, &b.cells[i]), (9, flag)])
         }),
-        decide: bind(d, &k.decide_pipe, 0, &[(0, params), (6, state)]),
+        decide: bind(d, &k.decide_pipe, 0, &[(0, params), (6, state), (8, flag)]),
         invalidate: bind(d, &k.invalidate_pipe, 0, &[(6, state)]),
     })
 }
