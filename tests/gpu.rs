@@ -250,6 +250,61 @@ fn listed_and_walked_steps_agree() {
     }
 }
 
+/// Lists whose slot steps pass 16 bits (stored as escapes, wgsl/lists.wgsl):
+/// a slab of 218k cells 330 x 330 x 2, whose bucket layers are more than
+/// 65535 slots apart and whose slots mostly pass 65535, steps with lists
+/// as it does walking (to an ulp of its coordinates).
+#[test]
+fn listed_steps_decode_long_slot_steps() {
+    use glam::DVec3;
+    use hexpack::field::Frame;
+    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::kernel::CellSet;
+    use hexpack::packing::Dynamics;
+    let Some(ctx) = device() else { return };
+    let mut cells = CellSet::default();
+    let mut s = 99u64;
+    let mut rnd = move || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    for k in 0..2 {
+        for j in 0..330 {
+            for i in 0..330 {
+                cells.x.push(DVec3::new(i as f64, j as f64, k as f64) + DVec3::new(rnd(), rnd(), rnd()) * 0.2);
+                cells.v.push(DVec3::ZERO);
+                cells.frame.push(Frame::IDENTITY);
+                cells.size.push(1.0);
+                cells.mobile.push(true);
+            }
+        }
+    }
+    let dynamics = Dynamics::default();
+    let mut kernels = Some(Kernels::compile(ctx));
+    let mut runs = Vec::new();
+    for skin in [None, Some(0.3)] {
+        let mut c = cells.clone();
+        let setup = StepperSetup { resort_every: 2, span: 1, skin, ..Default::default() };
+        let mut gpu = GpuStepper::create(kernels.take().unwrap(), &c, &dynamics, &setup).unwrap();
+        let slab = c.len() as f64 / gpu.params().dims[2] as f64;
+        assert!(slab > 70_000.0, "a bucket layer holds {slab:.0} slots");
+        gpu.step(3);
+        gpu.download(&mut c).unwrap();
+        if let Some(l) = gpu.list_stats().unwrap() {
+            assert_eq!(l.overflows, 0);
+        }
+        runs.push(c);
+        kernels = Some(gpu.into_kernels());
+    }
+    let worst = runs[0].x.iter().zip(&runs[1].x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+    let moved = cells.x.iter().zip(&runs[0].x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+    // Coordinates reach 330, where one f32 ulp is 3e-5: a force rounded
+    // differently (the kernels are compiled apart) moves a cell by an ulp.
+    let ulp = f32::EPSILON as f64 * 256.0;
+    eprintln!("moved {moved:.3}, max |x_listed - x_walked| = {worst:.3e} ({:.1} ulp)", worst / ulp);
+    assert!(worst <= 2.0 * ulp, "listed and walked steps differ by {worst:.3e}");
+}
+
 /// The whole pipeline with the interior packing on the GPU (lavapipe in CI)
 /// and on the CPU: both meshes valid, hex volume fractions within 2 points.
 #[test]

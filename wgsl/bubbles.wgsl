@@ -34,10 +34,11 @@ const REACH: f32 = 2.1650635;
 // reads of a neighbour beside its centre.
 @group(0) @binding(7) var<storage, read> cur_quat: array<vec4<f32>>;
 @group(0) @binding(8) var<storage, read_write> next_quat: array<vec4<f32>>;
-// The neighbour lists (lists.wgsl; step_listed only): entry k of the cell
-// in slot i at nlist[k * list_stride + i] (neighbouring lanes read
-// neighbouring words), its entry count, its centre and size when the lists
-// were built, and the lists' state (the max e slots).
+// The neighbour lists (lists.wgsl; step_listed only): slot i's list as
+// 16-bit steps, halves 2m and 2m + 1 in word m * list_stride + i
+// (neighbouring lanes read neighbouring words), its length in halves, its
+// centre and size when the lists were built, and the lists' state (the
+// max e slots).
 @group(0) @binding(9) var<storage, read> nlist: array<u32>;
 @group(0) @binding(10) var<storage, read> ncount: array<u32>;
 @group(0) @binding(11) var<storage, read> build_pos: array<vec4<f32>>;
@@ -206,16 +207,30 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
 // reach now, in the list's (the walk's) order, so the same cells in the
 // same order as total_force while the list holds (lists.wgsl). A list that
 // overflowed its room walks the buckets instead.
+// Half h of slot i's list.
+fn list_half(i: u32, h: u32) -> u32 {
+    return (nlist[(h >> 1u) * prm.list_stride + i] >> ((h & 1u) << 4u)) & 0xffffu;
+}
+
 fn listed_force(i: u32) -> vec3<f32> {
-    let count = ncount[i];
-    if (count > prm.list_width) {
+    let halves = ncount[i];
+    if (halves > prm.list_width) {
         return total_force(i);
     }
     let mp = cur_pos[i];
     let mq = cur_quat[i];
     var f = vec3<f32>(0.0);
-    for (var k = 0u; k < count; k++) {
-        let j = nlist[k * prm.list_stride + i];
+    var prev = 0xffffffffu;
+    var h = 0u;
+    while (h < halves) {
+        let step = list_half(i, h);
+        var j = prev + step;
+        if (step == 0u) {
+            j = list_half(i, h + 1u) | (list_half(i, h + 2u) << 16u);
+            h += 2u;
+        }
+        h += 1u;
+        prev = j;
         let op = cur_pos[j];
         if (within_reach(i, mp, j, op)) {
             let rel = mp.xyz - op.xyz;

@@ -11,6 +11,14 @@
 // needed, without a readback. A re-sort moves every slot, so it ends with
 // `invalidate` (max e set to infinity). A list longer than its room keeps
 // its true count; the step walks the buckets for that cell instead.
+//
+// Encoding: the entries ascend (the walk visits rows, and slots within
+// rows, in slot order), so each is stored as its 16-bit step from the one
+// before (from 0xffffffff for the first, so no step is 0); a step past
+// 0xffff is stored as a 0 then the slot's low and high halves. Halves
+// 2m and 2m + 1 of slot i's list share word m * list_stride + i (low half
+// first): neighbouring lanes read neighbouring words, and a thread writes
+// only its own words. Counts and room are in halves.
 // Prepended: shared/cells.wgsl, shared/buckets.wgsl.
 
 const REACH: f32 = 2.1650635;
@@ -62,6 +70,28 @@ fn invalidate() {
     atomicStore(&lstate[0], 0x7f800000u);
 }
 
+// Appends half v to slot i's list, of which `h` halves are written; the
+// word goes out when both its halves are in (flush_half writes a last
+// half word), nothing past the room.
+fn put_half(i: u32, h: ptr<function, u32>, word: ptr<function, u32>, v: u32) {
+    let k = *h;
+    if ((k & 1u) == 0u) {
+        *word = v;
+    } else {
+        *word |= v << 16u;
+        if (k < prm.list_width) {
+            nlist[(k >> 1u) * prm.list_stride + i] = *word;
+        }
+    }
+    *h = k + 1u;
+}
+
+fn flush_half(i: u32, h: u32, word: u32) {
+    if ((h & 1u) == 1u && h <= prm.list_width) {
+        nlist[(h >> 1u) * prm.list_stride + i] = word;
+    }
+}
+
 // Cell i's list: the cells within REACH max(d_i, d_j) + skin (coincident
 // ones too: they may part), in the walk's order (bucket rows, then slots).
 // Fixed cells feel no force and get an empty list.
@@ -78,6 +108,8 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     let mp = cur_pos[i];
     build_pos[i] = mp;
     var count = 0u;
+    var word = 0u;
+    var prev = 0xffffffffu;
     if (cur_cells[i].mobile == 1u) {
         let c = vec3<i32>(bucket_coords(mp.xyz, prm));
         let t = bucket_point(mp.xyz);
@@ -89,14 +121,20 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
                 let rel = mp.xyz - op.xyz;
                 let reach = REACH * max(mp.w, op.w) + prm.skin;
                 if (j != i && dot(rel, rel) < reach * reach) {
-                    if (count < prm.list_width) {
-                        nlist[count * prm.list_stride + i] = j;
+                    let step = j - prev;
+                    if (step <= 0xffffu) {
+                        put_half(i, &count, &word, step);
+                    } else {
+                        put_half(i, &count, &word, 0u);
+                        put_half(i, &count, &word, j & 0xffffu);
+                        put_half(i, &count, &word, j >> 16u);
                     }
-                    count += 1u;
+                    prev = j;
                 }
             }
         }
     }
+    flush_half(i, count, word);
     ncount[i] = count;
     if (count > prm.list_width) {
         atomicAdd(&lstate[OVERFLOWS], 1u);

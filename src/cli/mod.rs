@@ -923,7 +923,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                     let per = t.elapsed().as_secs_f64() / iterations as f64;
                     done = from.max(done) + iterations;
                     let lists = match (lists0, g.list_stats()?) {
-                        (Some(a), Some(b)) => format!("lists of {} ({} builds timed, {} overflowed)", b.width, b.builds - a.builds, b.overflows),
+                        (Some(a), Some(b)) => format!("lists of {} halves ({} builds timed, {} overflowed)", b.width, b.builds - a.builds, b.overflows),
                         _ => "no lists".to_string(),
                     };
                     let rate = n as f64 / per;

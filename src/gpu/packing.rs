@@ -74,10 +74,10 @@ pub struct PackParams {
     /// divided by it): 1 searches 27 buckets, 2 searches 125 smaller ones,
     /// about half the volume.
     pub span: u32,
-    /// Neighbour-list entries each cell has room for (0: no lists; the
-    /// step walks the buckets).
+    /// Neighbour-list halves (16-bit steps) each cell has room for (0: no
+    /// lists; the step walks the buckets).
     pub list_width: u32,
-    /// Words between a cell's consecutive list entries (the capacity).
+    /// Words between a cell's consecutive list words (the capacity).
     pub list_stride: u32,
     /// How far beyond its reach a cell's list reaches (absolute length).
     pub skin: f32,
@@ -284,17 +284,18 @@ impl Default for StepperSetup<'_> {
 /// holds about 1.4 times the cells within reach, and lasts while no cell
 /// has moved 0.15 d.
 pub const DEFAULT_SKIN: f64 = 0.3;
-/// Most neighbour-list entries a cell gets room for (about 1.5 times the
-/// cells within reach plus skin in the lattice packing).
-pub const MAX_LIST_WIDTH: u32 = 64;
-/// Fewest entries worth keeping lists for (below it the step walks).
-pub const MIN_LIST_WIDTH: u32 = 16;
+/// Most neighbour-list halves (16-bit steps, wgsl/lists.wgsl) a cell gets
+/// room for: 80 cells within reach plus skin in the lattice packing take
+/// about 83.
+pub const MAX_LIST_WIDTH: u32 = 128;
+/// Fewest halves worth keeping lists for (below it the step walks).
+pub const MIN_LIST_WIDTH: u32 = 32;
 
 /// The neighbour lists (wgsl/lists.wgsl) of `capacity` cells.
 struct ListBuffers {
-    /// Entries a cell has room for.
+    /// Halves a cell has room for (even).
     width: u32,
-    /// Entry k of slot i at word k * capacity + i.
+    /// Halves 2m, 2m + 1 of slot i's list at word m * capacity + i.
     entries: wgpu::Buffer,
     counts: wgpu::Buffer,
     /// Centre and size of each cell at the last build.
@@ -323,10 +324,10 @@ impl CellBuffers {
     fn new(d: &wgpu::Device, capacity: u32, lists: bool, max_binding: u64) -> Self {
         let c = capacity as u64;
         let cell = std::mem::size_of::<GpuCell>() as u64;
-        let width = (max_binding / (4 * c.max(1))).min(MAX_LIST_WIDTH as u64) as u32;
+        let width = ((max_binding / (2 * c.max(1))).min(MAX_LIST_WIDTH as u64) as u32) & !1;
         let lists = (lists && width >= MIN_LIST_WIDTH).then(|| ListBuffers {
             width,
-            entries: storage(d, "list-entries", c * width as u64 * 4),
+            entries: storage(d, "list-entries", c * width as u64 * 2),
             counts: storage(d, "list-counts", c * 4),
             built_at: storage(d, "list-built-at", c * 16),
         });
@@ -343,7 +344,7 @@ impl CellBuffers {
     }
 
     fn bytes(&self) -> u64 {
-        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 4 + 4 + 16);
+        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 2 + 4 + 16);
         self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 4 * 16 + 3 * 4 + 16 + lists)
     }
 
@@ -1085,7 +1086,7 @@ const LIST_STATE_WORDS: u64 = 36;
 /// The neighbour lists in numbers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ListStats {
-    /// Entries a cell has room for.
+    /// 16-bit halves a cell's list has room for (about one a neighbour).
     pub width: u32,
     /// Builds so far (each re-sort forces one; so does motion past the
     /// skin).

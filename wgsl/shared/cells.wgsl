@@ -33,8 +33,8 @@ struct PackParams {
                     // bit 1: keep cells wall_margin d inside by the distance grid
     wall_margin: f32,
     span: u32,      // buckets searched either side (the bucket side is reach / span)
-    list_width: u32,  // neighbour-list entries a cell has room for (0: no lists)
-    list_stride: u32, // slots between a cell's entries (the buffer capacity)
+    list_width: u32,  // neighbour-list halves a cell has room for (0: no lists)
+    list_stride: u32, // words between a cell's list words (the buffer capacity)
     skin: f32,        // list radius beyond the reach (absolute, lists.wgsl)
     pad0: u32,
     pad1: u32,
