@@ -14,7 +14,10 @@
 
 // Measurement probe (src/gpu/packing.rs, KernelOptions::probe): 0 the
 // model; 1 the neighbourhood walk and listing alone; 2 the walk and the
-// distance tests alone (nothing listed).
+// distance tests alone (nothing listed); 3 the model, but an overflowed
+// neighbour list is cut to its room instead of walking the buckets (wrong
+// for those cells: for timing what the walk's presence in step_listed
+// costs).
 override PROBE: u32 = 0u;
 
 const SUB_DIAMETER: f32 = 0.7320508;
@@ -213,9 +216,12 @@ fn list_half(i: u32, h: u32) -> u32 {
 }
 
 fn listed_force(i: u32) -> vec3<f32> {
-    let halves = ncount[i];
+    var halves = ncount[i];
     if (halves > prm.list_width) {
-        return total_force(i);
+        if (PROBE != 3u) {
+            return total_force(i);
+        }
+        halves = prm.list_width;
     }
     let mp = cur_pos[i];
     let mq = cur_quat[i];

@@ -233,7 +233,9 @@ pub struct KernelOptions {
     /// Measurement probe in the force kernels: 0 computes the model; 1
     /// walks the neighbourhood and lists the cells within reach but sums
     /// no pair force; 2 walks and tests distances, listing nothing (the
-    /// bench times the parts apart this way).
+    /// bench times the parts apart this way); 3 cuts an overflowed list to
+    /// its room instead of walking (wrong for those cells; times what the
+    /// walk's presence costs the listed step).
     pub probe: u32,
 }
 
