@@ -33,10 +33,11 @@ const REACH: f32 = 2.1650635;
 // reads only these; the frames are loaded for cells within reach.
 @group(0) @binding(5) var<storage, read> cur_pos: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> next_pos: array<vec4<f32>>;
-// The frames as quaternions (cells.wgsl, frame_quat), what the pair force
-// reads of a neighbour beside its centre.
-@group(0) @binding(7) var<storage, read> cur_quat: array<vec4<f32>>;
-@group(0) @binding(8) var<storage, read_write> next_quat: array<vec4<f32>>;
+// Centre, size and frame quaternion of each cell in one 32-byte record
+// (cells.wgsl, CellView): what the pair force reads of a neighbour, one
+// memory sector where two buffers would take two.
+@group(0) @binding(7) var<storage, read> cur_view: array<CellView>;
+@group(0) @binding(8) var<storage, read_write> next_view: array<CellView>;
 // The neighbour lists (lists.wgsl; step_listed only): slot i's list as
 // 16-bit steps, halves 2m and 2m + 1 in word m * list_stride + i
 // (neighbouring lanes read neighbouring words), its length in halves, its
@@ -138,7 +139,7 @@ fn add_listed(list: ptr<function, array<u32, LIST>>, count: u32, mp: vec4<f32>, 
         let j = (*list)[k];
         let op = cur_pos[j];
         let rel = mp.xyz - op.xyz;
-        *f += pair_force(rel, dot(rel, rel), mp.w, mq, op.w, cur_quat[j]);
+        *f += pair_force(rel, dot(rel, rel), mp.w, mq, op.w, cur_view[j].quat);
     }
 }
 
@@ -172,7 +173,7 @@ fn push(list: ptr<function, array<u32, LIST>>, count: ptr<function, u32>, j: u32
 // waiting on the others' in-reach neighbours, candidate by candidate.
 fn total_force(i: u32) -> vec3<f32> {
     let mp = cur_pos[i];
-    let mq = cur_quat[i];
+    let mq = cur_view[i].quat;
     let c = vec3<i32>(bucket_coords(mp.xyz, prm));
     let t = bucket_point(mp.xyz);
     // Slack for the rounding of t (a few ulps of the bucket count).
@@ -224,7 +225,7 @@ fn listed_force(i: u32) -> vec3<f32> {
         halves = prm.list_width;
     }
     let mp = cur_pos[i];
-    let mq = cur_quat[i];
+    let mq = cur_view[i].quat;
     var f = vec3<f32>(0.0);
     var prev = 0xffffffffu;
     var h = 0u;
@@ -237,10 +238,10 @@ fn listed_force(i: u32) -> vec3<f32> {
         }
         h += 1u;
         prev = j;
-        let op = cur_pos[j];
+        let op = cur_view[j].pos;
         if (within_reach(i, mp, j, op)) {
             let rel = mp.xyz - op.xyz;
-            f += pair_force(rel, dot(rel, rel), mp.w, mq, op.w, cur_quat[j]);
+            f += pair_force(rel, dot(rel, rel), mp.w, mq, op.w, cur_view[j].quat);
         }
     }
     return f;
@@ -255,7 +256,7 @@ fn integrate(i: u32, cell: Cell, f: vec3<f32>) -> vec4<f32> {
         next[i] = me;
         let fixed = vec4<f32>(me.pos, me.size);
         next_pos[i] = fixed;
-        next_quat[i] = cur_quat[i];
+        next_view[i] = cur_view[i];
         return fixed;
     }
     let accel = (f * (prm.k * me.size) - me.vel * prm.damping) / prm.mass;
@@ -278,18 +279,18 @@ fn integrate(i: u32, cell: Cell, f: vec3<f32>) -> vec4<f32> {
     }
     me.vel = v;
     me.pos = x;
+    var q = cur_view[i].quat;
     if ((prm.flags & 1u) != 0u) {
         let node = grid_nearest(me.pos);
         me.u = vec4<f32>(node.u.xyz, 0.0);
         me.v = vec4<f32>(node.v.xyz, 0.0);
         me.size = grid_size(me.pos);
-        next_quat[i] = frame_quat(me.u.xyz, me.v.xyz);
-    } else {
-        next_quat[i] = cur_quat[i];
+        q = frame_quat(me.u.xyz, me.v.xyz);
     }
     next[i] = me;
     let np = vec4<f32>(me.pos, me.size);
     next_pos[i] = np;
+    next_view[i] = CellView(np, q);
     return np;
 }
 

@@ -43,6 +43,9 @@ const OVERFLOWS: u32 = 34u;
 // where an atomic one would queue on one address.
 @group(0) @binding(8) var<storage, read_write> rebuild_out: array<u32>;
 @group(0) @binding(9) var<storage, read> rebuild_in: array<u32>;
+// The build's workgroup counts for an indirect dispatch: none when no
+// rebuild is due, so a step without one launches no build threads.
+@group(0) @binding(10) var<storage, read_write> build_args: array<u32>;
 
 // One thread: the rebuild flag from the last step's max e (NaN rebuilds),
 // the max e slots emptied for the next step.
@@ -57,6 +60,17 @@ fn decide() {
     let rebuild = !(2.0 * e <= prm.skin);
     atomicStore(&lstate[REBUILD], u32(rebuild));
     rebuild_out[0] = u32(rebuild);
+    // The 2-D workgroup grid of src/gpu/packing.rs, groups().
+    let g = max((prm.n + 63u) / 64u, 1u);
+    var gx = g;
+    var gy = 1u;
+    if (g > 65535u) {
+        gx = 65535u;
+        gy = (g + 65534u) / 65535u;
+    }
+    build_args[0] = select(0u, gx, rebuild);
+    build_args[1] = select(0u, gy, rebuild);
+    build_args[2] = 1u;
     if (rebuild) {
         atomicAdd(&lstate[BUILDS], 1u);
         atomicStore(&lstate[OVERFLOWS], 0u);

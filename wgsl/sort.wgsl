@@ -33,7 +33,7 @@ fn cell_keys(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
 @group(0) @binding(6) var<storage, read> src_ids: array<u32>;
 @group(0) @binding(7) var<storage, read_write> dst_ids: array<u32>;
 @group(0) @binding(8) var<storage, read_write> dst_pos: array<vec4<f32>>;
-@group(0) @binding(9) var<storage, read_write> dst_quat: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read_write> dst_view: array<CellView>;
 
 @compute @workgroup_size(64)
 fn scatter(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -47,6 +47,6 @@ fn scatter(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
     let c = cells_in[i];
     dst[slot] = c;
     dst_pos[slot] = vec4<f32>(c.pos, c.size);
-    dst_quat[slot] = frame_quat(c.u.xyz, c.v.xyz);
+    dst_view[slot] = CellView(vec4<f32>(c.pos, c.size), frame_quat(c.u.xyz, c.v.xyz));
     dst_ids[slot] = src_ids[i];
 }

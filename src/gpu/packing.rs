@@ -310,9 +310,10 @@ pub(super) struct CellBuffers {
     pub(super) cells: [wgpu::Buffer; 2],
     /// Centre and size of each cell (what the candidate test reads).
     pub(super) pos: [wgpu::Buffer; 2],
-    /// Each cell's frame as a quaternion (what the pair force reads of a
-    /// neighbour beside its centre).
-    quat: [wgpu::Buffer; 2],
+    /// Each cell's centre, size and frame quaternion in one 32-byte record
+    /// (`CellView` in wgsl/shared/cells.wgsl: what the pair force reads of
+    /// a neighbour).
+    view: [wgpu::Buffer; 2],
     pub(super) ids: [wgpu::Buffer; 2],
     keys: wgpu::Buffer,
     forces: wgpu::Buffer,
@@ -338,7 +339,7 @@ impl CellBuffers {
             capacity,
             cells: [storage(d, "cells-a", c * cell), storage(d, "cells-b", c * cell)],
             pos: [storage(d, "pos-a", c * 16), storage(d, "pos-b", c * 16)],
-            quat: [storage(d, "quat-a", c * 16), storage(d, "quat-b", c * 16)],
+            view: [storage(d, "view-a", c * 32), storage(d, "view-b", c * 32)],
             ids: [storage(d, "ids-a", c * 4), storage(d, "ids-b", c * 4)],
             keys: storage(d, "keys", c * 4),
             forces: storage(d, "forces", c * 16),
@@ -347,7 +348,7 @@ impl CellBuffers {
 
     fn bytes(&self) -> u64 {
         let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 2 + 4 + 16);
-        self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 4 * 16 + 3 * 4 + 16 + lists)
+        self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 2 * 16 + 2 * 32 + 3 * 4 + 16 + lists)
     }
 
     /// The lists' width, 0 without lists.
@@ -387,6 +388,8 @@ pub struct GpuStepper {
     /// The lists' state (wgsl/lists.wgsl, lstate) and rebuild flag.
     list_state: wgpu::Buffer,
     list_flag: wgpu::Buffer,
+    /// The list build's indirect dispatch arguments (written by `decide`).
+    list_args: wgpu::Buffer,
     /// The field and distance grids for the step kernels (walking, listed)
     /// and the candidate kernel.
     step_grids: [wgpu::BindGroup; 2],
@@ -643,8 +646,14 @@ impl GpuStepper {
         let cand_grids = grid_group(&k.cand_pipe);
         let list_state = storage(d, "list-state", LIST_STATE_WORDS * 4);
         let list_flag = storage(d, "list-flag", 4);
+        let list_args = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("list-args"),
+            size: 16,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
+            mapped_at_creation: false,
+        });
         let step_binds = step_binds(d, &k, &params_buf, &starts, &bufs, &list_state);
-        let list_binds = list_binds(d, &k, &params_buf, &starts, &bufs, [&list_state, &list_flag]);
+        let list_binds = list_binds(d, &k, &params_buf, &starts, &bufs, [&list_state, &list_flag, &list_args]);
         let memory = GpuMemory {
             cells: bufs.bytes(),
             grid: grid_bytes + grids.bytes,
@@ -662,6 +671,7 @@ impl GpuStepper {
             list_binds,
             list_state,
             list_flag,
+            list_args,
             step_grids,
             cand_grids,
             _grids: grids,
@@ -777,7 +787,7 @@ impl GpuStepper {
                 (6, &b.ids[isrc]),
                 (7, &b.ids[idst]),
                 (8, &b.pos[dst]),
-                (9, &b.quat[dst]),
+                (9, &b.view[dst]),
             ],
         );
         {
@@ -843,7 +853,7 @@ impl GpuStepper {
         let mut enc = d.create_command_encoder(&Default::default());
         enc.copy_buffer_to_buffer(&self.bufs.cells[self.cur], 0, &fresh.cells[0], 0, n * std::mem::size_of::<GpuCell>() as u64);
         enc.copy_buffer_to_buffer(&self.bufs.pos[self.cur], 0, &fresh.pos[0], 0, n * 16);
-        enc.copy_buffer_to_buffer(&self.bufs.quat[self.cur], 0, &fresh.quat[0], 0, n * 16);
+        enc.copy_buffer_to_buffer(&self.bufs.view[self.cur], 0, &fresh.view[0], 0, n * 32);
         enc.copy_buffer_to_buffer(&self.bufs.ids[self.id_cur], 0, &fresh.ids[0], 0, n * 4);
         self.k.ctx.queue.submit([enc.finish()]);
         self.memory.cells = fresh.bytes();
@@ -855,7 +865,7 @@ impl GpuStepper {
         self.params.list_stride = capacity;
         self.write_params();
         self.step_binds = step_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, &self.list_state);
-        self.list_binds = list_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, [&self.list_state, &self.list_flag]);
+        self.list_binds = list_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, [&self.list_state, &self.list_flag, &self.list_args]);
         // The fresh lists are empty.
         let mut enc = d.create_command_encoder(&Default::default());
         self.encode_invalidate(&mut enc);
@@ -890,7 +900,7 @@ impl GpuStepper {
             p.dispatch_workgroups(1, 1, 1);
             p.set_pipeline(&self.k.build_pipe);
             p.set_bind_group(0, &lb.build[self.cur], &[]);
-            p.dispatch_workgroups(x, y, 1);
+            p.dispatch_workgroups_indirect(&self.list_args, 0);
             (&self.k.step_list_pipe, &self.step_grids[1])
         } else {
             (&self.k.step_pipe, &self.step_grids[0])
@@ -999,7 +1009,7 @@ impl GpuStepper {
             self.encode_sort(&mut enc);
         }
         let b = &self.bufs;
-        let fb = bind(&d, &self.k.force_pipe, 0, &[(0, &self.params_buf), (1, &b.cells[self.cur]), (2, &self.starts), (4, &b.forces), (5, &b.pos[self.cur]), (7, &b.quat[self.cur])]);
+        let fb = bind(&d, &self.k.force_pipe, 0, &[(0, &self.params_buf), (1, &b.cells[self.cur]), (2, &self.starts), (4, &b.forces), (5, &b.pos[self.cur]), (7, &b.view[self.cur])]);
         {
             let mut p = enc.begin_compute_pass(&Default::default());
             p.set_pipeline(&self.k.force_pipe);
@@ -1108,7 +1118,7 @@ struct ListBinds {
 /// The step's bind groups: the listed step where `b` has lists.
 fn step_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: &wgpu::Buffer) -> [wgpu::BindGroup; 2] {
     [0usize, 1].map(|i| {
-        let mut e = vec![(0, params), (1, &b.cells[i]), (2, starts), (3, &b.cells[1 - i]), (5, &b.pos[i]), (6, &b.pos[1 - i]), (7, &b.quat[i]), (8, &b.quat[1 - i])];
+        let mut e = vec![(0, params), (1, &b.cells[i]), (2, starts), (3, &b.cells[1 - i]), (5, &b.pos[i]), (6, &b.pos[1 - i]), (7, &b.view[i]), (8, &b.view[1 - i])];
         match &b.lists {
             Some(l) => {
                 e.extend([(9, &l.entries), (10, &l.counts), (11, &l.built_at), (12, state)]);
@@ -1119,16 +1129,16 @@ fn step_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgp
     })
 }
 
-/// The list kernels' bind groups; `state` is the lists' state and their
-/// rebuild flag.
-fn list_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: [&wgpu::Buffer; 2]) -> Option<ListBinds> {
+/// The list kernels' bind groups; `state` is the lists' state, their
+/// rebuild flag and the build's dispatch arguments.
+fn list_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: [&wgpu::Buffer; 3]) -> Option<ListBinds> {
     let l = b.lists.as_ref()?;
-    let [state, flag] = state;
+    let [state, flag, args] = state;
     Some(ListBinds {
         build: [0usize, 1].map(|i| {
             bind(d, &k.build_pipe, 0, &[(0, params), (1, &b.pos[i]), (2, starts), (3, &l.entries), (4, &l.counts), (5, &l.built_at), (6, state), (7, &b.cells[i]), (9, flag)])
         }),
-        decide: bind(d, &k.decide_pipe, 0, &[(0, params), (6, state), (8, flag)]),
+        decide: bind(d, &k.decide_pipe, 0, &[(0, params), (6, state), (8, flag), (10, args)]),
         invalidate: bind(d, &k.invalidate_pipe, 0, &[(6, state)]),
     })
 }

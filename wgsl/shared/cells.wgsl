@@ -41,6 +41,14 @@ struct PackParams {
     pad2: u32,
 }
 
+// What a neighbour's pair force reads of a cell, in one 32-byte record
+// (one memory sector): centre and size, and the frame as a quaternion
+// (frame_quat).
+struct CellView {
+    pos: vec4<f32>,
+    quat: vec4<f32>,
+}
+
 const DEAD: u32 = 2u;
 
 fn bucket_coords(p: vec3<f32>, prm: PackParams) -> vec3<u32> {
