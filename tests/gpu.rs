@@ -99,9 +99,9 @@ fn packing_structs_match_wgsl() {
             offset_of!(PackParams, list_width),
             offset_of!(PackParams, list_stride),
             offset_of!(PackParams, skin),
+            offset_of!(PackParams, list_near),
             offset_of!(PackParams, pad),
             offset_of!(PackParams, pad) + 4,
-            offset_of!(PackParams, pad) + 8,
         ]
         .map(|o| o as u32)
     );

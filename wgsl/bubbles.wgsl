@@ -207,29 +207,18 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     force_out[i] = vec4<f32>(f, 0.0);
 }
 
-// The force on cell i from its neighbour list: the listed cells within
-// reach now, in the list's (the walk's) order, so the same cells in the
-// same order as total_force while the list holds (lists.wgsl). A list that
-// overflowed its room walks the buckets instead.
 // Half h of slot i's list.
 fn list_half(i: u32, h: u32) -> u32 {
     return (nlist[(h >> 1u) * prm.list_stride + i] >> ((h & 1u) << 4u)) & 0xffffu;
 }
 
-fn listed_force(i: u32) -> vec3<f32> {
-    var halves = ncount[i];
-    if (halves > prm.list_width) {
-        if (PROBE != 3u) {
-            return total_force(i);
-        }
-        halves = prm.list_width;
-    }
-    let mp = cur_pos[i];
-    let mq = cur_view[i].quat;
-    var f = vec3<f32>(0.0);
+// Adds to f the pair forces on cell i (centre mp, frame mq) from the
+// listed cells within reach now, over the list's halves h0 .. h1 (one
+// segment, lists.wgsl), in order.
+fn add_segment(i: u32, h0: u32, h1: u32, mp: vec4<f32>, mq: vec4<f32>, f: ptr<function, vec3<f32>>) {
     var prev = 0xffffffffu;
-    var h = 0u;
-    while (h < halves) {
+    var h = h0;
+    while (h < h1) {
         let step = list_half(i, h);
         var j = prev + step;
         if (step == 0u) {
@@ -241,9 +230,30 @@ fn listed_force(i: u32) -> vec3<f32> {
         let op = cur_view[j].pos;
         if (within_reach(i, mp, j, op)) {
             let rel = mp.xyz - op.xyz;
-            f += pair_force(rel, dot(rel, rel), mp.w, mq, op.w, cur_view[j].quat);
+            *f += pair_force(rel, dot(rel, rel), mp.w, mq, op.w, cur_view[j].quat);
         }
     }
+}
+
+// The force on cell i from its neighbour list: the listed cells within
+// reach now, the first segment's then the second's. An overflowed list
+// walks the buckets instead.
+fn listed_force(i: u32) -> vec3<f32> {
+    let counts = ncount[i];
+    var near = counts & 0xffffu;
+    var far = counts >> 16u;
+    if (near > prm.list_near || prm.list_near + far > prm.list_width) {
+        if (PROBE != 3u) {
+            return total_force(i);
+        }
+        near = min(near, prm.list_near);
+        far = min(far, prm.list_width - prm.list_near);
+    }
+    let mp = cur_pos[i];
+    let mq = cur_view[i].quat;
+    var f = vec3<f32>(0.0);
+    add_segment(i, 0u, near, mp, mq, &f);
+    add_segment(i, prm.list_near, prm.list_near + far, mp, mq, &f);
     return f;
 }
 

@@ -84,31 +84,64 @@ fn invalidate() {
     atomicStore(&lstate[0], 0x7f800000u);
 }
 
-// Appends half v to slot i's list, of which `h` halves are written; the
-// word goes out when both its halves are in (flush_half writes a last
-// half word), nothing past the room.
-fn put_half(i: u32, h: ptr<function, u32>, word: ptr<function, u32>, v: u32) {
-    let k = *h;
-    if ((k & 1u) == 0u) {
-        *word = v;
-    } else {
-        *word |= v << 16u;
-        if (k < prm.list_width) {
-            nlist[(k >> 1u) * prm.list_stride + i] = *word;
-        }
-    }
-    *h = k + 1u;
+// One of a list's two segments being written: the next half's index (over
+// the whole list), the end of its room, the word being filled and the last
+// slot written (steps count from it).
+struct Segment {
+    h: u32,
+    end: u32,
+    word: u32,
+    prev: u32,
 }
 
-fn flush_half(i: u32, h: u32, word: u32) {
-    if ((h & 1u) == 1u && h <= prm.list_width) {
-        nlist[(h >> 1u) * prm.list_stride + i] = word;
+fn segment(start: u32, end: u32) -> Segment {
+    return Segment(start, end, 0u, 0xffffffffu);
+}
+
+// Appends half v to slot i's segment; the word goes out when both its
+// halves are in (segments start at even halves), nothing past the room.
+fn put_half(i: u32, s: ptr<function, Segment>, v: u32) {
+    let k = (*s).h;
+    if ((k & 1u) == 0u) {
+        (*s).word = v;
+    } else {
+        (*s).word |= v << 16u;
+        if (k < (*s).end) {
+            nlist[(k >> 1u) * prm.list_stride + i] = (*s).word;
+        }
+    }
+    (*s).h = k + 1u;
+}
+
+// Appends slot j (above the last) as its step, or an escape and its halves.
+fn append(i: u32, s: ptr<function, Segment>, j: u32) {
+    let step = j - (*s).prev;
+    if (step <= 0xffffu) {
+        put_half(i, s, step);
+    } else {
+        put_half(i, s, 0u);
+        put_half(i, s, j & 0xffffu);
+        put_half(i, s, j >> 16u);
+    }
+    (*s).prev = j;
+}
+
+// Writes a last word holding one half.
+fn flush(i: u32, s: Segment) {
+    if ((s.h & 1u) == 1u && s.h <= s.end) {
+        nlist[(s.h >> 1u) * prm.list_stride + i] = s.word;
     }
 }
 
 // Cell i's list: the cells within REACH max(d_i, d_j) + skin (coincident
-// ones too: they may part), in the walk's order (bucket rows, then slots).
-// Fixed cells feel no force and get an empty list.
+// ones too: they may part), in the walk's order (bucket rows, then slots),
+// in two segments: first those within reach now (the `list_near` halves
+// of room at the start), then those only within the skin (the rest of the
+// room). Neighbouring lanes thus mostly meet an entry within reach at the
+// same point of their lists, and run the pair force together, instead of
+// each waiting on the others' pair forces entry by entry. Fixed cells
+// feel no force and get an empty list. ncount holds the near segment's
+// halves in its low 16 bits, the far one's above.
 @compute @workgroup_size(64)
 fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     if (rebuild_in[0] == 0u) {
@@ -121,9 +154,8 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     }
     let mp = cur_pos[i];
     build_pos[i] = mp;
-    var count = 0u;
-    var word = 0u;
-    var prev = 0xffffffffu;
+    var near = segment(0u, prm.list_near);
+    var far = segment(prm.list_near, prm.list_width);
     if (cur_cells[i].mobile == 1u) {
         let c = vec3<i32>(bucket_coords(mp.xyz, prm));
         let t = bucket_point(mp.xyz);
@@ -133,24 +165,26 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
             for (var j = slots.x; j < slots.y; j++) {
                 let op = cur_pos[j];
                 let rel = mp.xyz - op.xyz;
-                let reach = REACH * max(mp.w, op.w) + prm.skin;
-                if (j != i && dot(rel, rel) < reach * reach) {
-                    let step = j - prev;
-                    if (step <= 0xffffu) {
-                        put_half(i, &count, &word, step);
+                let d2 = dot(rel, rel);
+                let reach = REACH * max(mp.w, op.w);
+                let listed = reach + prm.skin;
+                if (j != i && d2 < listed * listed) {
+                    if (d2 < reach * reach) {
+                        append(i, &near, j);
                     } else {
-                        put_half(i, &count, &word, 0u);
-                        put_half(i, &count, &word, j & 0xffffu);
-                        put_half(i, &count, &word, j >> 16u);
+                        append(i, &far, j);
                     }
-                    prev = j;
                 }
             }
         }
     }
-    flush_half(i, count, word);
-    ncount[i] = count;
-    if (count > prm.list_width) {
+    flush(i, near);
+    flush(i, far);
+    let count_near = near.h;
+    let count_far = far.h - prm.list_near;
+    let overflow = count_near > prm.list_near || far.h > prm.list_width;
+    ncount[i] = min(count_near, 0xffffu) | (min(count_far, 0xffffu) << 16u);
+    if (overflow) {
         atomicAdd(&lstate[OVERFLOWS], 1u);
     }
 }

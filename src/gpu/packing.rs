@@ -81,7 +81,10 @@ pub struct PackParams {
     pub list_stride: u32,
     /// How far beyond its reach a cell's list reaches (absolute length).
     pub skin: f32,
-    pub pad: [u32; 3],
+    /// Halves of the room for the list's first segment, the cells within
+    /// reach at the build (the rest holds those within the skin only).
+    pub list_near: u32,
+    pub pad: [u32; 2],
 }
 
 /// Origin, spacing and node counts of a sampled grid (`FieldGridInfo` in
@@ -292,6 +295,15 @@ pub const DEFAULT_SKIN: f64 = 0.3;
 pub const MAX_LIST_WIDTH: u32 = 128;
 /// Fewest halves worth keeping lists for (below it the step walks).
 pub const MIN_LIST_WIDTH: u32 = 32;
+
+/// The room (in halves, even) for a list's first segment, the cells within
+/// reach at the build, out of `width`: 5/8 of it (the lattice packing has
+/// 32 cells within reach and, with a skin of 0.2 d, about 24 beyond;
+/// the first slot's escape and the rows' steps past 16 bits take a few
+/// more halves in the first).
+fn near_room(width: u32) -> u32 {
+    (width * 5 / 8) & !1
+}
 
 /// The neighbour lists (wgsl/lists.wgsl) of `capacity` cells.
 struct ListBuffers {
@@ -581,7 +593,8 @@ impl GpuStepper {
             list_width: 0,
             list_stride: 0,
             skin: (skin * dmax) as f32,
-            pad: [0; 3],
+            list_near: 0,
+            pad: [0; 2],
         };
         let capacity = n.saturating_add(setup.spare.min(u32::MAX as usize / 2) as u32);
         let ctx = &k.ctx;
@@ -594,6 +607,7 @@ impl GpuStepper {
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let bufs = CellBuffers::new(d, capacity, setup.skin.is_some(), max_binding);
         params.list_width = bufs.list_width();
+        params.list_near = near_room(params.list_width);
         params.list_stride = capacity;
         ctx.queue.write_buffer(&bufs.cells[0], 0, bytemuck::cast_slice(&host));
         ctx.queue.write_buffer(&bufs.ids[0], 0, bytemuck::cast_slice(&ids));
@@ -862,6 +876,7 @@ impl GpuStepper {
         self.cur = 0;
         self.id_cur = 0;
         self.params.list_width = self.bufs.list_width();
+        self.params.list_near = near_room(self.params.list_width);
         self.params.list_stride = capacity;
         self.write_params();
         self.step_binds = step_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, &self.list_state);

@@ -36,7 +36,7 @@ struct PackParams {
     list_width: u32,  // neighbour-list halves a cell has room for (0: no lists)
     list_stride: u32, // words between a cell's list words (the buffer capacity)
     skin: f32,        // list radius beyond the reach (absolute, lists.wgsl)
-    pad0: u32,
+    list_near: u32,   // halves of that room for the cells within reach at the build
     pad1: u32,
     pad2: u32,
 }
