@@ -263,7 +263,7 @@ impl<'a> Sim<'a> {
                 if prox.crowded(self, x, m.size, spacing, |_| true) {
                     continue;
                 }
-                let j = self.push(x, CellKind::Interior, Constraint::Interior, 0);
+                let j = self.push_with(x, CellKind::Interior, Constraint::Interior, 0, m);
                 self.clearance[j as usize] = clearance;
                 self.travel[j as usize] = 0.0;
                 prox.insert(x, j);

@@ -160,6 +160,11 @@ impl<'a> Sim<'a> {
 
     pub(super) fn push(&mut self, x: DVec3, kind: CellKind, con: Constraint, owner: u32) -> u32 {
         let m = self.metric(x, kind);
+        self.push_with(x, kind, con, owner, m)
+    }
+
+    /// [`Self::push`] with the metric at `x` already looked up.
+    pub(super) fn push_with(&mut self, x: DVec3, kind: CellKind, con: Constraint, owner: u32, m: Metric) -> u32 {
         self.x.push(x);
         self.v.push(DVec3::ZERO);
         self.frame.push(m.frame);
