@@ -1,6 +1,7 @@
 //! Known bugs, found 2026-12-15 while trying `PackOptions::interior_spacing`
 //! away from its default; each test states what should hold and fails
-//! today (move it to its stage's tests once fixed). Ignored so CI stays green: run them with `cargo test --release
+//! today (move it to its stage's tests once fixed: the turned-box stall is
+//! now `tests/tetmesh.rs`'s `turned_box_meshes_validly`). Ignored so CI stays green: run them with `cargo test --release
 //! --test known_bugs -- --ignored`.
 
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
@@ -35,7 +36,13 @@ use hexpack::tetmesh::{conform, surface, tetrahedralize, MeshNodes, TetOptions};
 /// with the exact 3D in-sphere (an apex off the plane, the front's
 /// tie-break) wherever the four nodes are exactly coplanar. So the rim
 /// nodes are likely not exactly coplanar, or the front's tets left the
-/// Delaunay tetrahedralization earlier. Next: dump the first non-Delaunay
+/// Delaunay tetrahedralization earlier. Later (same day): the rim nodes
+/// lie on one circle, so every sphere through three of them meets the top
+/// plane in that circle and holds all the others on it: the waiting faces'
+/// Delaunay apexes are ties broken symbolically, and the perturbed
+/// tetrahedralization's top faces near the rim (three rim nodes, the
+/// nearly collinear ears of the circle) are not the top face's Delaunay
+/// triangles, which have a face node inside that circle. Next: dump the first non-Delaunay
 /// pick the front takes (a pick that is not the verified first one), and
 /// check each top-face triangle against the 3D in-sphere of its
 /// neighbours; or let the front flip a pair of nearly coplanar boundary
@@ -50,23 +57,5 @@ fn front_meshes_a_nearly_empty_interior() {
     let b = surface::triangulate_boundary(&g, &nodes).unwrap();
     let c = conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &b.triangles);
     assert_eq!(c.conforming, b.triangles.len(), "the boundary is Delaunay-conforming");
-    tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
-}
-
-/// Found by `tests/hexdom.rs`'s `random_boxes_convert_validly` on
-/// 2026-12-15 (a random case; proptest's minimal input): the tet front
-/// stalls on a plain box with a turned global frame (`FrontStalled` near
-/// (0.17, 1.71, 0.81) after 18 inserted nodes).
-#[test]
-#[ignore = "known bug: the front stalls on this box"]
-fn front_meshes_a_turned_box() {
-    use glam::DVec3;
-    let soup = shapes::cuboid(DVec3::ZERO, DVec3::new(1.8284778015025958, 3.8247385473922404, 2.0314135366091373));
-    let angle: f64 = 1.1251903610618796;
-    let dir = DirectionSpec::Global { u: DVec3::new(angle.cos(), angle.sin(), 0.0), v: DVec3::new(-angle.sin(), angle.cos(), 0.3) };
-    let g = Geometry::from_soup(&soup, &GeometryOptions::default()).unwrap();
-    let field = Field::from_specs(&g, &dir, &SizeSpec::Uniform(0.475630570777127));
-    let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap();
-    let nodes = MeshNodes::from_packing(&p);
     tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
 }

@@ -49,6 +49,24 @@ fn check(name: &str, nodes: &MeshNodes, m: &TetMesh, max_above_7: f64) {
     assert!(h.fraction_above_7() <= max_above_7, "{name}: {:.2} % above 7", 100.0 * h.fraction_above_7());
 }
 
+/// A turned box whose face nodes once left a nearly collinear triangle in
+/// the boundary triangulation (the 2D front took the only candidate its
+/// search ball held, though its huge circumcircle held another node), so
+/// the 3D front's Delaunay tets wanted another face there and it stalled
+/// (found by `random_boxes_convert_validly` in tests/hexdom.rs; proptest's
+/// minimal input). The 2D front now verifies its pick against the whole
+/// circumcircle, as the 3D front does.
+#[test]
+fn turned_box_meshes_validly() {
+    let soup = shapes::cuboid(DVec3::ZERO, DVec3::new(1.8284778015025958, 3.8247385473922404, 2.0314135366091373));
+    let angle: f64 = 1.1251903610618796;
+    let dir = DirectionSpec::Global { u: DVec3::new(angle.cos(), angle.sin(), 0.0), v: DVec3::new(-angle.sin(), angle.cos(), 0.3) };
+    let (g, nodes) = packed(&soup, dir, SizeSpec::Uniform(0.475630570777127));
+    let m = tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
+    check("turned box", &nodes, &m, 0.05);
+    assert_eq!(m.stats.inserted_nodes, 0);
+}
+
 /// The suite: six parts, three sizes, two directionalities (sizes
 /// kept small for CI; `cargo bench --bench tetmesh -- suite` runs larger).
 #[test]

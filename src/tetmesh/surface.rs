@@ -346,28 +346,48 @@ impl PatchFront {
         let h = self.size[a as usize].max(self.size[b as usize]).max(d.length());
         let (radius, slope) = if relax { (3.5 * h, 0.9) } else { (1.8 * h, 0.6) };
         let sheet = |j: u32| self.normal[j as usize].dot(n) > SAME_SHEET;
-        let mut cands: Vec<u32> = self
-            .index
-            .within(m, radius)
-            .into_iter()
-            .filter(|&j| {
-                j != a && j != b && self.alive(j) && sheet(j) && {
-                    let q = self.x[j as usize];
-                    (q - m).dot(n).abs() <= slope * (q - m).length() && orient2d(pa, pb, proj(q)) > 0
-                }
-            })
-            .collect();
+        let eligible = |j: u32| {
+            j != a && j != b && self.alive(j) && sheet(j) && {
+                let q = self.x[j as usize];
+                (q - m).dot(n).abs() <= slope * (q - m).length() && orient2d(pa, pb, proj(q)) > 0
+            }
+        };
+        let mut cands: Vec<u32> = self.index.within(m, radius).into_iter().filter(|&j| eligible(j)).collect();
         let rank = |j: u32| Ranked {
             p: proj(self.x[j as usize]),
             id: self.global[j as usize],
         };
         let (ra, rb) = (rank(a), rank(b));
+        let mut first = true;
         while !cands.is_empty() {
             let mut best = cands[0];
             for &q in &cands[1..] {
                 if incircle([ra, rb, rank(best)], rank(q)) > 0 {
                     best = q;
                 }
+            }
+            if first {
+                // Verify the pick against every eligible node of its
+                // circumcircle, which may reach past the search ball (a
+                // nearly collinear pick has a huge one). Only the part on
+                // the edge's left matters; when the centre is on the right,
+                // that part lies within the edge's diametral circle.
+                if let Some((c, r)) = circumcircle_2d(pa, pb, proj(self.x[best as usize])) {
+                    let half = 0.5 * d.length();
+                    let (qc, qr) = if orient2d(pa, pb, c) < 0 && half < r { (m, half) } else { (xa + t1 * c[0] + t2 * c[1], r) };
+                    let sphere = [ra, rb, rank(best)];
+                    let more: Vec<u32> = self
+                        .index
+                        .within(qc, qr * (1.0 + 1e-9) + 1e-12 * h)
+                        .into_iter()
+                        .filter(|&j| !cands.contains(&j) && eligible(j) && incircle(sphere, rank(j)) > 0)
+                        .collect();
+                    if !more.is_empty() {
+                        cands.extend(more);
+                        continue;
+                    }
+                }
+                first = false;
             }
             if self.valid(a, b, best, &proj, n, radius) {
                 return Some(best);
@@ -417,6 +437,22 @@ impl PatchFront {
         }
         true
     }
+}
+
+/// Centre and radius of the circle through three points of the plane
+/// (None when they are collinear).
+fn circumcircle_2d(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> Option<([f64; 2], f64)> {
+    let (bx, by) = (b[0] - a[0], b[1] - a[1]);
+    let (cx, cy) = (c[0] - a[0], c[1] - a[1]);
+    let det = 2.0 * (bx * cy - by * cx);
+    if det.abs() < 1e-300 {
+        return None;
+    }
+    let (b2, c2) = (bx * bx + by * by, cx * cx + cy * cy);
+    let ox = (cy * b2 - by * c2) / det;
+    let oy = (bx * c2 - cx * b2) / det;
+    let r = (ox * ox + oy * oy).sqrt();
+    r.is_finite().then_some(([a[0] + ox, a[1] + oy], r))
 }
 
 /// The projected position of `i`, one of the triangle's three nodes.
