@@ -6,8 +6,9 @@
 #          cp ../shared/geometry/mechanical_part.stl .bin/
 #   there: bash benches/device-run.sh        (BUDGET=seconds, NODES=pipeline size)
 # Writes card.txt, gpuinfo.txt, mem.txt (nvidia-smi samples), bench.txt
-# (throughput sweep), probe.txt (the 10M iteration split into sort, walk,
-# listing and pair forces) and pipe.txt (the 1M-node pipeline with
+# (throughput sweep, walking and with neighbour lists), probe.txt (more
+# neighbour-list layouts at 10M cells, with bench-pack's device split of
+# the iteration) and pipe.txt (the 1M-node pipeline with
 # per-stage times) under $OUT.
 R=$PWD
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
@@ -22,11 +23,11 @@ cat "$OUT/gpuinfo.txt"
 short() { sed -e 's/GPU NVIDIA [^:]*://' -e 's/cell-iterations.s; upload/cell-it\/s; upload/'; }
 (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
 MON=$!
-timeout 240 .bin/hexpack bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 \
-    --resort-every "${RESORT:-1,2}" --span 2,3 --checks full,bounds 2>&1 | short | tee "$OUT/bench.txt"
+timeout 240 .bin/hexpack bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 --timed-from 4,100 \
+    --resort-every "${RESORT:-2,8}" --span 2,3 --skin off,0.2 2>&1 | short | tee "$OUT/bench.txt"
 kill $MON
-timeout 120 .bin/hexpack bench-pack --cells 10000000 --cpu-max 0 --iterations 20 --resort-every 1,2 --span 2 \
-    --probe 0,1,2 --force-model reciprocal,paper 2>&1 | short | tee "$OUT/probe.txt"
+timeout 120 .bin/hexpack bench-pack --cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --resort-every 8,16 --span 3,4 \
+    --skin 0.1,0.2 --force-model reciprocal,paper 2>&1 | short | tee "$OUT/probe.txt"
 echo "bench done at $SECONDS s" | tee -a "$OUT/bench.txt"
 left=$(( ${BUDGET:-570} - SECONDS ))
 if [ "$left" -gt 10 ]; then

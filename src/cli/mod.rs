@@ -146,7 +146,7 @@ enum Command {
         span: Vec<u32>,
         /// Neighbour-list skins, times the largest d, or `off` (walk the
         /// buckets every step); each is run.
-        #[arg(long, value_delimiter = ',', default_value = "0.3")]
+        #[arg(long, value_delimiter = ',', default_value = "0.2")]
         skin: Vec<String>,
         /// Iterations after which a timing window of `--iterations` starts
         /// (one run, windows in ascending order; the cells relax from the

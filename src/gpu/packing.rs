@@ -286,9 +286,12 @@ impl Default for StepperSetup<'_> {
 }
 
 /// The neighbour lists' skin by default, times the largest d: a list then
-/// holds about 1.4 times the cells within reach, and lasts while no cell
-/// has moved 0.15 d.
-pub const DEFAULT_SKIN: f64 = 0.3;
+/// holds about 1.8 times the 32 cells within reach of the lattice packing
+/// (the shell at sqrt(5) d), and lasts while no cell has moved 0.1 d. On
+/// the H200 at 10M cells, 0.3 (the shell at sqrt(6) d too, about 80
+/// entries) made the step 36 % slower and 0.1 saved 2 % on the step but
+/// rebuilt twice as often (benches/RESULTS.md).
+pub const DEFAULT_SKIN: f64 = 0.2;
 /// Most neighbour-list halves (16-bit steps, wgsl/lists.wgsl) a cell gets
 /// room for: 80 cells within reach plus skin in the lattice packing take
 /// about 83.
