@@ -84,52 +84,50 @@ fn invalidate() {
     atomicStore(&lstate[0], 0x7f800000u);
 }
 
-// One of a list's two segments being written: the next half's index (over
-// the whole list), the end of its room, the word being filled and the last
-// slot written (steps count from it).
-struct Segment {
-    h: u32,
-    end: u32,
-    word: u32,
-    prev: u32,
+// One of a list's two segments being written, as (h, end, word, prev): the
+// next half's index (over the whole list), the end of its room, the word
+// being filled and the last slot written (steps count from it). A vector,
+// so the build picks a segment with one select and appends at one place.
+fn segment(start: u32, end: u32) -> vec4<u32> {
+    return vec4<u32>(start, end, 0u, 0xffffffffu);
 }
 
-fn segment(start: u32, end: u32) -> Segment {
-    return Segment(start, end, 0u, 0xffffffffu);
-}
-
-// Appends half v to slot i's segment; the word goes out when both its
+// Appends half v to slot i's segment s; the word goes out when both its
 // halves are in (segments start at even halves), nothing past the room.
-fn put_half(i: u32, s: ptr<function, Segment>, v: u32) {
-    let k = (*s).h;
+fn put_half(i: u32, s: vec4<u32>, v: u32) -> vec4<u32> {
+    var t = s;
+    let k = s.x;
     if ((k & 1u) == 0u) {
-        (*s).word = v;
+        t.z = v;
     } else {
-        (*s).word |= v << 16u;
-        if (k < (*s).end) {
-            nlist[(k >> 1u) * prm.list_stride + i] = (*s).word;
+        t.z |= v << 16u;
+        if (k < s.y) {
+            nlist[(k >> 1u) * prm.list_stride + i] = t.z;
         }
     }
-    (*s).h = k + 1u;
+    t.x = k + 1u;
+    return t;
 }
 
 // Appends slot j (above the last) as its step, or an escape and its halves.
-fn append(i: u32, s: ptr<function, Segment>, j: u32) {
-    let step = j - (*s).prev;
+fn append(i: u32, s: vec4<u32>, j: u32) -> vec4<u32> {
+    let step = j - s.w;
+    var t = s;
     if (step <= 0xffffu) {
-        put_half(i, s, step);
+        t = put_half(i, t, step);
     } else {
-        put_half(i, s, 0u);
-        put_half(i, s, j & 0xffffu);
-        put_half(i, s, j >> 16u);
+        t = put_half(i, t, 0u);
+        t = put_half(i, t, j & 0xffffu);
+        t = put_half(i, t, j >> 16u);
     }
-    (*s).prev = j;
+    t.w = j;
+    return t;
 }
 
 // Writes a last word holding one half.
-fn flush(i: u32, s: Segment) {
-    if ((s.h & 1u) == 1u && s.h <= s.end) {
-        nlist[(s.h >> 1u) * prm.list_stride + i] = s.word;
+fn flush(i: u32, s: vec4<u32>) {
+    if ((s.x & 1u) == 1u && s.x <= s.y) {
+        nlist[(s.x >> 1u) * prm.list_stride + i] = s.z;
     }
 }
 
@@ -169,20 +167,19 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
                 let reach = REACH * max(mp.w, op.w);
                 let listed = reach + prm.skin;
                 if (j != i && d2 < listed * listed) {
-                    if (d2 < reach * reach) {
-                        append(i, &near, j);
-                    } else {
-                        append(i, &far, j);
-                    }
+                    let to_near = d2 < reach * reach;
+                    let t = append(i, select(far, near, to_near), j);
+                    near = select(near, t, to_near);
+                    far = select(t, far, to_near);
                 }
             }
         }
     }
     flush(i, near);
     flush(i, far);
-    let count_near = near.h;
-    let count_far = far.h - prm.list_near;
-    let overflow = count_near > prm.list_near || far.h > prm.list_width;
+    let count_near = near.x;
+    let count_far = far.x - prm.list_near;
+    let overflow = count_near > prm.list_near || far.x > prm.list_width;
     ncount[i] = min(count_near, 0xffffu) | (min(count_far, 0xffffu) << 16u);
     if (overflow) {
         atomicAdd(&lstate[OVERFLOWS], 1u);
