@@ -42,7 +42,10 @@ use hexpack::tetmesh::{conform, surface, tetrahedralize, MeshNodes, TetOptions};
 /// Delaunay apexes are ties broken symbolically, and the perturbed
 /// tetrahedralization's top faces near the rim (three rim nodes, the
 /// nearly collinear ears of the circle) are not the top face's Delaunay
-/// triangles, which have a face node inside that circle. Next: dump the first non-Delaunay
+/// triangles, which have a face node inside that circle.
+/// Ruled out too: taking, when the Delaunay pick is refused, another
+/// candidate exactly on its sphere (no candidate is: the rim nodes are on
+/// the circle only to rounding, so the ties are near, not exact). Next: dump the first non-Delaunay
 /// pick the front takes (a pick that is not the verified first one), and
 /// check each top-face triangle against the 3D in-sphere of its
 /// neighbours; or let the front flip a pair of nearly coplanar boundary
