@@ -22,7 +22,6 @@ override PROBE: u32 = 0u;
 
 const SUB_DIAMETER: f32 = 0.7320508;
 const W_MAX: f32 = 1.5;
-const REACH: f32 = 2.1650635;
 
 @group(0) @binding(0) var<uniform> prm: PackParams;
 @group(0) @binding(1) var<storage, read> cur: array<Cell>;

@@ -21,7 +21,6 @@
 // only its own words. Counts and room are in halves.
 // Prepended: shared/cells.wgsl, shared/buckets.wgsl.
 
-const REACH: f32 = 2.1650635;
 // lstate words: 0 .. E_SLOTS the step's max e per workgroup (spread over
 // slots against atomic contention), then the rebuild flag, the builds so
 // far and the lists that overflowed their room at the last build.

@@ -6,12 +6,15 @@
 //! Per re-sort: bucket keys and counts, an exclusive scan of the counts
 //! into bucket starts, a scatter into bucket order (ids carried along so
 //! results map back to the caller's order). Per iteration: one kernel that
-//! walks, for each cell, the rows of the (2 span + 1)^3 buckets around it
-//! that the ball of reach can touch, lists the cells within reach (the
-//! distance test reads a separate 16-byte centre+size buffer), sums their
-//! pair forces (reading their frames as 16-byte quaternions) and
-//! integrates m x'' = F - c x' (ping-pong buffers, so every force sees the
-//! old positions). `span` bucket sides cover the interaction reach of the
+//! finds each cell's neighbours, sums their pair forces (reading each
+//! neighbour's centre, size and frame quaternion as one 32-byte record)
+//! and integrates m x'' = F - c x' (ping-pong buffers, so every force sees
+//! the old positions). The neighbours come from lists (wgsl/lists.wgsl:
+//! built on the device when a re-sort or the cells' motion since the last
+//! build needs it, read in order) or, without lists, from a walk over the
+//! rows of the (2 span + 1)^3 buckets around the cell that the ball of
+//! reach can touch, listing the cells within reach (the distance test
+//! reads a separate 16-byte centre+size buffer). `span` bucket sides cover the interaction reach of the
 //! largest cell plus the drift a neighbour may make since the last sort: a
 //! cell moves at most `max_step` d per iteration (the integrator's cap), so
 //! re-sorting every `resort_every` iterations needs no readback to stay

@@ -51,6 +51,10 @@ struct CellView {
 
 const DEAD: u32 = 2u;
 
+// Interaction cut-off in units of max(d_a, d_b) (src/packing/model.rs,
+// REACH): no two cells farther apart interact.
+const REACH: f32 = 2.1650635;
+
 fn bucket_coords(p: vec3<f32>, prm: PackParams) -> vec3<u32> {
     let c = clamp(floor((p - prm.origin) / prm.h), vec3<f32>(0.0), vec3<f32>(prm.dims - vec3<u32>(1u)));
     return vec3<u32>(c);
