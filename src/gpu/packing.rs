@@ -14,8 +14,9 @@
 //! build needs it, read in order) or, without lists, from a walk over the
 //! rows of the (2 span + 1)^3 buckets around the cell that the ball of
 //! reach can touch, listing the cells within reach (the distance test
-//! reads a separate 16-byte centre+size buffer). `span` bucket sides cover the interaction reach of the
-//! largest cell plus the drift a neighbour may make since the last sort: a
+//! reads a separate 16-byte centre+size buffer). `span` bucket sides cover
+//! the interaction reach of the largest cell (plus the lists' skin) plus
+//! the drift a neighbour may make since the last sort: a
 //! cell moves at most `max_step` d per iteration (the integrator's cap), so
 //! re-sorting every `resort_every` iterations needs no readback to stay
 //! exact. Within a bucket the scatter's order depends on atomics, so the
@@ -270,7 +271,8 @@ pub struct StepperSetup<'a> {
     /// Neighbour lists (wgsl/lists.wgsl) reaching this far beyond the
     /// reach, times the largest d; `None` walks the buckets every step.
     /// Lists are left out too where the adapter's binding size leaves
-    /// room for fewer than [`MIN_LIST_WIDTH`] entries a cell.
+    /// room for fewer than [`MIN_LIST_WIDTH`] halves (16-bit entries) a
+    /// cell.
     pub skin: Option<f64>,
 }
 
@@ -296,8 +298,9 @@ impl Default for StepperSetup<'_> {
 /// rebuilt twice as often (benches/RESULTS.md).
 pub const DEFAULT_SKIN: f64 = 0.2;
 /// Most neighbour-list halves (16-bit steps, wgsl/lists.wgsl) a cell gets
-/// room for: 80 cells within reach plus skin in the lattice packing take
-/// about 83.
+/// room for: 80 in the first segment (the cells within reach at the
+/// build), 48 in the second (those within the skin only); the lattice
+/// packing with a 0.2 d skin needs about 36 and 28.
 pub const MAX_LIST_WIDTH: u32 = 128;
 /// Fewest halves worth keeping lists for (below it the step walks).
 pub const MIN_LIST_WIDTH: u32 = 32;
@@ -340,7 +343,7 @@ pub(super) struct CellBuffers {
 
 impl CellBuffers {
     /// Buffers for `capacity` cells; neighbour lists too when `lists` and
-    /// a list buffer of at least [`MIN_LIST_WIDTH`] entries a cell fits in
+    /// a list buffer of at least [`MIN_LIST_WIDTH`] halves a cell fits in
     /// `max_binding` bytes.
     fn new(d: &wgpu::Device, capacity: u32, lists: bool, max_binding: u64) -> Self {
         let c = capacity as u64;
