@@ -90,23 +90,40 @@ pub enum ForceModel {
 
 /// Push (divided by k) on a main bubble of size `d_recv` at offset `rel`
 /// from the centre of a cell of size `d_own` and frame `f_own`, by that
-/// cell's eight sub-bubbles. Corners are summed in [`CORNERS`] order.
+/// cell's eight sub-bubbles. In the frame the offset to corner `s` is
+/// q - s d/2, so each axis has two differences, a = q - d/2 (the corners on
+/// its + side) and b = q + d/2 (- side): the corners' squared distances are
+/// sums of their squares, and the push, sum over corners of (q - s d/2)
+/// f(l / rsum) / l, is per axis a times the + side's sum of f(l / rsum) / l
+/// plus b times the - side's (the GPU kernel, wgsl/bubbles.wgsl, sums the
+/// same way).
 #[inline]
 fn sub_push(rel: DVec3, d_recv: f64, d_own: f64, f_own: &Frame) -> DVec3 {
     let q = DVec3::new(rel.dot(f_own.u), rel.dot(f_own.v), rel.dot(f_own.w));
     let half = 0.5 * d_own;
     let rsum = 0.5 * d_recv + 0.5 * SUB_DIAMETER * d_own;
+    let inv_rsum = 1.0 / rsum;
     let lim2 = (W_MAX * rsum) * (W_MAX * rsum);
-    let mut local = DVec3::ZERO;
-    for c in CORNERS {
-        let diff = q - c * half;
-        let l2 = diff.length_squared();
+    let a = q - DVec3::splat(half);
+    let b = q + DVec3::splat(half);
+    let (a2, b2) = (a * a, b * b);
+    // Per axis, [- side, + side] sums of f(l / rsum) / l.
+    let mut sums = [[0.0f64; 2]; 3];
+    for (c, corner) in CORNERS.iter().enumerate() {
+        let plus = [c & 1 != 0, c & 2 != 0, c & 4 != 0];
+        debug_assert_eq!(plus, [corner.x > 0.0, corner.y > 0.0, corner.z > 0.0]);
+        let pick = |k: usize, v2: DVec3, w2: DVec3| if plus[k] { v2[k] } else { w2[k] };
+        let l2 = pick(0, a2, b2) + pick(1, a2, b2) + pick(2, a2, b2);
         if l2 >= lim2 || l2 == 0.0 {
             continue;
         }
         let l = l2.sqrt();
-        local += diff * (bubble_force(l / rsum) / l);
+        let g = bubble_force(l * inv_rsum) / l;
+        for (k, s) in sums.iter_mut().enumerate() {
+            s[plus[k] as usize] += g;
+        }
     }
+    let local = DVec3::new(a.x * sums[0][1] + b.x * sums[0][0], a.y * sums[1][1] + b.y * sums[1][0], a.z * sums[2][1] + b.z * sums[2][0]);
     f_own.u * local.x + f_own.v * local.y + f_own.w * local.z
 }
 
