@@ -6,9 +6,9 @@
 // REACH |d - d0| per cell (x0, d0 its centre and size when the lists were
 // built), a pair's distance shrinks by at most e_a + e_b and its reach grows
 // by at most as much, so the lists hold while 2 max e <= skin. The step
-// kernel reduces max e; `decide` turns it into the rebuild flag that
-// `build_lists` reads, so the lists are rebuilt on the device exactly when
-// needed, without a readback. A re-sort moves every slot, so it ends with
+// kernel reduces max e; `decide` turns it into the workgroup counts of
+// `build_lists`'s indirect dispatch (none when the lists hold), so the
+// lists are rebuilt on the device exactly when needed, without a readback. A re-sort moves every slot, so it ends with
 // `invalidate` (max e set to infinity). A list longer than its room keeps
 // its true count; the step walks the buckets for that cell instead.
 //
@@ -22,12 +22,12 @@
 // Prepended: shared/cells.wgsl, shared/buckets.wgsl.
 
 // lstate words: 0 .. E_SLOTS the step's max e per workgroup (spread over
-// slots against atomic contention), then the rebuild flag, the builds so
-// far and the lists that overflowed their room at the last build.
+// slots against atomic contention), then the builds so far and the lists
+// that overflowed their room at the last build (src/gpu/packing.rs reads
+// these two).
 const E_SLOTS: u32 = 32u;
-const REBUILD: u32 = 32u;
-const BUILDS: u32 = 33u;
-const OVERFLOWS: u32 = 34u;
+const BUILDS: u32 = 32u;
+const OVERFLOWS: u32 = 33u;
 
 @group(0) @binding(0) var<uniform> prm: PackParams;
 @group(0) @binding(1) var<storage, read> cur_pos: array<vec4<f32>>;
@@ -37,17 +37,13 @@ const OVERFLOWS: u32 = 34u;
 @group(0) @binding(5) var<storage, read_write> build_pos: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> lstate: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read> cur_cells: array<Cell>;
-// The rebuild flag as `decide` writes it and as `build_lists` reads it (one
-// buffer, bound apart): every thread of the build reads it, a plain load
-// where an atomic one would queue on one address.
-@group(0) @binding(8) var<storage, read_write> rebuild_out: array<u32>;
-@group(0) @binding(9) var<storage, read> rebuild_in: array<u32>;
 // The build's workgroup counts for an indirect dispatch: none when no
 // rebuild is due, so a step without one launches no build threads.
 @group(0) @binding(10) var<storage, read_write> build_args: array<u32>;
 
-// One thread: the rebuild flag from the last step's max e (NaN rebuilds),
-// the max e slots emptied for the next step.
+// One thread: whether the last step's max e calls for a rebuild (NaN
+// does), as the build's dispatch arguments; the max e slots emptied for
+// the next step.
 @compute @workgroup_size(1)
 fn decide() {
     var m = 0u;
@@ -57,8 +53,6 @@ fn decide() {
     }
     let e = bitcast<f32>(m);
     let rebuild = !(2.0 * e <= prm.skin);
-    atomicStore(&lstate[REBUILD], u32(rebuild));
-    rebuild_out[0] = u32(rebuild);
     // The 2-D workgroup grid of src/gpu/packing.rs, groups().
     let g = max((prm.n + 63u) / 64u, 1u);
     var gx = g;
@@ -141,9 +135,6 @@ fn flush(i: u32, s: vec4<u32>) {
 // halves in its low 16 bits, the far one's above.
 @compute @workgroup_size(64)
 fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    if (rebuild_in[0] == 0u) {
-        return;
-    }
     // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
     let i = gid.x + gid.y * nwg.x * 64u;
     if (i >= prm.n) {

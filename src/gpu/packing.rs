@@ -406,9 +406,8 @@ pub struct GpuStepper {
     /// List builds reading `pos[i]`, and the decide / invalidate kernels'
     /// bind groups, where there are lists.
     list_binds: Option<ListBinds>,
-    /// The lists' state (wgsl/lists.wgsl, lstate) and rebuild flag.
+    /// The lists' state (wgsl/lists.wgsl, lstate).
     list_state: wgpu::Buffer,
-    list_flag: wgpu::Buffer,
     /// The list build's indirect dispatch arguments (written by `decide`).
     list_args: wgpu::Buffer,
     /// The field and distance grids for the step kernels (walking, listed)
@@ -668,7 +667,6 @@ impl GpuStepper {
         let step_grids = [grid_group(&k.step_pipe), grid_group(&k.step_list_pipe)];
         let cand_grids = grid_group(&k.cand_pipe);
         let list_state = storage(d, "list-state", LIST_STATE_WORDS * 4);
-        let list_flag = storage(d, "list-flag", 4);
         let list_args = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("list-args"),
             size: 16,
@@ -676,7 +674,7 @@ impl GpuStepper {
             mapped_at_creation: false,
         });
         let step_binds = step_binds(d, &k, &params_buf, &starts, &bufs, &list_state);
-        let list_binds = list_binds(d, &k, &params_buf, &starts, &bufs, [&list_state, &list_flag, &list_args]);
+        let list_binds = list_binds(d, &k, &params_buf, &starts, &bufs, [&list_state, &list_args]);
         let memory = GpuMemory {
             cells: bufs.bytes(),
             grid: grid_bytes + grids.bytes,
@@ -693,7 +691,6 @@ impl GpuStepper {
             step_binds,
             list_binds,
             list_state,
-            list_flag,
             list_args,
             step_grids,
             cand_grids,
@@ -846,7 +843,7 @@ impl GpuStepper {
         }
         let raw = self.read(&self.list_state, LIST_STATE_WORDS * 4)?;
         let w: Vec<u32> = bytemuck::pod_collect_to_vec(&raw);
-        Ok(Some(ListStats { width: self.params.list_width, builds: w[33], overflows: w[34] }))
+        Ok(Some(ListStats { width: self.params.list_width, builds: w[LIST_BUILDS], overflows: w[LIST_OVERFLOWS] }))
     }
 
     /// Writes the params (after a change of the cell count) for the next
@@ -889,7 +886,7 @@ impl GpuStepper {
         self.params.list_stride = capacity;
         self.write_params();
         self.step_binds = step_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, &self.list_state);
-        self.list_binds = list_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, [&self.list_state, &self.list_flag, &self.list_args]);
+        self.list_binds = list_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, [&self.list_state, &self.list_args]);
         // The fresh lists are empty.
         let mut enc = d.create_command_encoder(&Default::default());
         self.encode_invalidate(&mut enc);
@@ -1117,7 +1114,11 @@ pub struct IterationSplit {
 }
 
 /// Words of the lists' state buffer (wgsl/lists.wgsl, lstate).
-const LIST_STATE_WORDS: u64 = 36;
+const LIST_STATE_WORDS: u64 = 34;
+/// The words of the builds so far and of the lists that overflowed at the
+/// last build (lists.wgsl, BUILDS and OVERFLOWS).
+const LIST_BUILDS: usize = 32;
+const LIST_OVERFLOWS: usize = 33;
 
 /// The neighbour lists in numbers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -1153,16 +1154,16 @@ fn step_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgp
     })
 }
 
-/// The list kernels' bind groups; `state` is the lists' state, their
-/// rebuild flag and the build's dispatch arguments.
-fn list_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: [&wgpu::Buffer; 3]) -> Option<ListBinds> {
+/// The list kernels' bind groups; `state` is the lists' state
+/// and the build's indirect dispatch arguments.
+fn list_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: [&wgpu::Buffer; 2]) -> Option<ListBinds> {
     let l = b.lists.as_ref()?;
-    let [state, flag, args] = state;
+    let [state, args] = state;
     Some(ListBinds {
         build: [0usize, 1].map(|i| {
-            bind(d, &k.build_pipe, 0, &[(0, params), (1, &b.pos[i]), (2, starts), (3, &l.entries), (4, &l.counts), (5, &l.built_at), (6, state), (7, &b.cells[i]), (9, flag)])
+            bind(d, &k.build_pipe, 0, &[(0, params), (1, &b.pos[i]), (2, starts), (3, &l.entries), (4, &l.counts), (5, &l.built_at), (6, state), (7, &b.cells[i])])
         }),
-        decide: bind(d, &k.decide_pipe, 0, &[(0, params), (6, state), (8, flag), (10, args)]),
+        decide: bind(d, &k.decide_pipe, 0, &[(0, params), (6, state), (10, args)]),
         invalidate: bind(d, &k.invalidate_pipe, 0, &[(6, state)]),
     })
 }
