@@ -63,56 +63,127 @@ fn corner_push(l2: f32, inv_rsum: f32, lim2: f32) -> f32 {
     return select(0.0, g, l2 < lim2 && l2 > 0.0);
 }
 
-// Push on a main bubble of size d_recv at offset rel from the centre of a
-// cell of size d_own and frame q (a quaternion), by that cell's 8
-// sub-bubbles. In the cell's frame the offset to the corner with signs s is
-// p - s half, so each axis has two differences, a = p - half (corners on the
-// + side) and b = p + half (- side): the eight squared distances are sums
-// of their squares, and the push sum_c (p - s_c half) g_c is, per axis,
-// a (sum of g on the + side) + b (sum on the - side). Branch-free: the
-// lanes of a wave run the corners in step whichever are in range.
-fn sub_push(rel: vec3<f32>, d_recv: f32, d_own: f32, q: vec4<f32>) -> vec3<f32> {
-    let p = quat_unrotate(q, rel);
+// Push, in the pushing cell's own frame, on a main bubble of size d_recv
+// at offset p (in that frame) from the centre of a cell of size d_own, by
+// that cell's 8 sub-bubbles. The offset to the corner with signs s is
+// p - s half, so each axis has two differences, a = p - half (corners on
+// the + side) and b = p + half (- side): the eight squared distances are
+// sums of their squares, and the push sum_c (p - s_c half) g_c is, per
+// axis, a (sum of g on the + side) + b (sum on the - side).
+// Corners out of range push nothing, and most are: only the corners on
+// the near side of the axis where |p| is largest can reach a neighbour in
+// the lattice's face, edge and corner directions, and none reach one two
+// cells away. So the axes are taken in an order with that axis last, the
+// four near-side corners are summed, the far four only when the nearest of
+// them is in range, and nothing when the nearest corner is not. The tests
+// are exact (sums rounded the same way, rounding is monotone): a skipped
+// corner is one whose push would be zero. The lanes of a wave run a group
+// of corners when any of them needs it.
+fn sub_push_local(p: vec3<f32>, d_recv: f32, d_own: f32) -> vec3<f32> {
     let half = 0.5 * d_own;
     let rsum = 0.5 * d_recv + 0.5 * SUB_DIAMETER * d_own;
     let inv_rsum = 1.0 / rsum;
     let lim2 = (W_MAX * rsum) * (W_MAX * rsum);
-    let a = p - vec3<f32>(half);
-    let b = p + vec3<f32>(half);
+    // The axis of largest |p| last: (y, z, x) when it is x, (z, x, y) when y.
+    let ap = abs(p);
+    let last_x = ap.x >= ap.y && ap.x >= ap.z;
+    let last_y = !last_x && ap.y >= ap.z;
+    let c = select(select(p, p.zxy, last_y), p.yzx, last_x);
+    let a = c - vec3<f32>(half);
+    let b = c + vec3<f32>(half);
     let a2 = a * a;
     let b2 = b * b;
-    // Corner c has x on the + side when bit 0 is set, y bit 1, z bit 2
-    // (the CPU's CORNERS order).
+    let near_xy = min(a2.x, b2.x) + min(a2.y, b2.y);
+    // The last axis's near and far differences.
+    let zn = select(b.z, a.z, c.z >= 0.0);
+    let zf = select(a.z, b.z, c.z >= 0.0);
+    let zn2 = zn * zn;
+    let zf2 = zf * zf;
+    if (near_xy + zn2 >= lim2) {
+        return vec3<f32>(0.0);
+    }
+    // Corner bits: x on the + side (bit 0), y on the + side (bit 1), the
+    // last axis on its far side (bit 2).
     let s00 = b2.x + b2.y;
     let s10 = a2.x + b2.y;
     let s01 = b2.x + a2.y;
     let s11 = a2.x + a2.y;
-    let g0 = corner_push(s00 + b2.z, inv_rsum, lim2);
-    let g1 = corner_push(s10 + b2.z, inv_rsum, lim2);
-    let g2 = corner_push(s01 + b2.z, inv_rsum, lim2);
-    let g3 = corner_push(s11 + b2.z, inv_rsum, lim2);
-    let g4 = corner_push(s00 + a2.z, inv_rsum, lim2);
-    let g5 = corner_push(s10 + a2.z, inv_rsum, lim2);
-    let g6 = corner_push(s01 + a2.z, inv_rsum, lim2);
-    let g7 = corner_push(s11 + a2.z, inv_rsum, lim2);
-    let all = ((g0 + g1) + (g2 + g3)) + ((g4 + g5) + (g6 + g7));
-    let plus = vec3<f32>((g1 + g3) + (g5 + g7), (g2 + g3) + (g6 + g7), (g4 + g5) + (g6 + g7));
-    let local = a * plus + b * (vec3<f32>(all) - plus);
-    return quat_rotate(q, local);
+    let g0 = corner_push(s00 + zn2, inv_rsum, lim2);
+    let g1 = corner_push(s10 + zn2, inv_rsum, lim2);
+    let g2 = corner_push(s01 + zn2, inv_rsum, lim2);
+    let g3 = corner_push(s11 + zn2, inv_rsum, lim2);
+    var g4 = 0.0;
+    var g5 = 0.0;
+    var g6 = 0.0;
+    var g7 = 0.0;
+    if (near_xy + zf2 < lim2) {
+        g4 = corner_push(s00 + zf2, inv_rsum, lim2);
+        g5 = corner_push(s10 + zf2, inv_rsum, lim2);
+        g6 = corner_push(s01 + zf2, inv_rsum, lim2);
+        g7 = corner_push(s11 + zf2, inv_rsum, lim2);
+    }
+    let x_plus = (g1 + g3) + (g5 + g7);
+    let x_minus = (g0 + g2) + (g4 + g6);
+    let y_plus = (g2 + g3) + (g6 + g7);
+    let y_minus = (g0 + g1) + (g4 + g5);
+    let z_near = (g0 + g1) + (g2 + g3);
+    let z_far = (g4 + g5) + (g6 + g7);
+    let l = vec3<f32>(a.x * x_plus + b.x * x_minus, a.y * y_plus + b.y * y_minus, zn * z_near + zf * z_far);
+    // Back to (x, y, z).
+    return select(select(l, l.yzx, last_y), l.zxy, last_x);
 }
 
-// Pair force for cells already known to be within reach (dist2 > 0).
-fn pair_force(rel: vec3<f32>, dist2: f32, da: f32, qa: vec4<f32>, db: f32, qb: vec4<f32>) -> vec3<f32> {
+// The cell whose force is summed: centre and size, and its frame's axes
+// (the reciprocal term is computed in this frame: Own.u, v, w are the rows
+// of the world-to-local rotation).
+struct Own {
+    pos: vec4<f32>,
+    u: vec3<f32>,
+    v: vec3<f32>,
+    w: vec3<f32>,
+}
+
+fn own_cell(i: u32, cell: Cell) -> Own {
+    let u = cell.u.xyz;
+    let v = cell.v.xyz;
+    return Own(cur_pos[i], u, v, cross(u, v));
+}
+
+// The pair forces on a cell so far: in world coordinates, and the
+// reciprocal model's term in the cell's own frame (linear in the pushes,
+// so rotated to world coordinates once, by `total`, not once a pair).
+struct Acc {
+    world: vec3<f32>,
+    local: vec3<f32>,
+}
+
+fn total(own: Own, acc: Acc) -> vec3<f32> {
+    let l = acc.local;
+    return acc.world + own.u * l.x + own.v * l.y + own.w * l.z;
+}
+
+// Adds the pair force on `own` from a cell (centre and size op, frame qb)
+// already known to be within reach (dist2 > 0): main bubble f(w) plus the
+// sub-bubble term of the model.
+fn add_pair(acc: ptr<function, Acc>, rel: vec3<f32>, dist2: f32, own: Own, op: vec4<f32>, qb: vec4<f32>) {
+    let da = own.pos.w;
+    let db = op.w;
     let inv_dist = inverseSqrt(dist2);
     let main = rel * (bubble_force(dist2 * inv_dist * 2.0 / (da + db)) * inv_dist);
     if (prm.model == 2u) {
-        return main;
+        (*acc).world += main;
+        return;
     }
-    let from_b = sub_push(rel, da, db, qb);
+    let from_b = quat_rotate(qb, sub_push_local(quat_unrotate(qb, rel), da, db));
     if (prm.model == 0u) {
-        return main + from_b;
+        (*acc).world += main + from_b;
+        return;
     }
-    return main + (from_b - sub_push(-rel, db, da, qa)) * 0.5;
+    // Reciprocal: half B's push on A minus half A's push on B, the latter
+    // in A's frame (the offset of B from A is -rel).
+    let p = -vec3<f32>(dot(own.u, rel), dot(own.v, rel), dot(own.w, rel));
+    (*acc).world += main + 0.5 * from_b;
+    (*acc).local -= 0.5 * sub_push_local(p, db, da);
 }
 
 // Neighbours listed before their pair forces are summed (a chunk; longer
@@ -121,24 +192,25 @@ fn pair_force(rel: vec3<f32>, dist2: f32, da: f32, qa: vec4<f32>, db: f32, qb: v
 // latency-bound walk needs and ran 2x slower (benches/RESULTS.md).
 const LIST: u32 = 64u;
 
-// Adds the pair forces on cell i from the `count` listed cells, in order.
-fn add_listed(list: ptr<function, array<u32, LIST>>, count: u32, mp: vec4<f32>, mq: vec4<f32>, f: ptr<function, vec3<f32>>) {
+// Adds the pair forces on `own` (cell i) from the `count` listed cells, in
+// order.
+fn add_listed(list: ptr<function, array<u32, LIST>>, count: u32, own: Own, acc: ptr<function, Acc>) {
     if (PROBE == 1u) {
         // Keep the list live without a pair force.
         if (count > 0u) {
-            (*f).x += f32((*list)[count - 1u]) * 1e-30;
+            (*acc).world.x += f32((*list)[count - 1u]) * 1e-30;
         }
         return;
     }
     if (PROBE == 2u) {
-        (*f).x += f32(count) * 1e-30;
+        (*acc).world.x += f32(count) * 1e-30;
         return;
     }
     for (var k = 0u; k < count; k++) {
         let j = (*list)[k];
-        let op = cur_pos[j];
-        let rel = mp.xyz - op.xyz;
-        *f += pair_force(rel, dot(rel, rel), mp.w, mq, op.w, cur_view[j].quat);
+        let v = cur_view[j];
+        let rel = own.pos.xyz - v.pos.xyz;
+        add_pair(acc, rel, dot(rel, rel), own, v.pos, v.quat);
     }
 }
 
@@ -152,7 +224,7 @@ fn within_reach(i: u32, mp: vec4<f32>, j: u32, op: vec4<f32>) -> bool {
 }
 
 // Lists slot j (the list summed and emptied when full).
-fn push(list: ptr<function, array<u32, LIST>>, count: ptr<function, u32>, j: u32, mp: vec4<f32>, mq: vec4<f32>, f: ptr<function, vec3<f32>>) {
+fn push(list: ptr<function, array<u32, LIST>>, count: ptr<function, u32>, j: u32, own: Own, acc: ptr<function, Acc>) {
     if (PROBE == 2u) {
         *count = (*count + 1u) % LIST;
         return;
@@ -160,36 +232,35 @@ fn push(list: ptr<function, array<u32, LIST>>, count: ptr<function, u32>, j: u32
     (*list)[*count] = j;
     *count += 1u;
     if (*count == LIST) {
-        add_listed(list, *count, mp, mq, f);
+        add_listed(list, *count, own, acc);
         *count = 0u;
     }
 }
 
-// The force on cell i: the walk over the buckets within reach (the ball of
-// span bucket sides, row by row) only tests distances and lists the cells
-// within reach; the pair forces are then summed over the list. The lanes
-// of a wave thus run the costly pair force together instead of each
-// waiting on the others' in-reach neighbours, candidate by candidate.
-fn total_force(i: u32) -> vec3<f32> {
-    let mp = cur_pos[i];
-    let mq = cur_view[i].quat;
+// The force on cell i (`own`): the walk over the buckets within reach (the
+// ball of span bucket sides, row by row) only tests distances and lists
+// the cells within reach; the pair forces are then summed over the list.
+// The lanes of a wave thus run the costly pair force together instead of
+// each waiting on the others' in-reach neighbours, candidate by candidate.
+fn total_force(i: u32, own: Own) -> vec3<f32> {
+    let mp = own.pos;
     let c = vec3<i32>(bucket_coords(mp.xyz, prm));
     let t = bucket_point(mp.xyz);
     // Slack for the rounding of t (a few ulps of the bucket count).
     let radius = f32(prm.span) + 1e-2;
-    var f = vec3<f32>(0.0);
+    var acc = Acc(vec3<f32>(0.0), vec3<f32>(0.0));
     var list: array<u32, LIST>;
     var count = 0u;
     for (var r = 0u; r < neighbourhood_rows(); r++) {
         let slots = row_slots_near(t, c, r, radius);
         for (var j = slots.x; j < slots.y; j++) {
             if (within_reach(i, mp, j, cur_pos[j])) {
-                push(&list, &count, j, mp, mq, &f);
+                push(&list, &count, j, own, &acc);
             }
         }
     }
-    add_listed(&list, count, mp, mq, &f);
-    return f;
+    add_listed(&list, count, own, &acc);
+    return total(own, acc);
 }
 
 @compute @workgroup_size(64)
@@ -199,9 +270,10 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     if (i >= prm.n) {
         return;
     }
+    let me = cur[i];
     var f = vec3<f32>(0.0);
-    if (cur[i].mobile == 1u) {
-        f = total_force(i);
+    if (me.mobile == 1u) {
+        f = total_force(i, own_cell(i, me));
     }
     force_out[i] = vec4<f32>(f, 0.0);
 }
@@ -211,49 +283,70 @@ fn list_half(i: u32, h: u32) -> u32 {
     return (nlist[(h >> 1u) * prm.list_stride + i] >> ((h & 1u) << 4u)) & 0xffffu;
 }
 
-// Adds to f the pair forces on cell i (centre mp, frame mq) from the
-// listed cells within reach now, over the list's halves h0 .. h1 (one
-// segment, lists.wgsl), in order.
-fn add_segment(i: u32, h0: u32, h1: u32, mp: vec4<f32>, mq: vec4<f32>, f: ptr<function, vec3<f32>>) {
+// The slot of the list entry at half *h of slot i's list (an escape takes
+// three halves), *prev the entry before it; both advanced past it.
+fn next_slot(i: u32, h: ptr<function, u32>, prev: ptr<function, u32>) -> u32 {
+    let step = list_half(i, *h);
+    var j = *prev + step;
+    if (step == 0u) {
+        j = list_half(i, *h + 1u) | (list_half(i, *h + 2u) << 16u);
+        *h += 2u;
+    }
+    *h += 1u;
+    *prev = j;
+    return j;
+}
+
+// Adds the pair forces on `own` (cell i) from the listed cells within
+// reach now, over the list's halves h0 .. h1 (one segment, lists.wgsl), in
+// order. The next entry's record is loaded before the current entry's pair
+// force is computed, so the load's latency overlaps the arithmetic.
+fn add_segment(i: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, Acc>) {
+    if (h0 >= h1) {
+        return;
+    }
     var prev = 0xffffffffu;
     var h = h0;
-    while (h < h1) {
-        let step = list_half(i, h);
-        var j = prev + step;
-        if (step == 0u) {
-            j = list_half(i, h + 1u) | (list_half(i, h + 2u) << 16u);
-            h += 2u;
+    var j = next_slot(i, &h, &prev);
+    var v = cur_view[j];
+    loop {
+        let more = h < h1;
+        var jn = j;
+        var vn = v;
+        if (more) {
+            jn = next_slot(i, &h, &prev);
+            vn = cur_view[jn];
         }
-        h += 1u;
-        prev = j;
-        let op = cur_view[j].pos;
-        if (within_reach(i, mp, j, op)) {
-            let rel = mp.xyz - op.xyz;
-            *f += pair_force(rel, dot(rel, rel), mp.w, mq, op.w, cur_view[j].quat);
+        if (within_reach(i, own.pos, j, v.pos)) {
+            let rel = own.pos.xyz - v.pos.xyz;
+            add_pair(acc, rel, dot(rel, rel), own, v.pos, v.quat);
         }
+        if (!more) {
+            break;
+        }
+        j = jn;
+        v = vn;
     }
 }
 
-// The force on cell i from its neighbour list: the listed cells within
-// reach now, the first segment's then the second's. An overflowed list
-// walks the buckets instead.
-fn listed_force(i: u32) -> vec3<f32> {
+// The force on cell i (`own`) from its neighbour list: the listed cells
+// within reach now, the first segment's then the second's. An overflowed
+// list walks the buckets instead.
+fn listed_force(i: u32, own: Own) -> vec3<f32> {
     let counts = ncount[i];
     var near = counts & 0xffffu;
     var far = counts >> 16u;
     if (near > prm.list_near || prm.list_near + far > prm.list_width) {
         if (PROBE != 3u) {
-            return total_force(i);
+            return total_force(i, own);
         }
         near = min(near, prm.list_near);
         far = min(far, prm.list_width - prm.list_near);
     }
-    let mp = cur_pos[i];
-    let mq = cur_view[i].quat;
-    var f = vec3<f32>(0.0);
-    add_segment(i, 0u, near, mp, mq, &f);
-    add_segment(i, prm.list_near, prm.list_near + far, mp, mq, &f);
-    return f;
+    var acc = Acc(vec3<f32>(0.0), vec3<f32>(0.0));
+    add_segment(i, 0u, near, own, &acc);
+    add_segment(i, prm.list_near, prm.list_near + far, own, &acc);
+    return total(own, acc);
 }
 
 // m x'' = F - c x' for cell i (its state `cell`, its force f): the new state
@@ -314,7 +407,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let me = cur[i];
     var f = vec3<f32>(0.0);
     if (me.mobile == 1u) {
-        f = total_force(i);
+        f = total_force(i, own_cell(i, me));
     }
     _ = integrate(i, me, f);
 }
@@ -332,7 +425,7 @@ fn step_listed(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_inv
         let me = cur[i];
         var f = vec3<f32>(0.0);
         if (me.mobile == 1u) {
-            f = listed_force(i);
+            f = listed_force(i, own_cell(i, me));
         }
         let np = integrate(i, me, f);
         let bp = build_pos[i];

@@ -96,7 +96,7 @@ pub enum ForceModel {
 /// sums of their squares, and the push, sum over corners of (q - s d/2)
 /// f(l / rsum) / l, is per axis a times the + side's sum of f(l / rsum) / l
 /// plus b times the - side's (the GPU kernel, wgsl/bubbles.wgsl, sums the
-/// same way).
+/// same way, and skips the same corners out of range).
 #[inline]
 fn sub_push(rel: DVec3, d_recv: f64, d_own: f64, f_own: &Frame) -> DVec3 {
     let q = DVec3::new(rel.dot(f_own.u), rel.dot(f_own.v), rel.dot(f_own.w));
@@ -107,6 +107,14 @@ fn sub_push(rel: DVec3, d_recv: f64, d_own: f64, f_own: &Frame) -> DVec3 {
     let a = q - DVec3::splat(half);
     let b = q + DVec3::splat(half);
     let (a2, b2) = (a * a, b * b);
+    // The nearest corner's squared distance, summed as the corners' are
+    // below (rounding is monotone, so no corner is nearer): when it is out
+    // of range, so are all eight (for cells two apart, most of the pairs
+    // within reach).
+    let near = a2.min(b2);
+    if (near.x + near.y) + near.z >= lim2 {
+        return DVec3::ZERO;
+    }
     // Per axis, [- side, + side] sums of f(l / rsum) / l.
     let mut sums = [[0.0f64; 2]; 3];
     for (c, corner) in CORNERS.iter().enumerate() {
