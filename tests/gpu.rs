@@ -100,8 +100,8 @@ fn packing_structs_match_wgsl() {
             offset_of!(PackParams, list_stride),
             offset_of!(PackParams, skin),
             offset_of!(PackParams, list_near),
+            offset_of!(PackParams, reach_max),
             offset_of!(PackParams, pad),
-            offset_of!(PackParams, pad) + 4,
         ]
         .map(|o| o as u32)
     );
@@ -248,6 +248,40 @@ fn listed_and_walked_steps_agree() {
         eprintln!("run {k}: max |x_listed - x_walked| = {worst:.3e}");
         assert!(worst <= 1e-5, "listed and walked steps differ by {worst:.3e}");
     }
+}
+
+/// The list build walks only as far beyond the reach and skin as the
+/// cells have drifted since the last re-sort (wgsl/lists.wgsl, DRIFT): the
+/// device's bound (the motion summed at each build, plus the motion since
+/// the last) covers every cell's displacement from where it was sorted,
+/// and stays of its size (a rebuild every few steps, no re-sort).
+#[test]
+fn list_drift_bound_covers_the_motion() {
+    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::Dynamics;
+    let Some(ctx) = device() else { return };
+    let mut cells = test_cells(9, 5, 0.3);
+    let sorted = cells.x.clone();
+    let dynamics = Dynamics::default();
+    let setup = StepperSetup { resort_every: 1000, span: 2, skin: Some(0.02), ..Default::default() };
+    let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &dynamics, &setup).unwrap();
+    let mut last = 0.0;
+    for round in 0..8 {
+        gpu.step(4);
+        gpu.download(&mut cells).unwrap();
+        let l = gpu.list_stats().unwrap().unwrap();
+        let moved = sorted.iter().zip(&cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+        let bound = l.drift + l.motion;
+        eprintln!("round {round}: moved {moved:.4} d, drift bound {:.4} + motion {:.4} ({} builds)", l.drift, l.motion, l.builds);
+        assert!(moved <= bound * (1.0 + 1e-5) + 1e-6, "moved {moved} past the bound {bound}");
+        last = moved;
+        if round == 7 {
+            assert_eq!(gpu.sorts, 1, "no re-sort in the test");
+            assert!(l.builds > 8, "{} builds", l.builds);
+            assert!(bound < 4.0 * moved + 0.02, "bound {bound} far above the motion {moved}");
+        }
+    }
+    assert!(last > 0.05, "the cells moved {last}");
 }
 
 /// Lists whose slot steps pass 16 bits (stored as escapes, wgsl/lists.wgsl):

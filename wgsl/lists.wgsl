@@ -24,10 +24,13 @@
 // lstate words: 0 .. E_SLOTS the step's max e per workgroup (spread over
 // slots against atomic contention), then the builds so far and the lists
 // that overflowed their room at the last build (src/gpu/packing.rs reads
-// these two).
+// these two), then DRIFT: a bound on how far any cell has moved since the
+// last re-sort (an f32), which the build's walk reaches beyond the reach
+// and skin.
 const E_SLOTS: u32 = 32u;
 const BUILDS: u32 = 32u;
 const OVERFLOWS: u32 = 33u;
+const DRIFT: u32 = 34u;
 
 @group(0) @binding(0) var<uniform> prm: PackParams;
 @group(0) @binding(1) var<storage, read> cur_pos: array<vec4<f32>>;
@@ -43,7 +46,9 @@ const OVERFLOWS: u32 = 33u;
 
 // One thread: whether the last step's max e calls for a rebuild (NaN
 // does), as the build's dispatch arguments; the max e slots emptied for
-// the next step.
+// the next step. At a rebuild the drift bound grows by max e, the motion
+// since the last build (right after a re-sort max e is infinite and the
+// drift zero: the cells are where they were sorted).
 @compute @workgroup_size(1)
 fn decide() {
     var m = 0u;
@@ -67,14 +72,19 @@ fn decide() {
     if (rebuild) {
         atomicAdd(&lstate[BUILDS], 1u);
         atomicStore(&lstate[OVERFLOWS], 0u);
+        if (m != 0x7f800000u) {
+            let drift = bitcast<f32>(atomicLoad(&lstate[DRIFT]));
+            atomicStore(&lstate[DRIFT], bitcast<u32>(drift + e));
+        }
     }
 }
 
 // One thread, after a re-sort: the lists name old slots, so the next step
-// rebuilds them.
+// rebuilds them; no cell has moved since the sort.
 @compute @workgroup_size(1)
 fn invalidate() {
     atomicStore(&lstate[0], 0x7f800000u);
+    atomicStore(&lstate[DRIFT], 0u);
 }
 
 // One of a list's two segments being written, as (h, end, word, prev): the
@@ -126,6 +136,10 @@ fn flush(i: u32, s: vec4<u32>) {
 
 // Cell i's list: the cells within REACH max(d_i, d_j) + skin (coincident
 // ones too: they may part), in the walk's order (bucket rows, then slots),
+// found among the buckets within reach + skin + drift of the cell (a cell
+// sits in the bucket of where it was at the re-sort; the bucket side
+// allows for the most drift the re-sort interval permits, and the walk
+// reaches only as far as the cells have actually drifted),
 // in two segments: first those within reach now (the `list_near` halves
 // of room at the start), then those only within the skin (the rest of the
 // room). Neighbouring lanes thus mostly meet an entry within reach at the
@@ -147,7 +161,8 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     if (cur_cells[i].mobile == 1u) {
         let c = vec3<i32>(bucket_coords(mp.xyz, prm));
         let t = bucket_point(mp.xyz);
-        let radius = f32(prm.span) + 1e-2;
+        let drift = bitcast<f32>(atomicLoad(&lstate[DRIFT]));
+        let radius = min(f32(prm.span), (prm.reach_max + prm.skin + drift) / prm.h) + 1e-2;
         for (var r = 0u; r < neighbourhood_rows(); r++) {
             let slots = row_slots_near(t, c, r, radius);
             for (var j = slots.x; j < slots.y; j++) {

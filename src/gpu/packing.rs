@@ -88,7 +88,11 @@ pub struct PackParams {
     /// Halves of the room for the list's first segment, the cells within
     /// reach at the build (the rest holds those within the skin only).
     pub list_near: u32,
-    pub pad: [u32; 2],
+    /// The interaction reach of the largest cell the stage can have
+    /// (REACH times its size; with the skin and the measured drift, how far
+    /// the list build walks).
+    pub reach_max: f32,
+    pub pad: u32,
 }
 
 /// Origin, spacing and node counts of a sampled grid (`FieldGridInfo` in
@@ -602,7 +606,8 @@ impl GpuStepper {
             list_stride: 0,
             skin: (skin * dmax) as f32,
             list_near: 0,
-            pad: [0; 2],
+            reach_max: (REACH * dmax * (1.0 + 1e-6)) as f32,
+            pad: 0,
         };
         let capacity = n.saturating_add(setup.spare.min(u32::MAX as usize / 2) as u32);
         let ctx = &k.ctx;
@@ -843,7 +848,14 @@ impl GpuStepper {
         }
         let raw = self.read(&self.list_state, LIST_STATE_WORDS * 4)?;
         let w: Vec<u32> = bytemuck::pod_collect_to_vec(&raw);
-        Ok(Some(ListStats { width: self.params.list_width, builds: w[LIST_BUILDS], overflows: w[LIST_OVERFLOWS] }))
+        let motion = w[..LIST_E_SLOTS].iter().map(|&b| f32::from_bits(b) as f64).fold(0.0, f64::max);
+        Ok(Some(ListStats {
+            width: self.params.list_width,
+            builds: w[LIST_BUILDS],
+            overflows: w[LIST_OVERFLOWS],
+            drift: f32::from_bits(w[LIST_DRIFT]) as f64,
+            motion,
+        }))
     }
 
     /// Writes the params (after a change of the cell count) for the next
@@ -1114,14 +1126,17 @@ pub struct IterationSplit {
 }
 
 /// Words of the lists' state buffer (wgsl/lists.wgsl, lstate).
-const LIST_STATE_WORDS: u64 = 34;
+const LIST_STATE_WORDS: u64 = 35;
 /// The words of the builds so far and of the lists that overflowed at the
 /// last build (lists.wgsl, BUILDS and OVERFLOWS).
 const LIST_BUILDS: usize = 32;
 const LIST_OVERFLOWS: usize = 33;
+/// The max e slots (lists.wgsl, E_SLOTS) and the drift bound's word (DRIFT).
+const LIST_E_SLOTS: usize = 32;
+const LIST_DRIFT: usize = 34;
 
 /// The neighbour lists in numbers.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ListStats {
     /// 16-bit halves a cell's list has room for (about one a neighbour).
     pub width: u32,
@@ -1130,6 +1145,13 @@ pub struct ListStats {
     pub builds: u32,
     /// Lists longer than their room at the last build (those cells walk).
     pub overflows: u32,
+    /// The device's bound on how far a cell had moved since the last
+    /// re-sort, at the last build (absolute length; the build walks this
+    /// far beyond the reach and skin).
+    pub drift: f64,
+    /// Max e (centre motion plus REACH times size change) over the cells
+    /// in the last step since the last build (infinite right after a sort).
+    pub motion: f64,
 }
 
 /// Bind groups of the list kernels.

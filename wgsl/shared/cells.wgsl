@@ -37,8 +37,8 @@ struct PackParams {
     list_stride: u32, // words between a cell's list words (the buffer capacity)
     skin: f32,        // list radius beyond the reach (absolute, lists.wgsl)
     list_near: u32,   // halves of that room for the cells within reach at the build
-    pad1: u32,
-    pad2: u32,
+    reach_max: f32,   // REACH times the largest size a cell can take (absolute)
+    pad: u32,
 }
 
 // What a neighbour's pair force reads of a cell, in one 32-byte record
