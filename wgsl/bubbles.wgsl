@@ -283,17 +283,35 @@ fn list_half(i: u32, h: u32) -> u32 {
     return (nlist[(h >> 1u) * prm.list_stride + i] >> ((h & 1u) << 4u)) & 0xffffu;
 }
 
-// The slot of the list entry at half *h of slot i's list (an escape takes
-// three halves), *prev the entry before it; both advanced past it.
-fn next_slot(i: u32, h: ptr<function, u32>, prev: ptr<function, u32>) -> u32 {
-    let step = list_half(i, *h);
-    var j = *prev + step;
-    if (step == 0u) {
-        j = list_half(i, *h + 1u) | (list_half(i, *h + 2u) << 16u);
-        *h += 2u;
+// A segment being read: the next half's index, the last slot read (steps
+// count from it), and the word holding half h (loaded when h is even, so
+// each word is read once).
+struct Cursor {
+    h: u32,
+    prev: u32,
+    word: u32,
+}
+
+// The slot of the list entry at the cursor (an escape takes three halves),
+// the cursor advanced past it.
+fn next_slot(i: u32, c: ptr<function, Cursor>) -> u32 {
+    let h = (*c).h;
+    if ((h & 1u) == 0u) {
+        (*c).word = nlist[(h >> 1u) * prm.list_stride + i];
     }
-    *h += 1u;
-    *prev = j;
+    let step = ((*c).word >> ((h & 1u) << 4u)) & 0xffffu;
+    var j = (*c).prev + step;
+    var next = h + 1u;
+    if (step == 0u) {
+        j = list_half(i, h + 1u) | (list_half(i, h + 2u) << 16u);
+        next = h + 3u;
+        // An odd next half is read from the word loaded here.
+        if ((next & 1u) == 1u) {
+            (*c).word = nlist[(next >> 1u) * prm.list_stride + i];
+        }
+    }
+    (*c).h = next;
+    (*c).prev = j;
     return j;
 }
 
@@ -305,16 +323,15 @@ fn add_segment(i: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, Acc>) {
     if (h0 >= h1) {
         return;
     }
-    var prev = 0xffffffffu;
-    var h = h0;
-    var j = next_slot(i, &h, &prev);
+    var c = Cursor(h0, 0xffffffffu, 0u);
+    var j = next_slot(i, &c);
     var v = cur_view[j];
     loop {
-        let more = h < h1;
+        let more = c.h < h1;
         var jn = j;
         var vn = v;
         if (more) {
-            jn = next_slot(i, &h, &prev);
+            jn = next_slot(i, &c);
             vn = cur_view[jn];
         }
         if (within_reach(i, own.pos, j, v.pos)) {
