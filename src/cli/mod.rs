@@ -168,6 +168,11 @@ enum Command {
         /// is run; the CPU runs the first.
         #[arg(long, value_delimiter = ',', default_value = "reciprocal")]
         force_model: Vec<String>,
+        /// Frames turned smoothly across the block, up to this many radians
+        /// about z (varying with y) and about x (with z) at its faces;
+        /// 0 (the default) keeps every frame on the lattice's axes.
+        #[arg(long, default_value_t = 0.0)]
+        turn: f64,
         /// Accept a software adapter (lavapipe) for the GPU runs.
         #[arg(long)]
         allow_software: bool,
@@ -532,8 +537,10 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             checks,
             probe,
             force_model,
+            turn,
             allow_software,
         } => {
+            anyhow::ensure!(turn.is_finite(), "--turn: '{turn}' is not a finite angle");
             let skins = skin
                 .iter()
                 .map(|s| match s.as_str() {
@@ -563,7 +570,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 .collect::<Result<Vec<_>>>()?;
             timed_from.sort_unstable();
             timed_from.dedup();
-            let layouts = Layouts { resort_every, span, skins, timed_from, kernels, models };
+            let layouts = Layouts { resort_every, span, skins, timed_from, kernels, models, turn };
             bench_pack(&cells, cpu_max, iterations.max(1), &layouts, allow_software)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -862,6 +869,8 @@ struct Layouts {
     kernels: Vec<hexpack::gpu::packing::KernelOptions>,
     /// Force models (the CPU runs the first).
     models: Vec<hexpack::packing::ForceModel>,
+    /// Largest frame turn at the block's faces, radians (0: axis-aligned).
+    turn: f64,
 }
 
 /// `hexpack bench-pack`: GPU and CPU interior packing on the same cells.
@@ -873,8 +882,9 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
     let cpu_model = layouts.models.first().copied().unwrap_or(Dynamics::default().model);
     let choice = if allow_software { AdapterChoice::Any } else { AdapterChoice::HardwareOnly };
     println!(
-        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; GPU re-sort every {:?}, span {:?}, skin {:?}, kernels {:?}, models {:?}",
+        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; frames turned up to {} rad; GPU re-sort every {:?}, span {:?}, skin {:?}, kernels {:?}, models {:?}",
         rayon::current_num_threads(),
+        layouts.turn,
         layouts.resort_every,
         layouts.span,
         layouts.skins,
@@ -890,7 +900,15 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
     };
     for &target in sizes {
         let side = ((target as f64).cbrt().round() as usize).max(3) + 2;
-        let cells = CellSet::jittered_lattice(side, 1.0, 0.1, 7);
+        let mut cells = CellSet::jittered_lattice(side, 1.0, 0.1, 7);
+        if layouts.turn != 0.0 {
+            let centre = DVec3::splat((side - 1) as f64 / 2.0);
+            for (x, frame) in cells.x.iter().zip(cells.frame.iter_mut()) {
+                let t = (*x - centre) / centre;
+                let q = glam::DQuat::from_rotation_z(layouts.turn * t.y) * glam::DQuat::from_rotation_x(layouts.turn * t.z);
+                *frame = hexpack::field::Frame::from_uv(q * DVec3::X, q * DVec3::Y);
+            }
+        }
         let n = cells.len();
         let mobile = cells.mobile.iter().filter(|&&m| m).count();
         // The best GPU rate over the settings that compute the CPU's model.
