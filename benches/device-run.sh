@@ -5,10 +5,10 @@
 #   here:  cargo build --release && mkdir -p .bin && strip -o .bin/hexpack target/release/hexpack
 #          cp ../shared/geometry/mechanical_part.stl .bin/
 #   there: bash benches/device-run.sh        (BUDGET=seconds, NODES=pipeline size)
-# Writes card.txt, gpuinfo.txt, mem.txt (nvidia-smi samples), bench.txt
-# (throughput sweep, walking and with neighbour lists), probe.txt (more
-# neighbour-list layouts at 10M cells, with bench-pack's device split of
-# the iteration) and pipe.txt (the 1M-node pipeline with
+# Writes card.txt, gpuinfo.txt, probe.txt (neighbour-list layouts at 10M
+# cells, with bench-pack's device split of the iteration), mem.txt
+# (nvidia-smi samples), bench.txt (100k, 1M, 10M against the CPU backend,
+# and the walk baseline) and pipe.txt (the 1M-node pipeline with
 # per-stage times) under $OUT.
 R=$PWD
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
@@ -21,13 +21,21 @@ nproc | tee -a "$OUT/card.txt"
 }
 cat "$OUT/gpuinfo.txt"
 short() { sed -e 's/GPU NVIDIA [^:]*://' -e 's/cell-iterations.s; upload/cell-it\/s; upload/'; }
+W="--cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --skin 0.2"
+# Most telling first (what comes back if the machine is taken back early):
+# re-sort interval x sub-bucket order at span 3, then span 4, turned frames,
+# the force models (the pair force's share), and the walk baseline.
+timeout 90 .bin/hexpack bench-pack $W --resort-every 8,16,32 --span 3 --sub 1,2 2>&1 | short | tee "$OUT/probe.txt"
+timeout 60 .bin/hexpack bench-pack $W --resort-every 16,32 --span 4 --sub 1,2 2>&1 | short | tee -a "$OUT/probe.txt"
+timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --span 3 --sub 1,2 --turn 0.5 2>&1 | short | tee -a "$OUT/probe.txt"
+timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --span 3 --force-model main-only,paper 2>&1 | short | tee -a "$OUT/probe.txt"
 (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
 MON=$!
 timeout 240 .bin/hexpack bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 --timed-from 4,100 \
-    --resort-every "${RESORT:-2,8}" --span 2,3 --skin off,0.2 2>&1 | short | tee "$OUT/bench.txt"
+    --resort-every "${RESORT:-16}" --span 3 --skin 0.2 2>&1 | short | tee "$OUT/bench.txt"
 kill $MON
-timeout 120 .bin/hexpack bench-pack --cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --resort-every 8,16 --span 3,4 \
-    --skin 0.1,0.2 --force-model reciprocal,paper 2>&1 | short | tee "$OUT/probe.txt"
+timeout 40 .bin/hexpack bench-pack --cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --resort-every 2 --span 2 \
+    --skin off 2>&1 | short | tee -a "$OUT/bench.txt"
 echo "bench done at $SECONDS s" | tee -a "$OUT/bench.txt"
 left=$(( ${BUDGET:-570} - SECONDS ))
 if [ "$left" -gt 10 ]; then

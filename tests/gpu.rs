@@ -101,7 +101,7 @@ fn packing_structs_match_wgsl() {
             offset_of!(PackParams, skin),
             offset_of!(PackParams, list_near),
             offset_of!(PackParams, reach_max),
-            offset_of!(PackParams, pad),
+            offset_of!(PackParams, sub),
         ]
         .map(|o| o as u32)
     );
@@ -179,8 +179,9 @@ fn gpu_and_cpu_forces_agree() {
 /// 100 iterations on both backends, for the bucket layouts the GPU can
 /// use: (re-sort every 4, 27 buckets of the full reach), (every
 /// iteration, 125 buckets of half the reach), (every 2, 343 buckets), each
-/// with the neighbour lists and walking the buckets every step; and lists
-/// with a skin so thin and re-sorts so rare that motion forces most builds.
+/// with the neighbour lists and walking the buckets every step; lists
+/// with a skin so thin and re-sorts so rare that motion forces most builds;
+/// and cells sorted by 2^3 and 3^3 sub-buckets within their buckets.
 #[test]
 fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
@@ -197,16 +198,19 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     let moved = start.x.iter().zip(&cpu_cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
     assert!(moved > 0.05, "the cells did move");
     let mut kernels = Some(Kernels::compile(ctx));
-    let layouts = [(4, 1), (1, 2), (2, 3)].into_iter().flat_map(|(e, s)| [(e, s, Some(0.3)), (e, s, None)]).chain([(50, 2, Some(0.02))]);
-    for (resort_every, span, skin) in layouts {
+    let layouts = [(4, 1), (1, 2), (2, 3)]
+        .into_iter()
+        .flat_map(|(e, s)| [(e, s, Some(0.3), 1), (e, s, None, 1)])
+        .chain([(50, 2, Some(0.02), 1), (8, 2, Some(0.2), 2), (16, 1, None, 3)]);
+    for (resort_every, span, skin, sub_order) in layouts {
         let mut gpu_cells = start.clone();
-        let setup = StepperSetup { resort_every, span, skin, ..Default::default() };
+        let setup = StepperSetup { resort_every, span, skin, sub_order, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &gpu_cells, &dynamics, &setup).unwrap();
         gpu.step(100);
         gpu.download(&mut gpu_cells).unwrap();
         let lists = gpu.list_stats().unwrap();
         let worst = cpu_cells.x.iter().zip(&gpu_cells.x).zip(&cpu_cells.size).map(|((a, b), d)| a.distance(*b) / d).fold(0.0, f64::max);
-        eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.sorts);
+        eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}, sub-buckets {sub_order}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.sorts);
         assert!(worst <= 1e-3, "trajectories differ by {worst:.3e} d");
         assert_eq!(lists.is_some(), skin.is_some());
         if let Some(l) = lists {
@@ -248,6 +252,51 @@ fn listed_and_walked_steps_agree() {
         eprintln!("run {k}: max |x_listed - x_walked| = {worst:.3e}");
         assert!(worst <= 1e-5, "listed and walked steps differ by {worst:.3e}");
     }
+}
+
+/// With sub-buckets (`StepperSetup::sub_order`) the sorted buffer is in
+/// (bucket, sub-bucket) order: the keys recomputed on the host from the
+/// sorted cells never decrease (cells within 1e-4 of a sub-bucket face,
+/// where the host's and the device's rounding may differ, aside), and a
+/// bucket's cells are not all in one sub-bucket.
+#[test]
+fn sub_buckets_order_the_sorted_buffer() {
+    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::Dynamics;
+    let Some(ctx) = device() else { return };
+    let cells = test_cells(12, 3, 0.2);
+    let setup = StepperSetup { resort_every: 16, span: 1, sub_order: 2, ..Default::default() };
+    let gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &Dynamics::default(), &setup).unwrap();
+    let p = gpu.params();
+    assert_eq!(p.sub, 2);
+    let (o, h) = (glam::Vec3::from_array(p.origin), p.h);
+    let mut last = 0u64;
+    let (mut checked, mut mixed) = (0, 0);
+    let mut prev_bucket = u64::MAX;
+    let mut prev_sub = u64::MAX;
+    for (_, c) in gpu.download_live().unwrap() {
+        let t = (glam::Vec3::from_array(c.pos) - o) / h * 2.0;
+        if (0..3).any(|k| (t[k] - t[k].round()).abs() < 1e-4) {
+            continue;
+        }
+        let f = t.floor().as_uvec3();
+        let b = glam::UVec3::new((f.x / 2).min(p.dims[0] - 1), (f.y / 2).min(p.dims[1] - 1), (f.z / 2).min(p.dims[2] - 1));
+        let bucket = (b.x + p.dims[0] * (b.y + p.dims[1] * b.z)) as u64;
+        let q = f - b * 2;
+        let subk = (q.x + 2 * (q.y + 2 * q.z)) as u64;
+        let key = bucket * 8 + subk;
+        assert!(key >= last, "key {key} after {last}");
+        if bucket == prev_bucket && subk != prev_sub {
+            mixed += 1;
+        }
+        last = key;
+        prev_bucket = bucket;
+        prev_sub = subk;
+        checked += 1;
+    }
+    eprintln!("{checked} cells checked, {mixed} sub-bucket changes within a bucket");
+    assert!(checked > cells.len() / 2);
+    assert!(mixed > 0, "buckets hold cells of several sub-buckets");
 }
 
 /// The list build walks only as far beyond the reach and skin as the

@@ -1,7 +1,8 @@
 // Counting sort of the cells by uniform-grid bucket (the sorted cell
-// buffer): keys + counts per bucket, then (after scan.wgsl turned the
-// counts into bucket starts) a scatter that writes the cells in bucket
-// order with their original ids. Prepended: shared/cells.wgsl.
+// buffer): keys + counts per bucket (or per sub-bucket, PackParams.sub),
+// then (after scan.wgsl turned the counts into starts) a scatter that
+// writes the cells in key order with their original ids. Prepended:
+// shared/cells.wgsl.
 
 @group(0) @binding(0) var<uniform> prm: PackParams;
 @group(0) @binding(1) var<storage, read> cells_in: array<Cell>;
@@ -17,9 +18,9 @@ fn cell_keys(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     }
     // Deleted cells go to the sentinel bucket past the grid: sorted last,
     // where no bucket range reaches them.
-    var k = prm.buckets;
+    var k = prm.buckets * prm.sub * prm.sub * prm.sub;
     if (cells_in[i].mobile != DEAD) {
-        k = bucket_index(bucket_coords(cells_in[i].pos, prm), prm);
+        k = sort_key(cells_in[i].pos, prm);
     }
     keys[i] = k;
     atomicAdd(&counts[k], 1u);

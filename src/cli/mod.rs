@@ -148,6 +148,10 @@ enum Command {
         /// buckets every step); each is run.
         #[arg(long, value_delimiter = ',', default_value = "0.2")]
         skin: Vec<String>,
+        /// Sub-buckets per axis in the sort key (1: bucket order alone;
+        /// 2 or 3: a bucket's cells in sub-bucket order); each is run.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        sub: Vec<u32>,
         /// Iterations after which a timing window of `--iterations` starts
         /// (one run, windows in ascending order; the cells relax from the
         /// jittered lattice, so late windows see less motion).
@@ -533,6 +537,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             resort_every,
             span,
             skin,
+            sub,
             mut timed_from,
             checks,
             probe,
@@ -570,7 +575,8 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 .collect::<Result<Vec<_>>>()?;
             timed_from.sort_unstable();
             timed_from.dedup();
-            let layouts = Layouts { resort_every, span, skins, timed_from, kernels, models, turn };
+            anyhow::ensure!(sub.iter().all(|s| (1..=4).contains(s)), "--sub: sub-buckets per axis are 1 to 4");
+            let layouts = Layouts { resort_every, span, skins, subs: sub, timed_from, kernels, models, turn };
             bench_pack(&cells, cpu_max, iterations.max(1), &layouts, allow_software)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -862,6 +868,8 @@ struct Layouts {
     span: Vec<u32>,
     /// Neighbour-list skins (`None`: walk every step).
     skins: Vec<Option<f64>>,
+    /// Sub-buckets per axis in the sort key.
+    subs: Vec<u32>,
     /// Iterations (from the jittered lattice) at which timing windows
     /// start, ascending; the first gives the GPU / CPU ratio.
     timed_from: Vec<u32>,
@@ -882,12 +890,13 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
     let cpu_model = layouts.models.first().copied().unwrap_or(Dynamics::default().model);
     let choice = if allow_software { AdapterChoice::Any } else { AdapterChoice::HardwareOnly };
     println!(
-        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; frames turned up to {} rad; GPU re-sort every {:?}, span {:?}, skin {:?}, kernels {:?}, models {:?}",
+        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; frames turned up to {} rad; GPU re-sort every {:?}, span {:?}, skin {:?}, sub-buckets {:?}, kernels {:?}, models {:?}",
         rayon::current_num_threads(),
         layouts.turn,
         layouts.resort_every,
         layouts.span,
         layouts.skins,
+        layouts.subs,
         layouts.kernels,
         layouts.models
     );
@@ -917,14 +926,16 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
             let Some(c) = ctx.take() else { break };
             let mut kernels = Some(Kernels::compile_with(c, kopts));
             let combos = layouts.models.iter().flat_map(|&m| {
-                layouts.resort_every.iter().flat_map(move |&e| layouts.span.iter().flat_map(move |&s| layouts.skins.iter().map(move |&k| (m, e, s, k))))
+                layouts.resort_every.iter().flat_map(move |&e| {
+                    layouts.span.iter().flat_map(move |&s| layouts.skins.iter().flat_map(move |&k| layouts.subs.iter().map(move |&u| (m, e, s, k, u))))
+                })
             });
-            for (model, every, span, skin) in combos {
+            for (model, every, span, skin, sub_order) in combos {
                 let Some(k) = kernels.take() else { break };
                 let name = k.describe();
                 let dynamics = Dynamics { model, ..Dynamics::default() };
                 let t = Instant::now();
-                let setup = StepperSetup { resort_every: every, span, skin, ..Default::default() };
+                let setup = StepperSetup { resort_every: every, span, skin, sub_order, ..Default::default() };
                 let mut g = GpuStepper::create(k, &cells, &dynamics, &setup)?;
                 g.finish()?;
                 let upload = t.elapsed().as_secs_f64();
@@ -960,7 +971,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         String::new()
                     };
                     println!(
-                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every}, span {span}, skin {skin:?}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every}, span {span}, skin {skin:?}, sub-buckets {sub_order}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
                         kopts.checks,
                         kopts.probe,
                         from + iterations,

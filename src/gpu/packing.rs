@@ -92,7 +92,10 @@ pub struct PackParams {
     /// (REACH times its size; with the skin and the measured drift, how far
     /// the list build walks).
     pub reach_max: f32,
-    pub pad: u32,
+    /// Sub-buckets per axis in the sort key (1: none): within a bucket the
+    /// cells go in sub-bucket order, so a wave's cells are compact at a
+    /// finer scale than the bucket.
+    pub sub: u32,
 }
 
 /// Origin, spacing and node counts of a sampled grid (`FieldGridInfo` in
@@ -278,6 +281,8 @@ pub struct StepperSetup<'a> {
     /// room for fewer than [`MIN_LIST_WIDTH`] halves (16-bit entries) a
     /// cell.
     pub skin: Option<f64>,
+    /// Sub-buckets per axis in the sort key (`PackParams::sub`; 1 to 4).
+    pub sub_order: u32,
 }
 
 impl Default for StepperSetup<'_> {
@@ -290,6 +295,7 @@ impl Default for StepperSetup<'_> {
             spare: 0,
             span: 1,
             skin: Some(DEFAULT_SKIN),
+            sub_order: 1,
         }
     }
 }
@@ -577,8 +583,10 @@ impl GpuStepper {
         hi += DVec3::splat(h);
         let dims = ((hi - lo) / h).ceil().max(DVec3::ONE);
         let buckets = (dims.x * dims.y * dims.z) as u64;
-        if buckets >= u32::MAX as u64 / 2 {
-            return Err(GpuError::Execution(format!("{buckets} grid buckets are too many")));
+        let sub = setup.sub_order.clamp(1, 4);
+        let keys = buckets * (sub as u64).pow(3);
+        if keys >= u32::MAX as u64 / 2 {
+            return Err(GpuError::Execution(format!("{buckets} grid buckets ({keys} sort keys) are too many")));
         }
         let mut flags = 0;
         if setup.field.is_some() {
@@ -607,7 +615,7 @@ impl GpuStepper {
             skin: (skin * dmax) as f32,
             list_near: 0,
             reach_max: (REACH * dmax * (1.0 + 1e-6)) as f32,
-            pad: 0,
+            sub,
         };
         let capacity = n.saturating_add(setup.spare.min(u32::MAX as usize / 2) as u32);
         let ctx = &k.ctx;
@@ -624,8 +632,8 @@ impl GpuStepper {
         params.list_stride = capacity;
         ctx.queue.write_buffer(&bufs.cells[0], 0, bytemuck::cast_slice(&host));
         ctx.queue.write_buffer(&bufs.ids[0], 0, bytemuck::cast_slice(&ids));
-        // One slot past the grid for the deleted cells, one for the end.
-        let slots = buckets + 2;
+        // One slot past the grid's keys for the deleted cells, one for the end.
+        let slots = keys + 2;
         let counts = storage(d, "counts", slots * 4);
         let starts = storage(d, "starts", slots * 4);
         let params_buf = uniform(d, "params", &params);
@@ -770,7 +778,7 @@ impl GpuStepper {
         let (src, dst) = (self.cur, 1 - self.cur);
         let (isrc, idst) = (self.id_cur, 1 - self.id_cur);
         let n = self.params.n;
-        let slots = self.params.buckets as u64 + 2;
+        let slots = self.params.buckets as u64 * (self.params.sub as u64).pow(3) + 2;
         let b = &self.bufs;
         enc.clear_buffer(&self.counts, 0, None);
         let kb = bind(d, &self.k.keys_pipe, 0, &[(0, &self.params_buf), (1, &b.cells[src]), (2, &b.keys), (3, &self.counts)]);

@@ -82,6 +82,7 @@ impl Sim<'_> {
             wall_margin: WALL_MARGIN,
             spare: (n0 / 4).max(4096),
             skin: Some(crate::gpu::packing::DEFAULT_SKIN),
+            sub_order: 1,
         };
         let mut g = GpuStepper::create(Kernels::compile(ctx), &cells, &opts.dynamics, &setup)?;
         let batch = opts.gpu_batch.max(1);

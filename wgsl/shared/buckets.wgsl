@@ -15,7 +15,8 @@ fn neighbourhood_rows() -> u32 {
 // Slots of the buckets x0 ..= x1 of row (y, z).
 fn run_slots(y: u32, z: u32, x0: u32, x1: u32) -> vec2<u32> {
     let row = prm.dims.x * (y + prm.dims.y * z);
-    return vec2<u32>(starts[row + x0], starts[row + x1 + 1u]);
+    let s3 = prm.sub * prm.sub * prm.sub;
+    return vec2<u32>(starts[(row + x0) * s3], starts[(row + x1 + 1u) * s3]);
 }
 
 // Row `r` of the neighbourhood of bucket `c`: its (y, z), or (-1, -1)

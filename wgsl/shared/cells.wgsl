@@ -38,7 +38,9 @@ struct PackParams {
     skin: f32,        // list radius beyond the reach (absolute, lists.wgsl)
     list_near: u32,   // halves of that room for the cells within reach at the build
     reach_max: f32,   // REACH times the largest size a cell can take (absolute)
-    pad: u32,
+    sub: u32,         // sub-buckets per axis in the sort key (1: none): a bucket's
+                      // cells in sub-bucket order, bucket b's at starts[b sub^3]
+
 }
 
 // What a neighbour's pair force reads of a cell, in one 32-byte record
@@ -62,6 +64,20 @@ fn bucket_coords(p: vec3<f32>, prm: PackParams) -> vec3<u32> {
 
 fn bucket_index(c: vec3<u32>, prm: PackParams) -> u32 {
     return c.x + prm.dims.x * (c.y + prm.dims.y * c.z);
+}
+
+// A cell's sort key: its bucket, then (prm.sub > 1) its sub-bucket within
+// it, x fastest; the keys of bucket b are b sub^3 .. (b + 1) sub^3.
+fn sort_key(p: vec3<f32>, prm: PackParams) -> u32 {
+    let c = bucket_coords(p, prm);
+    let s = prm.sub;
+    let k = bucket_index(c, prm) * s * s * s;
+    if (s == 1u) {
+        return k;
+    }
+    let f = floor((p - prm.origin) / prm.h * f32(s)) - vec3<f32>(c * s);
+    let q = vec3<u32>(clamp(f, vec3<f32>(0.0), vec3<f32>(f32(s - 1u))));
+    return k + q.x + s * (q.y + s * q.z);
 }
 
 // A cell's frame as a unit quaternion (x, y, z, w): the rotation taking
