@@ -4,6 +4,7 @@
 # release binary and mechanical_part.stl) carried; both are git-ignored):
 #   here:  cargo build --release && mkdir -p .bin && strip -o .bin/hexpack target/release/hexpack
 #          cp ../shared/geometry/mechanical_part.stl .bin/
+#          (optionally an earlier build as .bin/hexpack-base, for an A/B)
 #   there: bash benches/device-run.sh        (BUDGET=seconds, NODES=pipeline size)
 # Writes card.txt, gpuinfo.txt, probe.txt (neighbour-list layouts at 10M
 # cells, with bench-pack's device split of the iteration), mem.txt
@@ -26,6 +27,11 @@ W="--cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --skin 0.2"
 # re-sort interval x sub-bucket order at span 3, then span 4, turned frames,
 # the force models (the pair force's share), and the walk baseline.
 timeout 90 .bin/hexpack bench-pack $W --resort-every 8,16,32 --span 3 --sub 1,2 2>&1 | short | tee "$OUT/probe.txt"
+# An earlier build for an A/B in the same run, where one is carried.
+if [ -x .bin/hexpack-base ]; then
+    echo "== base: .bin/hexpack-base" | tee -a "$OUT/probe.txt"
+    timeout 40 .bin/hexpack-base bench-pack $W --resort-every 8,16 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"
+fi
 timeout 60 .bin/hexpack bench-pack $W --resort-every 16,32 --span 4 --sub 1,2 2>&1 | short | tee -a "$OUT/probe.txt"
 timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --span 3 --sub 1,2 --turn 0.5 2>&1 | short | tee -a "$OUT/probe.txt"
 timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --span 3 --force-model main-only,paper 2>&1 | short | tee -a "$OUT/probe.txt"
