@@ -303,12 +303,12 @@ fn next_slot(i: u32, c: ptr<function, Cursor>) -> u32 {
     var j = (*c).prev + step;
     var next = h + 1u;
     if (step == 0u) {
-        j = list_half(i, h + 1u) | (list_half(i, h + 2u) << 16u);
+        let hi = nlist[((h + 2u) >> 1u) * prm.list_stride + i];
+        j = list_half(i, h + 1u) | (((hi >> (((h + 2u) & 1u) << 4u)) & 0xffffu) << 16u);
         next = h + 3u;
-        // An odd next half is read from the word loaded here.
-        if ((next & 1u) == 1u) {
-            (*c).word = nlist[(next >> 1u) * prm.list_stride + i];
-        }
+        // Where the next half (h + 3) is odd it shares this word with h + 2
+        // (where it is even, the next call loads its word).
+        (*c).word = hi;
     }
     (*c).h = next;
     (*c).prev = j;
