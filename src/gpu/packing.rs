@@ -98,6 +98,19 @@ pub struct PackParams {
     pub sub: u32,
 }
 
+impl PackParams {
+    /// Sort keys of `buckets` buckets of `sub`^3 sub-buckets each (the
+    /// deleted cells' key is the next one).
+    fn sort_keys_of(buckets: u64, sub: u32) -> u64 {
+        buckets * (sub as u64).pow(3)
+    }
+
+    /// The sort keys of the grid (wgsl/shared/cells.wgsl, sort_key).
+    pub fn sort_keys(&self) -> u64 {
+        Self::sort_keys_of(self.buckets as u64, self.sub)
+    }
+}
+
 /// Origin, spacing and node counts of a sampled grid (`FieldGridInfo` in
 /// wgsl/shared/field_grid.wgsl, `DistanceGridInfo` in
 /// wgsl/shared/distance_grid.wgsl).
@@ -584,7 +597,7 @@ impl GpuStepper {
         let dims = ((hi - lo) / h).ceil().max(DVec3::ONE);
         let buckets = (dims.x * dims.y * dims.z) as u64;
         let sub = setup.sub_order.clamp(1, 4);
-        let keys = buckets * (sub as u64).pow(3);
+        let keys = PackParams::sort_keys_of(buckets, sub);
         if keys >= u32::MAX as u64 / 2 {
             return Err(GpuError::Execution(format!("{buckets} grid buckets ({keys} sort keys) are too many")));
         }
@@ -778,7 +791,7 @@ impl GpuStepper {
         let (src, dst) = (self.cur, 1 - self.cur);
         let (isrc, idst) = (self.id_cur, 1 - self.id_cur);
         let n = self.params.n;
-        let slots = self.params.buckets as u64 * (self.params.sub as u64).pow(3) + 2;
+        let slots = self.params.sort_keys() + 2;
         let b = &self.bufs;
         enc.clear_buffer(&self.counts, 0, None);
         let kb = bind(d, &self.k.keys_pipe, 0, &[(0, &self.params_buf), (1, &b.cells[src]), (2, &b.keys), (3, &self.counts)]);

@@ -109,8 +109,8 @@ fn sub_push(rel: DVec3, d_recv: f64, d_own: f64, f_own: &Frame) -> DVec3 {
     let (a2, b2) = (a * a, b * b);
     // The nearest corner's squared distance, summed as the corners' are
     // below (rounding is monotone, so no corner is nearer): when it is out
-    // of range, so are all eight (for cells two apart, most of the pairs
-    // within reach).
+    // of range, so are all eight (as for a lattice's neighbours two cells
+    // away).
     let near = a2.min(b2);
     if (near.x + near.y) + near.z >= lim2 {
         return DVec3::ZERO;
