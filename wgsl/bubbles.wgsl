@@ -143,10 +143,12 @@ struct Own {
     w: vec3<f32>,
 }
 
-fn own_cell(i: u32, cell: Cell) -> Own {
+// From the cell's own record (its cur_pos entry holds the same centre and
+// size: the sort and the step write both together).
+fn own_cell(cell: Cell) -> Own {
     let u = cell.u.xyz;
     let v = cell.v.xyz;
-    return Own(cur_pos[i], u, v, cross(u, v));
+    return Own(vec4<f32>(cell.pos, cell.size), u, v, cross(u, v));
 }
 
 // The pair forces on a cell so far: in world coordinates, and the
@@ -273,7 +275,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     let me = cur[i];
     var f = vec3<f32>(0.0);
     if (me.mobile == 1u) {
-        f = total_force(i, own_cell(i, me));
+        f = total_force(i, own_cell(me));
     }
     force_out[i] = vec4<f32>(f, 0.0);
 }
@@ -424,7 +426,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let me = cur[i];
     var f = vec3<f32>(0.0);
     if (me.mobile == 1u) {
-        f = total_force(i, own_cell(i, me));
+        f = total_force(i, own_cell(me));
     }
     _ = integrate(i, me, f);
 }
@@ -442,7 +444,7 @@ fn step_listed(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_inv
         let me = cur[i];
         var f = vec3<f32>(0.0);
         if (me.mobile == 1u) {
-            f = listed_force(i, own_cell(i, me));
+            f = listed_force(i, own_cell(me));
         }
         let np = integrate(i, me, f);
         let bp = build_pos[i];
