@@ -24,21 +24,24 @@ cat "$OUT/gpuinfo.txt"
 short() { sed -e 's/GPU NVIDIA [^:]*://' -e 's/cell-iterations.s; upload/cell-it\/s; upload/'; }
 W="--cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --skin 0.2"
 # Most telling first (what comes back if the machine is taken back early):
-# re-sort interval x sub-bucket order at span 3, then span 4, turned frames,
+# re-sort policy x interval x sub-bucket order at span 3, then span 4, turned frames,
 # the force models (the pair force's share), and the walk baseline.
-timeout 90 .bin/hexpack bench-pack $W --resort-every 8,16,32 --span 3 --sub 1,2 2>&1 | short | tee "$OUT/probe.txt"
+# Re-sorting when the drift needs it (read back every 4 or 8 iterations)
+# against the fixed interval, at span 3, bucket order and 2^3 sub-buckets.
+timeout 120 .bin/hexpack bench-pack $W --resort-every 8,16 --resort-check 0,4 --span 3 --sub 1,2 2>&1 | short | tee "$OUT/probe.txt"
+timeout 60 .bin/hexpack bench-pack $W --resort-every 32 --resort-check 0,8 --span 3 --sub 1,2 2>&1 | short | tee -a "$OUT/probe.txt"
 # An earlier build for an A/B in the same run, where one is carried.
 if [ -x .bin/hexpack-base ]; then
     echo "== base: .bin/hexpack-base" | tee -a "$OUT/probe.txt"
     timeout 40 .bin/hexpack-base bench-pack $W --resort-every 8,16 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"
 fi
-timeout 60 .bin/hexpack bench-pack $W --resort-every 16,32 --span 4 --sub 1,2 2>&1 | short | tee -a "$OUT/probe.txt"
-timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --span 3 --sub 1,2 --turn 0.5 2>&1 | short | tee -a "$OUT/probe.txt"
-timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --span 3 --force-model main-only,paper 2>&1 | short | tee -a "$OUT/probe.txt"
+timeout 60 .bin/hexpack bench-pack $W --resort-every 16 --resort-check 0,4 --span 4 --sub 1,2 2>&1 | short | tee -a "$OUT/probe.txt"
+timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --sub 1,2 --turn 0.5 2>&1 | short | tee -a "$OUT/probe.txt"
+timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --force-model main-only,paper 2>&1 | short | tee -a "$OUT/probe.txt"
 (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
 MON=$!
 timeout 240 .bin/hexpack bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 --timed-from 4,100 \
-    --resort-every "${RESORT:-16}" --span 3 --skin 0.2 2>&1 | short | tee "$OUT/bench.txt"
+    --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --skin 0.2 2>&1 | short | tee "$OUT/bench.txt"
 kill $MON
 timeout 40 .bin/hexpack bench-pack --cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --resort-every 2 --span 2 \
     --skin off 2>&1 | short | tee -a "$OUT/bench.txt"

@@ -181,7 +181,8 @@ fn gpu_and_cpu_forces_agree() {
 /// iteration, 125 buckets of half the reach), (every 2, 343 buckets), each
 /// with the neighbour lists and walking the buckets every step; lists
 /// with a skin so thin and re-sorts so rare that motion forces most builds;
-/// and cells sorted by 2^3 and 3^3 sub-buckets within their buckets.
+/// cells sorted by 2^3 and 3^3 sub-buckets within their buckets; and
+/// re-sorts only where the drift read back needs them.
 #[test]
 fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
@@ -200,17 +201,17 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     let mut kernels = Some(Kernels::compile(ctx));
     let layouts = [(4, 1), (1, 2), (2, 3)]
         .into_iter()
-        .flat_map(|(e, s)| [(e, s, Some(0.3), 1), (e, s, None, 1)])
-        .chain([(50, 2, Some(0.02), 1), (8, 2, Some(0.2), 2), (16, 1, None, 3)]);
-    for (resort_every, span, skin, sub_order) in layouts {
+        .flat_map(|(e, s)| [(e, s, Some(0.3), 1, 0), (e, s, None, 1, 0)])
+        .chain([(50, 2, Some(0.02), 1, 0), (8, 2, Some(0.2), 2, 0), (16, 1, None, 3, 0), (2, 2, Some(0.2), 1, 1), (4, 3, Some(0.1), 2, 3)]);
+    for (resort_every, span, skin, sub_order, resort_check) in layouts {
         let mut gpu_cells = start.clone();
-        let setup = StepperSetup { resort_every, span, skin, sub_order, ..Default::default() };
+        let setup = StepperSetup { resort_every, span, skin, sub_order, resort_check, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &gpu_cells, &dynamics, &setup).unwrap();
         gpu.step(100);
         gpu.download(&mut gpu_cells).unwrap();
         let lists = gpu.list_stats().unwrap();
         let worst = cpu_cells.x.iter().zip(&gpu_cells.x).zip(&cpu_cells.size).map(|((a, b), d)| a.distance(*b) / d).fold(0.0, f64::max);
-        eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}, sub-buckets {sub_order}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.sorts);
+        eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}, sub-buckets {sub_order}, drift checked every {resort_check}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.sorts);
         assert!(worst <= 1e-3, "trajectories differ by {worst:.3e} d");
         assert_eq!(lists.is_some(), skin.is_some());
         if let Some(l) = lists {
@@ -331,6 +332,48 @@ fn list_drift_bound_covers_the_motion() {
         }
     }
     assert!(last > 0.05, "the cells moved {last}");
+}
+
+/// Re-sorting when the drift needs it (`StepperSetup::resort_check`):
+/// relaxing cells are re-sorted before any has drifted past the buckets'
+/// allowance, and settled ones are not re-sorted at all.
+#[test]
+fn drift_checked_resorts_follow_the_motion() {
+    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::Dynamics;
+    let Some(ctx) = device() else { return };
+    let mut cells = test_cells(9, 5, 0.3);
+    let dynamics = Dynamics::default();
+    let setup = StepperSetup { resort_every: 4, span: 2, skin: Some(0.2), resort_check: 2, ..Default::default() };
+    let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &dynamics, &setup).unwrap();
+    let dmax = cells.size.iter().cloned().fold(0.0, f64::max);
+    let allowance = 3.0 * dynamics.max_step * dmax;
+    let mut sorted = cells.x.clone();
+    let mut sorts = gpu.sorts;
+    let mut sorts_per_round = Vec::new();
+    for _ in 0..60 {
+        gpu.step(2);
+        let before = cells.x.clone();
+        gpu.download(&mut cells).unwrap();
+        let l = gpu.list_stats().unwrap().unwrap();
+        if gpu.sorts > sorts {
+            sorted = before;
+        }
+        // A sort runs at a round's start, so the cells were sorted where
+        // the last round left them. None is ever further from there than
+        // the allowance plus the one step past it that the batch's last
+        // step may make (the population kernels' margin).
+        let moved = sorted.iter().zip(&cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+        assert!(moved <= allowance + dynamics.max_step * dmax + 1e-5, "moved {moved} since the sort");
+        assert!(l.drift + l.motion <= allowance + dynamics.max_step * dmax + 1e-5, "drift bound {} + {}", l.drift, l.motion);
+        sorts_per_round.push(gpu.sorts - sorts);
+        sorts = gpu.sorts;
+    }
+    eprintln!("re-sorts a round of 2 steps: {sorts_per_round:?}");
+    let early: u32 = sorts_per_round[..5].iter().sum();
+    let late: u32 = sorts_per_round[40..].iter().sum();
+    assert!(early > 0, "the relaxing cells were re-sorted");
+    assert_eq!(late, 0, "the settled cells were not re-sorted");
 }
 
 /// Lists whose slot steps pass 16 bits (stored as escapes, wgsl/lists.wgsl):

@@ -140,6 +140,11 @@ enum Command {
         /// GPU re-sort intervals in iterations (each is run).
         #[arg(long, value_delimiter = ',', default_value = "4")]
         resort_every: Vec<u32>,
+        /// 0: re-sort on the interval; N: re-sort only when the drift read
+        /// back every N iterations needs it (the interval then sets the
+        /// drift the buckets allow); each is run.
+        #[arg(long, value_delimiter = ',', default_value = "0")]
+        resort_check: Vec<u32>,
         /// Buckets searched either side of a cell's own (1: 27 buckets of
         /// the full reach, 2: 125 of half); each is run.
         #[arg(long, value_delimiter = ',', default_value = "1")]
@@ -535,6 +540,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             cpu_max,
             iterations,
             resort_every,
+            resort_check,
             span,
             skin,
             sub,
@@ -576,7 +582,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             timed_from.sort_unstable();
             timed_from.dedup();
             anyhow::ensure!(sub.iter().all(|s| (1..=4).contains(s)), "--sub: sub-buckets per axis are 1 to 4");
-            let layouts = Layouts { resort_every, span, skins, subs: sub, timed_from, kernels, models, turn };
+            let layouts = Layouts { resort_every, resort_check, span, skins, subs: sub, timed_from, kernels, models, turn };
             bench_pack(&cells, cpu_max, iterations.max(1), &layouts, allow_software)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -865,6 +871,8 @@ fn build_field(g: &Geometry, (direction, size): (DirectionSpec, SizeSpec)) -> Fi
 /// The GPU settings `bench-pack` sweeps (every combination is run).
 struct Layouts {
     resort_every: Vec<u32>,
+    /// Drift read-back intervals (0: re-sort on the interval).
+    resort_check: Vec<u32>,
     span: Vec<u32>,
     /// Neighbour-list skins (`None`: walk every step).
     skins: Vec<Option<f64>>,
@@ -890,10 +898,11 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
     let cpu_model = layouts.models.first().copied().unwrap_or(Dynamics::default().model);
     let choice = if allow_software { AdapterChoice::Any } else { AdapterChoice::HardwareOnly };
     println!(
-        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; frames turned up to {} rad; GPU re-sort every {:?}, span {:?}, skin {:?}, sub-buckets {:?}, kernels {:?}, models {:?}",
+        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; frames turned up to {} rad; GPU re-sort every {:?} (drift checked every {:?}), span {:?}, skin {:?}, sub-buckets {:?}, kernels {:?}, models {:?}",
         rayon::current_num_threads(),
         layouts.turn,
         layouts.resort_every,
+        layouts.resort_check,
         layouts.span,
         layouts.skins,
         layouts.subs,
@@ -927,15 +936,17 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
             let mut kernels = Some(Kernels::compile_with(c, kopts));
             let combos = layouts.models.iter().flat_map(|&m| {
                 layouts.resort_every.iter().flat_map(move |&e| {
-                    layouts.span.iter().flat_map(move |&s| layouts.skins.iter().flat_map(move |&k| layouts.subs.iter().map(move |&u| (m, e, s, k, u))))
+                    layouts.resort_check.iter().flat_map(move |&c| {
+                        layouts.span.iter().flat_map(move |&s| layouts.skins.iter().flat_map(move |&k| layouts.subs.iter().map(move |&u| (m, e, c, s, k, u))))
+                    })
                 })
             });
-            for (model, every, span, skin, sub_order) in combos {
+            for (model, every, check, span, skin, sub_order) in combos {
                 let Some(k) = kernels.take() else { break };
                 let name = k.describe();
                 let dynamics = Dynamics { model, ..Dynamics::default() };
                 let t = Instant::now();
-                let setup = StepperSetup { resort_every: every, span, skin, sub_order, ..Default::default() };
+                let setup = StepperSetup { resort_every: every, span, skin, sub_order, resort_check: check, ..Default::default() };
                 let mut g = GpuStepper::create(k, &cells, &dynamics, &setup)?;
                 g.finish()?;
                 let upload = t.elapsed().as_secs_f64();
@@ -947,6 +958,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         g.finish()?;
                     }
                     let lists0 = g.list_stats()?;
+                    let sorts0 = g.sorts;
                     let t = Instant::now();
                     g.step(iterations);
                     g.finish()?;
@@ -956,6 +968,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         (Some(a), Some(b)) => format!("lists of {} halves ({} builds timed, {} overflowed)", b.width, b.builds - a.builds, b.overflows),
                         _ => "no lists".to_string(),
                     };
+                    let sorts = g.sorts - sorts0;
                     let rate = n as f64 / per;
                     if w == 0 && model == cpu_model && kopts.probe == 0 {
                         gpu_rate = Some(gpu_rate.map_or(rate, |r: f64| r.max(rate)));
@@ -971,9 +984,10 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         String::new()
                     };
                     println!(
-                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every}, span {span}, skin {skin:?}, sub-buckets {sub_order}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
                         kopts.checks,
                         kopts.probe,
+                        if check == 0 { "on the interval".to_string() } else { format!("when the drift checked every {check} needs it") },
                         from + iterations,
                         per * 1e3,
                         g.memory.total as f64 / (1u64 << 20) as f64,

@@ -296,6 +296,15 @@ pub struct StepperSetup<'a> {
     pub skin: Option<f64>,
     /// Sub-buckets per axis in the sort key (`PackParams::sub`; 1 to 4).
     pub sub_order: u32,
+    /// 0: re-sort every `resort_every` iterations, whatever the cells did.
+    /// N > 0 (with lists; without, the interval holds): re-sort only when
+    /// the cells' measured drift needs it, read back every N iterations
+    /// (at most `resort_every`). The bucket side still allows
+    /// `resort_every - 1` iterations' drift; the stepper re-sorts before a
+    /// batch of N steps could take a cell past that allowance, so settled
+    /// cells are not re-sorted at all (issue 6: "re-sort only as often as
+    /// cells move enough to need it").
+    pub resort_check: u32,
 }
 
 impl Default for StepperSetup<'_> {
@@ -309,6 +318,7 @@ impl Default for StepperSetup<'_> {
             span: 1,
             skin: Some(DEFAULT_SKIN),
             sub_order: 1,
+            resort_check: 0,
         }
     }
 }
@@ -443,8 +453,15 @@ pub struct GpuStepper {
     /// Id the next added cell gets (ids are the upload order, then the
     /// order of addition).
     pub(super) next_id: u32,
-    /// Iterations between re-sorts.
+    /// Iterations between re-sorts (with `resort_check`, the drift the
+    /// bucket side allows, in iterations' steps, plus one).
     pub resort_every: u32,
+    /// Iterations between drift read-backs (0: re-sort on the interval).
+    resort_check: u32,
+    /// The drift since a sort the buckets allow, and the most a cell
+    /// moves in one step (world units: max_step times the largest d).
+    drift_allowance: f64,
+    step_reach: f64,
     since_sort: u32,
     /// Re-sorts so far.
     pub sorts: u32,
@@ -701,6 +718,7 @@ impl GpuStepper {
         });
         let step_binds = step_binds(d, &k, &params_buf, &starts, &bufs, &list_state);
         let list_binds = list_binds(d, &k, &params_buf, &starts, &bufs, [&list_state, &list_args]);
+        let lists = list_binds.is_some();
         let memory = GpuMemory {
             cells: bufs.bytes(),
             grid: grid_bytes + grids.bytes,
@@ -724,6 +742,9 @@ impl GpuStepper {
             levels,
             next_id: n,
             resort_every,
+            resort_check: if lists { setup.resort_check.min(resort_every) } else { 0 },
+            drift_allowance: dynamics.max_step * (resort_every - 1) as f64 * dmax,
+            step_reach: dynamics.max_step * dmax,
             since_sort: 0,
             sorts: 0,
             memory,
@@ -928,17 +949,52 @@ impl GpuStepper {
         Ok(())
     }
 
-    /// Records `iterations` steps (re-sorting when due) and submits them.
+    /// Records `iterations` steps (re-sorting when due) and submits them:
+    /// in one submission on the interval; with `resort_check`, in batches,
+    /// each preceded by a re-sort only where the drift read back says the
+    /// batch could outrun the buckets' allowance.
     pub fn step(&mut self, iterations: u32) {
         let d = self.k.ctx.device.clone();
-        let mut enc = d.create_command_encoder(&Default::default());
-        for _ in 0..iterations {
-            if self.since_sort >= self.resort_every {
+        let mut left = iterations;
+        while left > 0 {
+            let batch = if self.resort_check > 0 { left.min(self.resort_check) } else { left };
+            let mut enc = d.create_command_encoder(&Default::default());
+            if self.resort_check > 0 && self.since_sort + batch > self.resort_every && self.drift_needs_sort(batch) {
                 self.encode_sort(&mut enc);
             }
-            self.encode_step(&mut enc, None);
+            for _ in 0..batch {
+                if self.resort_check == 0 && self.since_sort >= self.resort_every {
+                    self.encode_sort(&mut enc);
+                }
+                self.encode_step(&mut enc, None);
+            }
+            self.k.ctx.queue.submit([enc.finish()]);
+            left -= batch;
         }
-        self.k.ctx.queue.submit([enc.finish()]);
+    }
+
+    /// Whether `batch` more steps could take a neighbour further from
+    /// where it was sorted than the buckets allow. A bound on the drift so
+    /// far is the lists' DRIFT word (the motion summed over the builds
+    /// since the sort) plus the last step's max e (the motion since the
+    /// last build; both count a size change REACH-fold, so they bound the
+    /// centres' motion). The k-th step of the batch sees k - 1 more steps'
+    /// motion, at most `step_reach` each. A failed read-back re-sorts (the
+    /// safe answer; the device error shows at the next `finish`).
+    fn drift_needs_sort(&self, batch: u32) -> bool {
+        if self.since_sort == 0 {
+            return batch > self.resort_every;
+        }
+        let Ok(raw) = self.read(&self.list_state, LIST_STATE_WORDS * 4) else {
+            return true;
+        };
+        let w: Vec<u32> = bytemuck::pod_collect_to_vec(&raw);
+        // NaN (a cell gone astray) counts as unbounded motion.
+        let word = |b: u32| Some(f32::from_bits(b) as f64).filter(|x| !x.is_nan()).unwrap_or(f64::INFINITY);
+        let e = w[..LIST_E_SLOTS].iter().map(|&b| word(b)).fold(0.0, f64::max);
+        let drift = word(w[LIST_DRIFT]) + e;
+        // f32 sums on the device: a relative margin for their rounding.
+        !(drift * (1.0 + 1e-5) + (batch - 1) as f64 * self.step_reach <= self.drift_allowance)
     }
 
     /// Records one step: where there are lists, a pass that rebuilds them

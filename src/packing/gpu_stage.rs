@@ -83,6 +83,7 @@ impl Sim<'_> {
             spare: (n0 / 4).max(4096),
             skin: Some(crate::gpu::packing::DEFAULT_SKIN),
             sub_order: 1,
+            resort_check: 0,
         };
         let mut g = GpuStepper::create(Kernels::compile(ctx), &cells, &opts.dynamics, &setup)?;
         let batch = opts.gpu_batch.max(1);
