@@ -993,8 +993,9 @@ impl GpuStepper {
         let word = |b: u32| Some(f32::from_bits(b) as f64).filter(|x| !x.is_nan()).unwrap_or(f64::INFINITY);
         let e = w[..LIST_E_SLOTS].iter().map(|&b| word(b)).fold(0.0, f64::max);
         let drift = word(w[LIST_DRIFT]) + e;
-        // f32 sums on the device: a relative margin for their rounding.
-        !(drift * (1.0 + 1e-5) + (batch - 1) as f64 * self.step_reach <= self.drift_allowance)
+        // f32 sums on the device: a relative margin for their rounding
+        // (drift is never NaN, so the comparison decides).
+        drift * (1.0 + 1e-5) + (batch - 1) as f64 * self.step_reach > self.drift_allowance
     }
 
     /// Records one step: where there are lists, a pass that rebuilds them
