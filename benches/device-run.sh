@@ -22,13 +22,14 @@ nproc | tee -a "$OUT/card.txt"
 }
 cat "$OUT/gpuinfo.txt"
 short() { sed -e 's/GPU NVIDIA [^:]*://' -e 's/cell-iterations.s; upload/cell-it\/s; upload/'; }
-W="--cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --skin 0.2"
+W0="--cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100"
+W="$W0 --skin 0.2"
 # Most telling first (what comes back if the machine is taken back early):
 # re-sort policy x interval x sub-bucket order at span 3, then span 4, turned frames,
 # the force models (the pair force's share), and the walk baseline.
 # Re-sorting when the drift needs it (read back every 4 or 8 iterations)
 # against the fixed interval, at span 3, bucket order and 2^3 sub-buckets.
-timeout 120 .bin/hexpack bench-pack $W --resort-every 8,16 --resort-check 0,4 --span 3 --sub 1,2 2>&1 | short | tee "$OUT/probe.txt"
+timeout 150 .bin/hexpack bench-pack $W0 --skin 0.1,0.2 --resort-every 8,16 --resort-check 0,4 --span 3 --sub 1,2 2>&1 | short | tee "$OUT/probe.txt"
 timeout 60 .bin/hexpack bench-pack $W --resort-every 32 --resort-check 0,8 --span 3 --sub 1,2 2>&1 | short | tee -a "$OUT/probe.txt"
 # An earlier build for an A/B in the same run, where one is carried.
 if [ -x .bin/hexpack-base ]; then
