@@ -14,10 +14,7 @@
 
 // Measurement probe (src/gpu/packing.rs, KernelOptions::probe): 0 the
 // model; 1 the neighbourhood walk and listing alone; 2 the walk and the
-// distance tests alone (nothing listed); 3 the model, but an overflowed
-// neighbour list is cut to its room instead of walking the buckets (wrong
-// for those cells: for timing what the walk's presence in step_listed
-// costs).
+// distance tests alone (nothing listed).
 override PROBE: u32 = 0u;
 
 const SUB_DIAMETER: f32 = 0.7320508;
@@ -46,6 +43,10 @@ const W_MAX: f32 = 1.5;
 @group(0) @binding(10) var<storage, read> ncount: array<u32>;
 @group(0) @binding(11) var<storage, read> build_pos: array<vec4<f32>>;
 @group(0) @binding(12) var<storage, read_write> lstate: array<atomic<u32>>;
+// The slots whose lists overflowed at the last build (lists.wgsl; their
+// count is lstate's OVERFLOWS word).
+@group(0) @binding(13) var<storage, read> overflowed: array<u32>;
+const OVERFLOWS: u32 = 33u;
 
 fn bubble_force(w: f32) -> f32 {
     if (w < 0.0 || w > W_MAX) {
@@ -350,22 +351,37 @@ fn add_segment(i: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, Acc>) {
 
 // The force on cell i (`own`) from its neighbour list: the listed cells
 // within reach now, the first segment's then the second's. An overflowed
-// list walks the buckets instead.
+// list's force was found by walking the buckets (overflow_forces, run
+// just before the step) and is read back.
 fn listed_force(i: u32, own: Own) -> vec3<f32> {
     let counts = ncount[i];
-    var near = counts & 0xffffu;
-    var far = counts >> 16u;
+    let near = counts & 0xffffu;
+    let far = counts >> 16u;
     if (near > prm.list_near || prm.list_near + far > prm.list_width) {
-        if (PROBE != 3u) {
-            return total_force(i, own);
-        }
-        near = min(near, prm.list_near);
-        far = min(far, prm.list_width - prm.list_near);
+        return force_out[i].xyz;
     }
     var acc = Acc(vec3<f32>(0.0), vec3<f32>(0.0));
     add_segment(i, 0u, near, own, &acc);
     add_segment(i, prm.list_near, prm.list_near + far, own, &acc);
     return total(own, acc);
+}
+
+// The force on each cell whose list overflowed at the last build, by the
+// walk over the buckets, into force_out for step_listed: one thread a
+// listed slot (the dispatch has as many, lists.wgsl overflow_args).
+@compute @workgroup_size(64)
+fn overflow_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let t = gid.x + gid.y * nwg.x * 64u;
+    if (t >= atomicLoad(&lstate[OVERFLOWS])) {
+        return;
+    }
+    let i = overflowed[t];
+    let me = cur[i];
+    var f = vec3<f32>(0.0);
+    if (me.mobile == 1u) {
+        f = total_force(i, own_cell(me));
+    }
+    force_out[i] = vec4<f32>(f, 0.0);
 }
 
 // m x'' = F - c x' for cell i (its state `cell`, its force f): the new state

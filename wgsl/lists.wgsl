@@ -10,7 +10,11 @@
 // `build_lists`'s indirect dispatch (none when the lists hold), so the
 // lists are rebuilt on the device exactly when needed, without a readback. A re-sort moves every slot, so it ends with
 // `invalidate` (max e set to infinity). A list longer than its room keeps
-// its true count; the step walks the buckets for that cell instead.
+// its true count and its slot in `overflowed`; for those cells alone a
+// separate kernel (bubbles.wgsl, overflow_forces, dispatched by
+// `overflow_args`) walks the buckets before the step, which reads their
+// forces back: the step kernel carries no walk, and so no walk's
+// registers.
 //
 // Encoding: the entries ascend (the walk visits rows, and slots within
 // rows, in slot order), so each is stored as its 16-bit step from the one
@@ -40,9 +44,28 @@ const DRIFT: u32 = 34u;
 @group(0) @binding(5) var<storage, read_write> build_pos: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> lstate: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read> cur_cells: array<Cell>;
-// The build's workgroup counts for an indirect dispatch: none when no
-// rebuild is due, so a step without one launches no build threads.
+// Indirect dispatch arguments: words 0..3 the build's workgroup counts
+// (none when no rebuild is due, so a step without one launches no build
+// threads), 4..7 overflow_forces' (one thread an overflowed list).
 @group(0) @binding(10) var<storage, read_write> build_args: array<u32>;
+// The slots whose lists overflowed at the last build, in no order
+// (lstate[OVERFLOWS] of them).
+@group(0) @binding(11) var<storage, read_write> overflowed: array<u32>;
+
+// The 2-D workgroup grid of src/gpu/packing.rs, groups(), for `threads`
+// threads in workgroups of 64, as dispatch arguments at word `at`.
+fn write_groups(at: u32, threads: u32, on: bool) {
+    let g = max((threads + 63u) / 64u, 1u);
+    var gx = g;
+    var gy = 1u;
+    if (g > 65535u) {
+        gx = 65535u;
+        gy = (g + 65534u) / 65535u;
+    }
+    build_args[at] = select(0u, gx, on);
+    build_args[at + 1u] = select(0u, gy, on);
+    build_args[at + 2u] = 1u;
+}
 
 // One thread: whether the last step's max e calls for a rebuild (NaN
 // does), as the build's dispatch arguments; the max e slots emptied for
@@ -58,17 +81,7 @@ fn decide() {
     }
     let e = bitcast<f32>(m);
     let rebuild = !(2.0 * e <= prm.skin);
-    // The 2-D workgroup grid of src/gpu/packing.rs, groups().
-    let g = max((prm.n + 63u) / 64u, 1u);
-    var gx = g;
-    var gy = 1u;
-    if (g > 65535u) {
-        gx = 65535u;
-        gy = (g + 65534u) / 65535u;
-    }
-    build_args[0] = select(0u, gx, rebuild);
-    build_args[1] = select(0u, gy, rebuild);
-    build_args[2] = 1u;
+    write_groups(0u, prm.n, rebuild);
     if (rebuild) {
         atomicAdd(&lstate[BUILDS], 1u);
         atomicStore(&lstate[OVERFLOWS], 0u);
@@ -77,6 +90,14 @@ fn decide() {
             atomicStore(&lstate[DRIFT], bitcast<u32>(drift + e));
         }
     }
+}
+
+// One thread, after the build (or none): overflow_forces' arguments, one
+// thread an overflowed list (none when no list overflowed).
+@compute @workgroup_size(1)
+fn overflow_args() {
+    let count = atomicLoad(&lstate[OVERFLOWS]);
+    write_groups(4u, count, count > 0u);
 }
 
 // One thread, after a re-sort: the lists name old slots, so the next step
@@ -187,6 +208,7 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     let overflow = count_near > prm.list_near || far.x > prm.list_width;
     ncount[i] = min(count_near, 0xffffu) | (min(count_far, 0xffffu) << 16u);
     if (overflow) {
-        atomicAdd(&lstate[OVERFLOWS], 1u);
+        // Each slot is counted once a build, so the index stays below n.
+        overflowed[atomicAdd(&lstate[OVERFLOWS], 1u)] = i;
     }
 }

@@ -169,8 +169,7 @@ enum Command {
         checks: Vec<String>,
         /// Measurement probes: 0 the model, 1 the neighbourhood walk and
         /// the listing of the cells within reach (no pair force), 2 the
-        /// walk and the distance tests alone, 3 the model with overflowed
-        /// neighbour lists cut instead of walked; each is run.
+        /// walk and the distance tests alone; each is run.
         #[arg(long, value_delimiter = ',', default_value = "0")]
         probe: Vec<u32>,
         /// Force models: reciprocal (the default), paper, main-only; each

@@ -184,6 +184,8 @@ pub struct Kernels {
     step_list_pipe: wgpu::ComputePipeline,
     build_pipe: wgpu::ComputePipeline,
     decide_pipe: wgpu::ComputePipeline,
+    overflow_args_pipe: wgpu::ComputePipeline,
+    overflow_pipe: wgpu::ComputePipeline,
     invalidate_pipe: wgpu::ComputePipeline,
     force_pipe: wgpu::ComputePipeline,
     pub(super) stats_pipe: wgpu::ComputePipeline,
@@ -223,6 +225,8 @@ impl Kernels {
             step_list_pipe: pipeline(d, &bub_m, "step_listed", &bub_constants),
             build_pipe: pipeline(d, &list_m, "build_lists", &[]),
             decide_pipe: pipeline(d, &list_m, "decide", &[]),
+            overflow_args_pipe: pipeline(d, &list_m, "overflow_args", &[]),
+            overflow_pipe: pipeline(d, &bub_m, "overflow_forces", &bub_constants),
             invalidate_pipe: pipeline(d, &list_m, "invalidate", &[]),
             force_pipe: pipeline(d, &bub_m, "forces", &bub_constants),
             stats_pipe: pipeline(d, &pop_m, "speed_stats", &[]),
@@ -260,9 +264,7 @@ pub struct KernelOptions {
     /// Measurement probe in the force kernels: 0 computes the model; 1
     /// walks the neighbourhood and lists the cells within reach but sums
     /// no pair force; 2 walks and tests distances, listing nothing (the
-    /// bench times the parts apart this way); 3 cuts an overflowed list to
-    /// its room instead of walking (wrong for those cells; times what the
-    /// walk's presence costs the listed step).
+    /// bench times the parts apart this way).
     pub probe: u32,
 }
 
@@ -356,6 +358,8 @@ struct ListBuffers {
     counts: wgpu::Buffer,
     /// Centre and size of each cell at the last build.
     built_at: wgpu::Buffer,
+    /// The slots whose lists overflowed at the last build.
+    overflowed: wgpu::Buffer,
 }
 
 /// The per-cell buffers (sized for `capacity` cells).
@@ -387,6 +391,7 @@ impl CellBuffers {
             entries: storage(d, "list-entries", c * width as u64 * 2),
             counts: storage(d, "list-counts", c * 4),
             built_at: storage(d, "list-built-at", c * 16),
+            overflowed: storage(d, "list-overflowed", c * 4),
         });
         Self {
             lists,
@@ -401,7 +406,7 @@ impl CellBuffers {
     }
 
     fn bytes(&self) -> u64 {
-        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 2 + 4 + 16);
+        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 2 + 4 + 16 + 4);
         self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 2 * 16 + 2 * 32 + 3 * 4 + 16 + lists)
     }
 
@@ -712,7 +717,7 @@ impl GpuStepper {
         let list_state = storage(d, "list-state", LIST_STATE_WORDS * 4);
         let list_args = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("list-args"),
-            size: 16,
+            size: 32,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
             mapped_at_creation: false,
         });
@@ -999,8 +1004,8 @@ impl GpuStepper {
     }
 
     /// Records one step: where there are lists, a pass that rebuilds them
-    /// where the last step's max e (or a re-sort) says so, then the step
-    /// pass. Each pass's start and end go to queries `q .. q + 4` of `ts`
+    /// where the last step's max e (or a re-sort) says so and finds the
+    /// forces of the cells whose lists overflowed, then the step pass. Each pass's start and end go to queries `q .. q + 4` of `ts`
     /// where given.
     fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder, ts: Option<(&wgpu::QuerySet, u32)>) {
         let (x, y) = groups(self.params.n);
@@ -1012,6 +1017,13 @@ impl GpuStepper {
             p.set_pipeline(&self.k.build_pipe);
             p.set_bind_group(0, &lb.build[self.cur], &[]);
             p.dispatch_workgroups_indirect(&self.list_args, 0);
+            // The overflowed lists' forces by the walk (usually no thread).
+            p.set_pipeline(&self.k.overflow_args_pipe);
+            p.set_bind_group(0, &lb.overflow_args, &[]);
+            p.dispatch_workgroups(1, 1, 1);
+            p.set_pipeline(&self.k.overflow_pipe);
+            p.set_bind_group(0, &lb.overflow[self.cur], &[]);
+            p.dispatch_workgroups_indirect(&self.list_args, 16);
             (&self.k.step_list_pipe, &self.step_grids[1])
         } else {
             (&self.k.step_pipe, &self.step_grids[0])
@@ -1238,18 +1250,26 @@ struct ListBinds {
     build: [wgpu::BindGroup; 2],
     decide: wgpu::BindGroup,
     invalidate: wgpu::BindGroup,
+    overflow_args: wgpu::BindGroup,
+    /// The overflowed lists' forces from `cells[i]` (bubbles.wgsl).
+    overflow: [wgpu::BindGroup; 2],
 }
 
 /// The step's bind groups: the listed step where `b` has lists.
 fn step_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: &wgpu::Buffer) -> [wgpu::BindGroup; 2] {
     [0usize, 1].map(|i| {
-        let mut e = vec![(0, params), (1, &b.cells[i]), (2, starts), (3, &b.cells[1 - i]), (5, &b.pos[i]), (6, &b.pos[1 - i]), (7, &b.view[i]), (8, &b.view[1 - i])];
+        let mut e = vec![(0, params), (1, &b.cells[i]), (3, &b.cells[1 - i]), (6, &b.pos[1 - i]), (7, &b.view[i]), (8, &b.view[1 - i])];
         match &b.lists {
             Some(l) => {
-                e.extend([(9, &l.entries), (10, &l.counts), (11, &l.built_at), (12, state)]);
+                // No walk in the listed step: neither the bucket starts
+                // nor the candidates' centres.
+                e.extend([(4, &b.forces), (9, &l.entries), (10, &l.counts), (11, &l.built_at), (12, state)]);
                 bind(d, &k.step_list_pipe, 0, &e)
             }
-            None => bind(d, &k.step_pipe, 0, &e),
+            None => {
+                e.extend([(2, starts), (5, &b.pos[i])]);
+                bind(d, &k.step_pipe, 0, &e)
+            }
         }
     })
 }
@@ -1261,9 +1281,13 @@ fn list_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgp
     let [state, args] = state;
     Some(ListBinds {
         build: [0usize, 1].map(|i| {
-            bind(d, &k.build_pipe, 0, &[(0, params), (1, &b.pos[i]), (2, starts), (3, &l.entries), (4, &l.counts), (5, &l.built_at), (6, state), (7, &b.cells[i])])
+            bind(d, &k.build_pipe, 0, &[(0, params), (1, &b.pos[i]), (2, starts), (3, &l.entries), (4, &l.counts), (5, &l.built_at), (6, state), (7, &b.cells[i]), (11, &l.overflowed)])
         }),
         decide: bind(d, &k.decide_pipe, 0, &[(0, params), (6, state), (10, args)]),
         invalidate: bind(d, &k.invalidate_pipe, 0, &[(6, state)]),
+        overflow_args: bind(d, &k.overflow_args_pipe, 0, &[(6, state), (10, args)]),
+        overflow: [0usize, 1].map(|i| {
+            bind(d, &k.overflow_pipe, 0, &[(0, params), (1, &b.cells[i]), (2, starts), (4, &b.forces), (5, &b.pos[i]), (7, &b.view[i]), (12, state), (13, &l.overflowed)])
+        }),
     })
 }
