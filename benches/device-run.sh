@@ -4,7 +4,7 @@
 # release binary and mechanical_part.stl) carried; both are git-ignored):
 #   here:  cargo build --release && mkdir -p .bin && strip -o .bin/hexpack target/release/hexpack
 #          cp ../shared/geometry/mechanical_part.stl .bin/
-#          (optionally an earlier build as .bin/hexpack-base, for an A/B)
+#          (optionally earlier builds as .bin/hexpack-prev and -base, for A/Bs)
 #   there: bash benches/device-run.sh        (BUDGET=seconds, NODES=pipeline size)
 # Writes card.txt, gpuinfo.txt, probe.txt (neighbour-list layouts at 10M
 # cells, with bench-pack's device split of the iteration), mem.txt
@@ -31,7 +31,12 @@ W="$W0 --skin 0.2"
 # against the fixed interval, at span 3, bucket order and 2^3 sub-buckets.
 timeout 150 .bin/hexpack bench-pack $W0 --skin 0.1,0.2 --resort-every 8,16 --resort-check 0,4 --span 3 --sub 1,2 2>&1 | short | tee "$OUT/probe.txt"
 timeout 60 .bin/hexpack bench-pack $W --resort-every 32 --resort-check 0,8 --span 3 --sub 1,2 2>&1 | short | tee -a "$OUT/probe.txt"
-# An earlier build for an A/B in the same run, where one is carried.
+# Earlier builds for an A/B in the same run, where carried (-prev: the
+# step before its walk went to its own kernel; -base: an older one).
+if [ -x .bin/hexpack-prev ]; then
+    echo "== prev: .bin/hexpack-prev" | tee -a "$OUT/probe.txt"
+    timeout 40 .bin/hexpack-prev bench-pack $W --resort-every 8,16 --resort-check 0,4 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"
+fi
 if [ -x .bin/hexpack-base ]; then
     echo "== base: .bin/hexpack-base" | tee -a "$OUT/probe.txt"
     timeout 40 .bin/hexpack-base bench-pack $W --resort-every 8,16 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"
