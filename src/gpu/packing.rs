@@ -985,11 +985,13 @@ impl GpuStepper {
     /// last build; both count a size change REACH-fold, so they bound the
     /// centres' motion). The k-th step of the batch sees k - 1 more steps'
     /// motion, at most `step_reach` each. A failed read-back re-sorts (the
-    /// safe answer; the device error shows at the next `finish`).
+    /// safe answer; the device error shows at the next `finish`). Asked
+    /// only past the interval's own guarantee (`since_sort + batch >
+    /// resort_every` with `batch <= resort_every`), so a step has run since
+    /// the sort and the max e slots hold its motion, not the sort's
+    /// infinity.
     fn drift_needs_sort(&self, batch: u32) -> bool {
-        if self.since_sort == 0 {
-            return batch > self.resort_every;
-        }
+        debug_assert!(self.since_sort > 0 && batch <= self.resort_every);
         let Ok(raw) = self.read(&self.list_state, LIST_STATE_WORDS * 4) else {
             return true;
         };
