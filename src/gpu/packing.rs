@@ -895,13 +895,14 @@ impl GpuStepper {
         }
         let raw = self.read(&self.list_state, LIST_STATE_WORDS * 4)?;
         let w: Vec<u32> = bytemuck::pod_collect_to_vec(&raw);
-        let motion = w[..LIST_E_SLOTS].iter().map(|&b| f32::from_bits(b) as f64).fold(0.0, f64::max);
+        // NaN (a cell gone astray) counts as unbounded motion.
+        let length = |b: u32| Some(f32::from_bits(b) as f64).filter(|x| !x.is_nan()).unwrap_or(f64::INFINITY);
         Ok(Some(ListStats {
             width: self.params.list_width,
             builds: w[LIST_BUILDS],
             overflows: w[LIST_OVERFLOWS],
-            drift: f32::from_bits(w[LIST_DRIFT]) as f64,
-            motion,
+            drift: length(w[LIST_DRIFT]),
+            motion: w[..LIST_E_SLOTS].iter().map(|&b| length(b)).fold(0.0, f64::max),
         }))
     }
 
@@ -992,14 +993,10 @@ impl GpuStepper {
     /// infinity.
     fn drift_needs_sort(&self, batch: u32) -> bool {
         debug_assert!(self.since_sort > 0 && batch <= self.resort_every);
-        let Ok(raw) = self.read(&self.list_state, LIST_STATE_WORDS * 4) else {
+        let Ok(Some(lists)) = self.list_stats() else {
             return true;
         };
-        let w: Vec<u32> = bytemuck::pod_collect_to_vec(&raw);
-        // NaN (a cell gone astray) counts as unbounded motion.
-        let word = |b: u32| Some(f32::from_bits(b) as f64).filter(|x| !x.is_nan()).unwrap_or(f64::INFINITY);
-        let e = w[..LIST_E_SLOTS].iter().map(|&b| word(b)).fold(0.0, f64::max);
-        let drift = word(w[LIST_DRIFT]) + e;
+        let drift = lists.drift + lists.motion;
         // f32 sums on the device: a relative margin for their rounding
         // (drift is never NaN, so the comparison decides).
         drift * (1.0 + 1e-5) + (batch - 1) as f64 * self.step_reach > self.drift_allowance
@@ -1007,8 +1004,9 @@ impl GpuStepper {
 
     /// Records one step: where there are lists, a pass that rebuilds them
     /// where the last step's max e (or a re-sort) says so and finds the
-    /// forces of the cells whose lists overflowed, then the step pass. Each pass's start and end go to queries `q .. q + 4` of `ts`
-    /// where given.
+    /// forces of the cells whose lists overflowed, then the step pass.
+    /// Each pass's start and end go to queries `q .. q + 4` of `ts` where
+    /// given.
     fn encode_step(&mut self, enc: &mut wgpu::CommandEncoder, ts: Option<(&wgpu::QuerySet, u32)>) {
         let (x, y) = groups(self.params.n);
         let (step_pipe, grids) = if let Some(lb) = &self.list_binds {
@@ -1242,7 +1240,8 @@ pub struct ListStats {
     /// far beyond the reach and skin).
     pub drift: f64,
     /// Max e (centre motion plus REACH times size change) over the cells
-    /// in the last step since the last build (infinite right after a sort).
+    /// in the last step since the last build (infinite right after a sort,
+    /// and where a cell's state is NaN).
     pub motion: f64,
 }
 
