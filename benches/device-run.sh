@@ -31,8 +31,9 @@ W="$W0 --skin 0.2"
 # against the fixed interval, at span 3, bucket order and 2^3 sub-buckets.
 # QUICK=1 (little device time left): the essentials only, skin 0.2 here,
 # no span 4, turned frames, force models, base A/B, walk baseline or pipeline.
-SKINS=0.1,0.2; [ -n "$QUICK" ] && SKINS=0.2
-timeout 150 .bin/hexpack bench-pack $W0 --skin "$SKINS" --resort-every 8,16 --resort-check 0,4 --span 3 --sub 1,2 2>&1 | short | tee "$OUT/probe.txt"
+# Each pair's force once (--pairs 1, float atomics) against both ways.
+timeout 150 .bin/hexpack bench-pack $W --resort-every 8,16 --resort-check 0,4 --span 3 --sub 1,2 --pairs 0,1 2>&1 | short | tee "$OUT/probe.txt"
+[ -z "$QUICK" ] && timeout 60 .bin/hexpack bench-pack $W0 --skin 0.1 --resort-every 8,16 --resort-check 4 --span 3 --pairs 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
 [ -z "$QUICK" ] && timeout 60 .bin/hexpack bench-pack $W --resort-every 32 --resort-check 0,8 --span 3 --sub 1,2 2>&1 | short | tee -a "$OUT/probe.txt"
 # Earlier builds for an A/B in the same run, where carried (-prev: the
 # step before its walk went to its own kernel; -base: an older one).
@@ -46,13 +47,13 @@ if [ -x .bin/hexpack-base ] && [ -z "$QUICK" ]; then
 fi
 [ -z "$QUICK" ] && {
 timeout 60 .bin/hexpack bench-pack $W --resort-every 16 --resort-check 0,4 --span 4 --sub 1,2 2>&1 | short | tee -a "$OUT/probe.txt"
-timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --sub 1,2 --turn 0.5 2>&1 | short | tee -a "$OUT/probe.txt"
+timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --pairs 0,1 --turn 0.5 2>&1 | short | tee -a "$OUT/probe.txt"
 timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --force-model main-only,paper 2>&1 | short | tee -a "$OUT/probe.txt"
 }
 (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
 MON=$!
 timeout 240 .bin/hexpack bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 --timed-from 4,100 \
-    --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --skin 0.2 2>&1 | short | tee "$OUT/bench.txt"
+    --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --skin 0.2 --pairs 0,1 2>&1 | short | tee "$OUT/bench.txt"
 kill $MON
 [ -z "$QUICK" ] && timeout 40 .bin/hexpack bench-pack --cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --resort-every 2 --span 2 \
     --skin off 2>&1 | short | tee -a "$OUT/bench.txt"

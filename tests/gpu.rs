@@ -201,17 +201,25 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     let mut kernels = Some(Kernels::compile(ctx));
     let layouts = [(4, 1), (1, 2), (2, 3)]
         .into_iter()
-        .flat_map(|(e, s)| [(e, s, Some(0.3), 1, 0), (e, s, None, 1, 0)])
-        .chain([(50, 2, Some(0.02), 1, 0), (8, 2, Some(0.2), 2, 0), (16, 1, None, 3, 0), (2, 2, Some(0.2), 1, 1), (4, 3, Some(0.1), 2, 3)]);
-    for (resort_every, span, skin, sub_order, resort_check) in layouts {
+        .flat_map(|(e, s)| [(e, s, Some(0.3), 1, 0, false), (e, s, None, 1, 0, false)])
+        .chain([
+            (50, 2, Some(0.02), 1, 0, false),
+            (8, 2, Some(0.2), 2, 0, false),
+            (16, 1, None, 3, 0, false),
+            (2, 2, Some(0.2), 1, 1, false),
+            (4, 3, Some(0.1), 2, 3, false),
+            (4, 2, Some(0.2), 1, 0, true),
+            (8, 3, Some(0.02), 2, 4, true),
+        ]);
+    for (resort_every, span, skin, sub_order, resort_check, pair_once) in layouts {
         let mut gpu_cells = start.clone();
-        let setup = StepperSetup { resort_every, span, skin, sub_order, resort_check, ..Default::default() };
+        let setup = StepperSetup { resort_every, span, skin, sub_order, resort_check, pair_once, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &gpu_cells, &dynamics, &setup).unwrap();
         gpu.step(100);
         gpu.download(&mut gpu_cells).unwrap();
         let lists = gpu.list_stats().unwrap();
         let worst = cpu_cells.x.iter().zip(&gpu_cells.x).zip(&cpu_cells.size).map(|((a, b), d)| a.distance(*b) / d).fold(0.0, f64::max);
-        eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}, sub-buckets {sub_order}, drift checked every {resort_check}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.sorts);
+        eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}, sub-buckets {sub_order}, drift checked every {resort_check}, pairs once {pair_once}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.sorts);
         assert!(worst <= 1e-3, "trajectories differ by {worst:.3e} d");
         assert_eq!(lists.is_some(), skin.is_some());
         if let Some(l) = lists {
@@ -228,7 +236,9 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
 /// The neighbour lists hold the cells the walk finds, in the walk's order:
 /// 100 steps with lists and walking every step agree to rounding (the
 /// kernels compile the pair force apart, so a fused multiply-add may fall
-/// differently), with forced rebuilds as well as motion-driven ones.
+/// differently), with forced rebuilds as well as motion-driven ones; so do
+/// the steps that find each pair's force once (their float atomics add in
+/// any order), overflowed lists (the 0.5 skin) included.
 #[test]
 fn listed_and_walked_steps_agree() {
     use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
@@ -238,13 +248,17 @@ fn listed_and_walked_steps_agree() {
     let dynamics = Dynamics::default();
     let mut kernels = Some(Kernels::compile(ctx));
     let mut runs = Vec::new();
-    for skin in [None, Some(0.05), Some(0.5)] {
+    for (skin, pair_once) in [(None, false), (Some(0.05), false), (Some(0.5), false), (Some(0.05), true), (Some(0.5), true)] {
         let mut cells = start.clone();
-        let setup = StepperSetup { resort_every: 8, span: 2, skin, ..Default::default() };
+        let setup = StepperSetup { resort_every: 8, span: 2, skin, pair_once, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dynamics, &setup).unwrap();
         gpu.step(100);
         gpu.download(&mut cells).unwrap();
-        eprintln!("skin {skin:?}: {} sorts, lists {:?}", gpu.sorts, gpu.list_stats().unwrap());
+        let lists = gpu.list_stats().unwrap();
+        eprintln!("skin {skin:?}, pairs once {pair_once}: {} sorts, lists {lists:?}", gpu.sorts);
+        if skin == Some(0.5) {
+            assert!(lists.is_some_and(|l| l.overflows > 0), "the wide skin overflows some lists");
+        }
         runs.push(cells);
         kernels = Some(gpu.into_kernels());
     }
@@ -504,4 +518,70 @@ fn gpu_resamples_the_field_grid_like_the_cpu() {
     let worst = cpu_cells.x.iter().zip(&gpu_cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
     eprintln!("field-grid re-sampling: max |x_gpu - x_cpu| = {worst:.3e} d after 20 steps");
     assert!(worst <= 1e-3, "{worst:e}");
+}
+
+/// The pair-once step (`StepperSetup::pair_once`: each pair's force found
+/// once, added to both cells) follows the both-ways step through what
+/// population control does to the buffers: crowded cells deleted, new ones
+/// appended past the spare room (the buffers grow, the accumulators start
+/// again from zero), then more steps; the same cells by id end within
+/// rounding of each other.
+#[test]
+fn pair_once_steps_follow_through_deletion_and_growth() {
+    use glam::DVec3;
+    use hexpack::gpu::packing::{GpuCell, GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::Dynamics;
+    let Some(ctx) = device() else { return };
+    let mut cells = test_cells(9, 13, 0.15);
+    let n = cells.len();
+    // Near-duplicates, for the crowding pass to delete.
+    for i in (0..n).step_by(11) {
+        let p = cells.x[i] + DVec3::new(0.19, -0.11, 0.07);
+        cells.x.push(p);
+        cells.v.push(DVec3::ZERO);
+        cells.frame.push(cells.frame[i]);
+        cells.size.push(cells.size[i]);
+        cells.mobile.push(true);
+    }
+    let dynamics = Dynamics::default();
+    let centre = cells.x.iter().copied().sum::<DVec3>() / cells.len() as f64;
+    let mut kernels = Some(Kernels::compile(ctx));
+    let mut runs = Vec::new();
+    for pair_once in [false, true] {
+        let setup = StepperSetup { resort_every: 8, span: 2, pair_once, ..Default::default() };
+        let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dynamics, &setup).unwrap();
+        gpu.step(5);
+        let (crowded, _) = gpu.crowded(0.6).unwrap();
+        let mut deleted: Vec<u32> = crowded.iter().map(|r| r.id).collect();
+        deleted.sort_unstable();
+        gpu.delete(&crowded.iter().map(|r| r.slot).collect::<Vec<_>>()).unwrap();
+        gpu.step(5);
+        // New cells on a shell around the block's centre, more than the
+        // spare room holds.
+        let new: Vec<GpuCell> = (0..64)
+            .map(|k| {
+                let t = k as f64 * 0.7;
+                let p = centre + DVec3::new(t.cos() * (1.5 + 0.02 * k as f64), t.sin() * 1.5, (k as f64 / 64.0 - 0.5) * 3.0);
+                GpuCell::new(p, &hexpack::field::Metric { frame: hexpack::field::Frame::IDENTITY, size: 1.0 }, true)
+            })
+            .collect();
+        gpu.append(&new).unwrap();
+        gpu.step(40);
+        let mut live = gpu.download_live().unwrap();
+        live.sort_by_key(|(id, _)| *id);
+        eprintln!("pairs once {pair_once}: {} deleted, {} live, {} sorts, lists {:?}", deleted.len(), live.len(), gpu.sorts, gpu.list_stats().unwrap());
+        runs.push((deleted, live));
+        kernels = Some(gpu.into_kernels());
+    }
+    let (a, b) = (&runs[0], &runs[1]);
+    assert!(a.0.len() > 5, "the crowding pass deleted {} cells", a.0.len());
+    assert_eq!(a.0, b.0, "the same cells deleted");
+    assert_eq!(a.1.len(), b.1.len());
+    let mut worst: f64 = 0.0;
+    for ((ia, ca), (ib, cb)) in a.1.iter().zip(&b.1) {
+        assert_eq!(ia, ib);
+        worst = worst.max(ca.position().distance(cb.position()));
+    }
+    eprintln!("max |x_once - x_both| = {worst:.3e}");
+    assert!(worst <= 1e-5, "pair-once and both-ways steps differ by {worst:.3e}");
 }

@@ -349,6 +349,12 @@ fn add_segment(i: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, Acc>) {
     }
 }
 
+// Whether a list (its ncount word: near halves low, far high) outgrew its
+// room at the build (its cell's force is then found by the walk).
+fn list_overflowed(counts: u32) -> bool {
+    return (counts & 0xffffu) > prm.list_near || prm.list_near + (counts >> 16u) > prm.list_width;
+}
+
 // The force on cell i (`own`) from its neighbour list: the listed cells
 // within reach now, the first segment's then the second's. An overflowed
 // list's force was found by walking the buckets (overflow_forces, run
@@ -357,7 +363,7 @@ fn listed_force(i: u32, own: Own) -> vec3<f32> {
     let counts = ncount[i];
     let near = counts & 0xffffu;
     let far = counts >> 16u;
-    if (near > prm.list_near || prm.list_near + far > prm.list_width) {
+    if (list_overflowed(counts)) {
         return force_out[i].xyz;
     }
     var acc = Acc(vec3<f32>(0.0), vec3<f32>(0.0));
@@ -462,10 +468,20 @@ fn step_listed(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_inv
         if (me.mobile == 1u) {
             f = listed_force(i, own_cell(me));
         }
-        let np = integrate(i, me, f);
-        let bp = build_pos[i];
-        e = length(np.xyz - bp.xyz) + REACH * abs(np.w - bp.w);
+        e = motion_since_build(i, integrate(i, me, f));
     }
+    reduce_motion(lid, wid, e);
+}
+
+// Cell i's e (lists.wgsl) at its new centre and size np.
+fn motion_since_build(i: u32, np: vec4<f32>) -> f32 {
+    let bp = build_pos[i];
+    return length(np.xyz - bp.xyz) + REACH * abs(np.w - bp.w);
+}
+
+// The workgroup's max e (each thread's e) into one of the E_SLOTS words of
+// lstate (all threads of the workgroup call it).
+fn reduce_motion(lid: u32, wid: vec3<u32>, e: f32) {
     wg_e[lid] = e;
     workgroupBarrier();
     for (var s = 32u; s > 0u; s >>= 1u) {

@@ -166,7 +166,9 @@ fn flush(i: u32, s: vec4<u32>) {
 // room). Neighbouring lanes thus mostly meet an entry within reach at the
 // same point of their lists, and run the pair force together, instead of
 // each waiting on the others' pair forces entry by entry. Fixed cells
-// feel no force and get an empty list. ncount holds the near segment's
+// feel no force and get an empty list. With flags bit 2 (pairs.wgsl)
+// a list holds each pair once: a moving cell lists only the moving cells
+// of higher slots, and every fixed one. ncount holds the near segment's
 // halves in its low 16 bits, the far one's above.
 @compute @workgroup_size(64)
 fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -184,6 +186,7 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
         let t = bucket_point(mp.xyz);
         let drift = bitcast<f32>(atomicLoad(&lstate[DRIFT]));
         let radius = min(f32(prm.span), (prm.reach_max + prm.skin + drift) / prm.h) + 1e-2;
+        let half = (prm.flags & 4u) != 0u;
         for (var r = 0u; r < neighbourhood_rows(); r++) {
             let slots = row_slots_near(t, c, r, radius);
             for (var j = slots.x; j < slots.y; j++) {
@@ -192,7 +195,9 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
                 let d2 = dot(rel, rel);
                 let reach = REACH * max(mp.w, op.w);
                 let listed = reach + prm.skin;
-                if (j != i && d2 < listed * listed) {
+                // Each pair once (flags bit 2, pairs.wgsl): a moving cell
+                // of a lower slot lists this one instead.
+                if (j != i && d2 < listed * listed && !(half && j < i && cur_cells[j].mobile == 1u)) {
                     let to_near = d2 < reach * reach;
                     let t = append(i, select(far, near, to_near), j);
                     near = select(near, t, to_near);

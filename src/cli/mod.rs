@@ -157,6 +157,12 @@ enum Command {
         /// 2 or 3: a bucket's cells in sub-bucket order); each is run.
         #[arg(long, value_delimiter = ',', default_value = "1")]
         sub: Vec<u32>,
+        /// 0: every cell sums all its pair forces; 1: each pair's force
+        /// once, added to both cells by float atomics (needs lists and the
+        /// reciprocal or main-only model; other settings skip it); each is
+        /// run.
+        #[arg(long, value_delimiter = ',', default_value = "0")]
+        pairs: Vec<u32>,
         /// Iterations after which a timing window of `--iterations` starts
         /// (one run, windows in ascending order; the cells relax from the
         /// jittered lattice, so late windows see less motion).
@@ -543,6 +549,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             span,
             skin,
             sub,
+            pairs,
             mut timed_from,
             checks,
             probe,
@@ -581,7 +588,9 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             timed_from.sort_unstable();
             timed_from.dedup();
             anyhow::ensure!(sub.iter().all(|s| (1..=4).contains(s)), "--sub: sub-buckets per axis are 1 to 4");
-            let layouts = Layouts { resort_every, resort_check, span, skins, subs: sub, timed_from, kernels, models, turn };
+            anyhow::ensure!(pairs.iter().all(|p| *p <= 1), "--pairs: 0 (all pairs a cell) or 1 (each pair once)");
+            let pairs = pairs.iter().map(|&p| p == 1).collect();
+            let layouts = Layouts { resort_every, resort_check, span, skins, subs: sub, pairs, timed_from, kernels, models, turn };
             bench_pack(&cells, cpu_max, iterations.max(1), &layouts, allow_software)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -591,6 +600,15 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             println!(
                 "max storage binding: {} MiB",
                 ctx.limits.max_storage_buffer_binding_size / (1 << 20)
+            );
+            let f = ctx.adapter_features;
+            let has = |x: wgpu::Features| if f.contains(x) { "yes" } else { "no" };
+            println!(
+                "timestamp queries: {}, f32 atomics: {}, i64 atomics: {}, subgroups: {}",
+                has(wgpu::Features::TIMESTAMP_QUERY),
+                has(wgpu::Features::SHADER_FLOAT32_ATOMIC),
+                has(wgpu::Features::SHADER_INT64_ATOMIC_ALL_OPS),
+                has(wgpu::Features::SUBGROUP)
             );
             let out = ctx.smoke(&[1.0, 2.0, 3.0])?;
             if out != [3.0, 5.0, 7.0] {
@@ -877,6 +895,8 @@ struct Layouts {
     skins: Vec<Option<f64>>,
     /// Sub-buckets per axis in the sort key.
     subs: Vec<u32>,
+    /// Whether each pair's force is found once (`StepperSetup::pair_once`).
+    pairs: Vec<bool>,
     /// Iterations (from the jittered lattice) at which timing windows
     /// start, ascending; the first gives the GPU / CPU ratio.
     timed_from: Vec<u32>,
@@ -897,7 +917,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
     let cpu_model = layouts.models.first().copied().unwrap_or(Dynamics::default().model);
     let choice = if allow_software { AdapterChoice::Any } else { AdapterChoice::HardwareOnly };
     println!(
-        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; frames turned up to {} rad; GPU re-sort every {:?} (drift checked every {:?}), span {:?}, skin {:?}, sub-buckets {:?}, kernels {:?}, models {:?}",
+        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; frames turned up to {} rad; GPU re-sort every {:?} (drift checked every {:?}), span {:?}, skin {:?}, sub-buckets {:?}, pairs once {:?}, kernels {:?}, models {:?}",
         rayon::current_num_threads(),
         layouts.turn,
         layouts.resort_every,
@@ -905,6 +925,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
         layouts.span,
         layouts.skins,
         layouts.subs,
+        layouts.pairs,
         layouts.kernels,
         layouts.models
     );
@@ -936,16 +957,27 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
             let combos = layouts.models.iter().flat_map(|&m| {
                 layouts.resort_every.iter().flat_map(move |&e| {
                     layouts.resort_check.iter().flat_map(move |&c| {
-                        layouts.span.iter().flat_map(move |&s| layouts.skins.iter().flat_map(move |&k| layouts.subs.iter().map(move |&u| (m, e, c, s, k, u))))
+                        layouts.span.iter().flat_map(move |&s| {
+                            layouts.skins.iter().flat_map(move |&k| layouts.subs.iter().flat_map(move |&u| layouts.pairs.iter().map(move |&o| (m, e, c, s, k, u, o))))
+                        })
                     })
                 })
             });
-            for (model, every, check, span, skin, sub_order) in combos {
+            for (model, every, check, span, skin, sub_order, pair_once) in combos {
+                if pair_once && (skin.is_none() || model == hexpack::packing::ForceModel::Paper) {
+                    println!("GPU: each pair once skipped for {model:?} with skin {skin:?} (needs lists and equal and opposite pair forces)");
+                    continue;
+                }
                 let Some(k) = kernels.take() else { break };
+                if pair_once && !k.has_pair_once() {
+                    println!("GPU: each pair once skipped: the adapter has no float atomics");
+                    kernels = Some(k);
+                    continue;
+                }
                 let name = k.describe();
                 let dynamics = Dynamics { model, ..Dynamics::default() };
                 let t = Instant::now();
-                let setup = StepperSetup { resort_every: every, span, skin, sub_order, resort_check: check, ..Default::default() };
+                let setup = StepperSetup { resort_every: every, span, skin, sub_order, resort_check: check, pair_once, ..Default::default() };
                 let mut g = GpuStepper::create(k, &cells, &dynamics, &setup)?;
                 g.finish()?;
                 let upload = t.elapsed().as_secs_f64();
@@ -983,10 +1015,11 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         String::new()
                     };
                     println!(
-                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, pairs {}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
                         kopts.checks,
                         kopts.probe,
                         if check == 0 { "on the interval".to_string() } else { format!("when the drift checked every {check} needs it") },
+                        if pair_once { "once" } else { "both ways" },
                         from + iterations,
                         per * 1e3,
                         g.memory.total as f64 / (1u64 << 20) as f64,

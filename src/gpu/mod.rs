@@ -34,6 +34,8 @@ pub mod shaders {
     pub const BUCKETS: &str = include_str!("../../wgsl/shared/buckets.wgsl");
     /// Shared distance-grid lookup (containment).
     pub const DISTANCE_GRID: &str = include_str!("../../wgsl/shared/distance_grid.wgsl");
+    /// Each pair's force once (Newton's third law), appended to BUBBLES.
+    pub const PAIRS: &str = include_str!("../../wgsl/pairs.wgsl");
     /// Neighbour lists: build, rebuild decision, invalidation.
     pub const LISTS: &str = include_str!("../../wgsl/lists.wgsl");
     /// Population statistics: speeds, crowding, sparse-spot candidates.
@@ -50,6 +52,7 @@ pub mod shaders {
             ("scan.wgsl", SCAN.to_string()),
             ("shared/distance_grid.wgsl", DISTANCE_GRID.to_string()),
             ("bubbles.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{BUBBLES}")),
+            ("pairs.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{BUBBLES}\n{PAIRS}")),
             ("lists.wgsl", format!("{CELLS}\n{BUCKETS}\n{LISTS}")),
             ("population.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{POPULATION}")),
         ]
@@ -86,6 +89,12 @@ pub struct GpuContext {
     /// Whether passes can be timed on the device (timestamp queries, for
     /// `bench-pack`'s split of an iteration).
     pub timestamps: bool,
+    /// Whether shaders may add floats atomically in storage buffers (the
+    /// pair-once step, wgsl/pairs.wgsl, needs it).
+    pub float_atomics: bool,
+    /// Everything the adapter offers (for `gpu-info`; only timestamp
+    /// queries are requested of the device).
+    pub adapter_features: wgpu::Features,
     /// The first uncaptured device error or the device-lost reason, if any
     /// (wgpu would panic on an uncaptured error; we record it and report
     /// it from [`GpuContext::check`] so callers can fall back).
@@ -123,7 +132,10 @@ impl GpuContext {
             })?;
         let info = adapter.get_info();
         let limits = adapter.limits();
-        let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
+        let adapter_features = adapter.features();
+        // Timestamps for the bench's split of an iteration; float atomics
+        // for the pair-once step (wgsl/pairs.wgsl).
+        let features = adapter_features & (wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::SHADER_FLOAT32_ATOMIC);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("hexpack"),
             required_features: features,
@@ -153,6 +165,8 @@ impl GpuContext {
             info,
             limits,
             timestamps: features.contains(wgpu::Features::TIMESTAMP_QUERY),
+            float_atomics: features.contains(wgpu::Features::SHADER_FLOAT32_ATOMIC),
+            adapter_features,
             failure,
         })
     }

@@ -192,6 +192,16 @@ pub struct Kernels {
     pub(super) crowd_pipe: wgpu::ComputePipeline,
     pub(super) cand_pipe: wgpu::ComputePipeline,
     pub(super) dead_pipe: wgpu::ComputePipeline,
+    /// The pair-once step's kernels (wgsl/pairs.wgsl), where the adapter
+    /// has float atomics.
+    pairs: Option<PairPipes>,
+}
+
+/// The kernels of the step that finds each pair's force once.
+struct PairPipes {
+    forces: wgpu::ComputePipeline,
+    integrate: wgpu::ComputePipeline,
+    overflow: wgpu::ComputePipeline,
 }
 
 impl Kernels {
@@ -216,7 +226,16 @@ impl Kernels {
         let pop_m = module(d, "population", format!("{grids}\n{}", shaders::POPULATION), checks);
         let list_m = module(d, "lists", format!("{}\n{}\n{}", shaders::CELLS, shaders::BUCKETS, shaders::LISTS), checks);
         let bub_constants = [("PROBE", opts.probe as f64)];
+        let pairs = ctx.float_atomics.then(|| {
+            let m = module(d, "pairs", format!("{grids}\n{}\n{}", shaders::BUBBLES, shaders::PAIRS), checks);
+            PairPipes {
+                forces: pipeline(d, &m, "pair_forces", &bub_constants),
+                integrate: pipeline(d, &m, "integrate_pairs", &bub_constants),
+                overflow: pipeline(d, &m, "overflow_pairs", &bub_constants),
+            }
+        });
         Self {
+            pairs,
             keys_pipe: pipeline(d, &sort_m, "cell_keys", &[]),
             scatter_pipe: pipeline(d, &sort_m, "scatter", &[]),
             scan_pipe: pipeline(d, &scan_m, "scan_blocks", &[]),
@@ -235,6 +254,12 @@ impl Kernels {
             dead_pipe: pipeline(d, &pop_m, "mark_dead", &[]),
             ctx,
         }
+    }
+
+    /// Whether the pair-once step's kernels compiled (the adapter has
+    /// float atomics).
+    pub fn has_pair_once(&self) -> bool {
+        self.pairs.is_some()
     }
 
     /// The device back (to compile the kernels again with other options).
@@ -307,6 +332,12 @@ pub struct StepperSetup<'a> {
     /// cells are not re-sorted at all (issue 6: "re-sort only as often as
     /// cells move enough to need it").
     pub resort_check: u32,
+    /// Each pair's force found once and added to both cells (Newton's
+    /// third law; wgsl/pairs.wgsl): half the pair forces, for three float
+    /// atomic adds a pair. Needs lists, the reciprocal or main-only model
+    /// (the paper's pair forces are not equal and opposite) and an adapter
+    /// with float atomics; [`GpuStepper::create`] says which is missing.
+    pub pair_once: bool,
 }
 
 impl Default for StepperSetup<'_> {
@@ -321,6 +352,7 @@ impl Default for StepperSetup<'_> {
             skin: Some(DEFAULT_SKIN),
             sub_order: 1,
             resort_check: 0,
+            pair_once: false,
         }
     }
 }
@@ -360,6 +392,8 @@ struct ListBuffers {
     built_at: wgpu::Buffer,
     /// The slots whose lists overflowed at the last build.
     overflowed: wgpu::Buffer,
+    /// The pair-once step's accumulators (wgsl/pairs.wgsl, pair_acc).
+    pair_acc: Option<wgpu::Buffer>,
 }
 
 /// The per-cell buffers (sized for `capacity` cells).
@@ -382,7 +416,7 @@ impl CellBuffers {
     /// Buffers for `capacity` cells; neighbour lists too when `lists` and
     /// a list buffer of at least [`MIN_LIST_WIDTH`] halves a cell fits in
     /// `max_binding` bytes.
-    fn new(d: &wgpu::Device, capacity: u32, lists: bool, max_binding: u64) -> Self {
+    fn new(d: &wgpu::Device, capacity: u32, lists: bool, pairs: bool, max_binding: u64) -> Self {
         let c = capacity as u64;
         let cell = std::mem::size_of::<GpuCell>() as u64;
         let width = ((max_binding / (2 * c.max(1))).min(MAX_LIST_WIDTH as u64) as u32) & !1;
@@ -392,6 +426,7 @@ impl CellBuffers {
             counts: storage(d, "list-counts", c * 4),
             built_at: storage(d, "list-built-at", c * 16),
             overflowed: storage(d, "list-overflowed", c * 4),
+            pair_acc: pairs.then(|| storage(d, "pair-acc", c * 16)),
         });
         Self {
             lists,
@@ -406,7 +441,7 @@ impl CellBuffers {
     }
 
     fn bytes(&self) -> u64 {
-        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 2 + 4 + 16 + 4);
+        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 2 + 4 + 16 + 4 + if l.pair_acc.is_some() { 16 } else { 0 });
         self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 2 * 16 + 2 * 32 + 3 * 4 + 16 + lists)
     }
 
@@ -448,6 +483,8 @@ pub struct GpuStepper {
     list_state: wgpu::Buffer,
     /// The list build's indirect dispatch arguments (written by `decide`).
     list_args: wgpu::Buffer,
+    /// The pair-once step's bind groups, where it is in use.
+    pair_binds: Option<PairBinds>,
     /// The field and distance grids for the step kernels (walking, listed)
     /// and the candidate kernel.
     step_grids: [wgpu::BindGroup; 2],
@@ -630,6 +667,21 @@ impl GpuStepper {
         if setup.distance.is_some() {
             flags |= 2;
         }
+        if setup.pair_once {
+            let missing = if setup.skin.is_none() {
+                Some("neighbour lists (a skin)")
+            } else if dynamics.model == ForceModel::Paper {
+                Some("equal and opposite pair forces (the reciprocal or main-only model, not the paper's)")
+            } else if k.pairs.is_none() {
+                Some("float atomics (SHADER_FLOAT32_ATOMIC), which this adapter lacks")
+            } else {
+                None
+            };
+            if let Some(m) = missing {
+                return Err(GpuError::Execution(format!("the pair-once step needs {m}")));
+            }
+            flags |= 4;
+        }
         let mut params = PackParams {
             origin: lo.as_vec3().to_array(),
             h: h as f32,
@@ -661,7 +713,7 @@ impl GpuStepper {
         let ids: Vec<u32> = (0..n).collect();
         // Allocation failures are reported as an error, not a panic.
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let bufs = CellBuffers::new(d, capacity, setup.skin.is_some(), max_binding);
+        let bufs = CellBuffers::new(d, capacity, setup.skin.is_some(), setup.pair_once, max_binding);
         params.list_width = bufs.list_width();
         params.list_near = near_room(params.list_width);
         params.list_stride = capacity;
@@ -724,6 +776,10 @@ impl GpuStepper {
         let step_binds = step_binds(d, &k, &params_buf, &starts, &bufs, &list_state);
         let list_binds = list_binds(d, &k, &params_buf, &starts, &bufs, [&list_state, &list_args]);
         let lists = list_binds.is_some();
+        let pair_binds = pair_binds(d, &k, &params_buf, &starts, &bufs, &list_state, &grids);
+        if setup.pair_once && pair_binds.is_none() {
+            return Err(GpuError::Execution(format!("the pair-once step needs neighbour lists, for which the adapter's {max_binding}-byte bindings leave no room at {capacity} cells")));
+        }
         let memory = GpuMemory {
             cells: bufs.bytes(),
             grid: grid_bytes + grids.bytes,
@@ -741,6 +797,7 @@ impl GpuStepper {
             list_binds,
             list_state,
             list_args,
+            pair_binds,
             step_grids,
             cand_grids,
             _grids: grids,
@@ -925,7 +982,11 @@ impl GpuStepper {
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let lim = &self.k.ctx.limits;
         let max_binding = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
-        let fresh = CellBuffers::new(&d, capacity, self.bufs.lists.is_some(), max_binding);
+        let pairs = self.pair_binds.is_some();
+        let fresh = CellBuffers::new(&d, capacity, self.bufs.lists.is_some(), pairs, max_binding);
+        if pairs && fresh.lists.is_none() {
+            return Err(GpuError::Execution(format!("the pair-once step needs neighbour lists, for which the adapter's bindings leave no room at {capacity} cells")));
+        }
         if let Some(e) = pollster::block_on(oom.pop()) {
             return Err(GpuError::Execution(format!("out of GPU memory growing to {capacity} cells: {e}")));
         }
@@ -947,6 +1008,7 @@ impl GpuStepper {
         self.write_params();
         self.step_binds = step_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, &self.list_state);
         self.list_binds = list_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, [&self.list_state, &self.list_args]);
+        self.pair_binds = pair_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, &self.list_state, &self._grids);
         // The fresh lists are empty.
         let mut enc = d.create_command_encoder(&Default::default());
         self.encode_invalidate(&mut enc);
@@ -1021,8 +1083,16 @@ impl GpuStepper {
             p.set_pipeline(&self.k.overflow_args_pipe);
             p.set_bind_group(0, &lb.overflow_args, &[]);
             p.dispatch_workgroups(1, 1, 1);
-            p.set_pipeline(&self.k.overflow_pipe);
-            p.set_bind_group(0, &lb.overflow[self.cur], &[]);
+            match (&self.pair_binds, &self.k.pairs) {
+                (Some(pb), Some(pp)) => {
+                    p.set_pipeline(&pp.overflow);
+                    p.set_bind_group(0, &pb.overflow[self.cur], &[]);
+                }
+                _ => {
+                    p.set_pipeline(&self.k.overflow_pipe);
+                    p.set_bind_group(0, &lb.overflow[self.cur], &[]);
+                }
+            }
             p.dispatch_workgroups_indirect(&self.list_args, 16);
             (&self.k.step_list_pipe, &self.step_grids[1])
         } else {
@@ -1030,9 +1100,23 @@ impl GpuStepper {
         };
         {
             let mut p = enc.begin_compute_pass(&timed(ts.map(|(q, i)| (q, Some(i + 2), Some(i + 3)))));
-            p.set_pipeline(step_pipe);
-            p.set_bind_group(0, &self.step_binds[self.cur], &[]);
-            p.set_bind_group(1, grids, &[]);
+            match (&self.pair_binds, &self.k.pairs) {
+                (Some(pb), Some(pp)) => {
+                    // The pairs' forces, then the integration that adds
+                    // each cell's two shares.
+                    p.set_pipeline(&pp.forces);
+                    p.set_bind_group(0, &pb.forces[self.cur], &[]);
+                    p.dispatch_workgroups(x, y, 1);
+                    p.set_pipeline(&pp.integrate);
+                    p.set_bind_group(0, &pb.integrate[self.cur], &[]);
+                    p.set_bind_group(1, &pb.grids, &[]);
+                }
+                _ => {
+                    p.set_pipeline(step_pipe);
+                    p.set_bind_group(0, &self.step_binds[self.cur], &[]);
+                    p.set_bind_group(1, grids, &[]);
+                }
+            }
             p.dispatch_workgroups(x, y, 1);
         }
         // The step keeps the order, so the ids stay valid.
@@ -1254,6 +1338,32 @@ struct ListBinds {
     overflow_args: wgpu::BindGroup,
     /// The overflowed lists' forces from `cells[i]` (bubbles.wgsl).
     overflow: [wgpu::BindGroup; 2],
+}
+
+/// Bind groups of the pair-once step (wgsl/pairs.wgsl), from `cells[i]`.
+struct PairBinds {
+    forces: [wgpu::BindGroup; 2],
+    integrate: [wgpu::BindGroup; 2],
+    overflow: [wgpu::BindGroup; 2],
+    /// The field and distance grids for `integrate`.
+    grids: wgpu::BindGroup,
+}
+
+/// The pair-once step's bind groups where `b` has its accumulators.
+fn pair_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: &wgpu::Buffer, g: &GridBuffers) -> Option<PairBinds> {
+    let l = b.lists.as_ref()?;
+    let acc = l.pair_acc.as_ref()?;
+    let pp = k.pairs.as_ref()?;
+    Some(PairBinds {
+        forces: [0usize, 1].map(|i| bind(d, &pp.forces, 0, &[(0, params), (1, &b.cells[i]), (4, &b.forces), (7, &b.view[i]), (9, &l.entries), (10, &l.counts), (14, acc)])),
+        integrate: [0usize, 1].map(|i| {
+            bind(d, &pp.integrate, 0, &[(0, params), (1, &b.cells[i]), (3, &b.cells[1 - i]), (4, &b.forces), (6, &b.pos[1 - i]), (7, &b.view[i]), (8, &b.view[1 - i]), (10, &l.counts), (11, &l.built_at), (12, state), (14, acc)])
+        }),
+        overflow: [0usize, 1].map(|i| {
+            bind(d, &pp.overflow, 0, &[(0, params), (1, &b.cells[i]), (2, starts), (4, &b.forces), (5, &b.pos[i]), (7, &b.view[i]), (12, state), (13, &l.overflowed), (14, acc)])
+        }),
+        grids: bind(d, &pp.integrate, 1, &[(0, &g.nodes), (1, &g.info), (2, &g.dist), (3, &g.dist_info)]),
+    })
 }
 
 /// The step's bind groups: the listed step where `b` has lists.

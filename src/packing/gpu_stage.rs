@@ -84,6 +84,7 @@ impl Sim<'_> {
             skin: Some(crate::gpu::packing::DEFAULT_SKIN),
             sub_order: 1,
             resort_check: 0,
+            pair_once: false,
         };
         let mut g = GpuStepper::create(Kernels::compile(ctx), &cells, &opts.dynamics, &setup)?;
         let batch = opts.gpu_batch.max(1);

@@ -30,7 +30,8 @@ struct PackParams {
     model: u32,     // 0 paper, 1 reciprocal, 2 main only
     buckets: u32,   // grid buckets; bucket `buckets` holds deleted cells (sorted last)
     flags: u32,     // bit 0: re-sample frame and size from the field grid each step;
-                    // bit 1: keep cells wall_margin d inside by the distance grid
+                    // bit 1: keep cells wall_margin d inside by the distance grid;
+                    // bit 2: lists hold each pair once (pairs.wgsl)
     wall_margin: f32,
     span: u32,      // buckets searched either side (the bucket side is reach / span)
     list_width: u32,  // neighbour-list halves a cell has room for (0: no lists)

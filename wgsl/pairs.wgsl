@@ -1,0 +1,147 @@
+// Each pair's force found once (Newton's third law; the reciprocal and
+// main-only models, whose pair forces are equal and opposite: paper
+// Section 6's main bubble force is, and the reciprocal model's sub-bubble
+// term is half B's push on A minus half A's push on B by construction).
+// The lists hold each pair once (lists.wgsl, flags bit 2): a moving cell
+// lists the moving cells of higher slots and every fixed cell near it.
+// `pair_forces` sums a cell's listed pairs in order into force_out and
+// adds the opposite of each to the other cell's entry of `pair_acc`
+// (float atomics: the adds land in any order, to rounding the same sum);
+// `integrate_pairs` adds the two, empties pair_acc for the next step and
+// integrates as step_listed does. About half the pair forces of
+// step_listed, for an atomic add of three floats a pair.
+// Overflowed lists: `overflow_pairs` walks the buckets for those cells (their
+// full force, into force_out) and adds the opposite of each pair's force to
+// the cells of higher slots, which do not list them; their own pair_acc
+// entries are ignored (their list-holding neighbours of lower slots added
+// pairs the walk has counted).
+// Appended to bubbles.wgsl (and what it prepends); compiled only where the
+// adapter has float atomics (wgpu's SHADER_FLOAT32_ATOMIC).
+
+// Each slot's sum of the opposites of its lower neighbours' pair forces: x,
+// y, z at 4 i .. 4 i + 2 (16 bytes a cell), zero between steps.
+@group(0) @binding(14) var<storage, read_write> pair_acc: array<atomic<f32>>;
+
+// The pair force on `own` from the cell (centre and size op, frame qb)
+// within reach, in world coordinates.
+fn pair_world(rel: vec3<f32>, own: Own, op: vec4<f32>, qb: vec4<f32>) -> vec3<f32> {
+    var a = Acc(vec3<f32>(0.0), vec3<f32>(0.0));
+    add_pair(&a, rel, dot(rel, rel), own, op, qb);
+    return total(own, a);
+}
+
+// Adds -f, the pair force on slot j, to its accumulator.
+fn scatter(j: u32, f: vec3<f32>) {
+    atomicAdd(&pair_acc[4u * j], -f.x);
+    atomicAdd(&pair_acc[4u * j + 1u], -f.y);
+    atomicAdd(&pair_acc[4u * j + 2u], -f.z);
+}
+
+// The pair forces on `own` (cell i) from its listed cells within reach now
+// over halves h0 .. h1 (one segment), each also scattered to the other
+// cell; loads overlapped as in add_segment.
+fn pair_segment(i: u32, h0: u32, h1: u32, own: Own) -> vec3<f32> {
+    var sum = vec3<f32>(0.0);
+    if (h0 >= h1) {
+        return sum;
+    }
+    var c = Cursor(h0, 0xffffffffu, 0u);
+    var j = next_slot(i, &c);
+    var v = cur_view[j];
+    loop {
+        let more = c.h < h1;
+        var jn = j;
+        var vn = v;
+        if (more) {
+            jn = next_slot(i, &c);
+            vn = cur_view[jn];
+        }
+        if (within_reach(i, own.pos, j, v.pos)) {
+            let f = pair_world(own.pos.xyz - v.pos.xyz, own, v.pos, v.quat);
+            sum += f;
+            scatter(j, f);
+        }
+        if (!more) {
+            break;
+        }
+        j = jn;
+        v = vn;
+    }
+    return sum;
+}
+
+// Each moving cell's listed pair forces (its own share of the total) into
+// force_out, their opposites into the other cells' pair_acc entries.
+@compute @workgroup_size(64)
+fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 64u;
+    if (i >= prm.n) {
+        return;
+    }
+    let me = cur[i];
+    let counts = ncount[i];
+    if (me.mobile != 1u || list_overflowed(counts)) {
+        return;
+    }
+    let own = own_cell(me);
+    let f = pair_segment(i, 0u, counts & 0xffffu, own) + pair_segment(i, prm.list_near, prm.list_near + (counts >> 16u), own);
+    force_out[i] = vec4<f32>(f, 0.0);
+}
+
+// The whole force on each cell whose list overflowed, by the walk, into
+// force_out; the opposites of its pairs with higher slots into their
+// pair_acc entries (one thread an overflowed slot, as overflow_forces).
+@compute @workgroup_size(64)
+fn overflow_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let t = gid.x + gid.y * nwg.x * 64u;
+    if (t >= atomicLoad(&lstate[OVERFLOWS])) {
+        return;
+    }
+    let i = overflowed[t];
+    let me = cur[i];
+    let own = own_cell(me);
+    let mp = own.pos;
+    let c = vec3<i32>(bucket_coords(mp.xyz, prm));
+    let tp = bucket_point(mp.xyz);
+    let radius = f32(prm.span) + 1e-2;
+    var sum = vec3<f32>(0.0);
+    for (var r = 0u; r < neighbourhood_rows(); r++) {
+        let slots = row_slots_near(tp, c, r, radius);
+        for (var j = slots.x; j < slots.y; j++) {
+            if (within_reach(i, mp, j, cur_pos[j])) {
+                let v = cur_view[j];
+                let f = pair_world(mp.xyz - v.pos.xyz, own, v.pos, v.quat);
+                sum += f;
+                if (j > i) {
+                    scatter(j, f);
+                }
+            }
+        }
+    }
+    force_out[i] = vec4<f32>(sum, 0.0);
+}
+
+// One step's integration: a moving cell's force is its own share plus its
+// pair_acc entry (or, where its list overflowed, the walk's force alone);
+// every slot's entry emptied; max e reduced as step_listed does.
+@compute @workgroup_size(64)
+fn integrate_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = gid.x + gid.y * nwg.x * 64u;
+    var e = 0.0;
+    if (i < prm.n) {
+        let me = cur[i];
+        let r = vec3<f32>(atomicLoad(&pair_acc[4u * i]), atomicLoad(&pair_acc[4u * i + 1u]), atomicLoad(&pair_acc[4u * i + 2u]));
+        atomicStore(&pair_acc[4u * i], 0.0);
+        atomicStore(&pair_acc[4u * i + 1u], 0.0);
+        atomicStore(&pair_acc[4u * i + 2u], 0.0);
+        var f = vec3<f32>(0.0);
+        if (me.mobile == 1u) {
+            f = force_out[i].xyz;
+            if (!list_overflowed(ncount[i])) {
+                f += r;
+            }
+        }
+        e = motion_since_build(i, integrate(i, me, f));
+    }
+    reduce_motion(lid, wid, e);
+}
