@@ -238,7 +238,8 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
 /// kernels compile the pair force apart, so a fused multiply-add may fall
 /// differently), with forced rebuilds as well as motion-driven ones; so do
 /// the steps that find each pair's force once (their float atomics add in
-/// any order), overflowed lists (the 0.5 skin) included.
+/// any order), overflowed lists (the 0.5 skin, in a smaller room for the
+/// half lists of the pair-once step) included.
 #[test]
 fn listed_and_walked_steps_agree() {
     use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
@@ -248,9 +249,10 @@ fn listed_and_walked_steps_agree() {
     let dynamics = Dynamics::default();
     let mut kernels = Some(Kernels::compile(ctx));
     let mut runs = Vec::new();
-    for (skin, pair_once) in [(None, false), (Some(0.05), false), (Some(0.5), false), (Some(0.05), true), (Some(0.5), true)] {
+    let runs_of = [(None, false, 128), (Some(0.05), false, 128), (Some(0.5), false, 128), (Some(0.05), true, 128), (Some(0.5), true, 32)];
+    for (skin, pair_once, list_room) in runs_of {
         let mut cells = start.clone();
-        let setup = StepperSetup { resort_every: 8, span: 2, skin, pair_once, ..Default::default() };
+        let setup = StepperSetup { resort_every: 8, span: 2, skin, pair_once, list_room, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dynamics, &setup).unwrap();
         gpu.step(100);
         gpu.download(&mut cells).unwrap();

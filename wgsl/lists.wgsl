@@ -167,8 +167,10 @@ fn flush(i: u32, s: vec4<u32>) {
 // same point of their lists, and run the pair force together, instead of
 // each waiting on the others' pair forces entry by entry. Fixed cells
 // feel no force and get an empty list. With flags bit 2 (pairs.wgsl)
-// a list holds each pair once: a moving cell lists only the moving cells
-// of higher slots, and every fixed one. ncount holds the near segment's
+// a list holds each pair once, in the lower slot's list: every cell lists
+// the cells of higher slots (the rows' slots below its own are not read),
+// a fixed cell only the moving ones (it feels no force; the pair kernel
+// gives its neighbours their share). ncount holds the near segment's
 // halves in its low 16 bits, the far one's above.
 @compute @workgroup_size(64)
 fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
@@ -181,23 +183,23 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     build_pos[i] = mp;
     var near = segment(0u, prm.list_near);
     var far = segment(prm.list_near, prm.list_width);
-    if (cur_cells[i].mobile == 1u) {
+    let mobile = cur_cells[i].mobile == 1u;
+    let half = (prm.flags & 4u) != 0u;
+    if (mobile || half) {
         let c = vec3<i32>(bucket_coords(mp.xyz, prm));
         let t = bucket_point(mp.xyz);
         let drift = bitcast<f32>(atomicLoad(&lstate[DRIFT]));
         let radius = min(f32(prm.span), (prm.reach_max + prm.skin + drift) / prm.h) + 1e-2;
-        let half = (prm.flags & 4u) != 0u;
         for (var r = 0u; r < neighbourhood_rows(); r++) {
             let slots = row_slots_near(t, c, r, radius);
-            for (var j = slots.x; j < slots.y; j++) {
+            for (var j = select(slots.x, max(slots.x, i + 1u), half); j < slots.y; j++) {
                 let op = cur_pos[j];
                 let rel = mp.xyz - op.xyz;
                 let d2 = dot(rel, rel);
                 let reach = REACH * max(mp.w, op.w);
                 let listed = reach + prm.skin;
-                // Each pair once (flags bit 2, pairs.wgsl): a moving cell
-                // of a lower slot lists this one instead.
-                if (j != i && d2 < listed * listed && !(half && j < i && cur_cells[j].mobile == 1u)) {
+                // A fixed cell (half lists only) lists moving cells alone.
+                if (j != i && d2 < listed * listed && (mobile || cur_cells[j].mobile == 1u)) {
                     let to_near = d2 < reach * reach;
                     let t = append(i, select(far, near, to_near), j);
                     near = select(near, t, to_near);

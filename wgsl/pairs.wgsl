@@ -2,8 +2,9 @@
 // main-only models, whose pair forces are equal and opposite: paper
 // Section 6's main bubble force is, and the reciprocal model's sub-bubble
 // term is half B's push on A minus half A's push on B by construction).
-// The lists hold each pair once (lists.wgsl, flags bit 2): a moving cell
-// lists the moving cells of higher slots and every fixed cell near it.
+// The lists hold each pair once (lists.wgsl, flags bit 2): every cell lists
+// the cells of higher slots, a fixed cell only the moving ones (fixed
+// cells feel no force, but give their moving neighbours their share).
 // `pair_forces` sums a cell's listed pairs in order into force_out and
 // adds the opposite of each to the other cell's entry of `pair_acc`
 // (float atomics: the adds land in any order, to rounding the same sum);
@@ -14,7 +15,8 @@
 // full force, into force_out) and adds the opposite of each pair's force to
 // the cells of higher slots, which do not list them; their own pair_acc
 // entries are ignored (their list-holding neighbours of lower slots added
-// pairs the walk has counted).
+// pairs the walk has counted). A fixed cell's list may overflow too: its
+// walk's own force is then unused, its scatter not.
 // Appended to bubbles.wgsl (and what it prepends); compiled only where the
 // adapter has float atomics (wgpu's SHADER_FLOAT32_ATOMIC).
 
@@ -70,8 +72,9 @@ fn pair_segment(i: u32, h0: u32, h1: u32, own: Own) -> vec3<f32> {
     return sum;
 }
 
-// Each moving cell's listed pair forces (its own share of the total) into
-// force_out, their opposites into the other cells' pair_acc entries.
+// Each cell's listed pair forces (a moving cell's own share of its total)
+// into force_out, their opposites into the other cells' pair_acc entries
+// (a fixed cell's list is there for these alone).
 @compute @workgroup_size(64)
 fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = gid.x + gid.y * nwg.x * 64u;
@@ -80,7 +83,7 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     }
     let me = cur[i];
     let counts = ncount[i];
-    if (me.mobile != 1u || list_overflowed(counts)) {
+    if (list_overflowed(counts)) {
         return;
     }
     let own = own_cell(me);

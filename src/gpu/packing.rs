@@ -338,6 +338,11 @@ pub struct StepperSetup<'a> {
     /// (the paper's pair forces are not equal and opposite) and an adapter
     /// with float atomics; [`GpuStepper::create`] says which is missing.
     pub pair_once: bool,
+    /// Most halves (16-bit list entries) a cell's list gets room for
+    /// (even, at least [`MIN_LIST_WIDTH`]; the adapter's binding size may
+    /// allow fewer): [`MAX_LIST_WIDTH`] by default; less makes lists
+    /// overflow (tests of the overflow path).
+    pub list_room: u32,
 }
 
 impl Default for StepperSetup<'_> {
@@ -353,6 +358,7 @@ impl Default for StepperSetup<'_> {
             sub_order: 1,
             resort_check: 0,
             pair_once: false,
+            list_room: MAX_LIST_WIDTH,
         }
     }
 }
@@ -396,6 +402,15 @@ struct ListBuffers {
     pair_acc: Option<wgpu::Buffer>,
 }
 
+/// What neighbour lists the buffers hold room for.
+#[derive(Clone, Copy, Debug)]
+struct ListRoom {
+    /// Most halves a cell (0: no lists).
+    halves: u32,
+    /// The pair-once step's accumulators too.
+    pairs: bool,
+}
+
 /// The per-cell buffers (sized for `capacity` cells).
 pub(super) struct CellBuffers {
     pub(super) capacity: u32,
@@ -416,10 +431,11 @@ impl CellBuffers {
     /// Buffers for `capacity` cells; neighbour lists too when `lists` and
     /// a list buffer of at least [`MIN_LIST_WIDTH`] halves a cell fits in
     /// `max_binding` bytes.
-    fn new(d: &wgpu::Device, capacity: u32, lists: bool, pairs: bool, max_binding: u64) -> Self {
+    fn new(d: &wgpu::Device, capacity: u32, room: ListRoom, max_binding: u64) -> Self {
         let c = capacity as u64;
         let cell = std::mem::size_of::<GpuCell>() as u64;
-        let width = ((max_binding / (2 * c.max(1))).min(MAX_LIST_WIDTH as u64) as u32) & !1;
+        let (lists, pairs) = (room.halves > 0, room.pairs);
+        let width = ((max_binding / (2 * c.max(1))).min(room.halves.min(MAX_LIST_WIDTH) as u64) as u32) & !1;
         let lists = (lists && width >= MIN_LIST_WIDTH).then(|| ListBuffers {
             width,
             entries: storage(d, "list-entries", c * width as u64 * 2),
@@ -485,6 +501,8 @@ pub struct GpuStepper {
     list_args: wgpu::Buffer,
     /// The pair-once step's bind groups, where it is in use.
     pair_binds: Option<PairBinds>,
+    /// The lists' room the buffers are made with (again when they grow).
+    list_room: ListRoom,
     /// The field and distance grids for the step kernels (walking, listed)
     /// and the candidate kernel.
     step_grids: [wgpu::BindGroup; 2],
@@ -713,7 +731,11 @@ impl GpuStepper {
         let ids: Vec<u32> = (0..n).collect();
         // Allocation failures are reported as an error, not a panic.
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let bufs = CellBuffers::new(d, capacity, setup.skin.is_some(), setup.pair_once, max_binding);
+        let list_room = ListRoom {
+            halves: if setup.skin.is_some() { setup.list_room.max(MIN_LIST_WIDTH) } else { 0 },
+            pairs: setup.pair_once,
+        };
+        let bufs = CellBuffers::new(d, capacity, list_room, max_binding);
         params.list_width = bufs.list_width();
         params.list_near = near_room(params.list_width);
         params.list_stride = capacity;
@@ -798,6 +820,7 @@ impl GpuStepper {
             list_state,
             list_args,
             pair_binds,
+            list_room,
             step_grids,
             cand_grids,
             _grids: grids,
@@ -982,9 +1005,8 @@ impl GpuStepper {
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let lim = &self.k.ctx.limits;
         let max_binding = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
-        let pairs = self.pair_binds.is_some();
-        let fresh = CellBuffers::new(&d, capacity, self.bufs.lists.is_some(), pairs, max_binding);
-        if pairs && fresh.lists.is_none() {
+        let fresh = CellBuffers::new(&d, capacity, self.list_room, max_binding);
+        if self.list_room.pairs && fresh.lists.is_none() {
             return Err(GpuError::Execution(format!("the pair-once step needs neighbour lists, for which the adapter's bindings leave no room at {capacity} cells")));
         }
         if let Some(e) = pollster::block_on(oom.pop()) {
