@@ -24,42 +24,46 @@ cat "$OUT/gpuinfo.txt"
 short() { sed -e 's/GPU NVIDIA [^:]*://' -e 's/cell-iterations.s; upload/cell-it\/s; upload/'; }
 W0="--cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100"
 W="$W0 --skin 0.2"
-# Most telling first (what comes back if the machine is taken back early):
-# re-sort policy x interval x sub-bucket order at span 3, then span 4, turned frames,
-# the force models (the pair force's share), and the walk baseline.
-# Re-sorting when the drift needs it (read back every 4 or 8 iterations)
-# against the fixed interval, at span 3, bucket order and 2^3 sub-buckets.
-# QUICK=1 (little device time left): the essentials only, skin 0.2 here,
-# no span 4, turned frames, force models, base A/B, walk baseline or pipeline.
-# Each pair's force once (--pairs 1, float atomics) against both ways.
+B=${BUDGET:-570}
+# fits N: whether a step of at most N seconds still ends inside BUDGET.
+fits() { [ $((SECONDS + $1)) -lt "$B" ]; }
+# Most telling first (what comes back if the machine is taken back early or
+# the budget runs out; each later step runs only where it fits):
+# 1. at 10M cells, span 3, skin 0.2: re-sort on the interval (8, 16) or
+#    when the drift read back every 4 iterations needs it, bucket order or
+#    2^3 sub-buckets, each pair's force once (--pairs 1, float atomics) or
+#    both ways;
+# 2. the GPU / CPU ratio at 100k and 1M, 10M again, GPU memory (nvidia-smi);
+# 3. the A/B against the build before the overflow split (.bin/hexpack-prev);
+# 4. skin 0.1, every 32, span 4, turned frames, force models, the older
+#    build (.bin/hexpack-base), the walk baseline, then the 1M pipeline.
 timeout 150 .bin/hexpack bench-pack $W --resort-every 8,16 --resort-check 0,4 --span 3 --sub 1,2 --pairs 0,1 2>&1 | short | tee "$OUT/probe.txt"
-[ -z "$QUICK" ] && timeout 60 .bin/hexpack bench-pack $W0 --skin 0.1 --resort-every 8,16 --resort-check 4 --span 3 --pairs 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
-[ -z "$QUICK" ] && timeout 60 .bin/hexpack bench-pack $W --resort-every 32 --resort-check 0,8 --span 3 --sub 1,2 2>&1 | short | tee -a "$OUT/probe.txt"
-# Earlier builds for an A/B in the same run, where carried (-prev: the
-# step before its walk went to its own kernel; -base: an older one).
-if [ -x .bin/hexpack-prev ]; then
+echo "sweep done at $SECONDS s" | tee -a "$OUT/probe.txt"
+(nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
+MON=$!
+timeout 200 .bin/hexpack bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 --timed-from 4,100 \
+    --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --skin 0.2 --pairs 0,1 2>&1 | short | tee "$OUT/bench.txt"
+kill $MON
+echo "bench done at $SECONDS s" | tee -a "$OUT/bench.txt"
+if [ -x .bin/hexpack-prev ] && fits 40; then
     echo "== prev: .bin/hexpack-prev" | tee -a "$OUT/probe.txt"
     timeout 40 .bin/hexpack-prev bench-pack $W --resort-every 8,16 --resort-check 0,4 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"
 fi
-if [ -x .bin/hexpack-base ] && [ -z "$QUICK" ]; then
+[ -n "$QUICK" ] && exit 0
+fits 60 && timeout 60 .bin/hexpack bench-pack $W0 --skin 0.1 --resort-every 8,16 --resort-check 4 --span 3 --pairs 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
+fits 60 && timeout 60 .bin/hexpack bench-pack $W --resort-every 32 --resort-check 0,8 --span 3 --sub 1,2 --pairs 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
+fits 60 && timeout 60 .bin/hexpack bench-pack $W --resort-every 16 --resort-check 0,4 --span 4 --pairs 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
+fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --pairs 0,1 --turn 0.5 2>&1 | short | tee -a "$OUT/probe.txt"
+fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --pairs 0,1 --force-model main-only,paper 2>&1 | short | tee -a "$OUT/probe.txt"
+if [ -x .bin/hexpack-base ] && fits 40; then
     echo "== base: .bin/hexpack-base" | tee -a "$OUT/probe.txt"
     timeout 40 .bin/hexpack-base bench-pack $W --resort-every 8,16 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"
 fi
-[ -z "$QUICK" ] && {
-timeout 60 .bin/hexpack bench-pack $W --resort-every 16 --resort-check 0,4 --span 4 --sub 1,2 2>&1 | short | tee -a "$OUT/probe.txt"
-timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --pairs 0,1 --turn 0.5 2>&1 | short | tee -a "$OUT/probe.txt"
-timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --force-model main-only,paper 2>&1 | short | tee -a "$OUT/probe.txt"
-}
-(nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
-MON=$!
-timeout 240 .bin/hexpack bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 --timed-from 4,100 \
-    --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --skin 0.2 --pairs 0,1 2>&1 | short | tee "$OUT/bench.txt"
-kill $MON
-[ -z "$QUICK" ] && timeout 40 .bin/hexpack bench-pack --cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --resort-every 2 --span 2 \
+fits 40 && timeout 40 .bin/hexpack bench-pack --cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --resort-every 2 --span 2 \
     --skin off 2>&1 | short | tee -a "$OUT/bench.txt"
-echo "bench done at $SECONDS s" | tee -a "$OUT/bench.txt"
-left=$(( ${BUDGET:-570} - SECONDS ))
-if [ "$left" -gt 10 ] && [ -z "$QUICK" ]; then
+echo "probes done at $SECONDS s" | tee -a "$OUT/bench.txt"
+left=$(( B - SECONDS ))
+if [ "$left" -gt 200 ]; then
     (cd /tmp && timeout "$left" "$R/.bin/hexpack" mesh "$R/.bin/mechanical_part.stl" --nodes "${NODES:-1000000}" \
         --backend gpu -o /tmp/m.msh --report "$OUT/report.json" > "$OUT/pipe.txt" 2>&1)
     echo "pipeline rc $? at $SECONDS s" >> "$OUT/pipe.txt"
