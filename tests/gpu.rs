@@ -176,6 +176,50 @@ fn gpu_and_cpu_forces_agree() {
     assert!(worst <= 1e-5 * scale, "relative force error {:.2e}", worst / scale);
 }
 
+/// The listed steps apply the CPU's forces: from cells at rest, one step
+/// with lists (all pairs a cell, and each pair once) gives each moving cell
+/// the velocity F k d dt / m of the CPU's force F, to 1e-5 relative as the
+/// walked force kernel (cells whose step the cap clips aside), with frames
+/// of every orientation.
+#[test]
+fn listed_steps_apply_the_cpu_forces() {
+    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::kernel::CpuStepper;
+    use hexpack::packing::{Dynamics, NeighbourSearch};
+    let Some(ctx) = device() else { return };
+    let cells = test_cells(10, 3, 2.8);
+    let dyn_ = Dynamics::default();
+    let cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6).forces(&cells, dyn_.model);
+    let scale = cpu.iter().map(|f| f.length()).fold(0.0, f64::max);
+    let mut kernels = Some(Kernels::compile(ctx));
+    for pair_once in [false, true] {
+        let setup = StepperSetup { resort_every: 4, span: 2, pair_once, ..Default::default() };
+        let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dyn_, &setup).unwrap();
+        gpu.step(1);
+        let mut after = cells.clone();
+        gpu.download(&mut after).unwrap();
+        let (mut worst, mut compared) = (0.0f64, 0);
+        for i in 0..cells.len() {
+            let limit = dyn_.max_step * cells.size[i] / dyn_.dt;
+            let v = after.v[i];
+            if !cells.mobile[i] {
+                assert_eq!(v, glam::DVec3::ZERO);
+                continue;
+            }
+            if v.length() >= limit * (1.0 - 1e-4) {
+                continue;
+            }
+            let f = v * dyn_.mass / (dyn_.k * cells.size[i] * dyn_.dt);
+            worst = worst.max((f - cpu[i]).length());
+            compared += 1;
+        }
+        eprintln!("pairs once {pair_once}: {compared} cells compared, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", worst / scale);
+        assert!(compared > 300, "{compared} cells below the cap");
+        assert!(worst <= 1e-5 * scale, "relative force error {:.2e}", worst / scale);
+        kernels = Some(gpu.into_kernels());
+    }
+}
+
 /// 100 iterations on both backends, for the bucket layouts the GPU can
 /// use: (re-sort every 4, 27 buckets of the full reach), (every
 /// iteration, 125 buckets of half the reach), (every 2, 343 buckets), each
