@@ -428,9 +428,10 @@ pub(super) struct CellBuffers {
 }
 
 impl CellBuffers {
-    /// Buffers for `capacity` cells; neighbour lists too when `lists` and
-    /// a list buffer of at least [`MIN_LIST_WIDTH`] halves a cell fits in
-    /// `max_binding` bytes.
+    /// Buffers for `capacity` cells; neighbour lists of up to
+    /// `room.halves` halves a cell too (and the pair-once accumulators
+    /// where `room.pairs`) when a list buffer of at least
+    /// [`MIN_LIST_WIDTH`] halves a cell fits in `max_binding` bytes.
     fn new(d: &wgpu::Device, capacity: u32, room: ListRoom, max_binding: u64) -> Self {
         let c = capacity as u64;
         let cell = std::mem::size_of::<GpuCell>() as u64;
