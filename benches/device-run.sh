@@ -35,9 +35,11 @@ fits() { [ $((SECONDS + $1)) -lt "$B" ]; }
 #    both ways;
 # 2. the GPU / CPU ratio at 100k and 1M, 10M again, GPU memory (nvidia-smi);
 # 3. the A/B against the build before the overflow split (.bin/hexpack-prev);
+# (QUICK=1, little device time left: bucket order alone in 1, then 2 and 3.)
 # 4. skin 0.1, every 32, span 4, turned frames, force models, the older
 #    build (.bin/hexpack-base), the walk baseline, then the 1M pipeline.
-timeout 150 .bin/hexpack bench-pack $W --resort-every 8,16 --resort-check 0,4 --span 3 --sub 1,2 --pairs 0,1 2>&1 | short | tee "$OUT/probe.txt"
+SUBS=1,2; [ -n "$QUICK" ] && SUBS=1
+timeout 150 .bin/hexpack bench-pack $W --resort-every 8,16 --resort-check 0,4 --span 3 --sub "$SUBS" --pairs 0,1 2>&1 | short | tee "$OUT/probe.txt"
 echo "sweep done at $SECONDS s" | tee -a "$OUT/probe.txt"
 (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
 MON=$!
