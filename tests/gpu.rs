@@ -293,7 +293,7 @@ fn listed_and_walked_steps_agree() {
     let dynamics = Dynamics::default();
     let mut kernels = Some(Kernels::compile(ctx));
     let mut runs = Vec::new();
-    let runs_of = [(None, false, 128), (Some(0.05), false, 128), (Some(0.5), false, 128), (Some(0.05), true, 128), (Some(0.5), true, 32)];
+    let runs_of = [(None, false, None), (Some(0.05), false, None), (Some(0.5), false, None), (Some(0.05), true, None), (Some(0.5), true, Some(32))];
     for (skin, pair_once, list_room) in runs_of {
         let mut cells = start.clone();
         let setup = StepperSetup { resort_every: 8, span: 2, skin, pair_once, list_room, ..Default::default() };

@@ -340,9 +340,10 @@ pub struct StepperSetup<'a> {
     pub pair_once: bool,
     /// Most halves (16-bit list entries) a cell's list gets room for
     /// (even, at least [`MIN_LIST_WIDTH`]; the adapter's binding size may
-    /// allow fewer): [`MAX_LIST_WIDTH`] by default; less makes lists
-    /// overflow (tests of the overflow path).
-    pub list_room: u32,
+    /// allow fewer). `None`: [`MAX_LIST_WIDTH`], [`HALF_LIST_WIDTH`] for
+    /// the pair-once step's lists (each pair once: half the entries). Less
+    /// makes lists overflow (tests of the overflow path).
+    pub list_room: Option<u32>,
 }
 
 impl Default for StepperSetup<'_> {
@@ -358,7 +359,7 @@ impl Default for StepperSetup<'_> {
             sub_order: 1,
             resort_check: 0,
             pair_once: false,
-            list_room: MAX_LIST_WIDTH,
+            list_room: None,
         }
     }
 }
@@ -375,6 +376,12 @@ pub const DEFAULT_SKIN: f64 = 0.2;
 /// build), 48 in the second (those within the skin only); the lattice
 /// packing with a 0.2 d skin needs about 36 and 28.
 pub const MAX_LIST_WIDTH: u32 = 128;
+/// Room for the pair-once step's lists (each pair once, in the lower
+/// slot's list: about half the entries): 50 halves in the first segment,
+/// 30 in the second. Half of [`MAX_LIST_WIDTH`] overflowed 2 % of the
+/// lists of a lattice of spacing 1 with sizes up to 1.2 (about 37 of
+/// the 74 cells within reach in a half list).
+pub const HALF_LIST_WIDTH: u32 = 80;
 /// Fewest halves worth keeping lists for (below it the step walks).
 pub const MIN_LIST_WIDTH: u32 = 32;
 
@@ -733,7 +740,12 @@ impl GpuStepper {
         // Allocation failures are reported as an error, not a panic.
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let list_room = ListRoom {
-            halves: if setup.skin.is_some() { setup.list_room.max(MIN_LIST_WIDTH) } else { 0 },
+            halves: match (setup.skin, setup.list_room) {
+                (None, _) => 0,
+                (Some(_), Some(r)) => r.max(MIN_LIST_WIDTH),
+                (Some(_), None) if setup.pair_once => HALF_LIST_WIDTH,
+                (Some(_), None) => MAX_LIST_WIDTH,
+            },
             pairs: setup.pair_once,
         };
         let bufs = CellBuffers::new(d, capacity, list_room, max_binding);

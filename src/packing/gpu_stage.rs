@@ -85,7 +85,7 @@ impl Sim<'_> {
             sub_order: 1,
             resort_check: 0,
             pair_once: false,
-            list_room: crate::gpu::packing::MAX_LIST_WIDTH,
+            list_room: None,
         };
         let mut g = GpuStepper::create(Kernels::compile(ctx), &cells, &opts.dynamics, &setup)?;
         let batch = opts.gpu_batch.max(1);
