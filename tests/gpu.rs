@@ -199,7 +199,7 @@ fn listed_steps_apply_the_cpu_forces() {
         let mut after = cells.clone();
         gpu.download(&mut after).unwrap();
         let (mut worst, mut compared) = (0.0f64, 0);
-        for i in 0..cells.len() {
+        for (i, want) in cpu.iter().enumerate() {
             let limit = dyn_.max_step * cells.size[i] / dyn_.dt;
             let v = after.v[i];
             if !cells.mobile[i] {
@@ -210,7 +210,7 @@ fn listed_steps_apply_the_cpu_forces() {
                 continue;
             }
             let f = v * dyn_.mass / (dyn_.k * cells.size[i] * dyn_.dt);
-            worst = worst.max((f - cpu[i]).length());
+            worst = worst.max((f - *want).length());
             compared += 1;
         }
         eprintln!("pairs once {pair_once}: {compared} cells compared, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", worst / scale);
