@@ -964,20 +964,16 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                 })
             });
             for (model, every, check, span, skin, sub_order, pair_once) in combos {
-                if pair_once && (skin.is_none() || model == hexpack::packing::ForceModel::Paper) {
-                    println!("GPU: each pair once skipped for {model:?} with skin {skin:?} (needs lists and equal and opposite pair forces)");
-                    continue;
-                }
                 let Some(k) = kernels.take() else { break };
-                if pair_once && !k.has_pair_once() {
-                    println!("GPU: each pair once skipped: the adapter has no float atomics");
+                let setup = StepperSetup { resort_every: every, span, skin, sub_order, resort_check: check, pair_once, ..Default::default() };
+                if let Some(lacks) = k.pair_once_lacks(&setup, model).filter(|_| pair_once) {
+                    println!("GPU: each pair once skipped for {model:?} with skin {skin:?}: it needs {lacks}");
                     kernels = Some(k);
                     continue;
                 }
                 let name = k.describe();
                 let dynamics = Dynamics { model, ..Dynamics::default() };
                 let t = Instant::now();
-                let setup = StepperSetup { resort_every: every, span, skin, sub_order, resort_check: check, pair_once, ..Default::default() };
                 let mut g = GpuStepper::create(k, &cells, &dynamics, &setup)?;
                 g.finish()?;
                 let upload = t.elapsed().as_secs_f64();

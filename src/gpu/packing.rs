@@ -256,10 +256,20 @@ impl Kernels {
         }
     }
 
-    /// Whether the pair-once step's kernels compiled (the adapter has
-    /// float atomics).
-    pub fn has_pair_once(&self) -> bool {
-        self.pairs.is_some()
+    /// What the pair-once step (`StepperSetup::pair_once`) would lack with
+    /// `setup` and `model` on these kernels, in words; `None` where it can
+    /// run (the adapter's binding size, checked when the buffers are made,
+    /// aside).
+    pub fn pair_once_lacks(&self, setup: &StepperSetup, model: ForceModel) -> Option<&'static str> {
+        if setup.skin.is_none() {
+            Some("neighbour lists (a skin)")
+        } else if model == ForceModel::Paper {
+            Some("equal and opposite pair forces (the reciprocal or main-only model, not the paper's)")
+        } else if self.pairs.is_none() {
+            Some("float atomics (SHADER_FLOAT32_ATOMIC), which this adapter lacks")
+        } else {
+            None
+        }
     }
 
     /// The device back (to compile the kernels again with other options).
@@ -694,16 +704,7 @@ impl GpuStepper {
             flags |= 2;
         }
         if setup.pair_once {
-            let missing = if setup.skin.is_none() {
-                Some("neighbour lists (a skin)")
-            } else if dynamics.model == ForceModel::Paper {
-                Some("equal and opposite pair forces (the reciprocal or main-only model, not the paper's)")
-            } else if k.pairs.is_none() {
-                Some("float atomics (SHADER_FLOAT32_ATOMIC), which this adapter lacks")
-            } else {
-                None
-            };
-            if let Some(m) = missing {
+            if let Some(m) = k.pair_once_lacks(setup, dynamics.model) {
                 return Err(GpuError::Execution(format!("the pair-once step needs {m}")));
             }
             flags |= 4;
