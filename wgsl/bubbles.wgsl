@@ -349,12 +349,6 @@ fn add_segment(i: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, Acc>) {
     }
 }
 
-// Whether a list (its ncount word: near halves low, far high) outgrew its
-// room at the build (its cell's force is then found by the walk).
-fn list_overflowed(counts: u32) -> bool {
-    return (counts & 0xffffu) > prm.list_near || prm.list_near + (counts >> 16u) > prm.list_width;
-}
-
 // The force on cell i (`own`) from its neighbour list: the listed cells
 // within reach now, the first segment's then the second's. An overflowed
 // list's force was found by walking the buckets (overflow_forces, run
@@ -363,7 +357,7 @@ fn listed_force(i: u32, own: Own) -> vec3<f32> {
     let counts = ncount[i];
     let near = counts & 0xffffu;
     let far = counts >> 16u;
-    if (list_overflowed(counts)) {
+    if (list_overflowed(counts, prm)) {
         return force_out[i].xyz;
     }
     var acc = Acc(vec3<f32>(0.0), vec3<f32>(0.0));

@@ -212,9 +212,9 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     flush(i, far);
     let count_near = near.x;
     let count_far = far.x - prm.list_near;
-    let overflow = count_near > prm.list_near || far.x > prm.list_width;
-    ncount[i] = min(count_near, 0xffffu) | (min(count_far, 0xffffu) << 16u);
-    if (overflow) {
+    let counts = min(count_near, 0xffffu) | (min(count_far, 0xffffu) << 16u);
+    ncount[i] = counts;
+    if (list_overflowed(counts, prm)) {
         // Each slot is counted once a build, so the index stays below n.
         overflowed[atomicAdd(&lstate[OVERFLOWS], 1u)] = i;
     }

@@ -83,7 +83,7 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     }
     let me = cur[i];
     let counts = ncount[i];
-    if (list_overflowed(counts)) {
+    if (list_overflowed(counts, prm)) {
         return;
     }
     let own = own_cell(me);
@@ -140,7 +140,7 @@ fn integrate_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local
         var f = vec3<f32>(0.0);
         if (me.mobile == 1u) {
             f = force_out[i].xyz;
-            if (!list_overflowed(ncount[i])) {
+            if (!list_overflowed(ncount[i], prm)) {
                 f += r;
             }
         }

@@ -58,6 +58,14 @@ const DEAD: u32 = 2u;
 // REACH): no two cells farther apart interact.
 const REACH: f32 = 2.1650635;
 
+// Whether a neighbour list (its ncount word, lists.wgsl: near halves low,
+// far high) outgrew its room at the build: the build lists its slot as
+// overflowed and the step reads the walk's force for it instead (one test
+// for both).
+fn list_overflowed(counts: u32, prm: PackParams) -> bool {
+    return (counts & 0xffffu) > prm.list_near || prm.list_near + (counts >> 16u) > prm.list_width;
+}
+
 fn bucket_coords(p: vec3<f32>, prm: PackParams) -> vec3<u32> {
     let c = clamp(floor((p - prm.origin) / prm.h), vec3<f32>(0.0), vec3<f32>(prm.dims - vec3<u32>(1u)));
     return vec3<u32>(c);
