@@ -34,7 +34,8 @@ fits() { [ $((SECONDS + $1)) -lt "$B" ]; }
 #    2^3 sub-buckets, each pair's force once (--pairs 1, float atomics) or
 #    both ways;
 # 2. the GPU / CPU ratio at 100k and 1M, 10M again, GPU memory (nvidia-smi);
-# 3. the A/B against the build before the overflow split (.bin/hexpack-prev);
+# 3. the parts of the step (probes 3 and 4), the A/B against the build
+#    before the overflow split (.bin/hexpack-prev);
 # (QUICK=1, little device time left: bucket order alone in 1, then 2 and 3.)
 # 4. skin 0.1, every 32, span 4, turned frames, force models, the older
 #    build (.bin/hexpack-base), the walk baseline, then the 1M pipeline.
@@ -47,6 +48,9 @@ timeout 200 .bin/hexpack bench-pack --cells 100000,1000000,10000000 --cpu-max 10
     --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --skin 0.2 --pairs 0,1 2>&1 | short | tee "$OUT/bench.txt"
 kill $MON
 echo "bench done at $SECONDS s" | tee -a "$OUT/bench.txt"
+# What the pair force's parts cost at 10M: each pair once without the
+# atomic adds (probe 3), the lists' and records' reads alone (probe 4).
+fits 50 && timeout 50 .bin/hexpack bench-pack $W --resort-every 16 --resort-check 4 --span 3 --pairs 0,1 --probe 3,4 2>&1 | short | tee -a "$OUT/probe.txt"
 if [ -x .bin/hexpack-prev ] && fits 40; then
     echo "== prev: .bin/hexpack-prev" | tee -a "$OUT/probe.txt"
     timeout 40 .bin/hexpack-prev bench-pack $W --resort-every 8,16 --resort-check 0,4 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"

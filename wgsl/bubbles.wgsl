@@ -14,7 +14,9 @@
 
 // Measurement probe (src/gpu/packing.rs, KernelOptions::probe): 0 the
 // model; 1 the neighbourhood walk and listing alone; 2 the walk and the
-// distance tests alone (nothing listed).
+// distance tests alone (nothing listed); 3 (pairs.wgsl) each pair's force
+// once without the atomic adds of its opposite; 4 the listed steps' reads
+// of the lists and the listed cells' records alone (no pair force).
 override PROBE: u32 = 0u;
 
 const SUB_DIAMETER: f32 = 0.7320508;
@@ -337,7 +339,10 @@ fn add_segment(i: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, Acc>) {
             jn = next_slot(i, &c);
             vn = cur_view[jn];
         }
-        if (within_reach(i, own.pos, j, v.pos)) {
+        if (PROBE == 4u) {
+            // Keep the loads live without a pair force.
+            (*acc).world += v.pos.xyz * 1e-30;
+        } else if (within_reach(i, own.pos, j, v.pos)) {
             let rel = own.pos.xyz - v.pos.xyz;
             add_pair(acc, rel, dot(rel, rel), own, v.pos, v.quat);
         }

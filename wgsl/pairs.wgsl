@@ -34,6 +34,9 @@ fn pair_world(rel: vec3<f32>, own: Own, op: vec4<f32>, qb: vec4<f32>) -> vec3<f3
 
 // Adds -f, the pair force on slot j, to its accumulator.
 fn scatter(j: u32, f: vec3<f32>) {
+    if (PROBE == 3u) {
+        return;
+    }
     atomicAdd(&pair_acc[4u * j], -f.x);
     atomicAdd(&pair_acc[4u * j + 1u], -f.y);
     atomicAdd(&pair_acc[4u * j + 2u], -f.z);
@@ -58,7 +61,9 @@ fn pair_segment(i: u32, h0: u32, h1: u32, own: Own) -> vec3<f32> {
             jn = next_slot(i, &c);
             vn = cur_view[jn];
         }
-        if (within_reach(i, own.pos, j, v.pos)) {
+        if (PROBE == 4u) {
+            sum += v.pos.xyz * 1e-30;
+        } else if (within_reach(i, own.pos, j, v.pos)) {
             let f = pair_world(own.pos.xyz - v.pos.xyz, own, v.pos, v.quat);
             sum += f;
             scatter(j, f);

@@ -175,7 +175,9 @@ enum Command {
         checks: Vec<String>,
         /// Measurement probes: 0 the model, 1 the neighbourhood walk and
         /// the listing of the cells within reach (no pair force), 2 the
-        /// walk and the distance tests alone; each is run.
+        /// walk and the distance tests alone, 3 each pair's force once
+        /// without the atomic adds (--pairs 1), 4 the listed steps' reads
+        /// alone (lists and the listed cells, no pair force); each is run.
         #[arg(long, value_delimiter = ',', default_value = "0")]
         probe: Vec<u32>,
         /// Force models: reciprocal (the default), paper, main-only; each
