@@ -270,8 +270,7 @@ fn total_force(i: u32, own: Own) -> vec3<f32> {
 
 @compute @workgroup_size(64)
 fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
-    let i = gid.x + gid.y * nwg.x * 64u;
+    let i = flat_index(gid, nwg);
     if (i >= prm.n) {
         return;
     }
@@ -376,7 +375,7 @@ fn listed_force(i: u32, own: Own) -> vec3<f32> {
 // listed slot (the dispatch has as many, lists.wgsl overflow_args).
 @compute @workgroup_size(64)
 fn overflow_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let t = gid.x + gid.y * nwg.x * 64u;
+    let t = flat_index(gid, nwg);
     if (t >= atomicLoad(&lstate[OVERFLOWS])) {
         return;
     }
@@ -439,8 +438,7 @@ fn integrate(i: u32, cell: Cell, f: vec3<f32>) -> vec4<f32> {
 // One step, the neighbours found by walking the buckets.
 @compute @workgroup_size(64)
 fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
-    let i = gid.x + gid.y * nwg.x * 64u;
+    let i = flat_index(gid, nwg);
     if (i >= prm.n) {
         return;
     }
@@ -458,8 +456,7 @@ var<workgroup> wg_e: array<f32, 64>;
 // (lists.wgsl) goes to one of the E_SLOTS words of lstate.
 @compute @workgroup_size(64)
 fn step_listed(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
-    let i = gid.x + gid.y * nwg.x * 64u;
+    let i = flat_index(gid, nwg);
     var e = 0.0;
     if (i < prm.n) {
         let me = cur[i];

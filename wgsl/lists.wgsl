@@ -174,8 +174,7 @@ fn flush(i: u32, s: vec4<u32>) {
 // halves in its low 16 bits, the far one's above.
 @compute @workgroup_size(64)
 fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
-    let i = gid.x + gid.y * nwg.x * 64u;
+    let i = flat_index(gid, nwg);
     if (i >= prm.n) {
         return;
     }

@@ -82,7 +82,7 @@ fn pair_segment(i: u32, h0: u32, h1: u32, own: Own) -> vec3<f32> {
 // (a fixed cell's list is there for these alone).
 @compute @workgroup_size(64)
 fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 64u;
+    let i = flat_index(gid, nwg);
     if (i >= prm.n) {
         return;
     }
@@ -101,7 +101,7 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
 // pair_acc entries (one thread an overflowed slot, as overflow_forces).
 @compute @workgroup_size(64)
 fn overflow_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let t = gid.x + gid.y * nwg.x * 64u;
+    let t = flat_index(gid, nwg);
     if (t >= atomicLoad(&lstate[OVERFLOWS])) {
         return;
     }
@@ -134,7 +134,7 @@ fn overflow_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
 // every slot's entry emptied; max e reduced as step_listed does.
 @compute @workgroup_size(64)
 fn integrate_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = gid.x + gid.y * nwg.x * 64u;
+    let i = flat_index(gid, nwg);
     var e = 0.0;
     if (i < prm.n) {
         let me = cur[i];

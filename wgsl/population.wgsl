@@ -65,11 +65,6 @@ var<workgroup> wsum: array<f32, 64>;
 var<workgroup> wcount: array<vec2<u32>, 64>;
 var<workgroup> whist: array<atomic<u32>, 160>;
 
-fn flat_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
-    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
-    return gid.x + gid.y * nwg.x * 64u;
-}
-
 @compute @workgroup_size(64)
 fn speed_stats(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                @builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>) {

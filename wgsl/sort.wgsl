@@ -11,8 +11,7 @@
 
 @compute @workgroup_size(64)
 fn cell_keys(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
-    let i = gid.x + gid.y * nwg.x * 64u;
+    let i = flat_index(gid, nwg);
     if (i >= prm.n) {
         return;
     }
@@ -38,8 +37,7 @@ fn cell_keys(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
 
 @compute @workgroup_size(64)
 fn scatter(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    // 2-D dispatch past 65535 workgroups: rows of nwg.x * 64 cells.
-    let i = gid.x + gid.y * nwg.x * 64u;
+    let i = flat_index(gid, nwg);
     if (i >= prm.n) {
         return;
     }

@@ -58,6 +58,12 @@ const DEAD: u32 = 2u;
 // REACH): no two cells farther apart interact.
 const REACH: f32 = 2.1650635;
 
+// The flat index of a thread of a 64-wide kernel: dispatches past 65535
+// workgroups run as rows of nwg.x workgroups (nwg.x * 64 threads a row).
+fn flat_index(gid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return gid.x + gid.y * nwg.x * 64u;
+}
+
 // Whether a neighbour list (its ncount word, lists.wgsl: near halves low,
 // far high) outgrew its room at the build: the build lists its slot as
 // overflowed and the step reads the walk's force for it instead (one test
