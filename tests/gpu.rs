@@ -23,6 +23,30 @@ fn smoke_kernel_runs_on_a_vulkan_adapter() {
     }
 }
 
+/// The re-sort's prefix scan (wgsl/scan.wgsl) against the sequential one,
+/// over one to three levels of blocks, in rows of 65535 workgroups (the
+/// dispatch limit) and of 3 (blocks numbered over rows of a 2-D dispatch,
+/// the rows' surplus workgroups idle; how the scan runs past 65535 blocks,
+/// 67M keys: sub-bucket sorts of 10M cells).
+#[test]
+fn scan_matches_the_sequential_prefix_sum_in_rows_of_workgroups() {
+    let Some(ctx) = device() else { return };
+    let k = hexpack::gpu::packing::Kernels::compile(ctx);
+    for len in [0usize, 1, 1000, 1024, 1025, 7 * 1024 + 5, 1024 * 1024 + 3000] {
+        let values: Vec<u32> = (0..len).map(|i| ((i * 2_654_435_761) >> 7) as u32 % 9).collect();
+        let mut want = Vec::with_capacity(len);
+        let mut sum = 0u32;
+        for &v in &values {
+            want.push(sum);
+            sum += v;
+        }
+        for row in [65535, 3] {
+            let got = k.exclusive_scan(&values, row).unwrap();
+            assert!(got == want, "scan of {len} values in rows of {row} workgroups differs");
+        }
+    }
+}
+
 fn parse(src: &str, name: &str) -> naga::Module {
     naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)))
 }

@@ -1,7 +1,9 @@
 // Exclusive prefix scan of u32 values (bucket counts -> bucket starts):
 // each workgroup scans a block of 1024 (4 per thread, Hillis-Steele over
 // the 256 thread totals) and writes the block total; the host scans the
-// totals the same way, level by level, and adds them back.
+// totals the same way, level by level, and adds them back. Blocks are
+// numbered wid.x + wid.y * nwg.x (2-D dispatch past 65535 workgroups);
+// those past the last do nothing.
 
 // `data` of `len` values; block totals into `sums`.
 struct ScanInfo {
@@ -17,9 +19,17 @@ struct ScanInfo {
 
 var<workgroup> partial: array<u32, 256>;
 
+fn block_index(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return wid.x + wid.y * nwg.x;
+}
+
 @compute @workgroup_size(256)
-fn scan_blocks(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let base = wid.x * 1024u + lid.x * 4u;
+fn scan_blocks(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let block = block_index(wid, nwg);
+    if (block * 1024u >= scan_info.len) {
+        return;
+    }
+    let base = block * 1024u + lid.x * 4u;
     var v: array<u32, 4>;
     var total = 0u;
     for (var j = 0u; j < 4u; j++) {
@@ -51,15 +61,19 @@ fn scan_blocks(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_
         }
     }
     if (lid.x == 255u) {
-        sums[wid.x] = partial[255];
+        sums[block] = partial[255];
     }
 }
 
 @compute @workgroup_size(256)
-fn add_block_sums(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let add = sums[wid.x];
+fn add_block_sums(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let block = block_index(wid, nwg);
+    if (block * 1024u >= scan_info.len) {
+        return;
+    }
+    let add = sums[block];
     for (var j = 0u; j < 4u; j++) {
-        let idx = wid.x * 1024u + lid.x * 4u + j;
+        let idx = block * 1024u + lid.x * 4u + j;
         if (idx < scan_info.len) {
             data[idx] += add;
         }

@@ -215,12 +215,6 @@ impl GpuContext {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
-        let staging = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("smoke-staging"),
-            size: bytes,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
         let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("smoke"),
             layout: &pipeline.get_bind_group_layout(0),
@@ -245,21 +239,36 @@ impl GpuContext {
             pass.set_bind_group(0, &bind, &[]);
             pass.dispatch_workgroups((input.len() as u32).div_ceil(WORKGROUP_SIZE), 1, 1);
         }
-        enc.copy_buffer_to_buffer(&dst, 0, &staging, 0, bytes);
+        self.queue.submit([enc.finish()]);
+        let out = self.read_buffer(&dst, bytes)?;
+        Ok(bytemuck::pod_collect_to_vec::<u8, f32>(&out))
+    }
+
+    /// The first `bytes` of `buf` (a COPY_SRC buffer) once the work
+    /// submitted so far has run.
+    pub(crate) fn read_buffer(&self, buf: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>, GpuError> {
+        let d = &self.device;
+        let bytes = bytes.next_multiple_of(4);
+        let staging = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: bytes.max(16),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = d.create_command_encoder(&Default::default());
+        if bytes > 0 {
+            enc.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes);
+        }
         self.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
         staging.map_async(wgpu::MapMode::Read, .., move |r| {
             let _ = tx.send(r);
         });
-        d.poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| GpuError::Execution(e.to_string()))?;
-        rx.recv()
-            .map_err(|e| GpuError::Execution(e.to_string()))?
-            .map_err(|e| GpuError::Execution(e.to_string()))?;
-        let view = staging
-            .get_mapped_range(..)
-            .map_err(|e| GpuError::Execution(e.to_string()))?;
-        let out = bytemuck::cast_slice::<u8, f32>(&view).to_vec();
+        d.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| GpuError::Execution(e.to_string()))?;
+        rx.recv().map_err(|e| GpuError::Execution(e.to_string()))?.map_err(|e| GpuError::Execution(e.to_string()))?;
+        self.check()?;
+        let view = staging.get_mapped_range(..).map_err(|e| GpuError::Execution(e.to_string()))?;
+        let out = view[..bytes as usize].to_vec();
         drop(view);
         staging.unmap();
         Ok(out)

@@ -149,11 +149,18 @@ fn model_code(m: ForceModel) -> u32 {
 /// A 2-D workgroup grid for `n` threads of `WG` (the shaders index rows of
 /// `nwg.x * 64`).
 pub(super) fn groups(n: u32) -> (u32, u32) {
-    let g = n.div_ceil(WG).max(1);
-    if g <= MAX_GROUPS {
+    workgroup_grid(n.div_ceil(WG), MAX_GROUPS)
+}
+
+/// `g` workgroups (at least one) as a 2-D grid of rows of at most `row`
+/// (the shaders number them `wid.x + wid.y * nwg.x` and skip those past
+/// the last).
+fn workgroup_grid(g: u32, row: u32) -> (u32, u32) {
+    let g = g.max(1);
+    if g <= row {
         (g, 1)
     } else {
-        (MAX_GROUPS, g.div_ceil(MAX_GROUPS))
+        (row, g.div_ceil(row))
     }
 }
 
@@ -163,6 +170,58 @@ struct ScanLevel {
     sums: wgpu::Buffer,
     bind_scan: wgpu::BindGroup,
     bind_add: Option<wgpu::BindGroup>,
+}
+
+/// The exclusive prefix scan of a u32 buffer in place (wgsl/scan.wgsl):
+/// a level over the data, then one over each level's block sums until one
+/// block is left; the block sums are added back level by level.
+struct Scan {
+    levels: Vec<ScanLevel>,
+    /// Bytes of the block sums.
+    bytes: u64,
+}
+
+impl Scan {
+    /// The levels for the first `len` values of `data`.
+    fn new(d: &wgpu::Device, k: &Kernels, data: &wgpu::Buffer, len: u32) -> Self {
+        let mut levels: Vec<ScanLevel> = Vec::new();
+        let mut len = len;
+        let mut bytes = 0;
+        loop {
+            let blocks = len.div_ceil(SCAN_BLOCK);
+            let sums = storage(d, "scan-sums", blocks as u64 * 4);
+            bytes += blocks as u64 * 4;
+            let info = uniform(d, "scan-info", &ScanInfo { len, pad: [0; 3] });
+            let data = levels.last().map(|l| &l.sums).unwrap_or(data);
+            let bind_scan = bind(d, &k.scan_pipe, 0, &[(0, &info), (1, data), (2, &sums)]);
+            let bind_add = (blocks > 1).then(|| bind(d, &k.add_pipe, 0, &[(0, &info), (1, data), (2, &sums)]));
+            levels.push(ScanLevel { blocks, sums, bind_scan, bind_add });
+            if blocks <= 1 {
+                break;
+            }
+            len = blocks;
+        }
+        Self { levels, bytes }
+    }
+
+    /// Records the scan in a pass, at most `row` workgroups a dispatch row
+    /// (MAX_GROUPS but in tests).
+    fn encode(&self, p: &mut wgpu::ComputePass, k: &Kernels, row: u32) {
+        p.set_pipeline(&k.scan_pipe);
+        for l in &self.levels {
+            p.set_bind_group(0, &l.bind_scan, &[]);
+            let (x, y) = workgroup_grid(l.blocks, row);
+            p.dispatch_workgroups(x, y, 1);
+        }
+        p.set_pipeline(&k.add_pipe);
+        for l in self.levels.iter().rev() {
+            if let Some(b) = &l.bind_add {
+                p.set_bind_group(0, b, &[]);
+                let (x, y) = workgroup_grid(l.blocks, row);
+                p.dispatch_workgroups(x, y, 1);
+            }
+        }
+    }
 }
 
 /// GPU memory in use, in bytes.
@@ -270,6 +329,28 @@ impl Kernels {
         } else {
             None
         }
+    }
+
+    /// The exclusive prefix scan the re-sort runs over the bucket counts,
+    /// of `values`, dispatched in rows of at most `row` workgroups (the
+    /// re-sort's limit is 65535 a dimension; a smaller one tests the 2-D
+    /// numbering on small inputs).
+    pub fn exclusive_scan(&self, values: &[u32], row: u32) -> Result<Vec<u32>, GpuError> {
+        let d = &self.ctx.device;
+        let data = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("scan-data"),
+            contents: if values.is_empty() { &[0u8; 4] } else { bytemuck::cast_slice(values) },
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        });
+        let scan = Scan::new(d, self, &data, values.len() as u32);
+        let mut enc = d.create_command_encoder(&Default::default());
+        {
+            let mut p = enc.begin_compute_pass(&Default::default());
+            scan.encode(&mut p, self, row.max(1));
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        let out = self.ctx.read_buffer(&data, values.len() as u64 * 4)?;
+        Ok(bytemuck::pod_collect_to_vec::<u8, u32>(&out))
     }
 
     /// The device back (to compile the kernels again with other options).
@@ -529,7 +610,7 @@ pub struct GpuStepper {
     pub(super) cand_grids: wgpu::BindGroup,
     _grids: GridBuffers,
     pub(super) k: Kernels,
-    levels: Vec<ScanLevel>,
+    scan: Scan,
     /// Id the next added cell gets (ids are the upload order, then the
     /// order of addition).
     pub(super) next_id: u32,
@@ -779,25 +860,8 @@ impl GpuStepper {
             dist: init(d, "distance", &dist_bytes),
             dist_info: uniform(d, "distance-info", &dist_info),
         };
-        // Scan levels over starts, then over each level's block sums until
-        // one block is left.
-        let mut levels: Vec<ScanLevel> = Vec::new();
-        let mut len = slots as u32;
-        let mut grid_bytes = slots * 8;
-        loop {
-            let blocks = len.div_ceil(SCAN_BLOCK);
-            let sums = storage(d, "scan-sums", blocks as u64 * 4);
-            grid_bytes += blocks as u64 * 4;
-            let info = uniform(d, "scan-info", &ScanInfo { len, pad: [0; 3] });
-            let data = levels.last().map(|l| &l.sums).unwrap_or(&starts);
-            let bind_scan = bind(d, &k.scan_pipe, 0, &[(0, &info), (1, data), (2, &sums)]);
-            let bind_add = (blocks > 1).then(|| bind(d, &k.add_pipe, 0, &[(0, &info), (1, data), (2, &sums)]));
-            levels.push(ScanLevel { blocks, sums, bind_scan, bind_add });
-            if blocks <= 1 {
-                break;
-            }
-            len = blocks;
-        }
+        let scan = Scan::new(d, &k, &starts, slots as u32);
+        let grid_bytes = slots * 8 + scan.bytes;
         if let Some(e) = pollster::block_on(oom.pop()) {
             return Err(GpuError::Execution(format!("out of GPU memory for {capacity} cells: {e}")));
         }
@@ -840,7 +904,7 @@ impl GpuStepper {
             step_grids,
             cand_grids,
             _grids: grids,
-            levels,
+            scan,
             next_id: n,
             resort_every,
             resort_check: if lists { setup.resort_check.min(resort_every) } else { 0 },
@@ -927,18 +991,7 @@ impl GpuStepper {
         enc.copy_buffer_to_buffer(&self.counts, 0, &self.starts, 0, slots * 4);
         {
             let mut p = enc.begin_compute_pass(&Default::default());
-            p.set_pipeline(&self.k.scan_pipe);
-            for l in &self.levels {
-                p.set_bind_group(0, &l.bind_scan, &[]);
-                p.dispatch_workgroups(l.blocks, 1, 1);
-            }
-            p.set_pipeline(&self.k.add_pipe);
-            for l in self.levels.iter().rev() {
-                if let Some(b) = &l.bind_add {
-                    p.set_bind_group(0, b, &[]);
-                    p.dispatch_workgroups(l.blocks, 1, 1);
-                }
-            }
+            self.scan.encode(&mut p, &self.k, MAX_GROUPS);
         }
         enc.clear_buffer(&self.counts, 0, None);
         let sb = bind(
@@ -1213,31 +1266,7 @@ impl GpuStepper {
 
     /// The first `bytes` of `buf`, read back.
     pub(super) fn read(&self, buf: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>, GpuError> {
-        let d = &self.k.ctx.device;
-        let bytes = bytes.next_multiple_of(4);
-        let staging = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: bytes.max(16),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut enc = d.create_command_encoder(&Default::default());
-        if bytes > 0 {
-            enc.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes);
-        }
-        self.k.ctx.queue.submit([enc.finish()]);
-        let (tx, rx) = std::sync::mpsc::channel();
-        staging.map_async(wgpu::MapMode::Read, .., move |r| {
-            let _ = tx.send(r);
-        });
-        d.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| GpuError::Execution(e.to_string()))?;
-        rx.recv().map_err(|e| GpuError::Execution(e.to_string()))?.map_err(|e| GpuError::Execution(e.to_string()))?;
-        self.k.ctx.check()?;
-        let view = staging.get_mapped_range(..).map_err(|e| GpuError::Execution(e.to_string()))?;
-        let out = view[..bytes as usize].to_vec();
-        drop(view);
-        staging.unmap();
-        Ok(out)
+        self.k.ctx.read_buffer(buf, bytes)
     }
 
     fn ids(&self) -> Result<Vec<u32>, GpuError> {
