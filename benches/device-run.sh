@@ -29,38 +29,37 @@ B=${BUDGET:-570}
 fits() { [ $((SECONDS + $1)) -lt "$B" ]; }
 # Most telling first (what comes back if the machine is taken back early or
 # the budget runs out; each later step runs only where it fits):
-# 1. at 10M cells, span 3, skin 0.2: re-sort on the interval (8, 16) or
-#    when the drift read back every 4 iterations needs it, bucket order or
-#    2^3 sub-buckets, each pair's force once (--pairs 1, float atomics) or
-#    both ways;
+# 1. at 10M cells, every 8 re-checked every 4, span 3 and 4, skins 0.1 and
+#    0.2: each pair once (--pairs 1, float atomics) or both ways, the
+#    threads in tile order (--tiles 1) or slot order;
 # 2. the GPU / CPU ratio at 100k and 1M, 10M again, GPU memory (nvidia-smi);
-# 3. the parts of the step (probes 3 and 4), the A/B against the build
-#    before the overflow split (.bin/hexpack-prev);
-# (QUICK=1, little device time left: bucket order alone in 1, then 2 and 3.)
-# 4. skin 0.1, every 32, span 4, turned frames, force models, the older
+# 3. the parts of the step (probes 3 and 4) in both thread orders, the A/B
+#    against the previous build (.bin/hexpack-prev);
+# (QUICK=1, little device time left: span 3, skin 0.2 alone in 1, then 2
+# and 3.)
+# 4. every 16 and 32, sub-buckets, turned frames, force models, the older
 #    build (.bin/hexpack-base), the walk baseline, then the 1M pipeline.
-SUBS=1,2; [ -n "$QUICK" ] && SUBS=1
-timeout 150 .bin/hexpack bench-pack $W --resort-every 8,16 --resort-check 0,4 --span 3 --sub "$SUBS" --pairs 0,1 2>&1 | short | tee "$OUT/probe.txt"
+SPANS=3,4; SKINS=0.1,0.2; [ -n "$QUICK" ] && { SPANS=3; SKINS=0.2; }
+timeout 150 .bin/hexpack bench-pack $W0 --skin "$SKINS" --resort-every 8 --resort-check 4 --span "$SPANS" --pairs 0,1 --tiles 0,1 2>&1 | short | tee "$OUT/probe.txt"
 echo "sweep done at $SECONDS s" | tee -a "$OUT/probe.txt"
 (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
 MON=$!
 timeout 200 .bin/hexpack bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 --timed-from 4,100 \
-    --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --skin 0.2 --pairs 0,1 2>&1 | short | tee "$OUT/bench.txt"
+    --resort-every "${RESORT:-8}" --resort-check "${CHECK:-4}" --span 3 --skin 0.2 --pairs 0,1 --tiles 0,1 2>&1 | short | tee "$OUT/bench.txt"
 kill $MON
 echo "bench done at $SECONDS s" | tee -a "$OUT/bench.txt"
 # What the pair force's parts cost at 10M: each pair once without the
 # atomic adds (probe 3), the lists' and records' reads alone (probe 4).
-fits 50 && timeout 50 .bin/hexpack bench-pack $W --resort-every 16 --resort-check 4 --span 3 --pairs 0,1 --probe 3,4 2>&1 | short | tee -a "$OUT/probe.txt"
+fits 60 && timeout 60 .bin/hexpack bench-pack $W --resort-every 8 --resort-check 4 --span 3 --pairs 0,1 --tiles 0,1 --probe 3,4 2>&1 | short | tee -a "$OUT/probe.txt"
 if [ -x .bin/hexpack-prev ] && fits 40; then
     echo "== prev: .bin/hexpack-prev" | tee -a "$OUT/probe.txt"
-    timeout 40 .bin/hexpack-prev bench-pack $W --resort-every 8,16 --resort-check 0,4 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"
+    timeout 40 .bin/hexpack-prev bench-pack $W --resort-every 8 --resort-check 4 --span 3 --pairs 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
 fi
 [ -n "$QUICK" ] && exit 0
-fits 60 && timeout 60 .bin/hexpack bench-pack $W0 --skin 0.1 --resort-every 8,16 --resort-check 4 --span 3 --pairs 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
-fits 60 && timeout 60 .bin/hexpack bench-pack $W --resort-every 32 --resort-check 0,8 --span 3 --sub 1,2 --pairs 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
-fits 60 && timeout 60 .bin/hexpack bench-pack $W --resort-every 16 --resort-check 0,4 --span 4 --pairs 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
-fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --pairs 0,1 --turn 0.5 2>&1 | short | tee -a "$OUT/probe.txt"
-fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-16}" --resort-check "${CHECK:-4}" --span 3 --pairs 0,1 --force-model main-only,paper 2>&1 | short | tee -a "$OUT/probe.txt"
+fits 60 && timeout 60 .bin/hexpack bench-pack $W --resort-every 16,32 --resort-check 4 --span 3 --pairs 0,1 --tiles 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
+fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every 8 --resort-check 4 --span 3 --sub 2 --pairs 0,1 --tiles 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
+fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-8}" --resort-check "${CHECK:-4}" --span 3 --pairs 0,1 --tiles 0,1 --turn 0.5 2>&1 | short | tee -a "$OUT/probe.txt"
+fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every "${RESORT:-8}" --resort-check "${CHECK:-4}" --span 3 --pairs 0,1 --tiles 1 --force-model main-only,paper 2>&1 | short | tee -a "$OUT/probe.txt"
 if [ -x .bin/hexpack-base ] && fits 40; then
     echo "== base: .bin/hexpack-base" | tee -a "$OUT/probe.txt"
     timeout 40 .bin/hexpack-base bench-pack $W --resort-every 8,16 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"

@@ -126,6 +126,10 @@ fn packing_structs_match_wgsl() {
             offset_of!(PackParams, list_near),
             offset_of!(PackParams, reach_max),
             offset_of!(PackParams, sub),
+            offset_of!(PackParams, tile),
+            offset_of!(PackParams, pad),
+            offset_of!(PackParams, pad) + 4,
+            offset_of!(PackParams, pad) + 8,
         ]
         .map(|o| o as u32)
     );
@@ -216,9 +220,10 @@ fn listed_steps_apply_the_cpu_forces() {
     let cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6).forces(&cells, dyn_.model);
     let scale = cpu.iter().map(|f| f.length()).fold(0.0, f64::max);
     let mut kernels = Some(Kernels::compile(ctx));
-    for pair_once in [false, true] {
-        let setup = StepperSetup { resort_every: 4, span: 2, pair_once, ..Default::default() };
+    for (pair_once, tiles) in [(false, false), (true, false), (false, true), (true, true)] {
+        let setup = StepperSetup { resort_every: 4, span: 2, pair_once, tiles, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dyn_, &setup).unwrap();
+        assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
         gpu.step(1);
         let mut after = cells.clone();
         gpu.download(&mut after).unwrap();
@@ -237,7 +242,7 @@ fn listed_steps_apply_the_cpu_forces() {
             worst = worst.max((f - *want).length());
             compared += 1;
         }
-        eprintln!("pairs once {pair_once}: {compared} cells compared, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", worst / scale);
+        eprintln!("pairs once {pair_once}, tiles {}: {compared} cells compared, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", gpu.params().tile, worst / scale);
         assert!(compared > 300, "{compared} cells below the cap");
         assert!(worst <= 1e-5 * scale, "relative force error {:.2e}", worst / scale);
         kernels = Some(gpu.into_kernels());
@@ -249,8 +254,9 @@ fn listed_steps_apply_the_cpu_forces() {
 /// iteration, 125 buckets of half the reach), (every 2, 343 buckets), each
 /// with the neighbour lists and walking the buckets every step; lists
 /// with a skin so thin and re-sorts so rare that motion forces most builds;
-/// cells sorted by 2^3 and 3^3 sub-buckets within their buckets; and
-/// re-sorts only where the drift read back needs them.
+/// cells sorted by 2^3 and 3^3 sub-buckets within their buckets;
+/// re-sorts only where the drift read back needs them; each pair once; and
+/// the listed kernels' threads in tile order.
 #[test]
 fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
@@ -278,16 +284,19 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
             (4, 3, Some(0.1), 2, 3, false),
             (4, 2, Some(0.2), 1, 0, true),
             (8, 3, Some(0.02), 2, 4, true),
-        ]);
-    for (resort_every, span, skin, sub_order, resort_check, pair_once) in layouts {
+        ])
+        .map(|(resort_every, span, skin, sub_order, resort_check, pair_once)| (resort_every, span, skin, sub_order, resort_check, pair_once, false))
+        .chain([(4, 2, Some(0.2), 1, 0, false, true), (8, 3, Some(0.02), 2, 4, true, true)]);
+    for (resort_every, span, skin, sub_order, resort_check, pair_once, tiles) in layouts {
         let mut gpu_cells = start.clone();
-        let setup = StepperSetup { resort_every, span, skin, sub_order, resort_check, pair_once, ..Default::default() };
+        let setup = StepperSetup { resort_every, span, skin, sub_order, resort_check, pair_once, tiles, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &gpu_cells, &dynamics, &setup).unwrap();
         gpu.step(100);
         gpu.download(&mut gpu_cells).unwrap();
         let lists = gpu.list_stats().unwrap();
         let worst = cpu_cells.x.iter().zip(&gpu_cells.x).zip(&cpu_cells.size).map(|((a, b), d)| a.distance(*b) / d).fold(0.0, f64::max);
-        eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}, sub-buckets {sub_order}, drift checked every {resort_check}, pairs once {pair_once}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.sorts);
+        assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
+        eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}, sub-buckets {sub_order}, drift checked every {resort_check}, pairs once {pair_once}, tiles {}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.params().tile, gpu.sorts);
         assert!(worst <= 1e-3, "trajectories differ by {worst:.3e} d");
         assert_eq!(lists.is_some(), skin.is_some());
         if let Some(l) = lists {
@@ -307,7 +316,8 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
 /// differently), with forced rebuilds as well as motion-driven ones; so do
 /// the steps that find each pair's force once (their float atomics add in
 /// any order), overflowed lists (the 0.5 skin, in a smaller room for the
-/// half lists of the pair-once step) included.
+/// half lists of the pair-once step) included, and so do both with the
+/// threads in tile order.
 #[test]
 fn listed_and_walked_steps_agree() {
     use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
@@ -317,15 +327,24 @@ fn listed_and_walked_steps_agree() {
     let dynamics = Dynamics::default();
     let mut kernels = Some(Kernels::compile(ctx));
     let mut runs = Vec::new();
-    let runs_of = [(None, false, None), (Some(0.05), false, None), (Some(0.5), false, None), (Some(0.05), true, None), (Some(0.5), true, Some(32))];
-    for (skin, pair_once, list_room) in runs_of {
+    let runs_of = [
+        (None, false, None, false),
+        (Some(0.05), false, None, false),
+        (Some(0.5), false, None, false),
+        (Some(0.05), true, None, false),
+        (Some(0.5), true, Some(32), false),
+        (Some(0.5), false, None, true),
+        (Some(0.5), true, Some(32), true),
+    ];
+    for (skin, pair_once, list_room, tiles) in runs_of {
         let mut cells = start.clone();
-        let setup = StepperSetup { resort_every: 8, span: 2, skin, pair_once, list_room, ..Default::default() };
+        let setup = StepperSetup { resort_every: 8, span: 2, skin, pair_once, list_room, tiles, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dynamics, &setup).unwrap();
         gpu.step(100);
         gpu.download(&mut cells).unwrap();
         let lists = gpu.list_stats().unwrap();
-        eprintln!("skin {skin:?}, pairs once {pair_once}: {} sorts, lists {lists:?}", gpu.sorts);
+        assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
+        eprintln!("skin {skin:?}, pairs once {pair_once}, tiles {}: {} sorts, lists {lists:?}", gpu.params().tile, gpu.sorts);
         if skin == Some(0.5) {
             assert!(lists.is_some_and(|l| l.overflows > 0), "the wide skin overflows some lists");
         }
@@ -595,7 +614,8 @@ fn gpu_resamples_the_field_grid_like_the_cpu() {
 /// population control does to the buffers: crowded cells deleted, new ones
 /// appended past the spare room (the buffers grow, the accumulators start
 /// again from zero), then more steps; the same cells by id end within
-/// rounding of each other.
+/// rounding of each other; so do both with the threads in tile order
+/// (kept through the growth, made again at each sort).
 #[test]
 fn pair_once_steps_follow_through_deletion_and_growth() {
     use glam::DVec3;
@@ -617,9 +637,10 @@ fn pair_once_steps_follow_through_deletion_and_growth() {
     let centre = cells.x.iter().copied().sum::<DVec3>() / cells.len() as f64;
     let mut kernels = Some(Kernels::compile(ctx));
     let mut runs = Vec::new();
-    for pair_once in [false, true] {
-        let setup = StepperSetup { resort_every: 8, span: 2, pair_once, ..Default::default() };
+    for (pair_once, tiles) in [(false, false), (true, false), (false, true), (true, true)] {
+        let setup = StepperSetup { resort_every: 8, span: 2, pair_once, tiles, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dynamics, &setup).unwrap();
+        assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
         gpu.step(5);
         let (crowded, _) = gpu.crowded(0.6).unwrap();
         let mut deleted: Vec<u32> = crowded.iter().map(|r| r.id).collect();
@@ -639,19 +660,21 @@ fn pair_once_steps_follow_through_deletion_and_growth() {
         gpu.step(40);
         let mut live = gpu.download_live().unwrap();
         live.sort_by_key(|(id, _)| *id);
-        eprintln!("pairs once {pair_once}: {} deleted, {} live, {} sorts, lists {:?}", deleted.len(), live.len(), gpu.sorts, gpu.list_stats().unwrap());
+        eprintln!("pairs once {pair_once}, tiles {}: {} deleted, {} live, {} sorts, lists {:?}", gpu.params().tile, deleted.len(), live.len(), gpu.sorts, gpu.list_stats().unwrap());
         runs.push((deleted, live));
         kernels = Some(gpu.into_kernels());
     }
-    let (a, b) = (&runs[0], &runs[1]);
+    let a = &runs[0];
     assert!(a.0.len() > 5, "the crowding pass deleted {} cells", a.0.len());
-    assert_eq!(a.0, b.0, "the same cells deleted");
-    assert_eq!(a.1.len(), b.1.len());
-    let mut worst: f64 = 0.0;
-    for ((ia, ca), (ib, cb)) in a.1.iter().zip(&b.1) {
-        assert_eq!(ia, ib);
-        worst = worst.max(ca.position().distance(cb.position()));
+    for (k, b) in runs.iter().enumerate().skip(1) {
+        assert_eq!(a.0, b.0, "the same cells deleted");
+        assert_eq!(a.1.len(), b.1.len());
+        let mut worst: f64 = 0.0;
+        for ((ia, ca), (ib, cb)) in a.1.iter().zip(&b.1) {
+            assert_eq!(ia, ib);
+            worst = worst.max(ca.position().distance(cb.position()));
+        }
+        eprintln!("run {k}: max |x - x_both, slot order| = {worst:.3e}");
+        assert!(worst <= 1e-5, "run {k} and the both-ways step differ by {worst:.3e}");
     }
-    eprintln!("max |x_once - x_both| = {worst:.3e}");
-    assert!(worst <= 1e-5, "pair-once and both-ways steps differ by {worst:.3e}");
 }

@@ -10,7 +10,7 @@
 // closer (or outside) it moves back along the distance gradient and loses
 // its outward velocity, as the CPU's projection does.
 // Prepended: shared/cells.wgsl, shared/buckets.wgsl, shared/field_grid.wgsl,
-// shared/distance_grid.wgsl.
+// shared/distance_grid.wgsl, shared/order.wgsl.
 
 // Measurement probe (src/gpu/packing.rs, KernelOptions::probe): 0 the
 // model; 1 the neighbourhood walk and listing alone; 2 the walk and the
@@ -282,9 +282,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     force_out[i] = vec4<f32>(f, 0.0);
 }
 
-// Half h of slot i's list.
-fn list_half(i: u32, h: u32) -> u32 {
-    return (nlist[(h >> 1u) * prm.list_stride + i] >> ((h & 1u) << 4u)) & 0xffffu;
+// Half h of list row `row`.
+fn list_half(row: u32, h: u32) -> u32 {
+    return (nlist[(h >> 1u) * prm.list_stride + row] >> ((h & 1u) << 4u)) & 0xffffu;
 }
 
 // A segment being read: the next half's index, the last slot read (steps
@@ -296,19 +296,19 @@ struct Cursor {
     word: u32,
 }
 
-// The slot of the list entry at the cursor (an escape takes three halves),
-// the cursor advanced past it.
-fn next_slot(i: u32, c: ptr<function, Cursor>) -> u32 {
+// The slot of the entry of list row `row` at the cursor (an escape takes
+// three halves), the cursor advanced past it.
+fn next_slot(row: u32, c: ptr<function, Cursor>) -> u32 {
     let h = (*c).h;
     if ((h & 1u) == 0u) {
-        (*c).word = nlist[(h >> 1u) * prm.list_stride + i];
+        (*c).word = nlist[(h >> 1u) * prm.list_stride + row];
     }
     let step = ((*c).word >> ((h & 1u) << 4u)) & 0xffffu;
     var j = (*c).prev + step;
     var next = h + 1u;
     if (step == 0u) {
-        let hi = nlist[((h + 2u) >> 1u) * prm.list_stride + i];
-        j = list_half(i, h + 1u) | (((hi >> (((h + 2u) & 1u) << 4u)) & 0xffffu) << 16u);
+        let hi = nlist[((h + 2u) >> 1u) * prm.list_stride + row];
+        j = list_half(row, h + 1u) | (((hi >> (((h + 2u) & 1u) << 4u)) & 0xffffu) << 16u);
         next = h + 3u;
         // Where the next half (h + 3) is odd it shares this word with h + 2
         // (where it is even, the next call loads its word).
@@ -319,23 +319,24 @@ fn next_slot(i: u32, c: ptr<function, Cursor>) -> u32 {
     return j;
 }
 
-// Adds the pair forces on `own` (cell i) from the listed cells within
-// reach now, over the list's halves h0 .. h1 (one segment, lists.wgsl), in
-// order. The next entry's record is loaded before the current entry's pair
-// force is computed, so the load's latency overlaps the arithmetic.
-fn add_segment(i: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, Acc>) {
+// Adds the pair forces on `own` (cell i, its list in row `row`) from the
+// listed cells within reach now, over the list's halves h0 .. h1 (one
+// segment, lists.wgsl), in order. The next entry's record is loaded before
+// the current entry's pair force is computed, so the load's latency
+// overlaps the arithmetic.
+fn add_segment(i: u32, row: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, Acc>) {
     if (h0 >= h1) {
         return;
     }
     var c = Cursor(h0, 0xffffffffu, 0u);
-    var j = next_slot(i, &c);
+    var j = next_slot(row, &c);
     var v = cur_view[j];
     loop {
         let more = c.h < h1;
         var jn = j;
         var vn = v;
         if (more) {
-            jn = next_slot(i, &c);
+            jn = next_slot(row, &c);
             vn = cur_view[jn];
         }
         if (PROBE == 4u) {
@@ -353,20 +354,20 @@ fn add_segment(i: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, Acc>) {
     }
 }
 
-// The force on cell i (`own`) from its neighbour list: the listed cells
-// within reach now, the first segment's then the second's. An overflowed
-// list's force was found by walking the buckets (overflow_forces, run
-// just before the step) and is read back.
-fn listed_force(i: u32, own: Own) -> vec3<f32> {
-    let counts = ncount[i];
+// The force on cell i (`own`) from its neighbour list (row `row`): the
+// listed cells within reach now, the first segment's then the second's.
+// An overflowed list's force was found by walking the buckets
+// (overflow_forces, run just before the step) and is read back.
+fn listed_force(i: u32, row: u32, own: Own) -> vec3<f32> {
+    let counts = ncount[row];
     let near = counts & 0xffffu;
     let far = counts >> 16u;
     if (list_overflowed(counts, prm)) {
         return force_out[i].xyz;
     }
     var acc = Acc(vec3<f32>(0.0), vec3<f32>(0.0));
-    add_segment(i, 0u, near, own, &acc);
-    add_segment(i, prm.list_near, prm.list_near + far, own, &acc);
+    add_segment(i, row, 0u, near, own, &acc);
+    add_segment(i, row, prm.list_near, prm.list_near + far, own, &acc);
     return total(own, acc);
 }
 
@@ -452,17 +453,19 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 
 var<workgroup> wg_e: array<f32, 64>;
 
-// One step, the neighbours read from the lists; each workgroup's max e
+// One step, the neighbours read from the lists (thread `row` steps the
+// cell whose list is row `row`, shared/order.wgsl); each workgroup's max e
 // (lists.wgsl) goes to one of the E_SLOTS words of lstate.
 @compute @workgroup_size(64)
 fn step_listed(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = flat_index(gid, nwg);
+    let row = flat_index(gid, nwg);
     var e = 0.0;
-    if (i < prm.n) {
+    if (row < prm.n) {
+        let i = thread_slot(row);
         let me = cur[i];
         var f = vec3<f32>(0.0);
         if (me.mobile == 1u) {
-            f = listed_force(i, own_cell(me));
+            f = listed_force(i, row, own_cell(me));
         }
         e = motion_since_build(i, integrate(i, me, f));
     }

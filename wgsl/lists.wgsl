@@ -20,10 +20,12 @@
 // rows, in slot order), so each is stored as its 16-bit step from the one
 // before (from 0xffffffff for the first, so no step is 0); a step past
 // 0xffff is stored as a 0 then the slot's low and high halves. Halves
-// 2m and 2m + 1 of slot i's list share word m * list_stride + i (low half
+// 2m and 2m + 1 of list row t share word m * list_stride + t (low half
 // first): neighbouring lanes read neighbouring words, and a thread writes
-// only its own words. Counts and room are in halves.
-// Prepended: shared/cells.wgsl, shared/buckets.wgsl.
+// only its own words. Row t is thread t's, the list of the cell in slot t
+// or, in tile order (shared/order.wgsl), in slot order[t]; its count is
+// ncount[t]. Counts and room are in halves.
+// Prepended: shared/cells.wgsl, shared/buckets.wgsl, shared/order.wgsl.
 
 // lstate words: 0 .. E_SLOTS the step's max e per workgroup (spread over
 // slots against atomic contention), then the builds so far and the lists
@@ -116,9 +118,10 @@ fn segment(start: u32, end: u32) -> vec4<u32> {
     return vec4<u32>(start, end, 0u, 0xffffffffu);
 }
 
-// Appends half v to slot i's segment s; the word goes out when both its
-// halves are in (segments start at even halves), nothing past the room.
-fn put_half(i: u32, s: vec4<u32>, v: u32) -> vec4<u32> {
+// Appends half v to segment s of list row `row`; the word goes out when
+// both its halves are in (segments start at even halves), nothing past the
+// room.
+fn put_half(row: u32, s: vec4<u32>, v: u32) -> vec4<u32> {
     var t = s;
     let k = s.x;
     if ((k & 1u) == 0u) {
@@ -126,7 +129,7 @@ fn put_half(i: u32, s: vec4<u32>, v: u32) -> vec4<u32> {
     } else {
         t.z |= v << 16u;
         if (k < s.y) {
-            nlist[(k >> 1u) * prm.list_stride + i] = t.z;
+            nlist[(k >> 1u) * prm.list_stride + row] = t.z;
         }
     }
     t.x = k + 1u;
@@ -134,24 +137,24 @@ fn put_half(i: u32, s: vec4<u32>, v: u32) -> vec4<u32> {
 }
 
 // Appends slot j (above the last) as its step, or an escape and its halves.
-fn append(i: u32, s: vec4<u32>, j: u32) -> vec4<u32> {
+fn append(row: u32, s: vec4<u32>, j: u32) -> vec4<u32> {
     let step = j - s.w;
     var t = s;
     if (step <= 0xffffu) {
-        t = put_half(i, t, step);
+        t = put_half(row, t, step);
     } else {
-        t = put_half(i, t, 0u);
-        t = put_half(i, t, j & 0xffffu);
-        t = put_half(i, t, j >> 16u);
+        t = put_half(row, t, 0u);
+        t = put_half(row, t, j & 0xffffu);
+        t = put_half(row, t, j >> 16u);
     }
     t.w = j;
     return t;
 }
 
 // Writes a last word holding one half.
-fn flush(i: u32, s: vec4<u32>) {
+fn flush(row: u32, s: vec4<u32>) {
     if ((s.x & 1u) == 1u && s.x <= s.y) {
-        nlist[(s.x >> 1u) * prm.list_stride + i] = s.z;
+        nlist[(s.x >> 1u) * prm.list_stride + row] = s.z;
     }
 }
 
@@ -174,10 +177,13 @@ fn flush(i: u32, s: vec4<u32>) {
 // halves in its low 16 bits, the far one's above.
 @compute @workgroup_size(64)
 fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = flat_index(gid, nwg);
-    if (i >= prm.n) {
+    // Thread `row` builds the list in row `row` of the list buffer, of the
+    // cell in slot i (shared/order.wgsl).
+    let row = flat_index(gid, nwg);
+    if (row >= prm.n) {
         return;
     }
+    let i = thread_slot(row);
     let mp = cur_pos[i];
     build_pos[i] = mp;
     var near = segment(0u, prm.list_near);
@@ -200,19 +206,19 @@ fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
                 // A fixed cell (half lists only) lists moving cells alone.
                 if (j != i && d2 < listed * listed && (mobile || cur_cells[j].mobile == 1u)) {
                     let to_near = d2 < reach * reach;
-                    let t = append(i, select(far, near, to_near), j);
+                    let t = append(row, select(far, near, to_near), j);
                     near = select(near, t, to_near);
                     far = select(t, far, to_near);
                 }
             }
         }
     }
-    flush(i, near);
-    flush(i, far);
+    flush(row, near);
+    flush(row, far);
     let count_near = near.x;
     let count_far = far.x - prm.list_near;
     let counts = min(count_near, 0xffffu) | (min(count_far, 0xffffu) << 16u);
-    ncount[i] = counts;
+    ncount[row] = counts;
     if (list_overflowed(counts, prm)) {
         // Each slot is counted once a build, so the index stays below n.
         overflowed[atomicAdd(&lstate[OVERFLOWS], 1u)] = i;

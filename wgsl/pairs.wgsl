@@ -42,23 +42,23 @@ fn scatter(j: u32, f: vec3<f32>) {
     atomicAdd(&pair_acc[4u * j + 2u], -f.z);
 }
 
-// The pair forces on `own` (cell i) from its listed cells within reach now
-// over halves h0 .. h1 (one segment), each also scattered to the other
-// cell; loads overlapped as in add_segment.
-fn pair_segment(i: u32, h0: u32, h1: u32, own: Own) -> vec3<f32> {
+// The pair forces on `own` (cell i, its list in row `row`) from its listed
+// cells within reach now over halves h0 .. h1 (one segment), each also
+// scattered to the other cell; loads overlapped as in add_segment.
+fn pair_segment(i: u32, row: u32, h0: u32, h1: u32, own: Own) -> vec3<f32> {
     var sum = vec3<f32>(0.0);
     if (h0 >= h1) {
         return sum;
     }
     var c = Cursor(h0, 0xffffffffu, 0u);
-    var j = next_slot(i, &c);
+    var j = next_slot(row, &c);
     var v = cur_view[j];
     loop {
         let more = c.h < h1;
         var jn = j;
         var vn = v;
         if (more) {
-            jn = next_slot(i, &c);
+            jn = next_slot(row, &c);
             vn = cur_view[jn];
         }
         if (PROBE == 4u) {
@@ -82,17 +82,18 @@ fn pair_segment(i: u32, h0: u32, h1: u32, own: Own) -> vec3<f32> {
 // (a fixed cell's list is there for these alone).
 @compute @workgroup_size(64)
 fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = flat_index(gid, nwg);
-    if (i >= prm.n) {
+    let row = flat_index(gid, nwg);
+    if (row >= prm.n) {
         return;
     }
+    let i = thread_slot(row);
     let me = cur[i];
-    let counts = ncount[i];
+    let counts = ncount[row];
     if (list_overflowed(counts, prm)) {
         return;
     }
     let own = own_cell(me);
-    let f = pair_segment(i, 0u, counts & 0xffffu, own) + pair_segment(i, prm.list_near, prm.list_near + (counts >> 16u), own);
+    let f = pair_segment(i, row, 0u, counts & 0xffffu, own) + pair_segment(i, row, prm.list_near, prm.list_near + (counts >> 16u), own);
     force_out[i] = vec4<f32>(f, 0.0);
 }
 
@@ -134,9 +135,10 @@ fn overflow_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
 // every slot's entry emptied; max e reduced as step_listed does.
 @compute @workgroup_size(64)
 fn integrate_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let i = flat_index(gid, nwg);
+    let row = flat_index(gid, nwg);
     var e = 0.0;
-    if (i < prm.n) {
+    if (row < prm.n) {
+        let i = thread_slot(row);
         let me = cur[i];
         let r = vec3<f32>(atomicLoad(&pair_acc[4u * i]), atomicLoad(&pair_acc[4u * i + 1u]), atomicLoad(&pair_acc[4u * i + 2u]));
         atomicStore(&pair_acc[4u * i], 0.0);
@@ -145,7 +147,7 @@ fn integrate_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local
         var f = vec3<f32>(0.0);
         if (me.mobile == 1u) {
             f = force_out[i].xyz;
-            if (!list_overflowed(ncount[i], prm)) {
+            if (!list_overflowed(ncount[row], prm)) {
                 f += r;
             }
         }

@@ -49,3 +49,67 @@ fn scatter(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
     dst_view[slot] = CellView(vec4<f32>(c.pos, c.size), frame_quat(c.u.xyz, c.v.xyz));
     dst_ids[slot] = src_ids[i];
 }
+
+// The thread order of the listed kernels (shared/order.wgsl), after the
+// scatter: the buckets taken tile by tile (tiles of T^3 buckets, T =
+// prm.tile, tiles and the buckets in a tile in x-fastest order), each
+// bucket's cells in slot order, the deleted cells last. Order key k <
+// order_keys() is local bucket k % T^3 of tile k / T^3 (pads past the
+// grid's edge hold no cells); key order_keys() stands for the deleted
+// cells. order_counts writes each key's cell count to order_starts, which
+// scan.wgsl turns into starts; order_fill writes the slots.
+@group(0) @binding(10) var<storage, read_write> order_starts: array<u32>;
+@group(0) @binding(11) var<storage, read_write> order_out: array<u32>;
+
+fn tile_grid() -> vec3<u32> {
+    let t = prm.tile;
+    return (prm.dims + vec3<u32>(t - 1u)) / t;
+}
+
+fn order_keys() -> u32 {
+    let g = tile_grid();
+    return g.x * g.y * g.z * prm.tile * prm.tile * prm.tile;
+}
+
+// Slots [x, y) of order key k's cells (empty for a pad).
+fn order_range(k: u32) -> vec2<u32> {
+    let s3 = prm.sub * prm.sub * prm.sub;
+    if (k == order_keys()) {
+        let d = prm.buckets * s3;
+        return vec2<u32>(starts[d], starts[d + 1u]);
+    }
+    let t = prm.tile;
+    let t3 = t * t * t;
+    let g = tile_grid();
+    let tile = k / t3;
+    let l = k % t3;
+    let c = vec3<u32>(tile % g.x, (tile / g.x) % g.y, tile / (g.x * g.y)) * t + vec3<u32>(l % t, (l / t) % t, l / (t * t));
+    if (any(c >= prm.dims)) {
+        return vec2<u32>(0u);
+    }
+    let b = c.x + prm.dims.x * (c.y + prm.dims.y * c.z);
+    return vec2<u32>(starts[b * s3], starts[(b + 1u) * s3]);
+}
+
+@compute @workgroup_size(64)
+fn order_counts(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = flat_index(gid, nwg);
+    if (k > order_keys()) {
+        return;
+    }
+    let r = order_range(k);
+    order_starts[k] = r.y - r.x;
+}
+
+@compute @workgroup_size(64)
+fn order_fill(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = flat_index(gid, nwg);
+    if (k > order_keys()) {
+        return;
+    }
+    let r = order_range(k);
+    let at = order_starts[k];
+    for (var s = r.x; s < r.y; s++) {
+        order_out[at + s - r.x] = s;
+    }
+}

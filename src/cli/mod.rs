@@ -163,6 +163,12 @@ enum Command {
         /// run.
         #[arg(long, value_delimiter = ',', default_value = "0")]
         pairs: Vec<u32>,
+        /// 0: the listed kernels' threads take the cells in slot order (a
+        /// line of cells a workgroup); 1: tile by tile (compact boxes of
+        /// cells, fewer distinct neighbours to read; with lists); each is
+        /// run.
+        #[arg(long, value_delimiter = ',', default_value = "0")]
+        tiles: Vec<u32>,
         /// Iterations after which a timing window of `--iterations` starts
         /// (one run, windows in ascending order; the cells relax from the
         /// jittered lattice, so late windows see less motion).
@@ -552,6 +558,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             skin,
             sub,
             pairs,
+            tiles,
             mut timed_from,
             checks,
             probe,
@@ -592,7 +599,9 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             anyhow::ensure!(sub.iter().all(|s| (1..=4).contains(s)), "--sub: sub-buckets per axis are 1 to 4");
             anyhow::ensure!(pairs.iter().all(|p| *p <= 1), "--pairs: 0 (all pairs a cell) or 1 (each pair once)");
             let pairs = pairs.iter().map(|&p| p == 1).collect();
-            let layouts = Layouts { resort_every, resort_check, span, skins, subs: sub, pairs, timed_from, kernels, models, turn };
+            anyhow::ensure!(tiles.iter().all(|t| *t <= 1), "--tiles: 0 (slot order) or 1 (tile order)");
+            let tiles = tiles.iter().map(|&t| t == 1).collect();
+            let layouts = Layouts { resort_every, resort_check, span, skins, subs: sub, pairs, tiles, timed_from, kernels, models, turn };
             bench_pack(&cells, cpu_max, iterations.max(1), &layouts, allow_software)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -899,6 +908,9 @@ struct Layouts {
     subs: Vec<u32>,
     /// Whether each pair's force is found once (`StepperSetup::pair_once`).
     pairs: Vec<bool>,
+    /// Whether the listed kernels' threads go in tile order
+    /// (`StepperSetup::tiles`).
+    tiles: Vec<bool>,
     /// Iterations (from the jittered lattice) at which timing windows
     /// start, ascending; the first gives the GPU / CPU ratio.
     timed_from: Vec<u32>,
@@ -910,6 +922,44 @@ struct Layouts {
     turn: f64,
 }
 
+/// One GPU setting of the sweep.
+#[derive(Clone, Copy)]
+struct Layout {
+    model: hexpack::packing::ForceModel,
+    every: u32,
+    check: u32,
+    span: u32,
+    skin: Option<f64>,
+    sub_order: u32,
+    pair_once: bool,
+    tiles: bool,
+}
+
+impl Layouts {
+    /// Every combination, models outermost, tile order innermost.
+    fn each(&self) -> Vec<Layout> {
+        let mut out = Vec::new();
+        for &model in &self.models {
+            for &every in &self.resort_every {
+                for &check in &self.resort_check {
+                    for &span in &self.span {
+                        for &skin in &self.skins {
+                            for &sub_order in &self.subs {
+                                for &pair_once in &self.pairs {
+                                    for &tiles in &self.tiles {
+                                        out.push(Layout { model, every, check, span, skin, sub_order, pair_once, tiles });
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
 /// `hexpack bench-pack`: GPU and CPU interior packing on the same cells.
 fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, allow_software: bool) -> Result<()> {
     use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
@@ -919,7 +969,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
     let cpu_model = layouts.models.first().copied().unwrap_or(Dynamics::default().model);
     let choice = if allow_software { AdapterChoice::Any } else { AdapterChoice::HardwareOnly };
     println!(
-        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; frames turned up to {} rad; GPU re-sort every {:?} (drift checked every {:?}), span {:?}, skin {:?}, sub-buckets {:?}, pairs once {:?}, kernels {:?}, models {:?}",
+        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; frames turned up to {} rad; GPU re-sort every {:?} (drift checked every {:?}), span {:?}, skin {:?}, sub-buckets {:?}, pairs once {:?}, tile order {:?}, kernels {:?}, models {:?}",
         rayon::current_num_threads(),
         layouts.turn,
         layouts.resort_every,
@@ -928,6 +978,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
         layouts.skins,
         layouts.subs,
         layouts.pairs,
+        layouts.tiles,
         layouts.kernels,
         layouts.models
     );
@@ -956,18 +1007,9 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
         for kopts in &layouts.kernels {
             let Some(c) = ctx.take() else { break };
             let mut kernels = Some(Kernels::compile_with(c, kopts));
-            let combos = layouts.models.iter().flat_map(|&m| {
-                layouts.resort_every.iter().flat_map(move |&e| {
-                    layouts.resort_check.iter().flat_map(move |&c| {
-                        layouts.span.iter().flat_map(move |&s| {
-                            layouts.skins.iter().flat_map(move |&k| layouts.subs.iter().flat_map(move |&u| layouts.pairs.iter().map(move |&o| (m, e, c, s, k, u, o))))
-                        })
-                    })
-                })
-            });
-            for (model, every, check, span, skin, sub_order, pair_once) in combos {
+            for Layout { model, every, check, span, skin, sub_order, pair_once, tiles } in layouts.each() {
                 let Some(k) = kernels.take() else { break };
-                let setup = StepperSetup { resort_every: every, span, skin, sub_order, resort_check: check, pair_once, ..Default::default() };
+                let setup = StepperSetup { resort_every: every, span, skin, sub_order, resort_check: check, pair_once, tiles, ..Default::default() };
                 if let Some(lacks) = k.pair_once_lacks(&setup, model).filter(|_| pair_once) {
                     println!("GPU: each pair once skipped for {model:?} with skin {skin:?}: it needs {lacks}");
                     kernels = Some(k);
@@ -1013,11 +1055,15 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         String::new()
                     };
                     println!(
-                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, pairs {}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, pairs {}, threads {}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
                         kopts.checks,
                         kopts.probe,
                         if check == 0 { "on the interval".to_string() } else { format!("when the drift checked every {check} needs it") },
                         if pair_once { "once" } else { "both ways" },
+                        match g.params().tile {
+                            0 => "in slot order".to_string(),
+                            t => format!("by tiles of {t}^3 buckets"),
+                        },
                         from + iterations,
                         per * 1e3,
                         g.memory.total as f64 / (1u64 << 20) as f64,

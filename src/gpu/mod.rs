@@ -36,6 +36,8 @@ pub mod shaders {
     pub const DISTANCE_GRID: &str = include_str!("../../wgsl/shared/distance_grid.wgsl");
     /// Each pair's force once (Newton's third law), appended to BUBBLES.
     pub const PAIRS: &str = include_str!("../../wgsl/pairs.wgsl");
+    /// Shared thread order of the listed kernels (tile order).
+    pub const ORDER: &str = include_str!("../../wgsl/shared/order.wgsl");
     /// Neighbour lists: build, rebuild decision, invalidation.
     pub const LISTS: &str = include_str!("../../wgsl/lists.wgsl");
     /// Population statistics: speeds, crowding, sparse-spot candidates.
@@ -51,9 +53,9 @@ pub mod shaders {
             ("sort.wgsl", format!("{CELLS}\n{SORT}")),
             ("scan.wgsl", SCAN.to_string()),
             ("shared/distance_grid.wgsl", DISTANCE_GRID.to_string()),
-            ("bubbles.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{BUBBLES}")),
-            ("pairs.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{BUBBLES}\n{PAIRS}")),
-            ("lists.wgsl", format!("{CELLS}\n{BUCKETS}\n{LISTS}")),
+            ("bubbles.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{ORDER}\n{BUBBLES}")),
+            ("pairs.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{ORDER}\n{BUBBLES}\n{PAIRS}")),
+            ("lists.wgsl", format!("{CELLS}\n{BUCKETS}\n{ORDER}\n{LISTS}")),
             ("population.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{POPULATION}")),
         ]
     }

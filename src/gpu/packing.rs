@@ -71,7 +71,9 @@ pub struct PackParams {
     pub model: u32,
     pub buckets: u32,
     /// Bit 0: re-sample frame and size from the field grid each step;
-    /// bit 1: keep moving cells `wall_margin` d inside by the distance grid.
+    /// bit 1: keep moving cells `wall_margin` d inside by the distance
+    /// grid; bit 2: each pair once (wgsl/pairs.wgsl); bit 3: the listed
+    /// kernels' threads in tile order (`tile`).
     pub flags: u32,
     pub wall_margin: f32,
     /// Buckets searched on either side (the bucket side is the reach
@@ -96,9 +98,22 @@ pub struct PackParams {
     /// cells go in sub-bucket order, so a wave's cells are compact at a
     /// finer scale than the bucket.
     pub sub: u32,
+    /// With flags bit 3, the side in buckets of the tiles by which the
+    /// listed kernels' threads take the cells (wgsl/shared/order.wgsl);
+    /// 0 otherwise.
+    pub tile: u32,
+    pub pad: [u32; 3],
 }
 
 impl PackParams {
+    /// Keys of the tile order (wgsl/sort.wgsl, order_keys): the tiles of
+    /// `tile`^3 buckets covering the grid, times the buckets a tile has
+    /// room for (the deleted cells' key is the next one).
+    pub fn order_keys(&self) -> u64 {
+        let t = self.tile.max(1) as u64;
+        self.dims.iter().map(|&d| (d as u64).div_ceil(t)).product::<u64>() * t.pow(3)
+    }
+
     /// Sort keys of `buckets` buckets of `sub`^3 sub-buckets each (the
     /// deleted cells' key is the next one).
     fn sort_keys_of(buckets: u64, sub: u32) -> u64 {
@@ -224,6 +239,54 @@ impl Scan {
     }
 }
 
+/// The listed kernels' tile order (wgsl/sort.wgsl, order_counts and
+/// order_fill; wgsl/shared/order.wgsl): each order key's cell count, its
+/// scan, then the slots in tile order, after each re-sort's scatter.
+struct OrderSort {
+    /// Order keys, the deleted cells' included.
+    keys: u32,
+    starts: wgpu::Buffer,
+    scan: Scan,
+    counts: wgpu::BindGroup,
+    fill: wgpu::BindGroup,
+}
+
+impl OrderSort {
+    fn new(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, keys: u32) -> Self {
+        let order_starts = storage(d, "order-starts", keys as u64 * 4);
+        let scan = Scan::new(d, k, &order_starts, keys);
+        let counts = bind(d, &k.order_counts_pipe, 0, &[(0, params), (4, starts), (10, &order_starts)]);
+        let fill = Self::fill_group(d, k, params, starts, &order_starts, b);
+        Self { keys, starts: order_starts, scan, counts, fill }
+    }
+
+    /// The fill's bind group on `b`'s order buffer (again when it grows).
+    fn fill_bind(&self, d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers) -> wgpu::BindGroup {
+        Self::fill_group(d, k, params, starts, &self.starts, b)
+    }
+
+    fn fill_group(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, order_starts: &wgpu::Buffer, b: &CellBuffers) -> wgpu::BindGroup {
+        let order = &b.lists.as_ref().expect("the tile order comes with lists").order;
+        bind(d, &k.order_fill_pipe, 0, &[(0, params), (4, starts), (10, order_starts), (11, order)])
+    }
+
+    fn bytes(&self) -> u64 {
+        self.keys as u64 * 4 + self.scan.bytes
+    }
+
+    /// Records the counts, their scan and the fill in `p`.
+    fn encode(&self, p: &mut wgpu::ComputePass, k: &Kernels) {
+        let (x, y) = groups(self.keys);
+        p.set_pipeline(&k.order_counts_pipe);
+        p.set_bind_group(0, &self.counts, &[]);
+        p.dispatch_workgroups(x, y, 1);
+        self.scan.encode(p, k, MAX_GROUPS);
+        p.set_pipeline(&k.order_fill_pipe);
+        p.set_bind_group(0, &self.fill, &[]);
+        p.dispatch_workgroups(x, y, 1);
+    }
+}
+
 /// GPU memory in use, in bytes.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct GpuMemory {
@@ -237,6 +300,8 @@ pub struct Kernels {
     pub(super) ctx: GpuContext,
     keys_pipe: wgpu::ComputePipeline,
     scatter_pipe: wgpu::ComputePipeline,
+    order_counts_pipe: wgpu::ComputePipeline,
+    order_fill_pipe: wgpu::ComputePipeline,
     scan_pipe: wgpu::ComputePipeline,
     add_pipe: wgpu::ComputePipeline,
     step_pipe: wgpu::ComputePipeline,
@@ -281,12 +346,12 @@ impl Kernels {
         let sort_m = module(d, "sort", format!("{}\n{}", shaders::CELLS, shaders::SORT), checks);
         let scan_m = module(d, "scan", shaders::SCAN.to_string(), checks);
         let grids = format!("{}\n{}\n{}\n{}", shaders::CELLS, shaders::BUCKETS, shaders::FIELD_GRID, shaders::DISTANCE_GRID);
-        let bub_m = module(d, "bubbles", format!("{grids}\n{}", shaders::BUBBLES), checks);
+        let bub_m = module(d, "bubbles", format!("{grids}\n{}\n{}", shaders::ORDER, shaders::BUBBLES), checks);
         let pop_m = module(d, "population", format!("{grids}\n{}", shaders::POPULATION), checks);
-        let list_m = module(d, "lists", format!("{}\n{}\n{}", shaders::CELLS, shaders::BUCKETS, shaders::LISTS), checks);
+        let list_m = module(d, "lists", format!("{}\n{}\n{}\n{}", shaders::CELLS, shaders::BUCKETS, shaders::ORDER, shaders::LISTS), checks);
         let bub_constants = [("PROBE", opts.probe as f64)];
         let pairs = ctx.float_atomics.then(|| {
-            let m = module(d, "pairs", format!("{grids}\n{}\n{}", shaders::BUBBLES, shaders::PAIRS), checks);
+            let m = module(d, "pairs", format!("{grids}\n{}\n{}\n{}", shaders::ORDER, shaders::BUBBLES, shaders::PAIRS), checks);
             PairPipes {
                 forces: pipeline(d, &m, "pair_forces", &bub_constants),
                 integrate: pipeline(d, &m, "integrate_pairs", &bub_constants),
@@ -297,6 +362,8 @@ impl Kernels {
             pairs,
             keys_pipe: pipeline(d, &sort_m, "cell_keys", &[]),
             scatter_pipe: pipeline(d, &sort_m, "scatter", &[]),
+            order_counts_pipe: pipeline(d, &sort_m, "order_counts", &[]),
+            order_fill_pipe: pipeline(d, &sort_m, "order_fill", &[]),
             scan_pipe: pipeline(d, &scan_m, "scan_blocks", &[]),
             add_pipe: pipeline(d, &scan_m, "add_block_sums", &[]),
             step_pipe: pipeline(d, &bub_m, "step", &bub_constants),
@@ -437,6 +504,12 @@ pub struct StepperSetup<'a> {
     /// the pair-once step's lists (each pair once: half the entries). Less
     /// makes lists overflow (tests of the overflow path).
     pub list_room: Option<u32>,
+    /// The listed kernels' threads take the cells tile by tile (tiles of
+    /// about 64 cells' buckets; wgsl/shared/order.wgsl) instead of in
+    /// slot order, a line of cells: the cells a workgroup's lists name
+    /// then fill a compact box, about half as many to read. With lists
+    /// only; the order is made at each re-sort.
+    pub tiles: bool,
 }
 
 impl Default for StepperSetup<'_> {
@@ -453,6 +526,7 @@ impl Default for StepperSetup<'_> {
             resort_check: 0,
             pair_once: false,
             list_room: None,
+            tiles: false,
         }
     }
 }
@@ -500,6 +574,10 @@ struct ListBuffers {
     overflowed: wgpu::Buffer,
     /// The pair-once step's accumulators (wgsl/pairs.wgsl, pair_acc).
     pair_acc: Option<wgpu::Buffer>,
+    /// The listed kernels' thread order (wgsl/shared/order.wgsl): the
+    /// slot of each thread's cell in tile order (a 16-byte stand-in where
+    /// the threads go in slot order).
+    order: wgpu::Buffer,
 }
 
 /// What neighbour lists the buffers hold room for.
@@ -509,6 +587,8 @@ struct ListRoom {
     halves: u32,
     /// The pair-once step's accumulators too.
     pairs: bool,
+    /// The tile order's slots too.
+    tiles: bool,
 }
 
 /// The per-cell buffers (sized for `capacity` cells).
@@ -544,6 +624,7 @@ impl CellBuffers {
             built_at: storage(d, "list-built-at", c * 16),
             overflowed: storage(d, "list-overflowed", c * 4),
             pair_acc: pairs.then(|| storage(d, "pair-acc", c * 16)),
+            order: storage(d, "thread-order", if room.tiles { c * 4 } else { 0 }),
         });
         Self {
             lists,
@@ -558,7 +639,7 @@ impl CellBuffers {
     }
 
     fn bytes(&self) -> u64 {
-        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 2 + 4 + 16 + 4 + if l.pair_acc.is_some() { 16 } else { 0 });
+        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 2 + 4 + 16 + 4 + if l.pair_acc.is_some() { 16 } else { 0 } + if l.order.size() > 16 { 4 } else { 0 });
         self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 2 * 16 + 2 * 32 + 3 * 4 + 16 + lists)
     }
 
@@ -611,6 +692,9 @@ pub struct GpuStepper {
     _grids: GridBuffers,
     pub(super) k: Kernels,
     scan: Scan,
+    /// The listed kernels' tile order, made at each re-sort (with
+    /// `StepperSetup::tiles`).
+    order: Option<OrderSort>,
     /// Id the next added cell gets (ids are the upload order, then the
     /// order of addition).
     pub(super) next_id: u32,
@@ -813,6 +897,8 @@ impl GpuStepper {
             list_near: 0,
             reach_max: (REACH * dmax * (1.0 + 1e-6)) as f32,
             sub,
+            tile: 0,
+            pad: [0; 3],
         };
         let capacity = n.saturating_add(setup.spare.min(u32::MAX as usize / 2) as u32);
         let ctx = &k.ctx;
@@ -831,11 +917,25 @@ impl GpuStepper {
                 (Some(_), None) => MAX_LIST_WIDTH,
             },
             pairs: setup.pair_once,
+            tiles: setup.tiles,
         };
         let bufs = CellBuffers::new(d, capacity, list_room, max_binding);
         params.list_width = bufs.list_width();
         params.list_near = near_room(params.list_width);
         params.list_stride = capacity;
+        if setup.tiles && bufs.lists.is_some() {
+            // Tiles of about 64 cells' buckets (a workgroup's), at the
+            // density of the upload.
+            let per_bucket = n as f64 / buckets as f64;
+            let side = ((64.0 / per_bucket).cbrt().round() as u32).clamp(1, 8);
+            if side >= 2 {
+                params.tile = side;
+                params.flags |= 8;
+            }
+        }
+        if params.order_keys() >= u32::MAX as u64 / 2 {
+            return Err(GpuError::Execution(format!("{} tile-order keys are too many", params.order_keys())));
+        }
         ctx.queue.write_buffer(&bufs.cells[0], 0, bytemuck::cast_slice(&host));
         ctx.queue.write_buffer(&bufs.ids[0], 0, bytemuck::cast_slice(&ids));
         // One slot past the grid's keys for the deleted cells, one for the end.
@@ -861,7 +961,8 @@ impl GpuStepper {
             dist_info: uniform(d, "distance-info", &dist_info),
         };
         let scan = Scan::new(d, &k, &starts, slots as u32);
-        let grid_bytes = slots * 8 + scan.bytes;
+        let order = (params.tile > 0).then(|| OrderSort::new(d, &k, &params_buf, &starts, &bufs, params.order_keys() as u32 + 1));
+        let grid_bytes = slots * 8 + scan.bytes + order.as_ref().map_or(0, |o| o.bytes());
         if let Some(e) = pollster::block_on(oom.pop()) {
             return Err(GpuError::Execution(format!("out of GPU memory for {capacity} cells: {e}")));
         }
@@ -905,6 +1006,7 @@ impl GpuStepper {
             cand_grids,
             _grids: grids,
             scan,
+            order,
             next_id: n,
             resort_every,
             resort_check: if lists { setup.resort_check.min(resort_every) } else { 0 },
@@ -1017,6 +1119,9 @@ impl GpuStepper {
             p.set_bind_group(0, &sb, &[]);
             let (x, y) = groups(n);
             p.dispatch_workgroups(x, y, 1);
+            if let Some(o) = &self.order {
+                o.encode(&mut p, &self.k);
+            }
         }
         self.encode_invalidate(enc);
         self.cur = dst;
@@ -1087,6 +1192,10 @@ impl GpuStepper {
         enc.copy_buffer_to_buffer(&self.bufs.pos[self.cur], 0, &fresh.pos[0], 0, n * 16);
         enc.copy_buffer_to_buffer(&self.bufs.view[self.cur], 0, &fresh.view[0], 0, n * 32);
         enc.copy_buffer_to_buffer(&self.bufs.ids[self.id_cur], 0, &fresh.ids[0], 0, n * 4);
+        if let (Some(old), Some(new), Some(_)) = (&self.bufs.lists, &fresh.lists, &self.order) {
+            // The slots stay, so the tile order made at the last sort does.
+            enc.copy_buffer_to_buffer(&old.order, 0, &new.order, 0, n * 4);
+        }
         self.k.ctx.queue.submit([enc.finish()]);
         self.memory.cells = fresh.bytes();
         self.memory.total = self.memory.cells + self.memory.grid;
@@ -1100,6 +1209,9 @@ impl GpuStepper {
         self.step_binds = step_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, &self.list_state);
         self.list_binds = list_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, [&self.list_state, &self.list_args]);
         self.pair_binds = pair_binds(&d, &self.k, &self.params_buf, &self.starts, &self.bufs, &self.list_state, &self._grids);
+        if let Some(o) = &mut self.order {
+            o.fill = o.fill_bind(&d, &self.k, &self.params_buf, &self.starts, &self.bufs);
+        }
         // The fresh lists are empty.
         let mut enc = d.create_command_encoder(&Default::default());
         self.encode_invalidate(&mut enc);
@@ -1422,9 +1534,9 @@ fn pair_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgp
     let acc = l.pair_acc.as_ref()?;
     let pp = k.pairs.as_ref()?;
     Some(PairBinds {
-        forces: [0usize, 1].map(|i| bind(d, &pp.forces, 0, &[(0, params), (1, &b.cells[i]), (4, &b.forces), (7, &b.view[i]), (9, &l.entries), (10, &l.counts), (14, acc)])),
+        forces: [0usize, 1].map(|i| bind(d, &pp.forces, 0, &[(0, params), (1, &b.cells[i]), (4, &b.forces), (7, &b.view[i]), (9, &l.entries), (10, &l.counts), (14, acc), (15, &l.order)])),
         integrate: [0usize, 1].map(|i| {
-            bind(d, &pp.integrate, 0, &[(0, params), (1, &b.cells[i]), (3, &b.cells[1 - i]), (4, &b.forces), (6, &b.pos[1 - i]), (7, &b.view[i]), (8, &b.view[1 - i]), (10, &l.counts), (11, &l.built_at), (12, state), (14, acc)])
+            bind(d, &pp.integrate, 0, &[(0, params), (1, &b.cells[i]), (3, &b.cells[1 - i]), (4, &b.forces), (6, &b.pos[1 - i]), (7, &b.view[i]), (8, &b.view[1 - i]), (10, &l.counts), (11, &l.built_at), (12, state), (14, acc), (15, &l.order)])
         }),
         overflow: [0usize, 1].map(|i| {
             bind(d, &pp.overflow, 0, &[(0, params), (1, &b.cells[i]), (2, starts), (4, &b.forces), (5, &b.pos[i]), (7, &b.view[i]), (12, state), (13, &l.overflowed), (14, acc)])
@@ -1441,7 +1553,7 @@ fn step_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgp
             Some(l) => {
                 // No walk in the listed step: neither the bucket starts
                 // nor the candidates' centres.
-                e.extend([(4, &b.forces), (9, &l.entries), (10, &l.counts), (11, &l.built_at), (12, state)]);
+                e.extend([(4, &b.forces), (9, &l.entries), (10, &l.counts), (11, &l.built_at), (12, state), (15, &l.order)]);
                 bind(d, &k.step_list_pipe, 0, &e)
             }
             None => {
@@ -1459,7 +1571,7 @@ fn list_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgp
     let [state, args] = state;
     Some(ListBinds {
         build: [0usize, 1].map(|i| {
-            bind(d, &k.build_pipe, 0, &[(0, params), (1, &b.pos[i]), (2, starts), (3, &l.entries), (4, &l.counts), (5, &l.built_at), (6, state), (7, &b.cells[i]), (11, &l.overflowed)])
+            bind(d, &k.build_pipe, 0, &[(0, params), (1, &b.pos[i]), (2, starts), (3, &l.entries), (4, &l.counts), (5, &l.built_at), (6, state), (7, &b.cells[i]), (11, &l.overflowed), (15, &l.order)])
         }),
         decide: bind(d, &k.decide_pipe, 0, &[(0, params), (6, state), (10, args)]),
         invalidate: bind(d, &k.invalidate_pipe, 0, &[(6, state)]),

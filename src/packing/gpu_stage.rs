@@ -86,6 +86,7 @@ impl Sim<'_> {
             resort_check: 0,
             pair_once: false,
             list_room: None,
+            tiles: false,
         };
         let mut g = GpuStepper::create(Kernels::compile(ctx), &cells, &opts.dynamics, &setup)?;
         let batch = opts.gpu_batch.max(1);

@@ -31,7 +31,9 @@ struct PackParams {
     buckets: u32,   // grid buckets; bucket `buckets` holds deleted cells (sorted last)
     flags: u32,     // bit 0: re-sample frame and size from the field grid each step;
                     // bit 1: keep cells wall_margin d inside by the distance grid;
-                    // bit 2: lists hold each pair once (pairs.wgsl)
+                    // bit 2: lists hold each pair once (pairs.wgsl);
+                    // bit 3: the listed kernels' threads take the cells in
+                    // tile order (shared/order.wgsl)
     wall_margin: f32,
     span: u32,      // buckets searched either side (the bucket side is reach / span)
     list_width: u32,  // neighbour-list halves a cell has room for (0: no lists)
@@ -41,7 +43,11 @@ struct PackParams {
     reach_max: f32,   // REACH times the largest size a cell can take (absolute)
     sub: u32,         // sub-buckets per axis in the sort key (1: none): a bucket's
                       // cells in sub-bucket order, bucket b's at starts[b sub^3]
-
+    tile: u32,        // with flags bit 3: the tiles' side in buckets (sort.wgsl,
+                      // order_counts): threads take the cells tile by tile
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 // What a neighbour's pair force reads of a cell, in one 32-byte record
