@@ -35,11 +35,11 @@ fits() { [ $((SECONDS + $1)) -lt "$B" ]; }
 # 2. the GPU / CPU ratio at 100k and 1M, 10M again, GPU memory (nvidia-smi);
 # 3. the parts of the step (probes 3 and 4) in both thread orders, the A/B
 #    against the previous build (.bin/hexpack-prev);
-# (QUICK=1, little device time left: span 3, skin 0.2 alone in 1, then 2
+# (QUICK=1, little device time left: span 3 alone in 1, then 2
 # and 3.)
 # 4. every 16 and 32, sub-buckets, turned frames, force models, the older
 #    build (.bin/hexpack-base), the walk baseline, then the 1M pipeline.
-SPANS=3,4; SKINS=0.1,0.2; [ -n "$QUICK" ] && { SPANS=3; SKINS=0.2; }
+SPANS=3,4; SKINS=0.1,0.2; [ -n "$QUICK" ] && SPANS=3
 timeout 150 .bin/hexpack bench-pack $W0 --skin "$SKINS" --resort-every 8 --resort-check 4 --span "$SPANS" --pairs 0,1 --tiles 0,1 2>&1 | short | tee "$OUT/probe.txt"
 echo "sweep done at $SECONDS s" | tee -a "$OUT/probe.txt"
 (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
