@@ -33,8 +33,8 @@ fits() { [ $((SECONDS + $1)) -lt "$B" ]; }
 #    0.2: each pair once (--pairs 1, float atomics) or both ways, the
 #    threads in tile order (--tiles 1) or slot order;
 # 2. the GPU / CPU ratio at 100k and 1M, 10M again, GPU memory (nvidia-smi);
-# 3. the step's reads alone (probe 4) in both thread orders, the A/B
-#    against the previous build (.bin/hexpack-prev), the bisect builds;
+# 3. the bisect builds, the step's reads alone (probe 4) in both thread
+#    orders, the A/B against the previous build (.bin/hexpack-prev);
 # (NOBENCH=1 leaves 2 out.)
 # (QUICK=1, little device time left: span 3 alone in 1, then 2
 # and 3.)
@@ -51,21 +51,21 @@ if [ -z "$NOBENCH" ]; then
     kill $MON
     echo "bench done at $SECONDS s" | tee -a "$OUT/bench.txt"
 fi
+# Which commit since 79ee717 made the step slower (the carried builds
+# that are there, oldest first; flags all of them have).
+for b in base 0dc3376 b7ab7a2 5a893b1; do
+    if [ -x ".bin/hexpack-$b" ] && fits 20; then
+        echo "== $b: .bin/hexpack-$b" | tee -a "$OUT/probe.txt"
+        timeout 20 ".bin/hexpack-$b" bench-pack $W --resort-every 8 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"
+    fi
+done
 # What the step's reads alone cost at 10M (probe 4: the lists' and the
 # listed records' reads, no pair force) in both thread orders.
-fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every 8 --resort-check 4 --span 3 --pairs 0,1 --tiles 0,1 --probe 4 2>&1 | short | tee -a "$OUT/probe.txt"
+fits 20 && timeout 20 .bin/hexpack bench-pack $W --resort-every 8 --resort-check 4 --span 3 --tiles 0,1 --probe 4 2>&1 | short | tee -a "$OUT/probe.txt"
 if [ -x .bin/hexpack-prev ] && fits 40; then
     echo "== prev: .bin/hexpack-prev" | tee -a "$OUT/probe.txt"
     timeout 40 .bin/hexpack-prev bench-pack $W --resort-every 8 --resort-check 4 --span 3 --pairs 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
 fi
-# Which commit since 79ee717 made the step slower (the carried builds
-# that are there, oldest first; flags all of them have).
-for b in base 0dc3376 b7ab7a2 5a893b1; do
-    if [ -x ".bin/hexpack-$b" ] && fits 30; then
-        echo "== $b: .bin/hexpack-$b" | tee -a "$OUT/probe.txt"
-        timeout 30 ".bin/hexpack-$b" bench-pack $W --resort-every 8 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"
-    fi
-done
 [ -n "$QUICK" ] && exit 0
 fits 60 && timeout 60 .bin/hexpack bench-pack $W --resort-every 16,32 --resort-check 4 --span 3 --pairs 0,1 --tiles 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
 fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every 8 --resort-check 4 --span 3 --sub 2 --pairs 0,1 --tiles 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
