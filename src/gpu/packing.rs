@@ -575,9 +575,10 @@ struct ListBuffers {
     /// The pair-once step's accumulators (wgsl/pairs.wgsl, pair_acc).
     pair_acc: Option<wgpu::Buffer>,
     /// The listed kernels' thread order (wgsl/shared/order.wgsl): the
-    /// slot of each thread's cell in tile order (a 16-byte stand-in where
-    /// the threads go in slot order).
+    /// slot of each thread's cell in tile order where `tiles` (else a
+    /// 16-byte stand-in the kernels bind but do not read).
     order: wgpu::Buffer,
+    tiles: bool,
 }
 
 /// What neighbour lists the buffers hold room for.
@@ -625,6 +626,7 @@ impl CellBuffers {
             overflowed: storage(d, "list-overflowed", c * 4),
             pair_acc: pairs.then(|| storage(d, "pair-acc", c * 16)),
             order: storage(d, "thread-order", if room.tiles { c * 4 } else { 0 }),
+            tiles: room.tiles,
         });
         Self {
             lists,
@@ -639,7 +641,7 @@ impl CellBuffers {
     }
 
     fn bytes(&self) -> u64 {
-        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 2 + 4 + 16 + 4 + if l.pair_acc.is_some() { 16 } else { 0 } + if l.order.size() > 16 { 4 } else { 0 });
+        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 2 + 4 + 16 + 4 + if l.pair_acc.is_some() { 16 } else { 0 } + if l.tiles { 4 } else { 0 });
         self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 2 * 16 + 2 * 32 + 3 * 4 + 16 + lists)
     }
 
@@ -933,7 +935,7 @@ impl GpuStepper {
                 params.flags |= 8;
             }
         }
-        if params.order_keys() >= u32::MAX as u64 / 2 {
+        if params.tile > 0 && params.order_keys() >= u32::MAX as u64 / 2 {
             return Err(GpuError::Execution(format!("{} tile-order keys are too many", params.order_keys())));
         }
         ctx.queue.write_buffer(&bufs.cells[0], 0, bytemuck::cast_slice(&host));
@@ -1192,7 +1194,7 @@ impl GpuStepper {
         enc.copy_buffer_to_buffer(&self.bufs.pos[self.cur], 0, &fresh.pos[0], 0, n * 16);
         enc.copy_buffer_to_buffer(&self.bufs.view[self.cur], 0, &fresh.view[0], 0, n * 32);
         enc.copy_buffer_to_buffer(&self.bufs.ids[self.id_cur], 0, &fresh.ids[0], 0, n * 4);
-        if let (Some(old), Some(new), Some(_)) = (&self.bufs.lists, &fresh.lists, &self.order) {
+        if let (Some(old), Some(new)) = (self.bufs.lists.as_ref().filter(|l| l.tiles), &fresh.lists) {
             // The slots stay, so the tile order made at the last sort does.
             enc.copy_buffer_to_buffer(&old.order, 0, &new.order, 0, n * 4);
         }
