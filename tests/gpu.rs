@@ -142,7 +142,7 @@ fn packing_structs_match_wgsl() {
     }
     // The population kernels' records.
     use hexpack::gpu::population::{Candidate, CrowdRecord, PopParams};
-    let pop_src = format!("{}\n{}\n{}\n{}\n{}", shaders::CELLS, shaders::BUCKETS, shaders::FIELD_GRID, shaders::DISTANCE_GRID, shaders::POPULATION);
+    let pop_src = shaders::population();
     let pop = parse(&pop_src, "population.wgsl");
     let (size, offsets) = struct_layout(&pop, "PopParams");
     assert_eq!(size, size_of::<PopParams>());

@@ -43,20 +43,42 @@ pub mod shaders {
     /// Population statistics: speeds, crowding, sparse-spot candidates.
     pub const POPULATION: &str = include_str!("../../wgsl/population.wgsl");
 
-    /// Every shader as compiled (shared parts prepended), with its file
-    /// name, for validation tests.
+    /// The packing kernels' modules as compiled (`Kernels::compile_with`),
+    /// each its file with the shared parts it uses prepended.
+    pub fn sort() -> String {
+        format!("{CELLS}\n{SORT}")
+    }
+
+    pub fn bubbles() -> String {
+        format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{ORDER}\n{BUBBLES}")
+    }
+
+    /// Appended to the bubbles module (its helpers and bindings).
+    pub fn pairs() -> String {
+        format!("{}\n{PAIRS}", bubbles())
+    }
+
+    pub fn lists() -> String {
+        format!("{CELLS}\n{BUCKETS}\n{ORDER}\n{LISTS}")
+    }
+
+    pub fn population() -> String {
+        format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{POPULATION}")
+    }
+
+    /// Every shader as compiled, with its file name, for validation tests.
     pub fn all() -> Vec<(&'static str, String)> {
         vec![
             ("smoke.wgsl", SMOKE.to_string()),
             ("shared/field_grid.wgsl", FIELD_GRID.to_string()),
             ("shared/cells.wgsl", CELLS.to_string()),
-            ("sort.wgsl", format!("{CELLS}\n{SORT}")),
+            ("sort.wgsl", sort()),
             ("scan.wgsl", SCAN.to_string()),
             ("shared/distance_grid.wgsl", DISTANCE_GRID.to_string()),
-            ("bubbles.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{ORDER}\n{BUBBLES}")),
-            ("pairs.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{ORDER}\n{BUBBLES}\n{PAIRS}")),
-            ("lists.wgsl", format!("{CELLS}\n{BUCKETS}\n{ORDER}\n{LISTS}")),
-            ("population.wgsl", format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{POPULATION}")),
+            ("bubbles.wgsl", bubbles()),
+            ("pairs.wgsl", pairs()),
+            ("lists.wgsl", lists()),
+            ("population.wgsl", population()),
         ]
     }
 }

@@ -343,15 +343,14 @@ impl Kernels {
     pub fn compile_with(ctx: GpuContext, opts: &KernelOptions) -> Self {
         let d = &ctx.device;
         let checks = opts.checks;
-        let sort_m = module(d, "sort", format!("{}\n{}", shaders::CELLS, shaders::SORT), checks);
+        let sort_m = module(d, "sort", shaders::sort(), checks);
         let scan_m = module(d, "scan", shaders::SCAN.to_string(), checks);
-        let grids = format!("{}\n{}\n{}\n{}", shaders::CELLS, shaders::BUCKETS, shaders::FIELD_GRID, shaders::DISTANCE_GRID);
-        let bub_m = module(d, "bubbles", format!("{grids}\n{}\n{}", shaders::ORDER, shaders::BUBBLES), checks);
-        let pop_m = module(d, "population", format!("{grids}\n{}", shaders::POPULATION), checks);
-        let list_m = module(d, "lists", format!("{}\n{}\n{}\n{}", shaders::CELLS, shaders::BUCKETS, shaders::ORDER, shaders::LISTS), checks);
+        let bub_m = module(d, "bubbles", shaders::bubbles(), checks);
+        let pop_m = module(d, "population", shaders::population(), checks);
+        let list_m = module(d, "lists", shaders::lists(), checks);
         let bub_constants = [("PROBE", opts.probe as f64)];
         let pairs = ctx.float_atomics.then(|| {
-            let m = module(d, "pairs", format!("{grids}\n{}\n{}\n{}", shaders::ORDER, shaders::BUBBLES, shaders::PAIRS), checks);
+            let m = module(d, "pairs", shaders::pairs(), checks);
             PairPipes {
                 forces: pipeline(d, &m, "pair_forces", &bub_constants),
                 integrate: pipeline(d, &m, "integrate_pairs", &bub_constants),
