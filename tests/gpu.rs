@@ -205,7 +205,8 @@ fn gpu_and_cpu_forces_agree() {
 }
 
 /// The listed steps apply the CPU's forces: from cells at rest, one step
-/// with lists (all pairs a cell, and each pair once) gives each moving cell
+/// with lists (all pairs a cell, and each pair once, in slot and in tile
+/// order) gives each moving cell
 /// the velocity F k d dt / m of the CPU's force F, to 1e-5 relative as the
 /// walked force kernel (cells whose step the cap clips aside), with frames
 /// of every orientation.

@@ -14,9 +14,8 @@
 
 // Measurement probe (src/gpu/packing.rs, KernelOptions::probe): 0 the
 // model; 1 the neighbourhood walk and listing alone; 2 the walk and the
-// distance tests alone (nothing listed); 3 (pairs.wgsl) each pair's force
-// once without the atomic adds of its opposite; 4 the listed steps' reads
-// of the lists and the listed cells' records alone (no pair force).
+// distance tests alone (nothing listed); 4 the listed steps' reads of the
+// lists and the listed cells' records alone (no pair force).
 override PROBE: u32 = 0u;
 
 const SUB_DIAMETER: f32 = 0.7320508;

@@ -34,9 +34,6 @@ fn pair_world(rel: vec3<f32>, own: Own, op: vec4<f32>, qb: vec4<f32>) -> vec3<f3
 
 // Adds -f, the pair force on slot j, to its accumulator.
 fn scatter(j: u32, f: vec3<f32>) {
-    if (PROBE == 3u) {
-        return;
-    }
     atomicAdd(&pair_acc[4u * j], -f.x);
     atomicAdd(&pair_acc[4u * j + 1u], -f.y);
     atomicAdd(&pair_acc[4u * j + 2u], -f.z);

@@ -181,8 +181,7 @@ enum Command {
         checks: Vec<String>,
         /// Measurement probes: 0 the model, 1 the neighbourhood walk and
         /// the listing of the cells within reach (no pair force), 2 the
-        /// walk and the distance tests alone, 3 each pair's force once
-        /// without the atomic adds (--pairs 1), 4 the listed steps' reads
+        /// walk and the distance tests alone, 4 the listed steps' reads
         /// alone (lists and the listed cells, no pair force); each is run.
         #[arg(long, value_delimiter = ',', default_value = "0")]
         probe: Vec<u32>,
@@ -600,6 +599,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             anyhow::ensure!(pairs.iter().all(|p| *p <= 1), "--pairs: 0 (all pairs a cell) or 1 (each pair once)");
             let pairs = pairs.iter().map(|&p| p == 1).collect();
             anyhow::ensure!(tiles.iter().all(|t| *t <= 1), "--tiles: 0 (slot order) or 1 (tile order)");
+            anyhow::ensure!(probe.iter().all(|p| matches!(p, 0 | 1 | 2 | 4)), "--probe: 0 (the model), 1 (walk and listing), 2 (walk and distance tests) or 4 (the listed step's reads)");
             let tiles = tiles.iter().map(|&t| t == 1).collect();
             let layouts = Layouts { resort_every, resort_check, span, skins, subs: sub, pairs, tiles, timed_from, kernels, models, turn };
             bench_pack(&cells, cpu_max, iterations.max(1), &layouts, allow_software)?;

@@ -445,10 +445,11 @@ pub struct KernelOptions {
     pub checks: ShaderChecks,
     /// Measurement probe in the force kernels: 0 computes the model; 1
     /// walks the neighbourhood and lists the cells within reach but sums
-    /// no pair force; 2 walks and tests distances, listing nothing; 3
-    /// finds each pair's force once but skips the atomic adds of its
-    /// opposite; 4 reads the lists and the listed cells' records but sums
-    /// no pair force (the bench times the parts apart this way).
+    /// no pair force; 2 walks and tests distances, listing nothing; 4
+    /// reads the lists and the listed cells' records but sums no pair
+    /// force (the bench times the parts apart this way; 3, the pair-once
+    /// step without its atomic adds, is gone: without the other cells'
+    /// shares the cells fly apart and the lists overflow).
     pub probe: u32,
 }
 
