@@ -33,15 +33,17 @@ fits() { [ $((SECONDS + $1)) -lt "$B" ]; }
 #    0.2: each pair once (--pairs 1, float atomics) or both ways, the
 #    threads in tile order (--tiles 1) or slot order;
 # 2. the GPU / CPU ratio at 100k and 1M, 10M again, GPU memory (nvidia-smi);
-# 3. the bisect builds, the step's reads alone (probe 4) in both thread
+# 3. the bisect builds, the step's parts (probes 4 and 5) in both thread
 #    orders, the A/B against the previous build (.bin/hexpack-prev);
-# (NOBENCH=1 leaves 2 out.)
+# (NOBENCH=1 leaves 2 out; PREFETCHES=0,1 sweeps the listed steps' record
+# prefetch in 1; PREV_FLAGS adds flags to the A/B, e.g. "--tiles 0,1" for a
+# previous build that has them.)
 # (QUICK=1, little device time left: span 3 alone in 1, then 2
 # and 3.)
 # 4. every 16 and 32, sub-buckets, turned frames, force models, the older
 #    build (.bin/hexpack-base), the walk baseline, then the 1M pipeline.
-SPANS=3,4; SKINS=0.1,0.2; [ -n "$QUICK" ] && SPANS=3
-timeout 150 .bin/hexpack bench-pack $W0 --skin "$SKINS" --resort-every 8 --resort-check 4 --span "$SPANS" --pairs 0,1 --tiles 0,1 2>&1 | short | tee "$OUT/probe.txt"
+SPANS=3,4; SKINS=${SKINS:-0.1,0.2}; [ -n "$QUICK" ] && SPANS=3
+timeout 150 .bin/hexpack bench-pack $W0 --skin "$SKINS" --resort-every 8 --resort-check 4 --span "$SPANS" --pairs 0,1 --tiles 0,1 --prefetch "${PREFETCHES:-1}" 2>&1 | short | tee "$OUT/probe.txt"
 echo "sweep done at $SECONDS s" | tee -a "$OUT/probe.txt"
 if [ -z "$NOBENCH" ]; then
     (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
@@ -59,12 +61,13 @@ for b in base 0dc3376 b7ab7a2 5a893b1; do
         timeout 20 ".bin/hexpack-$b" bench-pack $W --resort-every 8 --span 3 2>&1 | short | tee -a "$OUT/probe.txt"
     fi
 done
-# What the step's reads alone cost at 10M (probe 4: the lists' and the
-# listed records' reads, no pair force) in both thread orders.
-fits 20 && timeout 20 .bin/hexpack bench-pack $W --resort-every 8 --resort-check 4 --span 3 --tiles 0,1 --probe 4 2>&1 | short | tee -a "$OUT/probe.txt"
+# What the step's parts cost at 10M, both ways and each pair once, in both
+# thread orders: probe 4 the lists' and the listed records' reads (no pair
+# force), probe 5 each cell's own reads, writes and integration alone.
+fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every 8 --resort-check 4 --span 3 --pairs 0,1 --tiles 0,1 --probe 4,5 2>&1 | short | tee -a "$OUT/probe.txt"
 if [ -x .bin/hexpack-prev ] && fits 40; then
     echo "== prev: .bin/hexpack-prev" | tee -a "$OUT/probe.txt"
-    timeout 40 .bin/hexpack-prev bench-pack $W --resort-every 8 --resort-check 4 --span 3 --pairs 0,1 2>&1 | short | tee -a "$OUT/probe.txt"
+    timeout 40 .bin/hexpack-prev bench-pack $W --resort-every 8 --resort-check 4 --span 3 --pairs 0,1 ${PREV_FLAGS} 2>&1 | short | tee -a "$OUT/probe.txt"
 fi
 [ -n "$QUICK" ] && exit 0
 fits 60 && timeout 60 .bin/hexpack bench-pack $W --resort-every 16,32 --resort-check 4 --span 3 --pairs 0,1 --tiles 0,1 2>&1 | short | tee -a "$OUT/probe.txt"

@@ -15,8 +15,14 @@
 // Measurement probe (src/gpu/packing.rs, KernelOptions::probe): 0 the
 // model; 1 the neighbourhood walk and listing alone; 2 the walk and the
 // distance tests alone (nothing listed); 4 the listed steps' reads of the
-// lists and the listed cells' records alone (no pair force).
+// lists and the listed cells' records alone (no pair force); 5 the listed
+// steps without their neighbours (each cell's own reads, writes and
+// integration alone: no list read, no pair force).
 override PROBE: u32 = 0u;
+// Whether the listed steps load the next entry's record before the
+// current pair force (KernelOptions::prefetch; off for measuring what the
+// overlap buys against the registers it holds).
+override PREFETCH: bool = true;
 
 const SUB_DIAMETER: f32 = 0.7320508;
 const W_MAX: f32 = 1.5;
@@ -151,6 +157,28 @@ fn own_cell(cell: Cell) -> Own {
     let u = cell.u.xyz;
     let v = cell.v.xyz;
     return Own(vec4<f32>(cell.pos, cell.size), u, v, cross(u, v));
+}
+
+// From the cell's 32-byte view (centre, size, frame quaternion), for the
+// kernels that need nothing else of the cell: half the bytes of its
+// record. The axes are the quaternion's rotation matrix's columns, equal
+// to the record's u, v, w to rounding.
+fn own_view(view: CellView) -> Own {
+    let q = view.quat;
+    let x2 = 2.0 * q.xyz;
+    let xx = q.x * x2.x;
+    let yy = q.y * x2.y;
+    let zz = q.z * x2.z;
+    let xy = q.x * x2.y;
+    let xz = q.x * x2.z;
+    let yz = q.y * x2.z;
+    let wx = q.w * x2.x;
+    let wy = q.w * x2.y;
+    let wz = q.w * x2.z;
+    let u = vec3<f32>(1.0 - (yy + zz), xy + wz, xz - wy);
+    let v = vec3<f32>(xy - wz, 1.0 - (xx + zz), yz + wx);
+    let w = vec3<f32>(xz + wy, yz - wx, 1.0 - (xx + yy));
+    return Own(view.pos, u, v, w);
 }
 
 // The pair forces on a cell so far: in world coordinates, and the
@@ -334,7 +362,7 @@ fn add_segment(i: u32, row: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, 
         let more = c.h < h1;
         var jn = j;
         var vn = v;
-        if (more) {
+        if (more && PREFETCH) {
             jn = next_slot(row, &c);
             vn = cur_view[jn];
         }
@@ -347,6 +375,10 @@ fn add_segment(i: u32, row: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, 
         }
         if (!more) {
             break;
+        }
+        if (!PREFETCH) {
+            jn = next_slot(row, &c);
+            vn = cur_view[jn];
         }
         j = jn;
         v = vn;
@@ -363,6 +395,9 @@ fn listed_force(i: u32, row: u32, own: Own) -> vec3<f32> {
     let far = counts >> 16u;
     if (list_overflowed(counts, prm)) {
         return force_out[i].xyz;
+    }
+    if (PROBE == 5u) {
+        return vec3<f32>(0.0);
     }
     var acc = Acc(vec3<f32>(0.0), vec3<f32>(0.0));
     add_segment(i, row, 0u, near, own, &acc);
@@ -420,14 +455,16 @@ fn integrate(i: u32, cell: Cell, f: vec3<f32>) -> vec4<f32> {
     }
     me.vel = v;
     me.pos = x;
-    var q = cur_view[i].quat;
     if ((prm.flags & 1u) != 0u) {
         let node = grid_nearest(me.pos);
         me.u = vec4<f32>(node.u.xyz, 0.0);
         me.v = vec4<f32>(node.v.xyz, 0.0);
         me.size = grid_size(me.pos);
-        q = frame_quat(me.u.xyz, me.v.xyz);
     }
+    // The frame's quaternion as the sort and the field's re-sampling write
+    // it (the same function of the same axes, so the same bits as the view
+    // read back would give, without reading its 32 bytes).
+    let q = frame_quat(me.u.xyz, me.v.xyz);
     next[i] = me;
     let np = vec4<f32>(me.pos, me.size);
     next_pos[i] = np;

@@ -54,7 +54,7 @@ fn pair_segment(i: u32, row: u32, h0: u32, h1: u32, own: Own) -> vec3<f32> {
         let more = c.h < h1;
         var jn = j;
         var vn = v;
-        if (more) {
+        if (more && PREFETCH) {
             jn = next_slot(row, &c);
             vn = cur_view[jn];
         }
@@ -67,6 +67,10 @@ fn pair_segment(i: u32, row: u32, h0: u32, h1: u32, own: Own) -> vec3<f32> {
         }
         if (!more) {
             break;
+        }
+        if (!PREFETCH) {
+            jn = next_slot(row, &c);
+            vn = cur_view[jn];
         }
         j = jn;
         v = vn;
@@ -84,12 +88,18 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
         return;
     }
     let i = thread_slot(row);
-    let me = cur[i];
     let counts = ncount[row];
     if (list_overflowed(counts, prm)) {
         return;
     }
-    let own = own_cell(me);
+    // The cell's view, not its 64-byte record: the pair forces need its
+    // centre, size and frame alone (whether it moves matters only to the
+    // integration, which ignores a fixed cell's own share).
+    let own = own_view(cur_view[i]);
+    if (PROBE == 5u) {
+        force_out[i] = vec4<f32>(own.pos.xyz * 1e-30, 0.0);
+        return;
+    }
     let f = pair_segment(i, row, 0u, counts & 0xffffu, own) + pair_segment(i, row, prm.list_near, prm.list_near + (counts >> 16u), own);
     force_out[i] = vec4<f32>(f, 0.0);
 }

@@ -182,9 +182,15 @@ enum Command {
         /// Measurement probes: 0 the model, 1 the neighbourhood walk and
         /// the listing of the cells within reach (no pair force), 2 the
         /// walk and the distance tests alone, 4 the listed steps' reads
-        /// alone (lists and the listed cells, no pair force); each is run.
+        /// alone (lists and the listed cells, no pair force), 5 the listed
+        /// steps without their neighbours (own reads, writes and
+        /// integration alone); each is run.
         #[arg(long, value_delimiter = ',', default_value = "0")]
         probe: Vec<u32>,
+        /// Whether the listed steps load the next entry's record before the
+        /// current pair force: 1 (the default) or 0; each is run.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        prefetch: Vec<u32>,
         /// Force models: reciprocal (the default), paper, main-only; each
         /// is run; the CPU runs the first.
         #[arg(long, value_delimiter = ',', default_value = "reciprocal")]
@@ -561,6 +567,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             mut timed_from,
             checks,
             probe,
+            prefetch,
             force_model,
             turn,
             allow_software,
@@ -582,7 +589,9 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                     "none" => ShaderChecks::None,
                     other => anyhow::bail!("--checks: unknown '{other}' (full, bounds or none)"),
                 };
-                kernels.extend(probe.iter().map(|&probe| KernelOptions { checks, probe }));
+                for &probe in &probe {
+                    kernels.extend(prefetch.iter().map(|&p| KernelOptions { checks, probe, prefetch: p == 1 }));
+                }
             }
             let models = force_model
                 .iter()
@@ -599,7 +608,8 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             anyhow::ensure!(pairs.iter().all(|p| *p <= 1), "--pairs: 0 (all pairs a cell) or 1 (each pair once)");
             let pairs = pairs.iter().map(|&p| p == 1).collect();
             anyhow::ensure!(tiles.iter().all(|t| *t <= 1), "--tiles: 0 (slot order) or 1 (tile order)");
-            anyhow::ensure!(probe.iter().all(|p| matches!(p, 0 | 1 | 2 | 4)), "--probe: 0 (the model), 1 (walk and listing), 2 (walk and distance tests) or 4 (the listed step's reads)");
+            anyhow::ensure!(prefetch.iter().all(|p| *p <= 1), "--prefetch: 0 (off) or 1 (on)");
+            anyhow::ensure!(probe.iter().all(|p| matches!(p, 0 | 1 | 2 | 4 | 5)), "--probe: 0 (the model), 1 (walk and listing), 2 (walk and distance tests), 4 (the listed step's reads) or 5 (the listed step without its neighbours)");
             let tiles = tiles.iter().map(|&t| t == 1).collect();
             let layouts = Layouts { resort_every, resort_check, span, skins, subs: sub, pairs, tiles, timed_from, kernels, models, turn };
             bench_pack(&cells, cpu_max, iterations.max(1), &layouts, allow_software)?;
@@ -1055,9 +1065,10 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         String::new()
                     };
                     println!(
-                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, pairs {}, threads {}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, prefetch {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, pairs {}, threads {}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
                         kopts.checks,
                         kopts.probe,
+                        if kopts.prefetch { "on" } else { "off" },
                         if check == 0 { "on the interval".to_string() } else { format!("when the drift checked every {check} needs it") },
                         if pair_once { "once" } else { "both ways" },
                         match g.params().tile {

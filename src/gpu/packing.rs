@@ -348,7 +348,7 @@ impl Kernels {
         let bub_m = module(d, "bubbles", shaders::bubbles(), checks);
         let pop_m = module(d, "population", shaders::population(), checks);
         let list_m = module(d, "lists", shaders::lists(), checks);
-        let bub_constants = [("PROBE", opts.probe as f64)];
+        let bub_constants = [("PROBE", opts.probe as f64), ("PREFETCH", if opts.prefetch { 1.0 } else { 0.0 })];
         let pairs = ctx.float_atomics.then(|| {
             let m = module(d, "pairs", shaders::pairs(), checks);
             PairPipes {
@@ -447,15 +447,20 @@ pub struct KernelOptions {
     /// walks the neighbourhood and lists the cells within reach but sums
     /// no pair force; 2 walks and tests distances, listing nothing; 4
     /// reads the lists and the listed cells' records but sums no pair
-    /// force (the bench times the parts apart this way; 3, the pair-once
+    /// force; 5 reads no list, each cell's own records alone, and
+    /// integrates (the bench times the parts apart this way; 3, the pair-once
     /// step without its atomic adds, is gone: without the other cells'
     /// shares the cells fly apart and the lists overflow).
     pub probe: u32,
+    /// Whether the listed steps load the next list entry's record before
+    /// the current pair force (overlapping the load's latency, for the
+    /// registers that record holds); on by default, off to measure it.
+    pub prefetch: bool,
 }
 
 impl Default for KernelOptions {
     fn default() -> Self {
-        Self { checks: ShaderChecks::Bounds, probe: 0 }
+        Self { checks: ShaderChecks::Bounds, probe: 0, prefetch: true }
     }
 }
 
@@ -1536,7 +1541,7 @@ fn pair_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgp
     let acc = l.pair_acc.as_ref()?;
     let pp = k.pairs.as_ref()?;
     Some(PairBinds {
-        forces: [0usize, 1].map(|i| bind(d, &pp.forces, 0, &[(0, params), (1, &b.cells[i]), (4, &b.forces), (7, &b.view[i]), (9, &l.entries), (10, &l.counts), (14, acc), (15, &l.order)])),
+        forces: [0usize, 1].map(|i| bind(d, &pp.forces, 0, &[(0, params), (4, &b.forces), (7, &b.view[i]), (9, &l.entries), (10, &l.counts), (14, acc), (15, &l.order)])),
         integrate: [0usize, 1].map(|i| {
             bind(d, &pp.integrate, 0, &[(0, params), (1, &b.cells[i]), (3, &b.cells[1 - i]), (4, &b.forces), (6, &b.pos[1 - i]), (7, &b.view[i]), (8, &b.view[1 - i]), (10, &l.counts), (11, &l.built_at), (12, state), (14, acc), (15, &l.order)])
         }),
