@@ -23,6 +23,10 @@ override PROBE: u32 = 0u;
 // current pair force (KernelOptions::prefetch; off for measuring what the
 // overlap buys against the registers it holds).
 override PREFETCH: bool = true;
+// Whether the sub-bubble push skips the corners out of range
+// (sub_push_local; KernelOptions::skip_corners; off for measuring what the
+// branches cost against the corners they save).
+override SKIP_CORNERS: bool = true;
 
 const SUB_DIAMETER: f32 = 0.7320508;
 const W_MAX: f32 = 1.5;
@@ -107,7 +111,7 @@ fn sub_push_local(p: vec3<f32>, d_recv: f32, d_own: f32) -> vec3<f32> {
     let zf = select(a.z, b.z, c.z >= 0.0);
     let zn2 = zn * zn;
     let zf2 = zf * zf;
-    if (near_xy + zn2 >= lim2) {
+    if (SKIP_CORNERS && near_xy + zn2 >= lim2) {
         return vec3<f32>(0.0);
     }
     // Corner bits: x on the + side (bit 0), y on the + side (bit 1), the
@@ -124,7 +128,7 @@ fn sub_push_local(p: vec3<f32>, d_recv: f32, d_own: f32) -> vec3<f32> {
     var g5 = 0.0;
     var g6 = 0.0;
     var g7 = 0.0;
-    if (near_xy + zf2 < lim2) {
+    if (!SKIP_CORNERS || near_xy + zf2 < lim2) {
         g4 = corner_push(s00 + zf2, inv_rsum, lim2);
         g5 = corner_push(s10 + zf2, inv_rsum, lim2);
         g6 = corner_push(s01 + zf2, inv_rsum, lim2);

@@ -191,6 +191,10 @@ enum Command {
         /// current pair force: 1 (the default) or 0; each is run.
         #[arg(long, value_delimiter = ',', default_value = "1")]
         prefetch: Vec<u32>,
+        /// Whether the sub-bubble push skips the corners out of range: 1
+        /// (the default) or 0; each is run.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        skip_corners: Vec<u32>,
         /// Force models: reciprocal (the default), paper, main-only; each
         /// is run; the CPU runs the first.
         #[arg(long, value_delimiter = ',', default_value = "reciprocal")]
@@ -568,6 +572,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             checks,
             probe,
             prefetch,
+            skip_corners,
             force_model,
             turn,
             allow_software,
@@ -590,7 +595,9 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                     other => anyhow::bail!("--checks: unknown '{other}' (full, bounds or none)"),
                 };
                 for &probe in &probe {
-                    kernels.extend(prefetch.iter().map(|&p| KernelOptions { checks, probe, prefetch: p == 1 }));
+                    for &p in &prefetch {
+                        kernels.extend(skip_corners.iter().map(|&s| KernelOptions { checks, probe, prefetch: p == 1, skip_corners: s == 1 }));
+                    }
                 }
             }
             let models = force_model
@@ -609,6 +616,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let pairs = pairs.iter().map(|&p| p == 1).collect();
             anyhow::ensure!(tiles.iter().all(|t| *t <= 1), "--tiles: 0 (slot order) or 1 (tile order)");
             anyhow::ensure!(prefetch.iter().all(|p| *p <= 1), "--prefetch: 0 (off) or 1 (on)");
+            anyhow::ensure!(skip_corners.iter().all(|p| *p <= 1), "--skip-corners: 0 (off) or 1 (on)");
             anyhow::ensure!(probe.iter().all(|p| matches!(p, 0 | 1 | 2 | 4 | 5)), "--probe: 0 (the model), 1 (walk and listing), 2 (walk and distance tests), 4 (the listed step's reads) or 5 (the listed step without its neighbours)");
             let tiles = tiles.iter().map(|&t| t == 1).collect();
             let layouts = Layouts { resort_every, resort_check, span, skins, subs: sub, pairs, tiles, timed_from, kernels, models, turn };
@@ -1065,10 +1073,11 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         String::new()
                     };
                     println!(
-                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, prefetch {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, pairs {}, threads {}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, prefetch {}, corner skips {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, pairs {}, threads {}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
                         kopts.checks,
                         kopts.probe,
                         if kopts.prefetch { "on" } else { "off" },
+                        if kopts.skip_corners { "on" } else { "off" },
                         if check == 0 { "on the interval".to_string() } else { format!("when the drift checked every {check} needs it") },
                         if pair_once { "once" } else { "both ways" },
                         match g.params().tile {

@@ -348,7 +348,7 @@ impl Kernels {
         let bub_m = module(d, "bubbles", shaders::bubbles(), checks);
         let pop_m = module(d, "population", shaders::population(), checks);
         let list_m = module(d, "lists", shaders::lists(), checks);
-        let bub_constants = [("PROBE", opts.probe as f64), ("PREFETCH", if opts.prefetch { 1.0 } else { 0.0 })];
+        let bub_constants = [("PROBE", opts.probe as f64), ("PREFETCH", if opts.prefetch { 1.0 } else { 0.0 }), ("SKIP_CORNERS", if opts.skip_corners { 1.0 } else { 0.0 })];
         let pairs = ctx.float_atomics.then(|| {
             let m = module(d, "pairs", shaders::pairs(), checks);
             PairPipes {
@@ -456,11 +456,15 @@ pub struct KernelOptions {
     /// the current pair force (overlapping the load's latency, for the
     /// registers that record holds); on by default, off to measure it.
     pub prefetch: bool,
+    /// Whether the sub-bubble push skips the corners out of range (exact:
+    /// a skipped corner pushes nothing); on by default, off to measure
+    /// what its branches cost.
+    pub skip_corners: bool,
 }
 
 impl Default for KernelOptions {
     fn default() -> Self {
-        Self { checks: ShaderChecks::Bounds, probe: 0, prefetch: true }
+        Self { checks: ShaderChecks::Bounds, probe: 0, prefetch: true, skip_corners: true }
     }
 }
 
