@@ -36,14 +36,14 @@ fits() { [ $((SECONDS + $1)) -lt "$B" ]; }
 # 3. the bisect builds, the step's parts (probes 4 and 5) in both thread
 #    orders, the A/B against the previous build (.bin/hexpack-prev);
 # (NOBENCH=1 leaves 2 out; PREFETCHES=0,1 sweeps the listed steps' record
-# prefetch in 1, SKIPS=0,1 the corner skips; PREV_FLAGS adds flags to the A/B, e.g. "--tiles 0,1" for a
+# prefetch in 1, SKIPS=0,1 the corner skips, CHECKS=2,4 the drift checks' interval; PREV_FLAGS adds flags to the A/B, e.g. "--tiles 0,1" for a
 # previous build that has them.)
 # (QUICK=1, little device time left: span 3 alone in 1, then 2
 # and 3.)
 # 4. every 16 and 32, sub-buckets, turned frames, force models, the older
 #    build (.bin/hexpack-base), the walk baseline, then the 1M pipeline.
 SPANS=3,4; SKINS=${SKINS:-0.1,0.2}; [ -n "$QUICK" ] && SPANS=3
-timeout 150 .bin/hexpack bench-pack $W0 --skin "$SKINS" --resort-every 8 --resort-check 4 --span "$SPANS" --pairs 0,1 --tiles 0,1 --prefetch "${PREFETCHES:-1}" --skip-corners "${SKIPS:-1}" 2>&1 | short | tee "$OUT/probe.txt"
+timeout 150 .bin/hexpack bench-pack $W0 --skin "$SKINS" --resort-every 8 --resort-check "${CHECKS:-4}" --span "$SPANS" --pairs 0,1 --tiles 0,1 --prefetch "${PREFETCHES:-1}" --skip-corners "${SKIPS:-1}" 2>&1 | short | tee "$OUT/probe.txt"
 echo "sweep done at $SECONDS s" | tee -a "$OUT/probe.txt"
 if [ -z "$NOBENCH" ]; then
     (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &

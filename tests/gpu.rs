@@ -440,44 +440,62 @@ fn list_drift_bound_covers_the_motion() {
 
 /// Re-sorting when the drift needs it (`StepperSetup::resort_check`):
 /// relaxing cells are re-sorted before any has drifted past the buckets'
-/// allowance, and settled ones are not re-sorted at all.
+/// allowance, and settled ones are not re-sorted at all. With re-sorts
+/// every 4 and checks every 2 the batch before last's copy of the drift is
+/// never tight enough, so each check waits for the last batch; with every
+/// 8 the earlier copy answers the settled cells' checks without waiting.
 #[test]
 fn drift_checked_resorts_follow_the_motion() {
     use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
     use hexpack::packing::Dynamics;
-    let Some(ctx) = device() else { return };
-    let mut cells = test_cells(9, 5, 0.3);
-    let dynamics = Dynamics::default();
-    let setup = StepperSetup { resort_every: 4, span: 2, skin: Some(0.2), resort_check: 2, ..Default::default() };
-    let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &dynamics, &setup).unwrap();
-    let dmax = cells.size.iter().cloned().fold(0.0, f64::max);
-    let allowance = 3.0 * dynamics.max_step * dmax;
-    let mut sorted = cells.x.clone();
-    let mut sorts = gpu.sorts;
-    let mut sorts_per_round = Vec::new();
-    for _ in 0..60 {
-        gpu.step(2);
-        let before = cells.x.clone();
-        gpu.download(&mut cells).unwrap();
-        let l = gpu.list_stats().unwrap().unwrap();
-        if gpu.sorts > sorts {
-            sorted = before;
+    let Some(mut ctx) = device() else { return };
+    for every in [4u32, 8] {
+        let mut cells = test_cells(9, 5, 0.3);
+        let dynamics = Dynamics::default();
+        let setup = StepperSetup { resort_every: every, span: 2, skin: Some(0.2), resort_check: 2, ..Default::default() };
+        let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &dynamics, &setup).unwrap();
+        let dmax = cells.size.iter().cloned().fold(0.0, f64::max);
+        let allowance = (every - 1) as f64 * dynamics.max_step * dmax;
+        let mut sorted = cells.x.clone();
+        let mut sorts = gpu.sorts;
+        let mut sorts_per_round = Vec::new();
+        for round in 0..30 {
+            // Two batches a round, so the second's check has the first's
+            // copy and the one before it.
+            gpu.step(4);
+            let before = cells.x.clone();
+            gpu.download(&mut cells).unwrap();
+            let l = gpu.list_stats().unwrap().unwrap();
+            if gpu.sorts > sorts {
+                // A sort runs at a batch's start: the first batch's, where
+                // the last round left the cells, or the second's, two steps
+                // on, which the allowance covers as well.
+                sorted = before;
+            }
+            // No cell is ever further from where it was sorted than the
+            // allowance plus the steps a batch may make past it (the
+            // population kernels' margin), counting a sort at a round's
+            // second batch from the round's start.
+            let moved = sorted.iter().zip(&cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
+            let slack = 3.0 * dynamics.max_step * dmax + 1e-5;
+            assert!(moved <= allowance + slack, "every {every}, round {round}: moved {moved} since the sort");
+            assert!(l.drift + l.motion <= allowance + dynamics.max_step * dmax + 1e-5, "drift bound {} + {}", l.drift, l.motion);
+            sorts_per_round.push(gpu.sorts - sorts);
+            sorts = gpu.sorts;
         }
-        // A sort runs at a round's start, so the cells were sorted where
-        // the last round left them. None is ever further from there than
-        // the allowance plus the one step past it that the batch's last
-        // step may make (the population kernels' margin).
-        let moved = sorted.iter().zip(&cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
-        assert!(moved <= allowance + dynamics.max_step * dmax + 1e-5, "moved {moved} since the sort");
-        assert!(l.drift + l.motion <= allowance + dynamics.max_step * dmax + 1e-5, "drift bound {} + {}", l.drift, l.motion);
-        sorts_per_round.push(gpu.sorts - sorts);
-        sorts = gpu.sorts;
+        let c = gpu.drift_checks;
+        eprintln!("every {every}: re-sorts a round of 4 steps: {sorts_per_round:?}; checks {c:?}");
+        let early: u32 = sorts_per_round[..5].iter().sum();
+        let late: u32 = sorts_per_round[20..].iter().sum();
+        assert!(early > 0, "the relaxing cells were re-sorted");
+        assert_eq!(late, 0, "the settled cells were not re-sorted");
+        if every == 4 {
+            assert_eq!(c.early, 0, "two steps' lag leave no room at every 4");
+        } else {
+            assert!(c.early > c.waited, "the batch before last answered most checks: {c:?}");
+        }
+        ctx = gpu.into_kernels().into_context();
     }
-    eprintln!("re-sorts a round of 2 steps: {sorts_per_round:?}");
-    let early: u32 = sorts_per_round[..5].iter().sum();
-    let late: u32 = sorts_per_round[40..].iter().sum();
-    assert!(early > 0, "the relaxing cells were re-sorted");
-    assert_eq!(late, 0, "the settled cells were not re-sorted");
 }
 
 /// Lists whose slot steps pass 16 bits (stored as escapes, wgsl/lists.wgsl):

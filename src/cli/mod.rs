@@ -1048,6 +1048,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                     }
                     let lists0 = g.list_stats()?;
                     let sorts0 = g.sorts;
+                    let checks0 = g.drift_checks;
                     let t = Instant::now();
                     g.step(iterations);
                     g.finish()?;
@@ -1058,6 +1059,8 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         _ => "no lists".to_string(),
                     };
                     let sorts = g.sorts - sorts0;
+                    let c = g.drift_checks;
+                    let answered = format!("{} answered early, {} waited, {} blind", c.early - checks0.early, c.waited - checks0.waited, c.blind - checks0.blind);
                     let rate = n as f64 / per;
                     if w == 0 && model == cpu_model && kopts.probe == 0 {
                         gpu_rate = Some(gpu_rate.map_or(rate, |r: f64| r.max(rate)));
@@ -1078,7 +1081,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         kopts.probe,
                         if kopts.prefetch { "on" } else { "off" },
                         if kopts.skip_corners { "on" } else { "off" },
-                        if check == 0 { "on the interval".to_string() } else { format!("when the drift checked every {check} needs it") },
+                        if check == 0 { "on the interval".to_string() } else { format!("when the drift checked every {check} needs it: {answered}") },
                         if pair_once { "once" } else { "both ways" },
                         match g.params().tile {
                             0 => "in slot order".to_string(),

@@ -8,6 +8,7 @@
 
 pub mod packing;
 pub mod population;
+mod readback;
 
 use std::borrow::Cow;
 use wgpu::util::DeviceExt;

@@ -29,6 +29,7 @@
 //! deleted cells are marked and sorted out of range, added cells are
 //! appended into spare capacity.
 
+use super::readback::Snapshots;
 use super::{shaders, GpuContext, GpuError};
 use crate::field::FieldGrid;
 use crate::geometry::DistanceGrid;
@@ -719,6 +720,12 @@ pub struct GpuStepper {
     drift_allowance: f64,
     step_reach: f64,
     since_sort: u32,
+    /// With `resort_check`: the lists' state as each batch of steps left
+    /// it, read without draining the queue (the check reads the batch
+    /// before last's while the last runs).
+    drift_snaps: Option<Snapshots<DriftTag>>,
+    /// How the drift checks so far were answered.
+    pub drift_checks: DriftChecks,
     /// Re-sorts so far.
     pub sorts: u32,
     pub memory: GpuMemory,
@@ -1024,6 +1031,8 @@ impl GpuStepper {
             drift_allowance: dynamics.max_step * (resort_every - 1) as f64 * dmax,
             step_reach: dynamics.max_step * dmax,
             since_sort: 0,
+            drift_snaps: (lists && setup.resort_check > 0).then(|| Snapshots::new(d, 3, LIST_STATE_WORDS * 4)),
+            drift_checks: DriftChecks::default(),
             sorts: 0,
             memory,
             pop: None,
@@ -1159,16 +1168,7 @@ impl GpuStepper {
             return Ok(None);
         }
         let raw = self.read(&self.list_state, LIST_STATE_WORDS * 4)?;
-        let w: Vec<u32> = bytemuck::pod_collect_to_vec(&raw);
-        // NaN (a cell gone astray) counts as unbounded motion.
-        let length = |b: u32| Some(f32::from_bits(b) as f64).filter(|x| !x.is_nan()).unwrap_or(f64::INFINITY);
-        Ok(Some(ListStats {
-            width: self.params.list_width,
-            builds: w[LIST_BUILDS],
-            overflows: w[LIST_OVERFLOWS],
-            drift: length(w[LIST_DRIFT]),
-            motion: w[..LIST_E_SLOTS].iter().map(|&b| length(b)).fold(0.0, f64::max),
-        }))
+        Ok(Some(ListStats::from_state(&raw, self.params.list_width)))
     }
 
     /// Writes the params (after a change of the cell count) for the next
@@ -1250,32 +1250,64 @@ impl GpuStepper {
                 }
                 self.encode_step(&mut enc, None);
             }
-            self.k.ctx.queue.submit([enc.finish()]);
+            let snap = self.drift_snaps.as_mut().map(|s| s.record(&d, &mut enc, &self.list_state));
+            let submission = self.k.ctx.queue.submit([enc.finish()]);
+            if let (Some(s), Some(slot)) = (self.drift_snaps.as_mut(), snap) {
+                s.submitted(slot, submission, DriftTag { sorts: self.sorts, since_sort: self.since_sort });
+            }
             left -= batch;
         }
     }
 
     /// Whether `batch` more steps could take a neighbour further from
-    /// where it was sorted than the buckets allow. A bound on the drift so
-    /// far is the lists' DRIFT word (the motion summed over the builds
-    /// since the sort) plus the last step's max e (the motion since the
-    /// last build; both count a size change REACH-fold, so they bound the
-    /// centres' motion). The k-th step of the batch sees k - 1 more steps'
-    /// motion, at most `step_reach` each. A failed read-back re-sorts (the
-    /// safe answer; the device error shows at the next `finish`). Asked
-    /// only past the interval's own guarantee (`since_sort + batch >
-    /// resort_every` with `batch <= resort_every`), so a step has run since
-    /// the sort and the max e slots hold its motion, not the sort's
-    /// infinity.
-    fn drift_needs_sort(&self, batch: u32) -> bool {
+    /// where it was sorted than the buckets allow. A bound on the drift
+    /// when a batch ended is the lists' DRIFT word then (the motion summed
+    /// over the builds since the sort) plus that step's max e (the motion
+    /// since the last build; both count a size change REACH-fold, so they
+    /// bound the centres' motion). Each step since, and the k - 1 before
+    /// the batch's k-th step, add at most `step_reach`.
+    ///
+    /// The copies each batch took (`drift_snaps`) are tried oldest first:
+    /// the device has finished the earlier batches while it runs the last,
+    /// so an early copy whose bound is tight enough answers without
+    /// waiting for the queue to drain (checks every 2 steps with re-sorts
+    /// every 8 leave 4 steps' room). Only copies taken since the last sort,
+    /// a step or more after it (so the max e slots hold a step's motion,
+    /// not the sort's infinity), count. Where none answers, a re-sort (the
+    /// safe answer; a failed read's device error shows at the next
+    /// `finish`). Asked only past the interval's own guarantee
+    /// (`since_sort + batch > resort_every` with `batch <= resort_every`).
+    fn drift_needs_sort(&mut self, batch: u32) -> bool {
         debug_assert!(self.since_sort > 0 && batch <= self.resort_every);
-        let Ok(Some(lists)) = self.list_stats() else {
+        let (sorts, since) = (self.sorts, self.since_sort);
+        let d = self.k.ctx.device.clone();
+        let width = self.params.list_width;
+        let Some(snaps) = self.drift_snaps.as_mut() else {
             return true;
         };
-        let drift = lists.drift + lists.motion;
-        // f32 sums on the device: a relative margin for their rounding
-        // (drift is never NaN, so the comparison decides).
-        drift * (1.0 + 1e-5) + (batch - 1) as f64 * self.step_reach > self.drift_allowance
+        let usable: Vec<_> = snaps.taken().into_iter().filter(|(_, t)| t.sorts == sorts && t.since_sort >= 1 && t.since_sort <= since).collect();
+        let newest = usable.last().map(|(slot, _)| *slot);
+        for (slot, tag) in usable {
+            let Ok(raw) = snaps.read(&d, slot) else {
+                continue;
+            };
+            let lists = ListStats::from_state(raw, width);
+            let ahead = (since - tag.since_sort + batch - 1) as f64;
+            // f32 sums on the device: a relative margin for their rounding
+            // (drift is never NaN, so the comparison decides).
+            if (lists.drift + lists.motion) * (1.0 + 1e-5) + ahead * self.step_reach <= self.drift_allowance {
+                if Some(slot) == newest {
+                    self.drift_checks.waited += 1;
+                } else {
+                    self.drift_checks.early += 1;
+                }
+                return false;
+            }
+        }
+        if newest.is_none() {
+            self.drift_checks.blind += 1;
+        }
+        true
     }
 
     /// Records one step: where there are lists, a pass that rebuilds them
@@ -1517,6 +1549,45 @@ pub struct ListStats {
     /// in the last step since the last build (infinite right after a sort,
     /// and where a cell's state is NaN).
     pub motion: f64,
+}
+
+impl ListStats {
+    /// From the lists' state words (`lstate`, wgsl/lists.wgsl) as bytes.
+    fn from_state(raw: &[u8], width: u32) -> Self {
+        let w: Vec<u32> = bytemuck::pod_collect_to_vec(raw);
+        let word = |k: usize| w.get(k).copied().unwrap_or(0x7f800000);
+        // NaN (a cell gone astray) counts as unbounded motion.
+        let length = |b: u32| Some(f32::from_bits(b) as f64).filter(|x| !x.is_nan()).unwrap_or(f64::INFINITY);
+        Self {
+            width,
+            builds: word(LIST_BUILDS),
+            overflows: word(LIST_OVERFLOWS),
+            drift: length(word(LIST_DRIFT)),
+            motion: (0..LIST_E_SLOTS).map(|k| length(word(k))).fold(0.0, f64::max),
+        }
+    }
+}
+
+/// When a batch's copy of the lists' state was taken: after which re-sort
+/// (the stepper's count) and how many steps past it.
+#[derive(Clone, Copy, Debug)]
+struct DriftTag {
+    sorts: u32,
+    since_sort: u32,
+}
+
+/// How the drift-checked re-sort's checks were answered (`GpuStepper::step`
+/// with `StepperSetup::resort_check`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DriftChecks {
+    /// By the copy of a batch before the last, which the device had
+    /// finished: no wait for the queue to drain.
+    pub early: u32,
+    /// By the last batch's copy, waiting for that batch to finish (the
+    /// earlier copies' bounds were too loose to skip the re-sort).
+    pub waited: u32,
+    /// With no usable copy (a re-sort or a failed map since): a re-sort.
+    pub blind: u32,
 }
 
 /// Bind groups of the list kernels.
