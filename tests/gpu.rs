@@ -299,6 +299,10 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
         assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
         eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}, sub-buckets {sub_order}, drift checked every {resort_check}, pairs once {pair_once}, tiles {}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.params().tile, gpu.sorts);
         assert!(worst <= 1e-3, "trajectories differ by {worst:.3e} d");
+        // No field: every cell keeps its frame, though the listed steps
+        // write only the first step after each sort's whole records.
+        let turned = start.frame.iter().zip(&gpu_cells.frame).map(|(a, b)| a.u.distance(b.u).max(a.v.distance(b.v))).fold(0.0, f64::max);
+        assert!(turned <= 1e-6, "frames changed by {turned:.3e}");
         assert_eq!(lists.is_some(), skin.is_some());
         if let Some(l) = lists {
             // Every sort forces a build; the thin skin needs more.

@@ -58,6 +58,7 @@ const W_MAX: f32 = 1.5;
 // count is lstate's OVERFLOWS word).
 @group(0) @binding(13) var<storage, read> overflowed: array<u32>;
 const OVERFLOWS: u32 = 33u;
+const WHOLE: u32 = 35u;
 
 fn bubble_force(w: f32) -> f32 {
     if (w < 0.0 || w > W_MAX) {
@@ -427,11 +428,35 @@ fn overflow_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
     force_out[i] = vec4<f32>(f, 0.0);
 }
 
-// m x'' = F - c x' for cell i (its state `cell`, its force f): the new state
-// written to the next buffers; returns the new centre and size.
-fn integrate(i: u32, cell: Cell, f: vec3<f32>) -> vec4<f32> {
-    var me = cell;
-    if (me.mobile != 1u) {
+// What the integration reads of a cell every step: centre, size, velocity
+// and state, the record's first 32 bytes (one memory sector).
+struct Motion {
+    pos: vec3<f32>,
+    size: f32,
+    vel: vec3<f32>,
+    mobile: u32,
+}
+
+fn motion_of(i: u32) -> Motion {
+    let c = &cur[i];
+    return Motion((*c).pos, (*c).size, (*c).vel, (*c).mobile);
+}
+
+// Whether this step writes whole records (lstate[WHOLE], set by `decide`,
+// lists.wgsl): the first step after a re-sort or a growth, whose target
+// buffers hold another order. After it both buffers hold every slot's
+// frame, which only the field's re-sampling changes, so later steps write
+// a cell's first 32 bytes and its view's centre alone.
+fn whole_records() -> bool {
+    return atomicLoad(&lstate[WHOLE]) != 0u;
+}
+
+// m x'' = F - c x' for cell i (its state m, its force f): the new state
+// written to the next buffers (the frame too where `whole` or the field
+// re-samples it); returns the new centre and size.
+fn integrate(i: u32, m: Motion, f: vec3<f32>, whole: bool) -> vec4<f32> {
+    if (m.mobile != 1u) {
+        var me = cur[i];
         me.vel = vec3<f32>(0.0);
         next[i] = me;
         let fixed = vec4<f32>(me.pos, me.size);
@@ -439,17 +464,17 @@ fn integrate(i: u32, cell: Cell, f: vec3<f32>) -> vec4<f32> {
         next_view[i] = cur_view[i];
         return fixed;
     }
-    let accel = (f * (prm.k * me.size) - me.vel * prm.damping) / prm.mass;
-    var v = me.vel + accel * prm.dt;
-    let limit = prm.max_step * me.size / prm.dt;
+    let accel = (f * (prm.k * m.size) - m.vel * prm.damping) / prm.mass;
+    var v = m.vel + accel * prm.dt;
+    let limit = prm.max_step * m.size / prm.dt;
     let v2 = dot(v, v);
     if (v2 > limit * limit) {
         v *= limit / sqrt(v2);
     }
-    var x = me.pos + v * prm.dt;
+    var x = m.pos + v * prm.dt;
     if ((prm.flags & 2u) != 0u) {
         let sd = dist_at(x);
-        let margin = prm.wall_margin * me.size;
+        let margin = prm.wall_margin * m.size;
         let g2 = dot(sd.xyz, sd.xyz);
         if (sd.w > -margin && g2 > 0.0) {
             let n = sd.xyz / sqrt(g2);
@@ -457,22 +482,27 @@ fn integrate(i: u32, cell: Cell, f: vec3<f32>) -> vec4<f32> {
             v -= n * max(dot(v, n), 0.0);
         }
     }
-    me.vel = v;
-    me.pos = x;
+    var size = m.size;
     if ((prm.flags & 1u) != 0u) {
-        let node = grid_nearest(me.pos);
-        me.u = vec4<f32>(node.u.xyz, 0.0);
-        me.v = vec4<f32>(node.v.xyz, 0.0);
-        me.size = grid_size(me.pos);
+        let node = grid_nearest(x);
+        size = grid_size(x);
+        next[i].u = vec4<f32>(node.u.xyz, 0.0);
+        next[i].v = vec4<f32>(node.v.xyz, 0.0);
+        // The quaternion as the sort writes it (the same function of the
+        // same axes).
+        next_view[i].quat = frame_quat(node.u.xyz, node.v.xyz);
+    } else if (whole) {
+        next[i].u = cur[i].u;
+        next[i].v = cur[i].v;
+        next_view[i].quat = cur_view[i].quat;
     }
-    // The frame's quaternion as the sort and the field's re-sampling write
-    // it (the same function of the same axes, so the same bits as the view
-    // read back would give, without reading its 32 bytes).
-    let q = frame_quat(me.u.xyz, me.v.xyz);
-    next[i] = me;
-    let np = vec4<f32>(me.pos, me.size);
+    next[i].pos = x;
+    next[i].size = size;
+    next[i].vel = v;
+    next[i].mobile = m.mobile;
+    let np = vec4<f32>(x, size);
     next_pos[i] = np;
-    next_view[i] = CellView(np, q);
+    next_view[i].pos = np;
     return np;
 }
 
@@ -488,7 +518,8 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if (me.mobile == 1u) {
         f = total_force(i, own_cell(me));
     }
-    _ = integrate(i, me, f);
+    // Without lists no `decide` runs: whole records every step.
+    _ = integrate(i, Motion(me.pos, me.size, me.vel, me.mobile), f, true);
 }
 
 var<workgroup> wg_e: array<f32, 64>;
@@ -502,12 +533,14 @@ fn step_listed(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_inv
     var e = 0.0;
     if (row < prm.n) {
         let i = thread_slot(row);
-        let me = cur[i];
+        let m = motion_of(i);
         var f = vec3<f32>(0.0);
-        if (me.mobile == 1u) {
-            f = listed_force(i, row, own_cell(me));
+        if (m.mobile == 1u) {
+            // The frame from the view (which the neighbours read too), not
+            // the record's second half.
+            f = listed_force(i, row, own_view(cur_view[i]));
         }
-        e = motion_since_build(i, integrate(i, me, f));
+        e = motion_since_build(i, integrate(i, m, f, whole_records()));
     }
     reduce_motion(lid, wid, e);
 }

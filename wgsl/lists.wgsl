@@ -32,11 +32,13 @@
 // that overflowed their room at the last build (src/gpu/packing.rs reads
 // these two), then DRIFT: a bound on how far any cell has moved since the
 // last re-sort (an f32), which the build's walk reaches beyond the reach
-// and skin.
+// and skin, then WHOLE: whether the coming step writes whole records
+// (bubbles.wgsl, whole_records: after a re-sort or a growth).
 const E_SLOTS: u32 = 32u;
 const BUILDS: u32 = 32u;
 const OVERFLOWS: u32 = 33u;
 const DRIFT: u32 = 34u;
+const WHOLE: u32 = 35u;
 
 @group(0) @binding(0) var<uniform> prm: PackParams;
 @group(0) @binding(1) var<storage, read> cur_pos: array<vec4<f32>>;
@@ -83,6 +85,10 @@ fn decide() {
     }
     let e = bitcast<f32>(m);
     let rebuild = !(2.0 * e <= prm.skin);
+    // Max e infinite (or NaN): the lists were invalidated since the last
+    // step, by a re-sort or a growth, after which the step's target
+    // buffers hold another order.
+    atomicStore(&lstate[WHOLE], select(0u, 1u, m >= 0x7f800000u));
     write_groups(0u, prm.n, rebuild);
     if (rebuild) {
         atomicAdd(&lstate[BUILDS], 1u);

@@ -146,19 +146,19 @@ fn integrate_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local
     var e = 0.0;
     if (row < prm.n) {
         let i = thread_slot(row);
-        let me = cur[i];
+        let m = motion_of(i);
         let r = vec3<f32>(atomicLoad(&pair_acc[4u * i]), atomicLoad(&pair_acc[4u * i + 1u]), atomicLoad(&pair_acc[4u * i + 2u]));
         atomicStore(&pair_acc[4u * i], 0.0);
         atomicStore(&pair_acc[4u * i + 1u], 0.0);
         atomicStore(&pair_acc[4u * i + 2u], 0.0);
         var f = vec3<f32>(0.0);
-        if (me.mobile == 1u) {
+        if (m.mobile == 1u) {
             f = force_out[i].xyz;
             if (!list_overflowed(ncount[row], prm)) {
                 f += r;
             }
         }
-        e = motion_since_build(i, integrate(i, me, f));
+        e = motion_since_build(i, integrate(i, m, f, whole_records()));
     }
     reduce_motion(lid, wid, e);
 }

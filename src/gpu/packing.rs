@@ -1522,7 +1522,7 @@ pub struct IterationSplit {
 }
 
 /// Words of the lists' state buffer (wgsl/lists.wgsl, lstate).
-const LIST_STATE_WORDS: u64 = 35;
+const LIST_STATE_WORDS: u64 = 36;
 /// The words of the builds so far and of the lists that overflowed at the
 /// last build (lists.wgsl, BUILDS and OVERFLOWS).
 const LIST_BUILDS: usize = 32;
