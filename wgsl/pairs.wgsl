@@ -5,11 +5,11 @@
 // The lists hold each pair once (lists.wgsl, flags bit 2): every cell lists
 // the cells of higher slots, a fixed cell only the moving ones (fixed
 // cells feel no force, but give their moving neighbours their share).
-// `pair_forces` sums a cell's listed pairs in order into force_out and
-// adds the opposite of each to the other cell's entry of `pair_acc`
-// (float atomics: the adds land in any order, to rounding the same sum);
-// `integrate_pairs` adds the two, empties pair_acc for the next step and
-// integrates as step_listed does. About half the pair forces of
+// `pair_forces` sums a cell's listed pairs in order, adds the sum to the
+// cell's own entry of `pair_acc` and the opposite of each pair to the
+// other cell's (float atomics: the adds land in any order, to rounding the
+// same sum); `integrate_pairs` reads the entry, empties it for the next
+// step and integrates as step_listed does. About half the pair forces of
 // step_listed, for an atomic add of three floats a pair.
 // Overflowed lists: `overflow_pairs` walks the buckets for those cells (their
 // full force, into force_out) and adds the opposite of each pair's force to
@@ -20,8 +20,9 @@
 // Appended to bubbles.wgsl (and what it prepends); compiled only where the
 // adapter has float atomics (wgpu's SHADER_FLOAT32_ATOMIC).
 
-// Each slot's sum of the opposites of its lower neighbours' pair forces: x,
-// y, z at 4 i .. 4 i + 2 (16 bytes a cell), zero between steps.
+// Each slot's force: its own listed pairs' sum and the opposites of its
+// lower neighbours' pair forces, x, y, z at 4 i .. 4 i + 2 (16 bytes a
+// cell), zero between steps.
 @group(0) @binding(14) var<storage, read_write> pair_acc: array<atomic<f32>>;
 
 // The pair force on `own` from the cell (centre and size op, frame qb)
@@ -32,11 +33,16 @@ fn pair_world(rel: vec3<f32>, own: Own, op: vec4<f32>, qb: vec4<f32>) -> vec3<f3
     return total(own, a);
 }
 
+// Adds f to slot j's accumulator.
+fn accumulate(j: u32, f: vec3<f32>) {
+    atomicAdd(&pair_acc[4u * j], f.x);
+    atomicAdd(&pair_acc[4u * j + 1u], f.y);
+    atomicAdd(&pair_acc[4u * j + 2u], f.z);
+}
+
 // Adds -f, the pair force on slot j, to its accumulator.
 fn scatter(j: u32, f: vec3<f32>) {
-    atomicAdd(&pair_acc[4u * j], -f.x);
-    atomicAdd(&pair_acc[4u * j + 1u], -f.y);
-    atomicAdd(&pair_acc[4u * j + 2u], -f.z);
+    accumulate(j, -f);
 }
 
 // The pair forces on `own` (cell i, its list in row `row`) from its listed
@@ -79,8 +85,8 @@ fn pair_segment(i: u32, row: u32, h0: u32, h1: u32, own: Own) -> vec3<f32> {
 }
 
 // Each cell's listed pair forces (a moving cell's own share of its total)
-// into force_out, their opposites into the other cells' pair_acc entries
-// (a fixed cell's list is there for these alone).
+// into its pair_acc entry, their opposites into the other cells' (a fixed
+// cell's list is there for these alone).
 @compute @workgroup_size(64)
 fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let row = flat_index(gid, nwg);
@@ -97,11 +103,14 @@ fn pair_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     // integration, which ignores a fixed cell's own share).
     let own = own_view(cur_view[i]);
     if (PROBE == 5u) {
-        force_out[i] = vec4<f32>(own.pos.xyz * 1e-30, 0.0);
+        accumulate(i, own.pos.xyz * 1e-30);
         return;
     }
     let f = pair_segment(i, row, 0u, counts & 0xffffu, own) + pair_segment(i, row, prm.list_near, prm.list_near + (counts >> 16u), own);
-    force_out[i] = vec4<f32>(f, 0.0);
+    // The own share joins the others' in the accumulator (whose line the
+    // neighbours' adds keep in the cache), instead of a store to force_out
+    // and a load back.
+    accumulate(i, f);
 }
 
 // The whole force on each cell whose list overflowed, by the walk, into
@@ -153,10 +162,7 @@ fn integrate_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local
         atomicStore(&pair_acc[4u * i + 2u], 0.0);
         var f = vec3<f32>(0.0);
         if (m.mobile == 1u) {
-            f = force_out[i].xyz;
-            if (!list_overflowed(ncount[row], prm)) {
-                f += r;
-            }
+            f = select(r, force_out[i].xyz, list_overflowed(ncount[row], prm));
         }
         e = motion_since_build(i, integrate(i, m, f, whole_records()));
     }

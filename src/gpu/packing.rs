@@ -1616,7 +1616,7 @@ fn pair_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgp
     let acc = l.pair_acc.as_ref()?;
     let pp = k.pairs.as_ref()?;
     Some(PairBinds {
-        forces: [0usize, 1].map(|i| bind(d, &pp.forces, 0, &[(0, params), (4, &b.forces), (7, &b.view[i]), (9, &l.entries), (10, &l.counts), (14, acc), (15, &l.order)])),
+        forces: [0usize, 1].map(|i| bind(d, &pp.forces, 0, &[(0, params), (7, &b.view[i]), (9, &l.entries), (10, &l.counts), (14, acc), (15, &l.order)])),
         integrate: [0usize, 1].map(|i| {
             bind(d, &pp.integrate, 0, &[(0, params), (1, &b.cells[i]), (3, &b.cells[1 - i]), (4, &b.forces), (6, &b.pos[1 - i]), (7, &b.view[i]), (8, &b.view[1 - i]), (10, &l.counts), (11, &l.built_at), (12, state), (14, acc), (15, &l.order)])
         }),
