@@ -36,7 +36,8 @@ fits() { [ $((SECONDS + $1)) -lt "$B" ]; }
 # 3. the bisect builds, the step's parts (probes 4 and 5) in both thread
 #    orders, the A/B against the previous build (.bin/hexpack-prev);
 # (NOBENCH=1 leaves 2 out; PREFETCHES=0,1 sweeps the listed steps' record
-# prefetch in 1, SKIPS=0,1 the corner skips, CHECKS=2,4 the drift checks' interval; PREV_FLAGS adds flags to the A/B, e.g. "--tiles 0,1" for a
+# prefetch in 1, SKIPS=0,1 the corner skips, CHECKS=2,4 the drift checks' interval;
+# PROBES the probes of 3; PREV_FLAGS adds flags to the A/B, e.g. "--tiles 0,1" for a
 # previous build that has them.)
 # (QUICK=1, little device time left: span 3 alone in 1, then 2
 # and 3.)
@@ -64,7 +65,7 @@ done
 # What the step's parts cost at 10M, both ways and each pair once, in both
 # thread orders: probe 4 the lists' and the listed records' reads (no pair
 # force), probe 5 each cell's own reads, writes and integration alone.
-fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every 8 --resort-check 4 --span 3 --pairs 0,1 --tiles 0,1 --probe 4,5 2>&1 | short | tee -a "$OUT/probe.txt"
+fits 40 && timeout 40 .bin/hexpack bench-pack $W --resort-every 8 --resort-check 4 --span 3 --pairs 0,1 --tiles 0,1 --probe "${PROBES:-4,5}" 2>&1 | short | tee -a "$OUT/probe.txt"
 if [ -x .bin/hexpack-prev ] && fits 40; then
     echo "== prev: .bin/hexpack-prev" | tee -a "$OUT/probe.txt"
     timeout 40 .bin/hexpack-prev bench-pack $W --resort-every 8 --resort-check 4 --span 3 --pairs 0,1 ${PREV_FLAGS} 2>&1 | short | tee -a "$OUT/probe.txt"
