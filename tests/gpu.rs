@@ -212,7 +212,7 @@ fn gpu_and_cpu_forces_agree() {
 /// of every orientation.
 #[test]
 fn listed_steps_apply_the_cpu_forces() {
-    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::gpu::packing::{GpuStepper, KernelOptions, Kernels, StepperSetup};
     use hexpack::packing::kernel::CpuStepper;
     use hexpack::packing::{Dynamics, NeighbourSearch};
     let Some(ctx) = device() else { return };
@@ -221,7 +221,14 @@ fn listed_steps_apply_the_cpu_forces() {
     let cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6).forces(&cells, dyn_.model);
     let scale = cpu.iter().map(|f| f.length()).fold(0.0, f64::max);
     let mut kernels = Some(Kernels::compile(ctx));
-    for (pair_once, tiles) in [(false, false), (true, false), (false, true), (true, true)] {
+    // The last two without the record prefetch and the corner skips (the
+    // measurement variants compute the same forces).
+    let lean = KernelOptions { prefetch: false, skip_corners: false, ..Default::default() };
+    let cases = [(false, false, None), (true, false, None), (false, true, None), (true, true, None), (false, false, Some(lean)), (true, true, Some(lean))];
+    for (pair_once, tiles, opts) in cases {
+        if let Some(o) = opts {
+            kernels = Some(Kernels::compile_with(kernels.take().unwrap().into_context(), &o));
+        }
         let setup = StepperSetup { resort_every: 4, span: 2, pair_once, tiles, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dyn_, &setup).unwrap();
         assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
@@ -243,7 +250,7 @@ fn listed_steps_apply_the_cpu_forces() {
             worst = worst.max((f - *want).length());
             compared += 1;
         }
-        eprintln!("pairs once {pair_once}, tiles {}: {compared} cells compared, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", gpu.params().tile, worst / scale);
+        eprintln!("pairs once {pair_once}, tiles {}, options {opts:?}: {compared} cells compared, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", gpu.params().tile, worst / scale);
         assert!(compared > 300, "{compared} cells below the cap");
         assert!(worst <= 1e-5 * scale, "relative force error {:.2e}", worst / scale);
         kernels = Some(gpu.into_kernels());

@@ -319,24 +319,34 @@ fn list_half(row: u32, h: u32) -> u32 {
     return (nlist[(h >> 1u) * prm.list_stride + row] >> ((h & 1u) << 4u)) & 0xffffu;
 }
 
-// A segment being read: the next half's index, the last slot read (steps
-// count from it), and the word holding half h (loaded when h is even, so
-// each word is read once).
-struct Cursor {
+// A segment of a list being read (halves h .. end of row `row`): the next
+// half's index, the last slot decoded (steps count from it), the word
+// holding half h (loaded when h is even, so each word is read once); the
+// current entry's slot and record, whether another follows, and (with
+// PREFETCH) that next entry's slot and record, loaded before the current
+// entry's pair force is computed so that the load's latency overlaps the
+// arithmetic.
+struct Entries {
     h: u32,
+    end: u32,
     prev: u32,
     word: u32,
+    j: u32,
+    v: CellView,
+    more: bool,
+    jn: u32,
+    vn: CellView,
 }
 
-// The slot of the entry of list row `row` at the cursor (an escape takes
+// The slot of the entry of list row `row` at half (*e).h (an escape takes
 // three halves), the cursor advanced past it.
-fn next_slot(row: u32, c: ptr<function, Cursor>) -> u32 {
-    let h = (*c).h;
+fn next_slot(row: u32, e: ptr<function, Entries>) -> u32 {
+    let h = (*e).h;
     if ((h & 1u) == 0u) {
-        (*c).word = nlist[(h >> 1u) * prm.list_stride + row];
+        (*e).word = nlist[(h >> 1u) * prm.list_stride + row];
     }
-    let step = ((*c).word >> ((h & 1u) << 4u)) & 0xffffu;
-    var j = (*c).prev + step;
+    let step = ((*e).word >> ((h & 1u) << 4u)) & 0xffffu;
+    var j = (*e).prev + step;
     var next = h + 1u;
     if (step == 0u) {
         let hi = nlist[((h + 2u) >> 1u) * prm.list_stride + row];
@@ -344,49 +354,70 @@ fn next_slot(row: u32, c: ptr<function, Cursor>) -> u32 {
         next = h + 3u;
         // Where the next half (h + 3) is odd it shares this word with h + 2
         // (where it is even, the next call loads its word).
-        (*c).word = hi;
+        (*e).word = hi;
     }
-    (*c).h = next;
-    (*c).prev = j;
+    (*e).h = next;
+    (*e).prev = j;
     return j;
+}
+
+// Halves h0 .. h1 (h0 < h1) of list row `row`, at the first entry.
+fn open_entries(row: u32, h0: u32, h1: u32) -> Entries {
+    var e: Entries;
+    e.h = h0;
+    e.end = h1;
+    e.prev = 0xffffffffu;
+    e.j = next_slot(row, &e);
+    e.v = cur_view[e.j];
+    e.more = e.h < h1;
+    if (PREFETCH && e.more) {
+        e.jn = next_slot(row, &e);
+        e.vn = cur_view[e.jn];
+    }
+    return e;
+}
+
+// Moves to the next entry (and, with PREFETCH, loads the one after);
+// false past the last.
+fn next_entry(row: u32, e: ptr<function, Entries>) -> bool {
+    if (!(*e).more) {
+        return false;
+    }
+    if (PREFETCH) {
+        (*e).j = (*e).jn;
+        (*e).v = (*e).vn;
+        (*e).more = (*e).h < (*e).end;
+        if ((*e).more) {
+            (*e).jn = next_slot(row, e);
+            (*e).vn = cur_view[(*e).jn];
+        }
+    } else {
+        (*e).j = next_slot(row, e);
+        (*e).v = cur_view[(*e).j];
+        (*e).more = (*e).h < (*e).end;
+    }
+    return true;
 }
 
 // Adds the pair forces on `own` (cell i, its list in row `row`) from the
 // listed cells within reach now, over the list's halves h0 .. h1 (one
-// segment, lists.wgsl), in order. The next entry's record is loaded before
-// the current entry's pair force is computed, so the load's latency
-// overlaps the arithmetic.
+// segment, lists.wgsl), in order.
 fn add_segment(i: u32, row: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, Acc>) {
     if (h0 >= h1) {
         return;
     }
-    var c = Cursor(h0, 0xffffffffu, 0u);
-    var j = next_slot(row, &c);
-    var v = cur_view[j];
+    var e = open_entries(row, h0, h1);
     loop {
-        let more = c.h < h1;
-        var jn = j;
-        var vn = v;
-        if (more && PREFETCH) {
-            jn = next_slot(row, &c);
-            vn = cur_view[jn];
-        }
         if (PROBE == 4u) {
             // Keep the loads live without a pair force.
-            (*acc).world += v.pos.xyz * 1e-30;
-        } else if (within_reach(i, own.pos, j, v.pos)) {
-            let rel = own.pos.xyz - v.pos.xyz;
-            add_pair(acc, rel, dot(rel, rel), own, v.pos, v.quat);
+            (*acc).world += e.v.pos.xyz * 1e-30;
+        } else if (within_reach(i, own.pos, e.j, e.v.pos)) {
+            let rel = own.pos.xyz - e.v.pos.xyz;
+            add_pair(acc, rel, dot(rel, rel), own, e.v.pos, e.v.quat);
         }
-        if (!more) {
+        if (!next_entry(row, &e)) {
             break;
         }
-        if (!PREFETCH) {
-            jn = next_slot(row, &c);
-            vn = cur_view[jn];
-        }
-        j = jn;
-        v = vn;
     }
 }
 

@@ -47,39 +47,24 @@ fn scatter(j: u32, f: vec3<f32>) {
 
 // The pair forces on `own` (cell i, its list in row `row`) from its listed
 // cells within reach now over halves h0 .. h1 (one segment), each also
-// scattered to the other cell; loads overlapped as in add_segment.
+// scattered to the other cell; read as add_segment reads.
 fn pair_segment(i: u32, row: u32, h0: u32, h1: u32, own: Own) -> vec3<f32> {
     var sum = vec3<f32>(0.0);
     if (h0 >= h1) {
         return sum;
     }
-    var c = Cursor(h0, 0xffffffffu, 0u);
-    var j = next_slot(row, &c);
-    var v = cur_view[j];
+    var e = open_entries(row, h0, h1);
     loop {
-        let more = c.h < h1;
-        var jn = j;
-        var vn = v;
-        if (more && PREFETCH) {
-            jn = next_slot(row, &c);
-            vn = cur_view[jn];
-        }
         if (PROBE == 4u) {
-            sum += v.pos.xyz * 1e-30;
-        } else if (within_reach(i, own.pos, j, v.pos)) {
-            let f = pair_world(own.pos.xyz - v.pos.xyz, own, v.pos, v.quat);
+            sum += e.v.pos.xyz * 1e-30;
+        } else if (within_reach(i, own.pos, e.j, e.v.pos)) {
+            let f = pair_world(own.pos.xyz - e.v.pos.xyz, own, e.v.pos, e.v.quat);
             sum += f;
-            scatter(j, f);
+            scatter(e.j, f);
         }
-        if (!more) {
+        if (!next_entry(row, &e)) {
             break;
         }
-        if (!PREFETCH) {
-            jn = next_slot(row, &c);
-            vn = cur_view[jn];
-        }
-        j = jn;
-        v = vn;
     }
     return sum;
 }
