@@ -645,7 +645,8 @@ fn gpu_resamples_the_field_grid_like_the_cpu() {
 /// appended past the spare room (the buffers grow, the accumulators start
 /// again from zero), then more steps; the same cells by id end within
 /// rounding of each other; so do both with the threads in tile order
-/// (kept through the growth, made again at each sort).
+/// (kept through the growth, made again at each sort), and with re-sorts
+/// only where the drift needs them.
 #[test]
 fn pair_once_steps_follow_through_deletion_and_growth() {
     use glam::DVec3;
@@ -667,8 +668,10 @@ fn pair_once_steps_follow_through_deletion_and_growth() {
     let centre = cells.x.iter().copied().sum::<DVec3>() / cells.len() as f64;
     let mut kernels = Some(Kernels::compile(ctx));
     let mut runs = Vec::new();
-    for (pair_once, tiles) in [(false, false), (true, false), (false, true), (true, true)] {
-        let setup = StepperSetup { resort_every: 8, span: 2, pair_once, tiles, ..Default::default() };
+    // The last run re-sorts only where the drift needs it (checked every 2
+    // steps), as the pipeline's stage does.
+    for (pair_once, tiles, resort_check) in [(false, false, 0), (true, false, 0), (false, true, 0), (true, true, 0), (true, true, 2)] {
+        let setup = StepperSetup { resort_every: 8, span: 2, pair_once, tiles, resort_check, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dynamics, &setup).unwrap();
         assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
         gpu.step(5);
@@ -690,7 +693,7 @@ fn pair_once_steps_follow_through_deletion_and_growth() {
         gpu.step(40);
         let mut live = gpu.download_live().unwrap();
         live.sort_by_key(|(id, _)| *id);
-        eprintln!("pairs once {pair_once}, tiles {}: {} deleted, {} live, {} sorts, lists {:?}", gpu.params().tile, deleted.len(), live.len(), gpu.sorts, gpu.list_stats().unwrap());
+        eprintln!("pairs once {pair_once}, tiles {}, drift checked every {resort_check}: {} deleted, {} live, {} sorts, lists {:?}", gpu.params().tile, deleted.len(), live.len(), gpu.sorts, gpu.list_stats().unwrap());
         runs.push((deleted, live));
         kernels = Some(gpu.into_kernels());
     }
