@@ -204,6 +204,64 @@ fn gpu_and_cpu_forces_agree() {
     assert!(worst <= 1e-5 * scale, "relative force error {:.2e}", worst / scale);
 }
 
+/// Cells of one frame and size take the paper's single push in the
+/// reciprocal model, on both backends (the exact branch of
+/// `pair_force` and `add_pair`): on a block of two frames and two sizes (so
+/// both branches run, also within one wave), the walked GPU forces and one
+/// listed step, both ways and each pair once, agree with the CPU to 1e-5
+/// relative, with the branch and without it (KernelOptions::same_frames).
+#[test]
+fn one_frame_pairs_take_the_single_push_on_both_backends() {
+    use glam::DVec3;
+    use hexpack::field::Frame;
+    use hexpack::gpu::packing::{GpuStepper, KernelOptions, Kernels, StepperSetup};
+    use hexpack::packing::kernel::{CellSet, CpuStepper};
+    use hexpack::packing::{Dynamics, NeighbourSearch};
+    let Some(ctx) = device() else { return };
+    let mut cells = CellSet::jittered_lattice(10, 1.0, 0.15, 5);
+    let a = Frame::from_uv(DVec3::new(1.0, 0.4, 0.0), DVec3::new(-0.4, 1.0, 0.1));
+    let b = Frame::from_uv(DVec3::new(0.2, 1.0, 0.3), DVec3::new(1.0, -0.2, 0.0));
+    for i in 0..cells.len() {
+        let p = cells.x[i];
+        cells.frame[i] = if p.x < 4.5 { a } else { b };
+        cells.size[i] = if p.z > 6.5 { 1.1 } else { 1.0 };
+    }
+    let dyn_ = Dynamics::default();
+    let cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6).forces(&cells, dyn_.model);
+    let scale = cpu.iter().map(|f| f.length()).fold(0.0, f64::max);
+    assert!(scale > 0.1);
+    let mut kernels = Some(Kernels::compile(ctx));
+    for same_frames in [true, false] {
+        let opts = KernelOptions { same_frames, ..Default::default() };
+        kernels = Some(Kernels::compile_with(kernels.take().unwrap().into_context(), &opts));
+        for (listed, pair_once) in [(false, false), (true, false), (true, true)] {
+            let setup = StepperSetup { resort_every: 4, span: 2, pair_once, skin: if listed { Some(0.2) } else { None }, ..Default::default() };
+            let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dyn_, &setup).unwrap();
+            let g: Vec<DVec3> = if listed {
+                gpu.step(1);
+                let mut after = cells.clone();
+                gpu.download(&mut after).unwrap();
+                (0..cells.len()).map(|i| after.v[i] * dyn_.mass / (dyn_.k * cells.size[i] * dyn_.dt)).collect()
+            } else {
+                gpu.forces().unwrap()
+            };
+            let (mut worst, mut compared) = (0.0f64, 0);
+            for (i, want) in cpu.iter().enumerate() {
+                let limit = dyn_.max_step * cells.size[i] / dyn_.dt;
+                if !cells.mobile[i] || (listed && g[i].length() * dyn_.k * cells.size[i] * dyn_.dt / dyn_.mass >= limit * (1.0 - 1e-4)) {
+                    continue;
+                }
+                worst = worst.max((g[i] - *want).length());
+                compared += 1;
+            }
+            eprintln!("single push {same_frames}, lists {listed}, pairs once {pair_once}: {compared} cells compared, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", worst / scale);
+            assert!(compared > 300, "{compared} cells compared");
+            assert!(worst <= 1e-5 * scale, "relative force error {:.2e}", worst / scale);
+            kernels = Some(gpu.into_kernels());
+        }
+    }
+}
+
 /// The listed steps apply the CPU's forces: from cells at rest, one step
 /// with lists (all pairs a cell, and each pair once, in slot and in tile
 /// order) gives each moving cell

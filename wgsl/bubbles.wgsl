@@ -27,6 +27,10 @@ override PREFETCH: bool = true;
 // (sub_push_local; KernelOptions::skip_corners; off for measuring what the
 // branches cost against the corners they save).
 override SKIP_CORNERS: bool = true;
+// Whether the reciprocal model takes the paper's single push between cells
+// of one frame and size (add_pair; KernelOptions::same_frames; exact, as
+// the CPU's pair_force; off for measuring what it saves).
+override SAME_FRAMES: bool = true;
 
 const SUB_DIAMETER: f32 = 0.7320508;
 const W_MAX: f32 = 1.5;
@@ -148,20 +152,23 @@ fn sub_push_local(p: vec3<f32>, d_recv: f32, d_own: f32) -> vec3<f32> {
 
 // The cell whose force is summed: centre and size, and its frame's axes
 // (the reciprocal term is computed in this frame: Own.u, v, w are the rows
-// of the world-to-local rotation).
+// of the world-to-local rotation; q is the frame's quaternion as the views
+// hold it, for add_pair's test of one frame).
 struct Own {
     pos: vec4<f32>,
     u: vec3<f32>,
     v: vec3<f32>,
     w: vec3<f32>,
+    q: vec4<f32>,
 }
 
-// From the cell's own record (its cur_pos entry holds the same centre and
-// size: the sort and the step write both together).
-fn own_cell(cell: Cell) -> Own {
+// From the cell's own record and its view's quaternion q (its cur_pos entry
+// holds the same centre and size: the sort and the step write both
+// together).
+fn own_cell(cell: Cell, q: vec4<f32>) -> Own {
     let u = cell.u.xyz;
     let v = cell.v.xyz;
-    return Own(vec4<f32>(cell.pos, cell.size), u, v, cross(u, v));
+    return Own(vec4<f32>(cell.pos, cell.size), u, v, cross(u, v), q);
 }
 
 // From the cell's 32-byte view (centre, size, frame quaternion), for the
@@ -183,7 +190,7 @@ fn own_view(view: CellView) -> Own {
     let u = vec3<f32>(1.0 - (yy + zz), xy + wz, xz - wy);
     let v = vec3<f32>(xy - wz, 1.0 - (xx + zz), yz + wx);
     let w = vec3<f32>(xz + wy, yz - wx, 1.0 - (xx + yy));
-    return Own(view.pos, u, v, w);
+    return Own(view.pos, u, v, w, q);
 }
 
 // The pair forces on a cell so far: in world coordinates, and the
@@ -212,7 +219,10 @@ fn add_pair(acc: ptr<function, Acc>, rel: vec3<f32>, dist2: f32, own: Own, op: v
         return;
     }
     let from_b = quat_rotate(qb, sub_push_local(quat_unrotate(qb, rel), da, db));
-    if (prm.model == 0u) {
+    // The paper's push; and the reciprocal model's between cells of one
+    // frame and size, where A's push on B is the opposite of B's on A
+    // (src/packing/model.rs, pair_force).
+    if (prm.model == 0u || (SAME_FRAMES && da == db && all(qb == own.q))) {
         (*acc).world += main + from_b;
         return;
     }
@@ -309,7 +319,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     let me = cur[i];
     var f = vec3<f32>(0.0);
     if (me.mobile == 1u) {
-        f = total_force(i, own_cell(me));
+        f = total_force(i, own_cell(me, cur_view[i].quat));
     }
     force_out[i] = vec4<f32>(f, 0.0);
 }
@@ -454,7 +464,7 @@ fn overflow_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
     let me = cur[i];
     var f = vec3<f32>(0.0);
     if (me.mobile == 1u) {
-        f = total_force(i, own_cell(me));
+        f = total_force(i, own_cell(me, cur_view[i].quat));
     }
     force_out[i] = vec4<f32>(f, 0.0);
 }
@@ -547,7 +557,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let me = cur[i];
     var f = vec3<f32>(0.0);
     if (me.mobile == 1u) {
-        f = total_force(i, own_cell(me));
+        f = total_force(i, own_cell(me, cur_view[i].quat));
     }
     // Without lists no `decide` runs: whole records every step.
     _ = integrate(i, Motion(me.pos, me.size, me.vel, me.mobile), f, true);

@@ -349,7 +349,7 @@ impl Kernels {
         let bub_m = module(d, "bubbles", shaders::bubbles(), checks);
         let pop_m = module(d, "population", shaders::population(), checks);
         let list_m = module(d, "lists", shaders::lists(), checks);
-        let bub_constants = [("PROBE", opts.probe as f64), ("PREFETCH", if opts.prefetch { 1.0 } else { 0.0 }), ("SKIP_CORNERS", if opts.skip_corners { 1.0 } else { 0.0 })];
+        let bub_constants = [("PROBE", opts.probe as f64), ("PREFETCH", if opts.prefetch { 1.0 } else { 0.0 }), ("SKIP_CORNERS", if opts.skip_corners { 1.0 } else { 0.0 }), ("SAME_FRAMES", if opts.same_frames { 1.0 } else { 0.0 })];
         let pairs = ctx.float_atomics.then(|| {
             let m = module(d, "pairs", shaders::pairs(), checks);
             PairPipes {
@@ -461,11 +461,16 @@ pub struct KernelOptions {
     /// a skipped corner pushes nothing); on by default, off to measure
     /// what its branches cost.
     pub skip_corners: bool,
+    /// Whether the reciprocal model takes the paper's single push between
+    /// cells of one frame and size, as the CPU's `pair_force` does (exact:
+    /// the two pushes are opposite there); on by default, off to measure
+    /// what it saves.
+    pub same_frames: bool,
 }
 
 impl Default for KernelOptions {
     fn default() -> Self {
-        Self { checks: ShaderChecks::Bounds, probe: 0, prefetch: true, skip_corners: true }
+        Self { checks: ShaderChecks::Bounds, probe: 0, prefetch: true, skip_corners: true, same_frames: true }
     }
 }
 

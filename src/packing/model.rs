@@ -76,7 +76,10 @@ pub enum ForceModel {
     /// orientation (the corner set is point-symmetric, so the two pushes are
     /// opposite), keeping the paper's lattice equilibrium and stiffness; where
     /// orientations differ it conserves momentum and derives from a pair
-    /// potential, so the damped system settles. The default.
+    /// potential, so the damped system settles. The default. Between cells
+    /// of one frame and size it is computed as the paper's (one push a
+    /// pair instead of two: exact, and half the sub-bubble arithmetic of a
+    /// global directionality with a uniform size).
     Reciprocal,
     /// Main bubbles only. Used for cells on feature curves, between the
     /// cells of one curve and its end corners, where only the spacing along
@@ -152,6 +155,11 @@ pub fn pair_force(model: ForceModel, xa: DVec3, da: f64, fa: &Frame, xb: DVec3, 
     let main = rel * (f / dist);
     match model {
         ForceModel::Paper => main + sub_push(rel, da, db, fb),
+        // Cells of one frame and size: A's push on B is the opposite of
+        // B's on A (the corner set is point-symmetric), so the halved
+        // difference is B's push, found once (the GPU kernels take the same
+        // branch on the same exact test).
+        ForceModel::Reciprocal if da == db && fa == fb => main + sub_push(rel, da, db, fb),
         ForceModel::Reciprocal => main + (sub_push(rel, da, db, fb) - sub_push(-rel, db, da, fa)) * 0.5,
         ForceModel::MainOnly => main,
     }
@@ -310,6 +318,30 @@ mod reciprocity {
         let pab = pair_force(ForceModel::Paper, xa, 1.0, &fa, xb, 1.0, &fb);
         let pba = pair_force(ForceModel::Paper, xb, 1.0, &fb, xa, 1.0, &fa);
         assert!((pab + pba).length() > 1e-3, "rotated frames make the paper's pair self-propel");
+    }
+
+    /// Between cells of one frame and size the reciprocal pair force takes
+    /// the paper's (B's push found once); the halved difference of both
+    /// pushes gives the same to rounding, at offsets across the reach.
+    #[test]
+    fn one_frame_and_size_take_the_single_push() {
+        let f = Frame::from_uv(DVec3::new(1.0, 0.4, 0.0), DVec3::new(-0.4, 1.0, 0.1));
+        let d = 1.3;
+        let mut pushed = 0;
+        for k in 0..200 {
+            let t = k as f64 * 0.37;
+            let rel = DVec3::new(t.cos() * (0.5 + 0.01 * k as f64), t.sin() * 0.9, (t * 1.7).sin() * 1.1) * d;
+            let (xa, xb) = (DVec3::new(0.3, -0.2, 0.1), DVec3::new(0.3, -0.2, 0.1) - rel);
+            let once = pair_force(ForceModel::Reciprocal, xa, d, &f, xb, d, &f);
+            let main_only = pair_force(ForceModel::MainOnly, xa, d, &f, xb, d, &f);
+            let both = main_only + (sub_push(rel, d, d, &f) - sub_push(-rel, d, d, &f)) * 0.5;
+            assert!((once - both).length() <= 1e-14 * (1.0 + both.length()), "offset {rel}: {once} against {both}");
+            assert_eq!(once, pair_force(ForceModel::Paper, xa, d, &f, xb, d, &f));
+            if (once - main_only).length() > 1e-6 {
+                pushed += 1;
+            }
+        }
+        assert!(pushed > 50, "{pushed} offsets with a sub-bubble push");
     }
 }
 
