@@ -279,10 +279,12 @@ fn listed_steps_apply_the_cpu_forces() {
     let cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6).forces(&cells, dyn_.model);
     let scale = cpu.iter().map(|f| f.length()).fold(0.0, f64::max);
     let mut kernels = Some(Kernels::compile(ctx));
-    // The last two without the record prefetch and the corner skips (the
-    // measurement variants compute the same forces).
+    // The measurement variants compute the same forces: two cases without
+    // the record prefetch and the corner skips, two with the own frame's
+    // rotations by its quaternion.
     let lean = KernelOptions { prefetch: false, skip_corners: false, ..Default::default() };
-    let cases = [(false, false, None), (true, false, None), (false, true, None), (true, true, None), (false, false, Some(lean)), (true, true, Some(lean))];
+    let by_quat = KernelOptions { own_quat: true, ..Default::default() };
+    let cases = [(false, false, None), (true, false, None), (false, true, None), (true, true, None), (false, false, Some(lean)), (true, true, Some(lean)), (false, false, Some(by_quat)), (true, true, Some(by_quat))];
     for (pair_once, tiles, opts) in cases {
         if let Some(o) = opts {
             kernels = Some(Kernels::compile_with(kernels.take().unwrap().into_context(), &o));

@@ -31,6 +31,12 @@ override SKIP_CORNERS: bool = true;
 // of one frame and size (add_pair; KernelOptions::same_frames; exact, as
 // the CPU's pair_force; off for measuring what it saves).
 override SAME_FRAMES: bool = true;
+// Whether the kernels rotate into and out of a cell's own frame by its
+// quaternion (Own.q, 4 numbers held through the list loop) instead of its
+// axes (Own.u, v, w, 9 numbers): a few more multiplies a pair for fewer
+// registers, which set how many threads an SM keeps in flight
+// (KernelOptions::own_quat).
+override OWN_QUAT: bool = false;
 
 const SUB_DIAMETER: f32 = 0.7320508;
 const W_MAX: f32 = 1.5;
@@ -177,6 +183,9 @@ fn own_cell(cell: Cell, q: vec4<f32>) -> Own {
 // to the record's u, v, w to rounding.
 fn own_view(view: CellView) -> Own {
     let q = view.quat;
+    if (OWN_QUAT) {
+        return Own(view.pos, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0), q);
+    }
     let x2 = 2.0 * q.xyz;
     let xx = q.x * x2.x;
     let yy = q.y * x2.y;
@@ -203,6 +212,9 @@ struct Acc {
 
 fn total(own: Own, acc: Acc) -> vec3<f32> {
     let l = acc.local;
+    if (OWN_QUAT) {
+        return acc.world + quat_rotate(own.q, l);
+    }
     return acc.world + own.u * l.x + own.v * l.y + own.w * l.z;
 }
 
@@ -228,7 +240,10 @@ fn add_pair(acc: ptr<function, Acc>, rel: vec3<f32>, dist2: f32, own: Own, op: v
     }
     // Reciprocal: half B's push on A minus half A's push on B, the latter
     // in A's frame (the offset of B from A is -rel).
-    let p = -vec3<f32>(dot(own.u, rel), dot(own.v, rel), dot(own.w, rel));
+    var p = -vec3<f32>(dot(own.u, rel), dot(own.v, rel), dot(own.w, rel));
+    if (OWN_QUAT) {
+        p = -quat_unrotate(own.q, rel);
+    }
     (*acc).world += main + 0.5 * from_b;
     (*acc).local -= 0.5 * sub_push_local(p, db, da);
 }

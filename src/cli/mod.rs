@@ -200,6 +200,10 @@ enum Command {
         /// (the default) or 0; each is run.
         #[arg(long, value_delimiter = ',', default_value = "1")]
         same_frames: Vec<u32>,
+        /// Whether the kernels rotate into a cell's own frame by its
+        /// quaternion (1) or its axes (0, the default); each is run.
+        #[arg(long, value_delimiter = ',', default_value = "0")]
+        own_quat: Vec<u32>,
         /// Force models: reciprocal (the default), paper, main-only; each
         /// is run; the CPU runs the first.
         #[arg(long, value_delimiter = ',', default_value = "reciprocal")]
@@ -579,6 +583,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             prefetch,
             skip_corners,
             same_frames,
+            own_quat,
             force_model,
             turn,
             allow_software,
@@ -603,7 +608,9 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 for &probe in &probe {
                     for &p in &prefetch {
                         for &s in &skip_corners {
-                            kernels.extend(same_frames.iter().map(|&f| KernelOptions { checks, probe, prefetch: p == 1, skip_corners: s == 1, same_frames: f == 1 }));
+                            for &f in &same_frames {
+                                kernels.extend(own_quat.iter().map(|&q| KernelOptions { checks, probe, prefetch: p == 1, skip_corners: s == 1, same_frames: f == 1, own_quat: q == 1 }));
+                            }
                         }
                     }
                 }
@@ -626,6 +633,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             anyhow::ensure!(prefetch.iter().all(|p| *p <= 1), "--prefetch: 0 (off) or 1 (on)");
             anyhow::ensure!(skip_corners.iter().all(|p| *p <= 1), "--skip-corners: 0 (off) or 1 (on)");
             anyhow::ensure!(same_frames.iter().all(|p| *p <= 1), "--same-frames: 0 (off) or 1 (on)");
+            anyhow::ensure!(own_quat.iter().all(|p| *p <= 1), "--own-quat: 0 (axes) or 1 (quaternion)");
             anyhow::ensure!(probe.iter().all(|p| matches!(p, 0 | 1 | 2 | 4 | 5)), "--probe: 0 (the model), 1 (walk and listing), 2 (walk and distance tests), 4 (the listed step's reads) or 5 (the listed step without its neighbours)");
             let tiles = tiles.iter().map(|&t| t == 1).collect();
             let layouts = Layouts { resort_every, resort_check, span, skins, subs: sub, pairs, tiles, timed_from, kernels, models, turn };
@@ -1085,12 +1093,13 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         String::new()
                     };
                     println!(
-                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, prefetch {}, corner skips {}, one-frame pairs {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, pairs {}, threads {}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, prefetch {}, corner skips {}, one-frame pairs {}, own frame by {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, pairs {}, threads {}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
                         kopts.checks,
                         kopts.probe,
                         if kopts.prefetch { "on" } else { "off" },
                         if kopts.skip_corners { "on" } else { "off" },
                         if kopts.same_frames { "single push" } else { "both pushes" },
+                        if kopts.own_quat { "quaternion" } else { "axes" },
                         if check == 0 { "on the interval".to_string() } else { format!("when the drift checked every {check} needs it: {answered}") },
                         if pair_once { "once" } else { "both ways" },
                         match g.params().tile {

@@ -349,7 +349,7 @@ impl Kernels {
         let bub_m = module(d, "bubbles", shaders::bubbles(), checks);
         let pop_m = module(d, "population", shaders::population(), checks);
         let list_m = module(d, "lists", shaders::lists(), checks);
-        let bub_constants = [("PROBE", opts.probe as f64), ("PREFETCH", if opts.prefetch { 1.0 } else { 0.0 }), ("SKIP_CORNERS", if opts.skip_corners { 1.0 } else { 0.0 }), ("SAME_FRAMES", if opts.same_frames { 1.0 } else { 0.0 })];
+        let bub_constants = [("PROBE", opts.probe as f64), ("PREFETCH", if opts.prefetch { 1.0 } else { 0.0 }), ("SKIP_CORNERS", if opts.skip_corners { 1.0 } else { 0.0 }), ("SAME_FRAMES", if opts.same_frames { 1.0 } else { 0.0 }), ("OWN_QUAT", if opts.own_quat { 1.0 } else { 0.0 })];
         let pairs = ctx.float_atomics.then(|| {
             let m = module(d, "pairs", shaders::pairs(), checks);
             PairPipes {
@@ -466,11 +466,16 @@ pub struct KernelOptions {
     /// the two pushes are opposite there); on by default, off to measure
     /// what it saves.
     pub same_frames: bool,
+    /// Whether the kernels rotate into and out of a cell's own frame by its
+    /// quaternion instead of its axes (the same rotation to rounding: 5
+    /// fewer numbers held through the list loop, a few more multiplies a
+    /// pair); off by default until measured.
+    pub own_quat: bool,
 }
 
 impl Default for KernelOptions {
     fn default() -> Self {
-        Self { checks: ShaderChecks::Bounds, probe: 0, prefetch: true, skip_corners: true, same_frames: true }
+        Self { checks: ShaderChecks::Bounds, probe: 0, prefetch: true, skip_corners: true, same_frames: true, own_quat: false }
     }
 }
 
