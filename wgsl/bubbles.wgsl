@@ -168,13 +168,13 @@ struct Own {
     q: vec4<f32>,
 }
 
-// From the cell's own record and its view's quaternion q (its cur_pos entry
-// holds the same centre and size: the sort and the step write both
-// together).
-fn own_cell(cell: Cell, q: vec4<f32>) -> Own {
+// From the record of the cell in slot i and its view's quaternion (its
+// cur_pos entry holds the same centre and size: the sort and the step
+// write both together).
+fn own_cell(i: u32, cell: Cell) -> Own {
     let u = cell.u.xyz;
     let v = cell.v.xyz;
-    return Own(vec4<f32>(cell.pos, cell.size), u, v, cross(u, v), q);
+    return Own(vec4<f32>(cell.pos, cell.size), u, v, cross(u, v), cur_view[i].quat);
 }
 
 // From the cell's 32-byte view (centre, size, frame quaternion), for the
@@ -334,7 +334,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     let me = cur[i];
     var f = vec3<f32>(0.0);
     if (me.mobile == 1u) {
-        f = total_force(i, own_cell(me, cur_view[i].quat));
+        f = total_force(i, own_cell(i, me));
     }
     force_out[i] = vec4<f32>(f, 0.0);
 }
@@ -479,7 +479,7 @@ fn overflow_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
     let me = cur[i];
     var f = vec3<f32>(0.0);
     if (me.mobile == 1u) {
-        f = total_force(i, own_cell(me, cur_view[i].quat));
+        f = total_force(i, own_cell(i, me));
     }
     force_out[i] = vec4<f32>(f, 0.0);
 }
@@ -572,7 +572,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let me = cur[i];
     var f = vec3<f32>(0.0);
     if (me.mobile == 1u) {
-        f = total_force(i, own_cell(me, cur_view[i].quat));
+        f = total_force(i, own_cell(i, me));
     }
     // Without lists no `decide` runs: whole records every step.
     _ = integrate(i, Motion(me.pos, me.size, me.vel, me.mobile), f, true);

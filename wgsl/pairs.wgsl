@@ -109,7 +109,7 @@ fn overflow_pairs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wo
     }
     let i = overflowed[t];
     let me = cur[i];
-    let own = own_cell(me, cur_view[i].quat);
+    let own = own_cell(i, me);
     let mp = own.pos;
     let c = vec3<i32>(bucket_coords(mp.xyz, prm));
     let tp = bucket_point(mp.xyz);
