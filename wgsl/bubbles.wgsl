@@ -325,6 +325,15 @@ fn total_force(i: u32, own: Own) -> vec3<f32> {
     return total(own, acc);
 }
 
+// The walked force on cell i, zero for a fixed cell (forces, step and
+// overflow_forces all take it so).
+fn walked_force(i: u32, me: Cell) -> vec3<f32> {
+    if (me.mobile != 1u) {
+        return vec3<f32>(0.0);
+    }
+    return total_force(i, own_cell(i, me));
+}
+
 @compute @workgroup_size(64)
 fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = flat_index(gid, nwg);
@@ -332,10 +341,7 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
         return;
     }
     let me = cur[i];
-    var f = vec3<f32>(0.0);
-    if (me.mobile == 1u) {
-        f = total_force(i, own_cell(i, me));
-    }
+    let f = walked_force(i, me);
     force_out[i] = vec4<f32>(f, 0.0);
 }
 
@@ -477,10 +483,7 @@ fn overflow_forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_w
     }
     let i = overflowed[t];
     let me = cur[i];
-    var f = vec3<f32>(0.0);
-    if (me.mobile == 1u) {
-        f = total_force(i, own_cell(i, me));
-    }
+    let f = walked_force(i, me);
     force_out[i] = vec4<f32>(f, 0.0);
 }
 
@@ -570,10 +573,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     let me = cur[i];
-    var f = vec3<f32>(0.0);
-    if (me.mobile == 1u) {
-        f = total_force(i, own_cell(i, me));
-    }
+    let f = walked_force(i, me);
     // Without lists no `decide` runs: whole records every step.
     _ = integrate(i, Motion(me.pos, me.size, me.vel, me.mobile), f, true);
 }
