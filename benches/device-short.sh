@@ -1,0 +1,30 @@
+# A short device run for issue 6 when little device time is left (run there
+# from the repository root with `.gl` and `.bin` carried; END=seconds caps
+# it). Most telling first: the 10M-cell iteration in the layouts that were
+# fastest (skin 0.1, every 8 re-checked every 2, span 3; each pair once or
+# both ways; tile or slot order) and with turned frames; then the GPU / CPU
+# ratio at 100k and 1M with GPU memory at 10M; then the 1M-node pipeline.
+OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
+for f in .gl/*.deb; do dpkg -x "$f" /; done; ldconfig
+nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.sm --format=csv | tee "$OUT/card.txt"
+.bin/hexpack gpu-info > "$OUT/gpuinfo.txt" 2>&1 || {
+    export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+    .bin/hexpack gpu-info > "$OUT/gpuinfo.txt" 2>&1
+}
+cat "$OUT/gpuinfo.txt"
+H=.bin/hexpack
+E=${END:-480}
+W="--cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --skin 0.1 --resort-every 8 --resort-check 2 --span 3"
+timeout 90 $H bench-pack $W --pairs 0,1 --tiles 0,1 2>&1 | tee "$OUT/probe.txt"
+timeout 40 $H bench-pack $W --pairs 0,1 --tiles 1 --turn 0.5 2>&1 | tee -a "$OUT/probe.txt"
+echo "sweep done at $SECONDS" | tee -a "$OUT/probe.txt"
+(nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
+MON=$!
+timeout 150 $H bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 --timed-from 4,100 \
+    --skin 0.1 --resort-every 8 --resort-check 2 --span 3 --pairs 0,1 --tiles 1 2>&1 | tee "$OUT/bench.txt"
+kill $MON
+echo "bench done at $SECONDS" | tee -a "$OUT/bench.txt"
+R=$PWD
+left=$((E - SECONDS)); echo "pipeline gets $left s"; [ "$left" -gt 190 ] || exit 0
+(cd /tmp && timeout $left $R/.bin/hexpack mesh $R/.bin/mechanical_part.stl --nodes 1000000 --backend gpu -o /tmp/m.msh --report $OUT/report.json > $OUT/pipe.txt 2>&1; echo "pipeline rc $? at $SECONDS" >> $OUT/pipe.txt)
+tr '\r' '\n' < $OUT/pipe.txt | grep -E "^(backend|packing|tet mesh|hex-dominant|mesh|  hex|  prism|  tet|check|seconds|wrote|error|warning|pipeline)" | tail -30
