@@ -2,9 +2,13 @@
 # from the repository root with `.gl` and `.bin` carried; END=seconds caps
 # it). Most telling first: the 10M-cell iteration in the layouts that were
 # fastest (skin 0.1, every 8 re-checked every 2, span 3; each pair once or
-# both ways; tile or slot order) and with turned frames; then the GPU / CPU
+# both ways; tile or slot order) and with turned frames; A/Bs of the single
+# push, the own frame by quaternion and the prefetch; the kernels' registers
+# (kernel_usage.py); then the GPU / CPU
 # ratio at 100k and 1M with GPU memory at 10M; then the 1M-node pipeline.
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
+export __GL_SHADER_DISK_CACHE=1 __GL_SHADER_DISK_CACHE_PATH=/tmp/nvc __GL_SHADER_DISK_CACHE_SKIP_CLEANUP=1
+mkdir -p /tmp/nvc
 for f in .gl/*.deb; do dpkg -x "$f" /; done; ldconfig
 nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.sm --format=csv | tee "$OUT/card.txt"
 .bin/hexpack gpu-info > "$OUT/gpuinfo.txt" 2>&1 || {
@@ -18,6 +22,9 @@ W="--cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --skin 0.1 --
 timeout 90 $H bench-pack $W --pairs 0,1 --tiles 0,1 2>&1 | tee "$OUT/probe.txt"
 timeout 40 $H bench-pack $W --pairs 0,1 --tiles 1 --turn 0.5 2>&1 | tee -a "$OUT/probe.txt"
 echo "sweep done at $SECONDS" | tee -a "$OUT/probe.txt"
+for f in "--same-frames 0" "--own-quat 1" "--prefetch 0"; do echo "== $f"; timeout 30 $H bench-pack $W --pairs 0,1 --tiles 1 $f 2>&1; done | tee "$OUT/extra.txt"
+timeout 20 python3 benches/kernel_usage.py /tmp/nvc > "$OUT/usage.txt" 2>&1
+echo "extra done at $SECONDS" | tee -a "$OUT/extra.txt"
 (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
 MON=$!
 timeout 150 $H bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --iterations 20 --timed-from 4,100 \
