@@ -345,6 +345,13 @@ pub(super) fn align(r: &DMat3, q: &DMat3) -> DMat3 {
             c[i][j] = a.dot(*b);
         }
     }
+    // Fast path, same result: where every diagonal entry of r^T q exceeds
+    // 0.75, each row's off-diagonal entries are below sqrt(1 - 0.75^2) =
+    // 0.66 (the rows are unit vectors), so every other permutation scores
+    // strictly less than the identity with all signs positive.
+    if (0..3).all(|i| c[i][i] > 0.75) {
+        return *q;
+    }
     const PERMS: [([usize; 3], f64); 6] = [
         ([0, 1, 2], 1.0),
         ([1, 2, 0], 1.0),
@@ -472,6 +479,42 @@ mod tests {
         let a = align(&r, &q);
         assert!(rotation_angle(&r, &a) < 3.0001f64.to_radians());
         assert!((a.determinant() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn align_matches_a_search_of_all_24_cube_rotations() {
+        // Brute force: every signed permutation of determinant +1.
+        let best_of_24 = |r: &DMat3, q: &DMat3| {
+            let qc = [q.x_axis, q.y_axis, q.z_axis];
+            let perms = [[0, 1, 2], [1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0], [1, 0, 2]];
+            let mut best = (f64::NEG_INFINITY, *q);
+            for p in perms {
+                for s in 0..8 {
+                    let sign = |k: usize| if s >> k & 1 == 1 { -1.0 } else { 1.0 };
+                    let m = DMat3::from_cols(qc[p[0]] * sign(0), qc[p[1]] * sign(1), qc[p[2]] * sign(2));
+                    if m.determinant() > 0.0 {
+                        let t = r.transpose() * m;
+                        let tr = t.x_axis.x + t.y_axis.y + t.z_axis.z;
+                        if tr > best.0 {
+                            best = (tr, m);
+                        }
+                    }
+                }
+            }
+            best.1
+        };
+        // Small turns (the fast path) and large ones (the search), about
+        // assorted axes.
+        for k in 0..200 {
+            let a = DVec3::new((k as f64 * 0.37).sin(), (k as f64 * 0.91).cos(), 0.3 + (k as f64 * 1.3).sin());
+            let r = rot(DVec3::new(1.0, -0.4, 0.7 + k as f64 * 0.01), k as f64 * 1.7);
+            let q = rot(a, (k as f64 * 7.3) % 180.0) * r;
+            let got = align(&r, &q);
+            let want = best_of_24(&r, &q);
+            let d = got - want;
+            let off = d.x_axis.length() + d.y_axis.length() + d.z_axis.length();
+            assert!(off < 1e-12, "turn {k}: {got:?} against {want:?}");
+        }
     }
 
     #[test]
