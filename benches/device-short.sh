@@ -20,6 +20,12 @@ H=.bin/hexpack
 E=${END:-480}
 W="--cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --skin 0.1 --resort-every 8 --resort-check 2 --span 3"
 timeout 90 $H bench-pack $W --pairs 0,1 --tiles 0,1 2>&1 | tee "$OUT/probe.txt"
+# The same-card A/B against an earlier build (.bin/hexpack-prev, e.g. 7506dc4,
+# the last one measured on an H100), in the flags both have.
+W4="--cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --skin 0.1 --resort-every 8 --resort-check 4 --span 3 --pairs 0,1"
+if [ -x .bin/hexpack-prev ]; then
+    for b in hexpack-prev hexpack; do echo "== $b"; timeout 40 .bin/$b bench-pack $W4 2>&1; done | tee -a "$OUT/probe.txt"
+fi
 timeout 40 $H bench-pack $W --pairs 0,1 --tiles 1 --turn 0.5 2>&1 | tee -a "$OUT/probe.txt"
 echo "sweep done at $SECONDS" | tee -a "$OUT/probe.txt"
 for f in "--same-frames 0" "--own-quat 1" "--prefetch 0"; do echo "== $f"; timeout 30 $H bench-pack $W --pairs 0,1 --tiles 1 $f 2>&1; done | tee "$OUT/extra.txt"
