@@ -24,7 +24,10 @@ fn main() {
     match args.first().map(String::as_str).unwrap_or("table1") {
         "table1" => table1(args.get(1).map(String::as_str).unwrap_or("../shared/geometry")),
         "timing" => {
-            let sizes: Vec<u32> = args.get(1).map(|s| s.split(',').map(|v| v.parse().expect("node count")).collect()).unwrap_or_else(|| vec![2000, 8000, 30000, 100000]);
+            let sizes: Vec<u32> = args
+                .get(1)
+                .map(|s| s.split(',').map(|v| v.parse().expect("node count")).collect())
+                .unwrap_or_else(|| vec![2000, 8000, 30000, 100000]);
             timing(args.get(2).map(String::as_str).unwrap_or("../shared/geometry"), &sizes)
         }
         "one" => {
@@ -85,7 +88,12 @@ fn table1(dir: &str) {
             PAPER[2].0,
             &mech,
             DirectionSpec::Boundary,
-            |s| SizeSpec::Graded { from: glam::DVec3::new(0.0, 0.0, 5.5), from_size: 0.6 * s, to: glam::DVec3::new(0.0, 0.0, 16.0), to_size: 1.2 * s },
+            |s| SizeSpec::Graded {
+                from: glam::DVec3::new(0.0, 0.0, 5.5),
+                from_size: 0.6 * s,
+                to: glam::DVec3::new(0.0, 0.0, 16.0),
+                to_size: 1.2 * s,
+            },
             PAPER[2].2[3],
         )
         .1,
@@ -137,7 +145,11 @@ fn timing(dir: &str, sizes: &[u32]) {
             100.0 * hv / c.volume
         );
         if let Some((pn, pt)) = prev {
-            out.push(format!("{pn:.0} -> {nn:.0}: total time ~ n^{:.2} (n log n: n^{:.2})", (total / pt).ln() / (nn / pn).ln(), ((nn * nn.ln()) / (pn * pn.ln())).ln() / (nn / pn).ln()));
+            out.push(format!(
+                "{pn:.0} -> {nn:.0}: total time ~ n^{:.2} (n log n: n^{:.2})",
+                (total / pt).ln() / (nn / pn).ln(),
+                ((nn * nn.ln()) / (pn * pn.ln())).ln() / (nn / pn).ln()
+            ));
         }
         prev = Some((nn, total));
     }
@@ -154,10 +166,7 @@ fn run_case(name: &str, g: &Geometry, dir: DirectionSpec, size: SizeSpec) -> (He
     let nodes = MeshNodes::from_packing(&p);
     let tm = tetrahedralize(g, &nodes, &TetOptions::default()).expect("tet mesh");
     let t2 = Instant::now();
-    let opts = HexDomOptions {
-        conforming: std::env::var("CONFORMING").is_ok_and(|v| v == "1"),
-        ..HexDomOptions::default()
-    };
+    let opts = HexDomOptions { conforming: std::env::var("CONFORMING").is_ok_and(|v| v == "1"), ..HexDomOptions::default() };
     let m = convert(&tm, &opts);
     let t3 = Instant::now();
     let c = check(&m);
@@ -181,7 +190,13 @@ fn run_case(name: &str, g: &Geometry, dir: DirectionSpec, size: SizeSpec) -> (He
         let p = m.points(e);
         let c = p.iter().sum::<glam::DVec3>() / p.len() as f64;
         let r = (c.x * c.x + c.y * c.y).sqrt();
-        let region = if c.z > 5.5 { 0 } else if (r - 4.5).abs() < 2.0 * d { 1 } else { 2 };
+        let region = if c.z > 5.5 {
+            0
+        } else if (r - 4.5).abs() < 2.0 * d {
+            1
+        } else {
+            2
+        };
         let near = q.closest(c).distance < d;
         regions[region * 2 + near as usize] += element_volume(k, &p);
     }
@@ -213,9 +228,18 @@ fn run_case(name: &str, g: &Geometry, dir: DirectionSpec, size: SizeSpec) -> (He
         if cnt[2] > 0 { format!(" pyramids {} ({:.1} vol, {:.1}%); {} with a new apex, {} elements split back |", cnt[2], vol[2], 100.0 * vol[2] / total, m.stats.pyramids_new_apex, m.stats.reverted_elements) } else { String::new() },
     );
     println!("{row}");
-    let sj: Vec<f64> = m.hexes.iter().map(|h| hexpack::hexdom::min_scaled_jacobian(hexpack::hexdom::ElementKind::Hex, &m.points(h))).collect();
+    let sj: Vec<f64> =
+        m.hexes.iter().map(|h| hexpack::hexdom::min_scaled_jacobian(hexpack::hexdom::ElementKind::Hex, &m.points(h))).collect();
     let below = |t: f64| sj.iter().filter(|&&v| v < t).count();
-    eprintln!("hex SJ < 0.1: {}, < 0.2: {}, < 0.3: {}, < 0.5: {}, mean {:.3}; check {:?}", below(0.1), below(0.2), below(0.3), below(0.5), sj.iter().sum::<f64>() / sj.len().max(1) as f64, (c.volume, c.enclosed_volume, c.gap_volume));
+    eprintln!(
+        "hex SJ < 0.1: {}, < 0.2: {}, < 0.3: {}, < 0.5: {}, mean {:.3}; check {:?}",
+        below(0.1),
+        below(0.2),
+        below(0.3),
+        below(0.5),
+        sj.iter().sum::<f64>() / sj.len().max(1) as f64,
+        (c.volume, c.enclosed_volume, c.gap_volume)
+    );
     eprintln!(
         "{name}: packing {:.1} s, tets {:.1} s, hexdom {:.2} s; {:?}",
         (t1 - t0).as_secs_f64(),

@@ -43,7 +43,13 @@ fn main() {
         let t = Instant::now();
         stepper.step(&mut cells, &dynamics);
         let first = t.elapsed().as_secs_f64();
-        let iters = if target >= 1_000_000 { 4 } else if target >= 100_000 { 10 } else { 40 };
+        let iters = if target >= 1_000_000 {
+            4
+        } else if target >= 100_000 {
+            10
+        } else {
+            40
+        };
         let builds0 = stepper.builds;
         let t = Instant::now();
         for _ in 0..iters {
@@ -89,11 +95,7 @@ fn main() {
     // Neighbour search: list build time on real packings.
     let cases = [
         ("L-bracket, uniform", shapes::l_bracket(), SizeSpec::Auto { nodes: 10_000 }),
-        (
-            "mechanical part, graded 1:2",
-            shapes::MechanicalPart::default().soup(),
-            SizeSpec::parse_grade("0,0,5.5=0.7;0,0,16=1.4").unwrap(),
-        ),
+        ("mechanical part, graded 1:2", shapes::MechanicalPart::default().soup(), SizeSpec::parse_grade("0,0,5.5=0.7;0,0,16=1.4").unwrap()),
     ];
     for (label, soup, size) in cases {
         let g = Geometry::from_soup(&soup, &GeometryOptions::default()).unwrap();

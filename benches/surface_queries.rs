@@ -33,9 +33,7 @@ fn main() {
         seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (seed >> 11) as f64 / (1u64 << 53) as f64
     };
-    let pts: Vec<DVec3> = (0..200_000)
-        .map(|_| bbox.min + DVec3::new(rnd(), rnd(), rnd()) * bbox.extent())
-        .collect();
+    let pts: Vec<DVec3> = (0..200_000).map(|_| bbox.min + DVec3::new(rnd(), rnd(), rnd()) * bbox.extent()).collect();
 
     let time = |label: &str, n: usize, f: &mut dyn FnMut(usize)| -> f64 {
         let t = Instant::now();

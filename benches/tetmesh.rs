@@ -103,7 +103,8 @@ fn worst(sizes: &[u32], only: Option<&str>) {
                 (k, b.patch)
             })
             .collect();
-        let mut r: Vec<(f64, usize)> = m.tets.iter().enumerate().map(|(i, t)| (hexpack::tetmesh::radius_ratio(t.map(|v| m.nodes[v as usize])), i)).collect();
+        let mut r: Vec<(f64, usize)> =
+            m.tets.iter().enumerate().map(|(i, t)| (hexpack::tetmesh::radius_ratio(t.map(|v| m.nodes[v as usize])), i)).collect();
         r.sort_by(|a, b| b.0.total_cmp(&a.0));
         println!("{name} {dname} {n}:");
         for &(ratio, i) in r.iter().take(5) {

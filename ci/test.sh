@@ -34,4 +34,9 @@ if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
     export XDG_RUNTIME_DIR
 fi
 
+# Formatting (rustfmt.toml) where the toolchain has rustfmt.
+if cargo fmt --version >/dev/null 2>&1; then
+    cargo fmt --check || { echo "ci/test.sh: run 'cargo fmt' (the diff is above)"; exit 1; }
+fi
+
 cargo test --locked "$@"

@@ -21,14 +21,7 @@ pub enum Stage {
 
 impl Stage {
     /// All stages in pipeline order.
-    pub const ALL: [Stage; 6] = [
-        Stage::Geometry,
-        Stage::Field,
-        Stage::Packing,
-        Stage::TetMesh,
-        Stage::HexDominant,
-        Stage::Output,
-    ];
+    pub const ALL: [Stage; 6] = [Stage::Geometry, Stage::Field, Stage::Packing, Stage::TetMesh, Stage::HexDominant, Stage::Output];
 
     /// True when this build implements the stage.
     pub fn implemented(self) -> bool {

@@ -21,7 +21,10 @@ const CASES: &[(&str, &[&str])] = &[
     ("inf_coordinate.stl", &["facet 8", "corner 3", "non-finite", "inf"]),
     ("no_triangles.stl", &["contains no triangles"]),
     ("open_box.stl", &["not closed", "4 boundary edge(s)", "used by only one triangle", "facet 2 (line 9)"]),
-    ("nonmanifold_edge.stl", &["non-manifold", "shared by more than two triangles", "(1, 1, 0)-(1, 1, 1)", "facet 8, facet 9, facet 18, facet 23"]),
+    (
+        "nonmanifold_edge.stl",
+        &["non-manifold", "shared by more than two triangles", "(1, 1, 0)-(1, 1, 1)", "facet 8, facet 9, facet 18, facet 23"],
+    ),
     ("nonmanifold_vertex.stl", &["non-manifold vertex at (1, 1, 1)", "2 separate fans"]),
     ("degenerate_repeated.stl", &["degenerate", "facet 13 (line 86)", "coinciding corners"]),
     ("degenerate_collinear.stl", &["degenerate", "facet 13 (line 86)", "collinear"]),
@@ -41,9 +44,7 @@ fn bad(name: &str) -> std::path::PathBuf {
 
 #[test]
 fn corpus_is_complete() {
-    let on_disk = std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/bad"))
-        .unwrap()
-        .count();
+    let on_disk = std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/bad")).unwrap().count();
     assert_eq!(on_disk, CASES.len(), "every file in tests/data/bad has a case");
     assert!(CASES.len() >= 15);
 }
@@ -51,9 +52,7 @@ fn corpus_is_complete() {
 #[test]
 fn library_names_the_problem() {
     for (file, phrases) in CASES {
-        let err = Geometry::load(&bad(file), &GeometryOptions::default())
-            .err()
-            .unwrap_or_else(|| panic!("{file} was accepted"));
+        let err = Geometry::load(&bad(file), &GeometryOptions::default()).err().unwrap_or_else(|| panic!("{file} was accepted"));
         let msg = err.to_string();
         assert!(msg.contains(file), "{file}: message does not name the file: {msg}");
         for p in *phrases {
@@ -65,11 +64,7 @@ fn library_names_the_problem() {
 #[test]
 fn cli_fails_cleanly() {
     for (file, phrases) in CASES {
-        let out = Command::new(env!("CARGO_BIN_EXE_hexpack"))
-            .arg("info")
-            .arg(bad(file))
-            .output()
-            .unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_hexpack")).arg("info").arg(bad(file)).output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{file}: exit status {:?}, stderr {stderr}", out.status);
         assert!(!stderr.contains("panicked"), "{file}: panicked: {stderr}");
@@ -84,13 +79,8 @@ fn mesh_on_bad_input_writes_nothing() {
     let dir = std::env::temp_dir().join(format!("hexpack-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out_path = dir.join("out.msh");
-    let out = Command::new(env!("CARGO_BIN_EXE_hexpack"))
-        .args(["mesh"])
-        .arg(bad("open_box.stl"))
-        .arg("-o")
-        .arg(&out_path)
-        .output()
-        .unwrap();
+    let out =
+        Command::new(env!("CARGO_BIN_EXE_hexpack")).args(["mesh"]).arg(bad("open_box.stl")).arg("-o").arg(&out_path).output().unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(!out_path.exists());
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "no temporary file left behind");
@@ -133,14 +123,7 @@ fn pack_with_an_absurd_size_fails_cleanly() {
         (vec!["--size-grade", "0,0,0=1"], "expected two"),
         (vec!["--direction", "diagonal"], "unknown directionality 'diagonal'"),
     ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_hexpack"))
-            .arg("pack")
-            .arg(&cube)
-            .arg("-o")
-            .arg(&out_path)
-            .args(&args)
-            .output()
-            .unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_hexpack")).arg("pack").arg(&cube).arg("-o").arg(&out_path).args(&args).output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
         assert!(stderr.contains(phrase), "{args:?}: {stderr}");

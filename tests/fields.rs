@@ -133,11 +133,7 @@ fn graded_size_hits_both_ends() {
 #[test]
 fn cylindrical_field_aligns_with_the_axis() {
     let g = geometry(shapes::MechanicalPart::default().soup());
-    let field = Field::from_specs(
-        &g,
-        &"cylindrical:0,0,0,0,0,1".parse().unwrap(),
-        &SizeSpec::Auto { nodes: 2000 },
-    );
+    let field = Field::from_specs(&g, &"cylindrical:0,0,0,0,0,1".parse().unwrap(), &SizeSpec::Auto { nodes: 2000 });
     let f = field.at(DVec3::new(3.0, 3.0, 10.0)).frame;
     assert!((f.u - DVec3::new(1.0, 1.0, 0.0).normalize()).length() < 1e-12);
     assert!((f.w - DVec3::Z).length() < 1e-12);

@@ -67,14 +67,8 @@ fn grid_node_layout_matches_wgsl() {
     let module = parse(shaders::FIELD_GRID, "field_grid.wgsl");
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).unwrap();
-    let (handle, ty) = module
-        .types
-        .iter()
-        .find(|(_, t)| t.name.as_deref() == Some("GridNode"))
-        .expect("GridNode in field_grid.wgsl");
-    let naga::TypeInner::Struct { members, span } = &ty.inner else {
-        panic!("GridNode is not a struct")
-    };
+    let (handle, ty) = module.types.iter().find(|(_, t)| t.name.as_deref() == Some("GridNode")).expect("GridNode in field_grid.wgsl");
+    let naga::TypeInner::Struct { members, span } = &ty.inner else { panic!("GridNode is not a struct") };
     assert_eq!(*span as usize, std::mem::size_of::<GridNode>());
     assert_eq!(layouter[handle].size as usize, std::mem::size_of::<GridNode>());
     let offsets: Vec<u32> = members.iter().map(|m| m.offset).collect();
@@ -99,7 +93,15 @@ fn packing_structs_match_wgsl() {
     assert_eq!(size, size_of::<GpuCell>());
     assert_eq!(
         offsets,
-        [offset_of!(GpuCell, pos), offset_of!(GpuCell, size), offset_of!(GpuCell, vel), offset_of!(GpuCell, mobile), offset_of!(GpuCell, u), offset_of!(GpuCell, v)].map(|o| o as u32)
+        [
+            offset_of!(GpuCell, pos),
+            offset_of!(GpuCell, size),
+            offset_of!(GpuCell, vel),
+            offset_of!(GpuCell, mobile),
+            offset_of!(GpuCell, u),
+            offset_of!(GpuCell, v)
+        ]
+        .map(|o| o as u32)
     );
     let (size, offsets) = struct_layout(&cells, "PackParams");
     assert_eq!(size, size_of::<PackParams>());
@@ -164,7 +166,14 @@ fn packing_structs_match_wgsl() {
     assert_eq!(size, size_of::<CrowdRecord>());
     assert_eq!(
         offsets,
-        [offset_of!(CrowdRecord, slot), offset_of!(CrowdRecord, id), offset_of!(CrowdRecord, count), offset_of!(CrowdRecord, pad), offset_of!(CrowdRecord, blockers)].map(|o| o as u32)
+        [
+            offset_of!(CrowdRecord, slot),
+            offset_of!(CrowdRecord, id),
+            offset_of!(CrowdRecord, count),
+            offset_of!(CrowdRecord, pad),
+            offset_of!(CrowdRecord, blockers)
+        ]
+        .map(|o| o as u32)
     );
     let (size, offsets) = struct_layout(&pop, "Candidate");
     assert_eq!(size, size_of::<Candidate>());
@@ -235,7 +244,8 @@ fn one_frame_pairs_take_the_single_push_on_both_backends() {
         let opts = KernelOptions { same_frames, ..Default::default() };
         kernels = Some(Kernels::compile_with(kernels.take().unwrap().into_context(), &opts));
         for (listed, pair_once) in [(false, false), (true, false), (true, true)] {
-            let setup = StepperSetup { resort_every: 4, span: 2, pair_once, skin: if listed { Some(0.2) } else { None }, ..Default::default() };
+            let setup =
+                StepperSetup { resort_every: 4, span: 2, pair_once, skin: if listed { Some(0.2) } else { None }, ..Default::default() };
             let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dyn_, &setup).unwrap();
             let g: Vec<DVec3> = if listed {
                 gpu.step(1);
@@ -284,7 +294,16 @@ fn listed_steps_apply_the_cpu_forces() {
     // rotations by its quaternion.
     let lean = KernelOptions { prefetch: false, skip_corners: false, ..Default::default() };
     let by_quat = KernelOptions { own_quat: true, ..Default::default() };
-    let cases = [(false, false, None), (true, false, None), (false, true, None), (true, true, None), (false, false, Some(lean)), (true, true, Some(lean)), (false, false, Some(by_quat)), (true, true, Some(by_quat))];
+    let cases = [
+        (false, false, None),
+        (true, false, None),
+        (false, true, None),
+        (true, true, None),
+        (false, false, Some(lean)),
+        (true, true, Some(lean)),
+        (false, false, Some(by_quat)),
+        (true, true, Some(by_quat)),
+    ];
     for (pair_once, tiles, opts) in cases {
         if let Some(o) = opts {
             kernels = Some(Kernels::compile_with(kernels.take().unwrap().into_context(), &o));
@@ -353,7 +372,9 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
             (4, 2, Some(0.2), 1, 0, true),
             (8, 3, Some(0.02), 2, 4, true),
         ])
-        .map(|(resort_every, span, skin, sub_order, resort_check, pair_once)| (resort_every, span, skin, sub_order, resort_check, pair_once, false))
+        .map(|(resort_every, span, skin, sub_order, resort_check, pair_once)| {
+            (resort_every, span, skin, sub_order, resort_check, pair_once, false)
+        })
         .chain([(4, 2, Some(0.2), 1, 0, false, true), (8, 3, Some(0.02), 2, 4, true, true)]);
     for (resort_every, span, skin, sub_order, resort_check, pair_once, tiles) in layouts {
         let mut gpu_cells = start.clone();
@@ -753,7 +774,14 @@ fn pair_once_steps_follow_through_deletion_and_growth() {
         gpu.step(40);
         let mut live = gpu.download_live().unwrap();
         live.sort_by_key(|(id, _)| *id);
-        eprintln!("pairs once {pair_once}, tiles {}, drift checked every {resort_check}: {} deleted, {} live, {} sorts, lists {:?}", gpu.params().tile, deleted.len(), live.len(), gpu.sorts, gpu.list_stats().unwrap());
+        eprintln!(
+            "pairs once {pair_once}, tiles {}, drift checked every {resort_check}: {} deleted, {} live, {} sorts, lists {:?}",
+            gpu.params().tile,
+            deleted.len(),
+            live.len(),
+            gpu.sorts,
+            gpu.list_stats().unwrap()
+        );
         runs.push((deleted, live));
         kernels = Some(gpu.into_kernels());
     }

@@ -37,7 +37,13 @@ fn distance_grid_keeps_cells_inside_like_the_exact_projection() {
         cells.v[i] = DVec3::new(0.0, 0.0, -limit);
     }
     let margin = 0.1;
-    let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &dynamics, &StepperSetup { distance: Some(&distance), wall_margin: margin, span: 2, ..Default::default() }).unwrap();
+    let mut gpu = GpuStepper::create(
+        Kernels::compile(ctx),
+        &cells,
+        &dynamics,
+        &StepperSetup { distance: Some(&distance), wall_margin: margin, span: 2, ..Default::default() },
+    )
+    .unwrap();
     let mut cpu_cells = cells.clone();
     let mut cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6);
     for _ in 0..30 {
@@ -127,8 +133,13 @@ fn crowding_records_and_deletion_match_brute_force() {
     let mut gpu = GpuStepper::new(ctx, &cells, &Dynamics::default(), 4).unwrap();
     let (records, late) = gpu.crowded(spacing).unwrap();
     assert_eq!(late, 0);
-    let got: BTreeMap<u32, (u32, BTreeSet<u32>)> = records.iter().map(|r| (r.id, (r.count, r.listed().iter().copied().collect()))).collect();
-    let want: BTreeMap<u32, BTreeSet<u32>> = (0..cells.len()).filter(|&i| cells.mobile[i]).map(|i| (i as u32, blockers(&cells, i, spacing))).filter(|(_, b)| !b.is_empty()).collect();
+    let got: BTreeMap<u32, (u32, BTreeSet<u32>)> =
+        records.iter().map(|r| (r.id, (r.count, r.listed().iter().copied().collect()))).collect();
+    let want: BTreeMap<u32, BTreeSet<u32>> = (0..cells.len())
+        .filter(|&i| cells.mobile[i])
+        .map(|i| (i as u32, blockers(&cells, i, spacing)))
+        .filter(|(_, b)| !b.is_empty())
+        .collect();
     eprintln!("{} crowded cells of {}", want.len(), cells.len());
     assert!(want.len() > 20);
     assert_eq!(got.keys().collect::<Vec<_>>(), want.keys().collect::<Vec<_>>());
@@ -161,7 +172,8 @@ fn candidates_and_appended_cells_match_brute_force() {
     let Some(ctx) = device() else { return };
     let g = cube(6.0);
     let q = g.query();
-    let field = Field::from_specs(&g, &DirectionSpec::Cylindrical { point: DVec3::new(-9.0, 0.0, 0.0), axis: DVec3::Z }, &SizeSpec::Uniform(1.0));
+    let field =
+        Field::from_specs(&g, &DirectionSpec::Cylindrical { point: DVec3::new(-9.0, 0.0, 0.0), axis: DVec3::Z }, &SizeSpec::Uniform(1.0));
     let bbox = g.surface.bbox().expanded(1.0);
     let grid = FieldGrid::sample(&field, bbox, 0.5, 1 << 20);
     let distance = DistanceGrid::sample(&q, bbox, 0.25, 1 << 20);
@@ -188,7 +200,11 @@ fn candidates_and_appended_cells_match_brute_force() {
         for (a, axis) in [f.u, f.v, f.w].into_iter().enumerate() {
             for (s, dir) in [axis, -axis].into_iter().enumerate() {
                 let m = grid.at(x + dir * (0.5 * d)).frame;
-                let best = [m.u, m.v, m.w].into_iter().map(|b| if b.dot(dir) < 0.0 { -b } else { b }).max_by(|p, r| p.dot(dir).total_cmp(&r.dot(dir))).unwrap();
+                let best = [m.u, m.v, m.w]
+                    .into_iter()
+                    .map(|b| if b.dot(dir) < 0.0 { -b } else { b })
+                    .max_by(|p, r| p.dot(dir).total_cmp(&r.dot(dir)))
+                    .unwrap();
                 let p = x + best * d;
                 if -distance.at(p) < clear * d - slack {
                     continue;
@@ -201,7 +217,8 @@ fn candidates_and_appended_cells_match_brute_force() {
             }
         }
     }
-    let got: BTreeMap<(u32, u32), DVec3> = found.iter().map(|c| ((c.source, c.dir), DVec3::new(c.pos[0] as f64, c.pos[1] as f64, c.pos[2] as f64))).collect();
+    let got: BTreeMap<(u32, u32), DVec3> =
+        found.iter().map(|c| ((c.source, c.dir), DVec3::new(c.pos[0] as f64, c.pos[1] as f64, c.pos[2] as f64))).collect();
     eprintln!("{} candidates (brute force {}) around {} holes", got.len(), want.len(), full.len() - keep.len());
     assert!(want.len() >= 20);
     assert_eq!(got.keys().collect::<Vec<_>>(), want.keys().collect::<Vec<_>>());

@@ -16,15 +16,7 @@ use proptest::prelude::*;
 
 fn run(soup: &TriangleSoup, direction: DirectionSpec, size: SizeSpec, conforming: bool) -> Meshed {
     let g = Geometry::from_soup(soup, &GeometryOptions::default()).unwrap();
-    let opts = MeshOptions {
-        direction,
-        size,
-        hexdom: HexDomOptions {
-            conforming,
-            ..HexDomOptions::default()
-        },
-        ..MeshOptions::default()
-    };
+    let opts = MeshOptions { direction, size, hexdom: HexDomOptions { conforming, ..HexDomOptions::default() }, ..MeshOptions::default() };
     mesh(&g, &opts, &mut |_| {}).unwrap()
 }
 

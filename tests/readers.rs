@@ -37,10 +37,7 @@ print(len(m.points), [c.type for c in m.cells], len(m.cells[0].data), kinds,
     let text = String::from_utf8_lossy(&res.stdout).to_string();
     assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
     // A unit cube at d = 0.25 is a 5 x 5 x 5 lattice.
-    assert_eq!(
-        text.trim(),
-        "125 ['vertex'] 125 [0, 1, 2, 3] ['kind', 'size', 'speed', 'u', 'v', 'w'] 3"
-    );
+    assert_eq!(text.trim(), "125 ['vertex'] 125 [0, 1, 2, 3] ['kind', 'size', 'speed', 'u', 'v', 'w'] 3");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -101,7 +98,13 @@ fn gmsh_and_meshio_open_the_hex_dominant_mesh() {
     let dir = std::env::temp_dir().join(format!("hexpack-readers-hexdom-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let mut counts: Option<String> = None;
-    for (name, extra) in [("m.msh", &[][..]), ("m22.msh", &["--msh-version", "2"][..]), ("m.vtu", &[][..]), ("m.mesh", &[][..]), ("c.msh", &["--conforming"][..])] {
+    for (name, extra) in [
+        ("m.msh", &[][..]),
+        ("m22.msh", &["--msh-version", "2"][..]),
+        ("m.vtu", &[][..]),
+        ("m.mesh", &[][..]),
+        ("c.msh", &["--conforming"][..]),
+    ] {
         let out = Command::new(env!("CARGO_BIN_EXE_hexpack"))
             .arg("demo")
             .arg("-o")

@@ -16,11 +16,7 @@ fn shared(name: &str) -> Option<PathBuf> {
 }
 
 fn info_json(path: &PathBuf) -> serde_json::Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_hexpack"))
-        .args(["info", "--json"])
-        .arg(path)
-        .output()
-        .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_hexpack")).args(["info", "--json"]).arg(path).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).unwrap()
 }

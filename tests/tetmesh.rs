@@ -83,8 +83,8 @@ fn suite_of_parts_meshes_validly() {
         for direction in [DirectionSpec::Boundary, DirectionSpec::Global { u: DVec3::X, v: DVec3::Y }] {
             for nodes in [300, 900, 2000] {
                 let (g, n) = packed(soup, direction, SizeSpec::Auto { nodes });
-                let m = tetrahedralize(&g, &n, &TetOptions::default())
-                    .unwrap_or_else(|e| panic!("{} {direction:?} {nodes}: {e}", soup.name));
+                let m =
+                    tetrahedralize(&g, &n, &TetOptions::default()).unwrap_or_else(|e| panic!("{} {direction:?} {nodes}: {e}", soup.name));
                 check(&format!("{} {direction:?} {nodes}", soup.name), &n, &m, 0.03);
             }
         }
@@ -138,11 +138,7 @@ fn lattice_cubes_split_into_five_or_six_tets() {
 
 #[test]
 fn a_missing_corner_node_is_a_clear_error() {
-    let (g, mut n) = packed(
-        &shapes::cuboid(DVec3::ZERO, DVec3::new(3.0, 2.0, 2.0)),
-        DirectionSpec::Boundary,
-        SizeSpec::Uniform(1.0),
-    );
+    let (g, mut n) = packed(&shapes::cuboid(DVec3::ZERO, DVec3::new(3.0, 2.0, 2.0)), DirectionSpec::Boundary, SizeSpec::Uniform(1.0));
     let k = n.place.iter().position(|p| matches!(p, NodePlace::Corner(_))).unwrap();
     n.place[k] = NodePlace::Interior;
     match tetrahedralize(&g, &n, &TetOptions::default()) {

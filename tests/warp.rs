@@ -62,7 +62,23 @@ fn reference(py: &str, c: &CellSet, dy: &Dynamics) -> Vec<[DVec3; 3]> {
         writeln!(
             f,
             "{:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {} {:e} {:e} {:e}",
-            x.x, x.y, x.z, c.size[i], fr.u.x, fr.u.y, fr.u.z, fr.v.x, fr.v.y, fr.v.z, fr.w.x, fr.w.y, fr.w.z, c.mobile[i] as u8, v.x, v.y, v.z
+            x.x,
+            x.y,
+            x.z,
+            c.size[i],
+            fr.u.x,
+            fr.u.y,
+            fr.u.z,
+            fr.v.x,
+            fr.v.y,
+            fr.v.z,
+            fr.w.x,
+            fr.w.y,
+            fr.w.z,
+            c.mobile[i] as u8,
+            v.x,
+            v.y,
+            v.z
         )
         .unwrap();
     }

@@ -6,12 +6,12 @@ use clap::{Args, Parser, Subcommand};
 use glam::DVec3;
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
 use hexpack::geometry::{shapes, write_stl_binary, FeatureOptions, Geometry, GeometryOptions, SurfaceOptions};
-use hexpack::packing::metrics::PackingMetrics;
-use hexpack::packing::{pack, Backend, ForceModel, PackOptions, Packing, Progress};
-use hexpack::pipeline::Stage;
 use hexpack::hexdom::HexDomOptions;
 use hexpack::io::{MeshFormat, MshVersion};
 use hexpack::mesher::{self, Event, MeshOptions, Meshed};
+use hexpack::packing::metrics::PackingMetrics;
+use hexpack::packing::{pack, Backend, ForceModel, PackOptions, Packing, Progress};
+use hexpack::pipeline::Stage;
 use hexpack::tetmesh::{tetrahedralize, validate, MeshNodes, TetMesh, TetOptions};
 use std::io::Write;
 use std::path::PathBuf;
@@ -316,13 +316,8 @@ impl GeometryArgs {
             bail!("--weld-tolerance must be in [0, 0.01), got {}", self.weld_tolerance);
         }
         Ok(GeometryOptions {
-            surface: SurfaceOptions {
-                weld_tolerance: self.weld_tolerance,
-            },
-            features: FeatureOptions {
-                feature_angle_deg: self.feature_angle,
-                ..FeatureOptions::default()
-            },
+            surface: SurfaceOptions { weld_tolerance: self.weld_tolerance },
+            features: FeatureOptions { feature_angle_deg: self.feature_angle, ..FeatureOptions::default() },
         })
     }
 }
@@ -345,10 +340,7 @@ struct FieldArgs {
 
 impl FieldArgs {
     fn specs(&self) -> Result<(DirectionSpec, SizeSpec)> {
-        let direction: DirectionSpec = self
-            .direction
-            .parse()
-            .with_context(|| format!("invalid --direction '{}'", self.direction))?;
+        let direction: DirectionSpec = self.direction.parse().with_context(|| format!("invalid --direction '{}'", self.direction))?;
         let size = match (&self.size_grade, self.size) {
             (Some(g), None) => SizeSpec::parse_grade(g).with_context(|| format!("invalid --size-grade '{g}'"))?,
             (Some(_), Some(_)) => bail!("give either --size or --size-grade, not both"),
@@ -389,17 +381,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Mesh {
-            input,
-            output,
-            tets_only,
-            no_flips,
-            report,
-            hexdom,
-            backend,
-            field,
-            geometry,
-        } => {
+        Command::Mesh { input, output, tets_only, no_flips, report, hexdom, backend, field, geometry } => {
             let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
             if tets_only && ext != "vtu" {
                 bail!("--tets-only writes VTK .vtu; {} has another extension", output.display());
@@ -407,14 +389,8 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let msh = hexdom.msh()?;
             // Refuse an unknown format before any work.
             MeshFormat::of(&output, msh)?;
-            let tet = TetOptions {
-                flips: !no_flips,
-                ..TetOptions::default()
-            };
-            let pack_opts = PackOptions {
-                backend: backend.resolve(),
-                ..PackOptions::default()
-            };
+            let tet = TetOptions { flips: !no_flips, ..TetOptions::default() };
+            let pack_opts = PackOptions { backend: backend.resolve(), ..PackOptions::default() };
             if tets_only {
                 let (g, field) = load_with_field(&input, &geometry, &field)?;
                 let packing = run_packing(&g, &field, &pack_opts)?;
@@ -436,13 +412,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 return Ok(ExitCode::SUCCESS);
             }
             let (direction, size) = field.specs()?;
-            let opts = MeshOptions {
-                direction,
-                size,
-                tet,
-                pack: pack_opts,
-                hexdom: hexdom.options()?,
-            };
+            let opts = MeshOptions { direction, size, tet, pack: pack_opts, hexdom: hexdom.options()? };
             let t0 = Instant::now();
             let g = Geometry::load(&input, &geometry.options()?)?;
             report_geometry(&g, t0);
@@ -479,27 +449,10 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             }
             Ok(if c.ok() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
-        Command::Pack {
-            input,
-            output,
-            report,
-            max_iterations,
-            force_model,
-            backend,
-            field,
-            geometry,
-        } => {
+        Command::Pack { input, output, report, max_iterations, force_model, backend, field, geometry } => {
             let (g, field) = load_with_field(&input, &geometry, &field)?;
-            let mut opts = PackOptions {
-                backend: backend.resolve(),
-                max_iterations,
-                ..PackOptions::default()
-            };
-            opts.dynamics.model = if force_model == "paper" {
-                ForceModel::Paper
-            } else {
-                ForceModel::Reciprocal
-            };
+            let mut opts = PackOptions { backend: backend.resolve(), max_iterations, ..PackOptions::default() };
+            opts.dynamics.model = if force_model == "paper" { ForceModel::Paper } else { ForceModel::Reciprocal };
             let packing = run_packing(&g, &field, &opts)?;
             hexpack::io::write_atomic(&output, |w| hexpack::io::vtu::write_cells(&packing.cells, w))?;
             println!("wrote {} cells to {}", packing.cells.len(), output.display());
@@ -514,26 +467,14 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Demo {
-            output,
-            report,
-            hexdom,
-            backend,
-            export_stl,
-            cells,
-            tets,
-            field,
-        } => {
+        Command::Demo { output, report, hexdom, backend, export_stl, cells, tets, field } => {
             let (direction, size) = field.specs()?;
             let msh = hexdom.msh()?;
             MeshFormat::of(&output, msh)?;
             let opts = MeshOptions {
                 direction,
                 size,
-                pack: PackOptions {
-                    backend: backend.resolve(),
-                    ..PackOptions::default()
-                },
+                pack: PackOptions { backend: backend.resolve(), ..PackOptions::default() },
                 hexdom: hexdom.options()?,
                 ..MeshOptions::default()
             };
@@ -593,7 +534,12 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 .iter()
                 .map(|s| match s.as_str() {
                     "off" => Ok(None),
-                    v => v.parse::<f64>().ok().filter(|x| x.is_finite() && *x >= 0.0).map(Some).ok_or_else(|| anyhow::anyhow!("--skin: '{v}' is neither 'off' nor a length >= 0")),
+                    v => v
+                        .parse::<f64>()
+                        .ok()
+                        .filter(|x| x.is_finite() && *x >= 0.0)
+                        .map(Some)
+                        .ok_or_else(|| anyhow::anyhow!("--skin: '{v}' is neither 'off' nor a length >= 0")),
                 })
                 .collect::<Result<Vec<_>>>()?;
             use hexpack::gpu::packing::{KernelOptions, ShaderChecks};
@@ -609,7 +555,14 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                     for &p in &prefetch {
                         for &s in &skip_corners {
                             for &f in &same_frames {
-                                kernels.extend(own_quat.iter().map(|&q| KernelOptions { checks, probe, prefetch: p == 1, skip_corners: s == 1, same_frames: f == 1, own_quat: q == 1 }));
+                                kernels.extend(own_quat.iter().map(|&q| KernelOptions {
+                                    checks,
+                                    probe,
+                                    prefetch: p == 1,
+                                    skip_corners: s == 1,
+                                    same_frames: f == 1,
+                                    own_quat: q == 1,
+                                }));
                             }
                         }
                     }
@@ -643,10 +596,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
         Command::GpuInfo => {
             let ctx = hexpack::gpu::GpuContext::new(hexpack::gpu::AdapterChoice::Any)?;
             println!("adapter: {}", ctx.describe());
-            println!(
-                "max storage binding: {} MiB",
-                ctx.limits.max_storage_buffer_binding_size / (1 << 20)
-            );
+            println!("max storage binding: {} MiB", ctx.limits.max_storage_buffer_binding_size / (1 << 20));
             let f = ctx.adapter_features;
             let has = |x: wgpu::Features| if f.contains(x) { "yes" } else { "no" };
             println!(
@@ -675,13 +625,7 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packin
         Progress::StageStart { stage, cells } => {
             eprintln!("packing {stage:?}: {cells} cells");
         }
-        Progress::Iteration {
-            stage,
-            iteration,
-            max,
-            mean_speed,
-            cells,
-        } => {
+        Progress::Iteration { stage, iteration, max, mean_speed, cells } => {
             if last.elapsed().as_millis() > 200 {
                 last = Instant::now();
                 progress_bar(stage, iteration, max, cells, mean_speed, t0.elapsed().as_secs_f64());
@@ -730,13 +674,7 @@ fn print_packing(g: &Geometry, packing: &Packing, seconds: f64) {
     let m = PackingMetrics::measure(packing, &g.query());
     println!(
         "packing: {} cells ({} corner, {} edge, {} face, {} interior), {} iterations  [{:.2} s]",
-        m.cells,
-        m.corners,
-        m.edges,
-        m.faces,
-        m.interior,
-        m.iterations,
-        seconds
+        m.cells, m.corners, m.edges, m.faces, m.interior, m.iterations, seconds
     );
     println!(
         "packing: median 6-NN distance {:.3} d, closest pair {:.3} d, interior lattice regularity {:.1}%, surface offset {:.1e}, interior outside {}",
@@ -772,12 +710,7 @@ fn print_tetmesh(mesh: &TetMesh, seconds: f64) {
     );
     println!(
         "tet mesh: front {} tets, {} postponed, {} by wider search, {} taken out by backtracking, {} inserted nodes  [{:.2} s]",
-        s.front_tets,
-        s.postponed,
-        s.relaxed,
-        s.backtracked_tets,
-        s.inserted_nodes,
-        s.seconds_front
+        s.front_tets, s.postponed, s.relaxed, s.backtracked_tets, s.inserted_nodes, s.seconds_front
     );
     println!(
         "tet mesh: flips 2-3 {}, 3-2 {}, 4-4 {}, edge removal (5-7) {}  [{:.2} s]",
@@ -856,7 +789,11 @@ fn run_pipeline(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64) -> Resu
 fn finish(g: &Geometry, out: &Meshed, output: &std::path::Path, msh: MshVersion, report: Option<&std::path::Path>) -> Result<()> {
     let format = hexpack::io::write_mesh(output, &out.mesh, msh)?;
     let [h, p, y, t] = out.mesh.counts();
-    println!("wrote {} ({format:?}): {h} hexes, {p} prisms, {y} pyramids, {t} tets, {} boundary facets", output.display(), out.mesh.boundary.len());
+    println!(
+        "wrote {} ({format:?}): {h} hexes, {p} prisms, {y} pyramids, {t} tets, {} boundary facets",
+        output.display(),
+        out.mesh.boundary.len()
+    );
     if let Some(path) = report {
         write_report(path, g, out)?;
     }
@@ -919,13 +856,7 @@ fn build_field(g: &Geometry, (direction, size): (DirectionSpec, SizeSpec)) -> Fi
     let field = Field::from_specs(g, &direction, &size);
     let c = g.surface.bbox().centre();
     let m = field.at(c);
-    println!(
-        "field: {:?}, edge length {:.4}..{:.4}  [{:.2} s]",
-        direction,
-        field.size.min(),
-        field.size.max(),
-        t0.elapsed().as_secs_f64()
-    );
+    println!("field: {:?}, edge length {:.4}..{:.4}  [{:.2} s]", direction, field.size.min(), field.size.max(), t0.elapsed().as_secs_f64());
     let f = |v: DVec3| format!("({:.3}, {:.3}, {:.3})", v.x, v.y, v.z);
     println!("field at bbox centre: u {} v {} w {} d {:.4}", f(m.frame.u), f(m.frame.v), f(m.frame.w), m.size);
     field
@@ -1044,7 +975,16 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
             let mut kernels = Some(Kernels::compile_with(c, kopts));
             for Layout { model, every, check, span, skin, sub_order, pair_once, tiles } in layouts.each() {
                 let Some(k) = kernels.take() else { break };
-                let setup = StepperSetup { resort_every: every, span, skin, sub_order, resort_check: check, pair_once, tiles, ..Default::default() };
+                let setup = StepperSetup {
+                    resort_every: every,
+                    span,
+                    skin,
+                    sub_order,
+                    resort_check: check,
+                    pair_once,
+                    tiles,
+                    ..Default::default()
+                };
                 if let Some(lacks) = k.pair_once_lacks(&setup, model).filter(|_| pair_once) {
                     println!("GPU: each pair once skipped for {model:?} with skin {skin:?}: it needs {lacks}");
                     kernels = Some(k);
@@ -1072,12 +1012,19 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                     let per = t.elapsed().as_secs_f64() / iterations as f64;
                     done = from.max(done) + iterations;
                     let lists = match (lists0, g.list_stats()?) {
-                        (Some(a), Some(b)) => format!("lists of {} halves ({} builds timed, {} overflowed)", b.width, b.builds - a.builds, b.overflows),
+                        (Some(a), Some(b)) => {
+                            format!("lists of {} halves ({} builds timed, {} overflowed)", b.width, b.builds - a.builds, b.overflows)
+                        }
                         _ => "no lists".to_string(),
                     };
                     let sorts = g.sorts - sorts0;
                     let c = g.drift_checks;
-                    let answered = format!("{} answered early, {} waited, {} blind", c.early - checks0.early, c.waited - checks0.waited, c.blind - checks0.blind);
+                    let answered = format!(
+                        "{} answered early, {} waited, {} blind",
+                        c.early - checks0.early,
+                        c.waited - checks0.waited,
+                        c.blind - checks0.blind
+                    );
                     let rate = n as f64 / per;
                     if w == 0 && model == cpu_model && kopts.probe == 0 {
                         gpu_rate = Some(gpu_rate.map_or(rate, |r: f64| r.max(rate)));

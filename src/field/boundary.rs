@@ -57,11 +57,7 @@ impl BoundaryDirection {
 
     /// The paper's zeroth-order rule everywhere.
     pub fn zeroth_order(geometry: &Geometry) -> Self {
-        Self {
-            surface: geometry.query(),
-            edges: geometry.segment_index(),
-            smooth: None,
-        }
+        Self { surface: geometry.query(), edges: geometry.segment_index(), smooth: None }
     }
 
     /// The smoothing grid, if this field has one.

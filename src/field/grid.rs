@@ -45,12 +45,7 @@ impl FieldGrid {
                 v: [m.frame.v.x as f32, m.frame.v.y as f32, m.frame.v.z as f32, 0.0],
             }
         });
-        FieldGrid {
-            origin: bounds.min,
-            spacing: h,
-            dims,
-            nodes,
-        }
+        FieldGrid { origin: bounds.min, spacing: h, dims, nodes }
     }
 
     fn index(&self, x: u32, y: u32, z: u32) -> usize {
@@ -59,22 +54,14 @@ impl FieldGrid {
 
     /// Grid coordinates of `p`, clamped to the grid.
     fn coords(&self, p: DVec3) -> DVec3 {
-        let max = DVec3::new(
-            (self.dims[0] - 1) as f64,
-            (self.dims[1] - 1) as f64,
-            (self.dims[2] - 1) as f64,
-        );
+        let max = DVec3::new((self.dims[0] - 1) as f64, (self.dims[1] - 1) as f64, (self.dims[2] - 1) as f64);
         ((p - self.origin) / self.spacing).clamp(DVec3::ZERO, max)
     }
 
     /// The node nearest to `p` (zeroth-order interpolation).
     pub fn nearest_node(&self, p: DVec3) -> &GridNode {
         let c = (self.coords(p) + DVec3::splat(0.5)).floor();
-        let c = c.min(DVec3::new(
-            (self.dims[0] - 1) as f64,
-            (self.dims[1] - 1) as f64,
-            (self.dims[2] - 1) as f64,
-        ));
+        let c = c.min(DVec3::new((self.dims[0] - 1) as f64, (self.dims[1] - 1) as f64, (self.dims[2] - 1) as f64));
         &self.nodes[self.index(c.x as u32, c.y as u32, c.z as u32)]
     }
 
@@ -83,10 +70,7 @@ impl FieldGrid {
         let n = self.nearest_node(p);
         let u = DVec3::new(n.u[0] as f64, n.u[1] as f64, n.u[2] as f64);
         let v = DVec3::new(n.v[0] as f64, n.v[1] as f64, n.v[2] as f64);
-        Metric {
-            frame: Frame::from_uv(u, v),
-            size: self.size_at(p),
-        }
+        Metric { frame: Frame::from_uv(u, v), size: self.size_at(p) }
     }
 
     /// Trilinearly interpolated edge length at `p`.

@@ -30,11 +30,7 @@ pub struct Frame {
 
 impl Frame {
     /// The world axes.
-    pub const IDENTITY: Frame = Frame {
-        u: DVec3::X,
-        v: DVec3::Y,
-        w: DVec3::Z,
-    };
+    pub const IDENTITY: Frame = Frame { u: DVec3::X, v: DVec3::Y, w: DVec3::Z };
 
     /// The frame whose first vector is `u` and whose second is `v` made
     /// orthogonal to `u` (Gram-Schmidt); `w = u x v`. Falls back to a
@@ -130,12 +126,7 @@ pub enum Size {
     /// Linear between two points along the line through them, constant
     /// beyond them (paper Figure 20: the bottom of the cylinder half the edge
     /// length of its top).
-    Graded {
-        from: DVec3,
-        from_size: f64,
-        to: DVec3,
-        to_size: f64,
-    },
+    Graded { from: DVec3, from_size: f64, to: DVec3, to_size: f64 },
 }
 
 impl Size {
@@ -143,12 +134,7 @@ impl Size {
     pub fn at(&self, x: DVec3) -> f64 {
         match *self {
             Size::Uniform(d) => d,
-            Size::Graded {
-                from,
-                from_size,
-                to,
-                to_size,
-            } => {
+            Size::Graded { from, from_size, to, to_size } => {
                 let axis = to - from;
                 let t = ((x - from).dot(axis) / axis.length_squared()).clamp(0.0, 1.0);
                 from_size + (to_size - from_size) * t
@@ -186,11 +172,7 @@ impl Direction {
                     // frame with w along the axis.
                     let u = least_aligned_axis(*axis);
                     let f = Frame::from_uv(*axis, u);
-                    return Frame {
-                        u: f.v,
-                        v: f.w,
-                        w: f.u,
-                    };
+                    return Frame { u: f.v, v: f.w, w: f.u };
                 }
                 let u = radial.normalize();
                 let v = axis.cross(u);
@@ -211,10 +193,7 @@ pub struct Field {
 impl Field {
     /// M at `x`.
     pub fn at(&self, x: DVec3) -> Metric {
-        Metric {
-            frame: self.direction.at(x),
-            size: self.size.at(x),
-        }
+        Metric { frame: self.direction.at(x), size: self.size.at(x) }
     }
 
     /// Builds a field from user specifications for a part.
@@ -223,25 +202,12 @@ impl Field {
             DirectionSpec::Boundary => Direction::Boundary(Arc::new(BoundaryDirection::new(geometry))),
             DirectionSpec::BoundaryNearest => Direction::Boundary(Arc::new(BoundaryDirection::zeroth_order(geometry))),
             DirectionSpec::Global { u, v } => Direction::Global(Frame::from_uv(u, v)),
-            DirectionSpec::Cylindrical { point, axis } => Direction::Cylindrical {
-                point,
-                axis: axis.normalize(),
-            },
+            DirectionSpec::Cylindrical { point, axis } => Direction::Cylindrical { point, axis: axis.normalize() },
         };
         let size = match *size {
             SizeSpec::Uniform(d) => Size::Uniform(d),
             SizeSpec::Auto { nodes } => Size::Uniform(auto_size(geometry, nodes)),
-            SizeSpec::Graded {
-                from,
-                from_size,
-                to,
-                to_size,
-            } => Size::Graded {
-                from,
-                from_size,
-                to,
-                to_size,
-            },
+            SizeSpec::Graded { from, from_size, to, to_size } => Size::Graded { from, from_size, to, to_size },
         };
         Field { direction, size }
     }
@@ -293,12 +259,7 @@ mod tests {
 
     #[test]
     fn graded_size_is_linear_and_clamped() {
-        let s = Size::Graded {
-            from: DVec3::new(0.0, 0.0, 5.5),
-            from_size: 0.5,
-            to: DVec3::new(0.0, 0.0, 16.0),
-            to_size: 1.0,
-        };
+        let s = Size::Graded { from: DVec3::new(0.0, 0.0, 5.5), from_size: 0.5, to: DVec3::new(0.0, 0.0, 16.0), to_size: 1.0 };
         assert_eq!(s.at(DVec3::new(3.0, 1.0, 5.5)), 0.5);
         assert_eq!(s.at(DVec3::new(0.0, 0.0, 16.0)), 1.0);
         assert_eq!(s.at(DVec3::new(0.0, 0.0, 0.0)), 0.5);
@@ -308,10 +269,7 @@ mod tests {
 
     #[test]
     fn cylindrical_frame_is_radial() {
-        let d = Direction::Cylindrical {
-            point: DVec3::ZERO,
-            axis: DVec3::Z,
-        };
+        let d = Direction::Cylindrical { point: DVec3::ZERO, axis: DVec3::Z };
         let f = d.at(DVec3::new(0.0, 3.0, 7.0));
         assert!((f.u - DVec3::Y).length() < 1e-12);
         assert!((f.w - DVec3::Z).length() < 1e-12);

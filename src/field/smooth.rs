@@ -64,10 +64,7 @@ pub(super) fn zeroth_order(surface: &SurfaceQuery, edges: &SegmentIndex, x: DVec
     let hit = edges.nearest_where(x, |t| t.dot(u).abs() < COS_45);
     let v = match hit {
         Some(h) => u.cross(h.tangent).cross(u),
-        None => [DVec3::Z, DVec3::X, DVec3::Y]
-            .into_iter()
-            .find(|a| a.dot(u).abs() < COS_45)
-            .unwrap_or_else(|| least_aligned_axis(u)),
+        None => [DVec3::Z, DVec3::X, DVec3::Y].into_iter().find(|a| a.dot(u).abs() < COS_45).unwrap_or_else(|| least_aligned_axis(u)),
     };
     (Frame::from_uv(u, v), u, sp.distance)
 }
@@ -138,11 +135,7 @@ impl FrameGrid {
     /// The interpolated frame at `p` (matched to the nearest active node),
     /// or `None` where no surrounding node is active.
     pub fn at(&self, p: DVec3) -> Option<DMat3> {
-        let max = DVec3::new(
-            (self.dims[0] - 1) as f64,
-            (self.dims[1] - 1) as f64,
-            (self.dims[2] - 1) as f64,
-        );
+        let max = DVec3::new((self.dims[0] - 1) as f64, (self.dims[1] - 1) as f64, (self.dims[2] - 1) as f64);
         let c = ((p - self.origin) / self.spacing).clamp(DVec3::ZERO, max);
         let base = c.floor().min((max - DVec3::ONE).max(DVec3::ZERO));
         let f = c - base;
@@ -187,21 +180,10 @@ struct Level {
 }
 
 impl Level {
-    fn new(
-        surface: &SurfaceQuery,
-        edges: &SegmentIndex,
-        bbox: Aabb,
-        h: f64,
-        coarser: Option<&FrameGrid>,
-        dominant: &DMat3,
-    ) -> Level {
+    fn new(surface: &SurfaceQuery, edges: &SegmentIndex, bbox: Aabb, h: f64, coarser: Option<&FrameGrid>, dominant: &DMat3) -> Level {
         let bounds = bbox.expanded(h);
         let ext = bounds.extent();
-        let dims = [
-            (ext.x / h).ceil() as usize + 1,
-            (ext.y / h).ceil() as usize + 1,
-            (ext.z / h).ceil() as usize + 1,
-        ];
+        let dims = [(ext.x / h).ceil() as usize + 1, (ext.y / h).ceil() as usize + 1, (ext.z / h).ceil() as usize + 1];
         let origin = bounds.min;
         let total = dims[0] * dims[1] * dims[2];
         let (constraint, frames): (Vec<Constraint>, Vec<DMat3>) = (0..total)
@@ -232,13 +214,7 @@ impl Level {
                 (c, start)
             })
             .unzip();
-        Level {
-            origin,
-            spacing: h,
-            dims,
-            constraint,
-            frames,
-        }
+        Level { origin, spacing: h, dims, constraint, frames }
     }
 
     /// Jacobi iterations to convergence or the cap; returns the count.
@@ -307,10 +283,7 @@ impl Level {
 /// from the heaviest sample's frame, then repeatedly average the samples'
 /// frames matched to the current estimate (sequential sums: deterministic).
 fn dominant_frame(surface: &SurfaceQuery, edges: &SegmentIndex, samples: &[(DVec3, f64)]) -> DMat3 {
-    let frames: Vec<(DMat3, f64)> = samples
-        .par_iter()
-        .map(|&(p, w)| (zeroth_order(surface, edges, p).0.rotation(), w))
-        .collect();
+    let frames: Vec<(DMat3, f64)> = samples.par_iter().map(|&(p, w)| (zeroth_order(surface, edges, p).0.rotation(), w)).collect();
     let Some(start) = frames.iter().fold(None, |best: Option<&(DMat3, f64)>, f| match best {
         Some(b) if b.1 >= f.1 => best,
         _ => Some(f),
@@ -352,14 +325,8 @@ pub(super) fn align(r: &DMat3, q: &DMat3) -> DMat3 {
     if (0..3).all(|i| c[i][i] > 0.75) {
         return *q;
     }
-    const PERMS: [([usize; 3], f64); 6] = [
-        ([0, 1, 2], 1.0),
-        ([1, 2, 0], 1.0),
-        ([2, 0, 1], 1.0),
-        ([0, 2, 1], -1.0),
-        ([2, 1, 0], -1.0),
-        ([1, 0, 2], -1.0),
-    ];
+    const PERMS: [([usize; 3], f64); 6] =
+        [([0, 1, 2], 1.0), ([1, 2, 0], 1.0), ([2, 0, 1], 1.0), ([0, 2, 1], -1.0), ([2, 1, 0], -1.0), ([1, 0, 2], -1.0)];
     let mut best = (f64::NEG_INFINITY, [0usize; 3], [1.0f64; 3]);
     for (perm, parity) in PERMS {
         let mut signs = [1.0f64; 3];
@@ -373,9 +340,7 @@ pub(super) fn align(r: &DMat3, q: &DMat3) -> DMat3 {
         }
         if product < 0.0 {
             // Improper: flip the weakest axis.
-            let weakest = (0..3)
-                .min_by(|&a, &b| c[a][perm[a]].abs().total_cmp(&c[b][perm[b]].abs()))
-                .unwrap_or(0);
+            let weakest = (0..3).min_by(|&a, &b| c[a][perm[a]].abs().total_cmp(&c[b][perm[b]].abs())).unwrap_or(0);
             signs[weakest] = -signs[weakest];
             score -= 2.0 * c[weakest][perm[weakest]].abs();
         }
@@ -412,9 +377,7 @@ pub(super) fn project(sum: &DMat3, fallback: &DMat3) -> DMat3 {
 /// aligned with `n` lies on `n`.
 pub(super) fn snap_to_normal(m: &DMat3, n: DVec3, amount: f64) -> DMat3 {
     let cols = [m.x_axis, m.y_axis, m.z_axis];
-    let k = (0..3)
-        .max_by(|&a, &b| cols[a].dot(n).abs().total_cmp(&cols[b].dot(n).abs()))
-        .unwrap_or(0);
+    let k = (0..3).max_by(|&a, &b| cols[a].dot(n).abs().total_cmp(&cols[b].dot(n).abs())).unwrap_or(0);
     let from = cols[k] * cols[k].dot(n).signum();
     let q = DQuat::IDENTITY.slerp(DQuat::from_rotation_arc(from, n), amount.clamp(0.0, 1.0));
     DMat3::from_quat(q) * *m
@@ -429,9 +392,7 @@ pub(super) fn snap_about(m: &DMat3, n: DVec3, t: DVec3, amount: f64) -> DMat3 {
     }
     let t = t.normalize();
     let cols = [m.x_axis, m.y_axis, m.z_axis];
-    let k = (0..3)
-        .filter(|&a| cols[a].dot(n).abs() < COS_45)
-        .max_by(|&a, &b| cols[a].dot(t).abs().total_cmp(&cols[b].dot(t).abs()));
+    let k = (0..3).filter(|&a| cols[a].dot(n).abs() < COS_45).max_by(|&a, &b| cols[a].dot(t).abs().total_cmp(&cols[b].dot(t).abs()));
     let Some(k) = k else { return *m };
     let a = cols[k] - n * n.dot(cols[k]);
     if a.length_squared() < 1e-20 {
@@ -453,9 +414,7 @@ fn rotation_angle(a: &DMat3, b: &DMat3) -> f64 {
 /// match it), v and w the other two in right-handed order.
 pub(super) fn frame_with_u_along(m: &DMat3, n: DVec3) -> Frame {
     let cols = [m.x_axis, m.y_axis, m.z_axis];
-    let k = (0..3)
-        .max_by(|&a, &b| cols[a].dot(n).abs().total_cmp(&cols[b].dot(n).abs()))
-        .unwrap_or(0);
+    let k = (0..3).max_by(|&a, &b| cols[a].dot(n).abs().total_cmp(&cols[b].dot(n).abs())).unwrap_or(0);
     let s = if cols[k].dot(n) < 0.0 { -1.0 } else { 1.0 };
     let u = cols[k] * s;
     let v = cols[(k + 1) % 3] * s;

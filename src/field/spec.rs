@@ -13,14 +13,12 @@ use std::str::FromStr;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum SpecError {
-    #[error("unknown directionality '{0}' (expected boundary, boundary-nearest, global[:UX,UY,UZ,VX,VY,VZ] or cylindrical[:PX,PY,PZ,AX,AY,AZ])")]
+    #[error(
+        "unknown directionality '{0}' (expected boundary, boundary-nearest, global[:UX,UY,UZ,VX,VY,VZ] or cylindrical[:PX,PY,PZ,AX,AY,AZ])"
+    )]
     UnknownDirection(String),
     #[error("'{text}': expected {expected} comma-separated numbers, found {found}")]
-    Count {
-        text: String,
-        expected: usize,
-        found: usize,
-    },
+    Count { text: String, expected: usize, found: usize },
     #[error("'{0}' is not a finite number")]
     Number(String),
     #[error("{0}")]
@@ -48,22 +46,13 @@ pub enum SizeSpec {
     /// A uniform edge length giving about this many nodes.
     Auto { nodes: u32 },
     /// Linearly graded between two points.
-    Graded {
-        from: DVec3,
-        from_size: f64,
-        to: DVec3,
-        to_size: f64,
-    },
+    Graded { from: DVec3, from_size: f64, to: DVec3, to_size: f64 },
 }
 
 fn numbers(text: &str, expected: usize) -> Result<Vec<f64>, SpecError> {
     let vals: Vec<&str> = text.split(',').map(str::trim).collect();
     if vals.len() != expected {
-        return Err(SpecError::Count {
-            text: text.into(),
-            expected,
-            found: vals.len(),
-        });
+        return Err(SpecError::Count { text: text.into(), expected, found: vals.len() });
     }
     vals.iter()
         .map(|v| match v.parse::<f64>() {
@@ -90,26 +79,18 @@ impl FromStr for DirectionSpec {
                 let u = DVec3::new(n[0], n[1], n[2]);
                 let v = DVec3::new(n[3], n[4], n[5]);
                 if u.length() < 1e-12 || v.length() < 1e-12 || u.normalize().cross(v.normalize()).length() < 1e-6 {
-                    return Err(SpecError::Invalid(format!(
-                        "global frame '{a}': u and v must be non-zero and not parallel"
-                    )));
+                    return Err(SpecError::Invalid(format!("global frame '{a}': u and v must be non-zero and not parallel")));
                 }
                 Ok(DirectionSpec::Global { u, v })
             }
-            ("cylindrical", None) => Ok(DirectionSpec::Cylindrical {
-                point: DVec3::ZERO,
-                axis: DVec3::Z,
-            }),
+            ("cylindrical", None) => Ok(DirectionSpec::Cylindrical { point: DVec3::ZERO, axis: DVec3::Z }),
             ("cylindrical", Some(a)) => {
                 let n = numbers(a, 6)?;
                 let axis = DVec3::new(n[3], n[4], n[5]);
                 if axis.length() < 1e-12 {
                     return Err(SpecError::Invalid(format!("cylindrical '{a}': the axis direction is zero")));
                 }
-                Ok(DirectionSpec::Cylindrical {
-                    point: DVec3::new(n[0], n[1], n[2]),
-                    axis,
-                })
+                Ok(DirectionSpec::Cylindrical { point: DVec3::new(n[0], n[1], n[2]), axis })
             }
             _ => Err(SpecError::UnknownDirection(s.into())),
         }
@@ -121,15 +102,11 @@ impl SizeSpec {
     pub fn parse_grade(s: &str) -> Result<SizeSpec, SpecError> {
         let parts: Vec<&str> = s.split(';').collect();
         if parts.len() != 2 {
-            return Err(SpecError::Invalid(format!(
-                "size grade '{s}': expected two 'X,Y,Z=SIZE' points separated by ';'"
-            )));
+            return Err(SpecError::Invalid(format!("size grade '{s}': expected two 'X,Y,Z=SIZE' points separated by ';'")));
         }
         let mut pts = Vec::new();
         for p in parts {
-            let (at, size) = p
-                .split_once('=')
-                .ok_or_else(|| SpecError::Invalid(format!("size grade point '{p}': expected X,Y,Z=SIZE")))?;
+            let (at, size) = p.split_once('=').ok_or_else(|| SpecError::Invalid(format!("size grade point '{p}': expected X,Y,Z=SIZE")))?;
             let n = numbers(at, 3)?;
             let d = numbers(size, 1)?[0];
             if d <= 0.0 {
@@ -140,12 +117,7 @@ impl SizeSpec {
         if pts[0].0.distance(pts[1].0) < 1e-12 {
             return Err(SpecError::Invalid(format!("size grade '{s}': the two points coincide")));
         }
-        Ok(SizeSpec::Graded {
-            from: pts[0].0,
-            from_size: pts[0].1,
-            to: pts[1].0,
-            to_size: pts[1].1,
-        })
+        Ok(SizeSpec::Graded { from: pts[0].0, from_size: pts[0].1, to: pts[1].0, to_size: pts[1].1 })
     }
 }
 
@@ -166,15 +138,7 @@ mod tests {
     #[test]
     fn parses_grades() {
         let g = SizeSpec::parse_grade("0,0,5.5=0.5;0,0,16=1").unwrap();
-        assert_eq!(
-            g,
-            SizeSpec::Graded {
-                from: DVec3::new(0.0, 0.0, 5.5),
-                from_size: 0.5,
-                to: DVec3::new(0.0, 0.0, 16.0),
-                to_size: 1.0
-            }
-        );
+        assert_eq!(g, SizeSpec::Graded { from: DVec3::new(0.0, 0.0, 5.5), from_size: 0.5, to: DVec3::new(0.0, 0.0, 16.0), to_size: 1.0 });
         assert!(SizeSpec::parse_grade("0,0,5.5=0.5").is_err());
         assert!(SizeSpec::parse_grade("0,0,5.5=-1;0,0,1=1").is_err());
         assert!(SizeSpec::parse_grade("0,0,1=1;0,0,1=2").is_err());

@@ -54,21 +54,13 @@ impl Bvh {
             return bvh;
         }
         let centroids: Vec<DVec3> = boxes.iter().map(|b| b.centre()).collect();
-        bvh.nodes.push(Node {
-            bounds: Aabb::EMPTY,
-            first: 0,
-            count: 0,
-        });
+        bvh.nodes.push(Node { bounds: Aabb::EMPTY, first: 0, count: 0 });
         let mut stack = vec![(0usize, 0usize, boxes.len())];
         while let Some((node, lo, hi)) = stack.pop() {
             let ids = &mut bvh.prims[lo..hi];
             let bounds = ids.iter().fold(Aabb::EMPTY, |b, &i| b.union(&boxes[i as usize]));
             if hi - lo <= LEAF_SIZE {
-                bvh.nodes[node] = Node {
-                    bounds,
-                    first: lo as u32,
-                    count: (hi - lo) as u32,
-                };
+                bvh.nodes[node] = Node { bounds, first: lo as u32, count: (hi - lo) as u32 };
                 continue;
             }
             let cb = Aabb::from_points(ids.iter().map(|&i| centroids[i as usize]));
@@ -80,17 +72,9 @@ impl Bvh {
             });
             let left = bvh.nodes.len();
             for _ in 0..2 {
-                bvh.nodes.push(Node {
-                    bounds: Aabb::EMPTY,
-                    first: 0,
-                    count: 0,
-                });
+                bvh.nodes.push(Node { bounds: Aabb::EMPTY, first: 0, count: 0 });
             }
-            bvh.nodes[node] = Node {
-                bounds,
-                first: left as u32,
-                count: 0,
-            };
+            bvh.nodes[node] = Node { bounds, first: left as u32, count: 0 };
             stack.push((left + 1, lo + mid, hi));
             stack.push((left, lo, lo + mid));
         }
@@ -113,12 +97,7 @@ impl Bvh {
     /// primitive's box. `dist` returns `None` to skip a primitive (a filter);
     /// with it, it may return data about the closest point. Only primitives
     /// closer than `max_dist2` are considered.
-    pub fn nearest<T: Copy>(
-        &self,
-        p: DVec3,
-        max_dist2: f64,
-        mut dist: impl FnMut(u32) -> Option<(f64, T)>,
-    ) -> Option<Nearest<T>> {
+    pub fn nearest<T: Copy>(&self, p: DVec3, max_dist2: f64, mut dist: impl FnMut(u32) -> Option<(f64, T)>) -> Option<Nearest<T>> {
         if self.nodes.is_empty() {
             return None;
         }

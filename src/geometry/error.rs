@@ -103,101 +103,53 @@ pub enum SurfaceError {
     #[error(
         "{path}: binary STL is truncated: the header declares {declared} triangles, which need {expected} bytes, but the file has {actual} bytes"
     )]
-    StlTruncated {
-        path: String,
-        declared: u64,
-        expected: u64,
-        actual: u64,
-    },
+    StlTruncated { path: String, declared: u64, expected: u64, actual: u64 },
     /// A binary STL longer than its header says.
     #[error(
         "{path}: binary STL size disagrees with its header: {declared} triangles need {expected} bytes, but the file has {actual} bytes ({extra} bytes too many)"
     )]
-    StlSizeMismatch {
-        path: String,
-        declared: u64,
-        expected: u64,
-        actual: u64,
-        extra: u64,
-    },
+    StlSizeMismatch { path: String, declared: u64, expected: u64, actual: u64, extra: u64 },
     /// A text file that does not follow its format's grammar.
     #[error("{path}: line {line}: {message}")]
-    Syntax {
-        path: String,
-        line: u32,
-        message: String,
-    },
+    Syntax { path: String, line: u32, message: String },
     /// A coordinate is NaN or infinite.
     #[error("{path}: {tri}: corner {corner} has a non-finite coordinate ({value})")]
-    NonFinite {
-        path: String,
-        tri: TriSource,
-        corner: u8,
-        value: f64,
-    },
+    NonFinite { path: String, tri: TriSource, corner: u8, value: f64 },
     /// No triangle at all.
     #[error("{path}: the file contains no triangles")]
     NoTriangles { path: String },
     /// Triangles with coinciding or collinear corners.
     #[error("{path}: {count} degenerate triangle(s): {}", list(.examples))]
-    Degenerate {
-        path: String,
-        count: usize,
-        examples: Vec<DegenerateReport>,
-    },
+    Degenerate { path: String, count: usize, examples: Vec<DegenerateReport> },
     /// Edges used by a single triangle: the surface has holes.
     #[error(
         "{path}: the surface is not closed: {count} boundary edge(s) are used by only one triangle, e.g. {}",
         list(.examples)
     )]
-    NotClosed {
-        path: String,
-        count: usize,
-        examples: Vec<EdgeReport>,
-    },
+    NotClosed { path: String, count: usize, examples: Vec<EdgeReport> },
     /// Edges used by more than two triangles.
     #[error(
         "{path}: the surface is non-manifold: {count} edge(s) are shared by more than two triangles, e.g. {}",
         list(.examples)
     )]
-    NonManifoldEdge {
-        path: String,
-        count: usize,
-        examples: Vec<EdgeReport>,
-    },
+    NonManifoldEdge { path: String, count: usize, examples: Vec<EdgeReport> },
     /// A vertex whose triangles form more than one fan (two solids touching in a point).
     #[error(
         "{path}: non-manifold vertex at {at}: its triangles form {fans} separate fans (solids touching at a point), e.g. {first} and {second}"
     )]
-    NonManifoldVertex {
-        path: String,
-        at: Pt,
-        fans: usize,
-        first: TriSource,
-        second: TriSource,
-    },
+    NonManifoldVertex { path: String, at: Pt, fans: usize, first: TriSource, second: TriSource },
     /// Triangles that pass through each other (or touch away from shared
     /// vertices and edges): the surface does not bound a domain.
     #[error(
         "{path}: the surface intersects itself: {count} pair(s) of triangles meet away from their shared vertices and edges, e.g. {first} and {second}"
     )]
-    SelfIntersection {
-        path: String,
-        count: usize,
-        first: TriSource,
-        second: TriSource,
-    },
+    SelfIntersection { path: String, count: usize, first: TriSource, second: TriSource },
     /// Two neighbours that disagree about which side is outside.
     #[error(
         "{path}: inconsistent orientation: {first} and {second} share the edge {}-{} but traverse it in the same direction, so their normals point to opposite sides",
         .ends[0], .ends[1]
     )]
-    InconsistentOrientation {
-        path: String,
-        first: TriSource,
-        second: TriSource,
-        ends: [Pt; 2],
-    },
+    InconsistentOrientation { path: String, first: TriSource, second: TriSource, ends: [Pt; 2] },
 }
 
 /// One degenerate triangle named in an error.

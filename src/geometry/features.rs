@@ -22,10 +22,7 @@ pub struct FeatureOptions {
 
 impl Default for FeatureOptions {
     fn default() -> Self {
-        Self {
-            feature_angle_deg: 30.0,
-            corner_turn_deg: 60.0,
-        }
+        Self { feature_angle_deg: 30.0, corner_turn_deg: 60.0 }
     }
 }
 
@@ -84,11 +81,8 @@ impl Features {
     pub fn detect(surface: &Surface, options: FeatureOptions) -> Self {
         let cos_limit = options.feature_angle_deg.to_radians().cos();
         let normals: Vec<DVec3> = (0..surface.triangles.len() as u32).map(|t| surface.face_normal(t)).collect();
-        let is_feature: Vec<bool> = surface
-            .edges
-            .iter()
-            .map(|e| normals[e.tris[0] as usize].dot(normals[e.tris[1] as usize]) < cos_limit)
-            .collect();
+        let is_feature: Vec<bool> =
+            surface.edges.iter().map(|e| normals[e.tris[0] as usize].dot(normals[e.tris[1] as usize]) < cos_limit).collect();
 
         // Feature edges at each vertex.
         let mut at_vertex: Vec<Vec<u32>> = vec![Vec::new(); surface.vertices.len()];
@@ -136,10 +130,7 @@ impl Features {
         for t in 0..surface.triangles.len() as u32 {
             let root = uf.find(t);
             let id = *patch_id.entry(root).or_insert_with(|| {
-                patches.push(Patch {
-                    triangles: Vec::new(),
-                    area: 0.0,
-                });
+                patches.push(Patch { triangles: Vec::new(), area: 0.0 });
                 patches.len() as u32 - 1
             });
             patch_of[t as usize] = id;
@@ -183,13 +174,7 @@ impl Features {
                 length += surface.vertices[ends[0] as usize].distance(surface.vertices[ends[1] as usize]);
             }
             let tris = surface.edges[edges[0] as usize].tris;
-            FeatureCurve {
-                vertices,
-                edges,
-                closed,
-                length,
-                patches: [patch_of[tris[0] as usize], patch_of[tris[1] as usize]],
-            }
+            FeatureCurve { vertices, edges, closed, length, patches: [patch_of[tris[0] as usize], patch_of[tris[1] as usize]] }
         };
         for &c in &corners {
             let mut incident = at_vertex[c as usize].clone();
@@ -234,16 +219,7 @@ impl Features {
             })
             .collect();
 
-        Features {
-            options,
-            is_feature,
-            corners,
-            curves,
-            curve_of_edge,
-            patches,
-            patch_of,
-            corner_normals,
-        }
+        Features { options, is_feature, corners, curves, curve_of_edge, patches, patch_of, corner_normals }
     }
 
     /// Number of closed curves (loops without corners).
@@ -257,11 +233,7 @@ impl Features {
         for (ci, c) in self.curves.iter().enumerate() {
             for &e in &c.edges {
                 let ends = surface.edges[e as usize].v;
-                out.push(FeatureSegment {
-                    a: surface.vertices[ends[0] as usize],
-                    b: surface.vertices[ends[1] as usize],
-                    curve: ci as u32,
-                });
+                out.push(FeatureSegment { a: surface.vertices[ends[0] as usize], b: surface.vertices[ends[1] as usize], curve: ci as u32 });
             }
         }
         out

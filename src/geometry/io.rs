@@ -22,21 +22,14 @@ pub struct TriangleSoup {
 impl TriangleSoup {
     /// An empty soup with the given name.
     pub fn named(name: impl Into<String>) -> Self {
-        Self {
-            name: name.into(),
-            ..Self::default()
-        }
+        Self { name: name.into(), ..Self::default() }
     }
 
     /// Appends a generated triangle.
     pub fn push(&mut self, a: DVec3, b: DVec3, c: DVec3) {
         let number = self.corners.len() as u32 + 1;
         self.corners.push([a, b, c]);
-        self.sources.push(TriSource {
-            kind: SourceKind::Generated,
-            number,
-            line: None,
-        });
+        self.sources.push(TriSource { kind: SourceKind::Generated, number, line: None });
     }
 
     /// Appends a triangle read from a file, rejecting non-finite corners.
@@ -69,17 +62,11 @@ impl TriangleSoup {
 /// Reads a surface file, choosing the format from the extension.
 pub fn read_surface(path: &Path) -> Result<TriangleSoup, SurfaceError> {
     let name = path.display().to_string();
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
+    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     if ext != "stl" && ext != "obj" {
         return Err(SurfaceError::UnknownFormat { path: name, ext });
     }
-    let bytes = std::fs::read(path).map_err(|source| SurfaceError::Io {
-        path: name.clone(),
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(|source| SurfaceError::Io { path: name.clone(), source })?;
     if ext == "stl" {
         parse_stl(&name, &bytes)
     } else {
@@ -114,52 +101,30 @@ pub fn parse_stl(name: &str, bytes: &[u8]) -> Result<TriangleSoup, SurfaceError>
         return parse_stl_ascii(name, text);
     }
     if bytes.len() < STL_HEADER {
-        return Err(SurfaceError::StlNoHeader {
-            path: name.into(),
-            actual: bytes.len() as u64,
-        });
+        return Err(SurfaceError::StlNoHeader { path: name.into(), actual: bytes.len() as u64 });
     }
     let declared = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as u64;
     let expected = STL_HEADER as u64 + STL_RECORD as u64 * declared;
     let actual = bytes.len() as u64;
     if actual < expected {
-        Err(SurfaceError::StlTruncated {
-            path: name.into(),
-            declared,
-            expected,
-            actual,
-        })
+        Err(SurfaceError::StlTruncated { path: name.into(), declared, expected, actual })
     } else {
-        Err(SurfaceError::StlSizeMismatch {
-            path: name.into(),
-            declared,
-            expected,
-            actual,
-            extra: actual - expected,
-        })
+        Err(SurfaceError::StlSizeMismatch { path: name.into(), declared, expected, actual, extra: actual - expected })
     }
 }
 
 fn looks_like_ascii_stl(bytes: &[u8]) -> bool {
-    let start = bytes
-        .iter()
-        .position(|b| !b.is_ascii_whitespace())
-        .unwrap_or(bytes.len());
+    let start = bytes.iter().position(|b| !b.is_ascii_whitespace()).unwrap_or(bytes.len());
     let rest = &bytes[start..];
     if rest.len() < 5 || !rest[..5].eq_ignore_ascii_case(b"solid") {
         return false;
     }
     let probe = &rest[..rest.len().min(1024)];
-    probe
-        .iter()
-        .all(|&b| b == b'\n' || b == b'\r' || b == b'\t' || (0x20..0x7f).contains(&b))
+    probe.iter().all(|&b| b == b'\n' || b == b'\r' || b == b'\t' || (0x20..0x7f).contains(&b))
 }
 
 fn line_of_offset(bytes: &[u8], offset: usize) -> u32 {
-    1 + bytes[..offset.min(bytes.len())]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count() as u32
+    1 + bytes[..offset.min(bytes.len())].iter().filter(|&&b| b == b'\n').count() as u32
 }
 
 fn read_f32(b: &[u8], at: usize) -> f64 {
@@ -177,11 +142,7 @@ fn parse_stl_binary(name: &str, bytes: &[u8], count: usize) -> Result<TriangleSo
             let at = rec + 12 + 12 * k;
             *c = DVec3::new(read_f32(bytes, at), read_f32(bytes, at + 4), read_f32(bytes, at + 8));
         }
-        let src = TriSource {
-            kind: SourceKind::StlFacet,
-            number: i as u32 + 1,
-            line: None,
-        };
+        let src = TriSource { kind: SourceKind::StlFacet, number: i as u32 + 1, line: None };
         soup.accept(src, corners)?;
     }
     soup.non_empty()
@@ -191,12 +152,7 @@ fn check_finite(name: &str, tri: TriSource, corners: &[DVec3; 3]) -> Result<(), 
     for (k, c) in corners.iter().enumerate() {
         for value in c.to_array() {
             if !value.is_finite() {
-                return Err(SurfaceError::NonFinite {
-                    path: name.into(),
-                    tri,
-                    corner: k as u8 + 1,
-                    value,
-                });
+                return Err(SurfaceError::NonFinite { path: name.into(), tri, corner: k as u8 + 1, value });
             }
         }
     }
@@ -221,20 +177,11 @@ impl<'a> Tokens<'a> {
                 items.push((last_line, tok));
             }
         }
-        Self {
-            name,
-            items,
-            at: 0,
-            last_line,
-        }
+        Self { name, items, at: 0, last_line }
     }
 
     fn syntax(&self, line: u32, message: String) -> SurfaceError {
-        SurfaceError::Syntax {
-            path: self.name.into(),
-            line,
-            message,
-        }
+        SurfaceError::Syntax { path: self.name.into(), line, message }
     }
 
     fn next(&mut self, context: &str) -> Result<(u32, &'a str), SurfaceError> {
@@ -243,10 +190,7 @@ impl<'a> Tokens<'a> {
                 self.at += 1;
                 Ok(t)
             }
-            None => Err(self.syntax(
-                self.last_line,
-                format!("unexpected end of file {context} (is the file truncated?)"),
-            )),
+            None => Err(self.syntax(self.last_line, format!("unexpected end of file {context} (is the file truncated?)"))),
         }
     }
 
@@ -265,8 +209,7 @@ impl<'a> Tokens<'a> {
 
     fn number(&mut self, context: &str) -> Result<f64, SurfaceError> {
         let (line, tok) = self.next(context)?;
-        tok.parse::<f64>()
-            .map_err(|_| self.syntax(line, format!("'{tok}' is not a number ({context})")))
+        tok.parse::<f64>().map_err(|_| self.syntax(line, format!("'{tok}' is not a number ({context})")))
     }
 
     /// Skips the rest of the current line (solid names may contain spaces).
@@ -319,16 +262,9 @@ pub fn parse_stl_ascii(name: &str, text: &str) -> Result<TriangleSoup, SurfaceEr
             }
             toks.expect("endfacet", "after 'endloop'")?;
             if corners.len() != 3 {
-                return Err(toks.syntax(
-                    facet_line,
-                    format!("the facet has {} vertices; STL facets must be triangles", corners.len()),
-                ));
+                return Err(toks.syntax(facet_line, format!("the facet has {} vertices; STL facets must be triangles", corners.len())));
             }
-            let src = TriSource {
-                kind: SourceKind::StlFacet,
-                number: soup.len() as u32 + 1,
-                line: Some(facet_line),
-            };
+            let src = TriSource { kind: SourceKind::StlFacet, number: soup.len() as u32 + 1, line: Some(facet_line) };
             soup.accept(src, [corners[0], corners[1], corners[2]])?;
         }
     }
@@ -347,11 +283,7 @@ pub fn parse_obj(name: &str, bytes: &[u8]) -> Result<TriangleSoup, SurfaceError>
         line: line_of_offset(bytes, e.valid_up_to()),
         message: "the file is not valid UTF-8 text".into(),
     })?;
-    let syntax = |line: usize, message: String| SurfaceError::Syntax {
-        path: name.into(),
-        line: line as u32 + 1,
-        message,
-    };
+    let syntax = |line: usize, message: String| SurfaceError::Syntax { path: name.into(), line: line as u32 + 1, message };
     let mut verts: Vec<DVec3> = Vec::new();
     let mut soup = TriangleSoup::named(name);
     let mut faces = 0u32;
@@ -362,12 +294,8 @@ pub fn parse_obj(name: &str, bytes: &[u8]) -> Result<TriangleSoup, SurfaceError>
             Some("v") => {
                 let mut c = [0.0; 3];
                 for (k, slot) in c.iter_mut().enumerate() {
-                    let tok = it
-                        .next()
-                        .ok_or_else(|| syntax(i, format!("vertex has {k} coordinates, expected 3")))?;
-                    *slot = tok
-                        .parse()
-                        .map_err(|_| syntax(i, format!("'{tok}' is not a number")))?;
+                    let tok = it.next().ok_or_else(|| syntax(i, format!("vertex has {k} coordinates, expected 3")))?;
+                    *slot = tok.parse().map_err(|_| syntax(i, format!("'{tok}' is not a number")))?;
                 }
                 verts.push(DVec3::from_array(c));
             }
@@ -376,27 +304,18 @@ pub fn parse_obj(name: &str, bytes: &[u8]) -> Result<TriangleSoup, SurfaceError>
                 let mut ids = Vec::new();
                 for tok in it {
                     let first = tok.split('/').next().unwrap_or("");
-                    let idx: i64 = first
-                        .parse()
-                        .map_err(|_| syntax(i, format!("'{tok}' is not a vertex index")))?;
+                    let idx: i64 = first.parse().map_err(|_| syntax(i, format!("'{tok}' is not a vertex index")))?;
                     let n = verts.len() as i64;
                     let resolved = if idx > 0 { idx - 1 } else { n + idx };
                     if idx == 0 || resolved < 0 || resolved >= n {
-                        return Err(syntax(
-                            i,
-                            format!("face refers to vertex {idx}, but only {n} vertices are defined before it"),
-                        ));
+                        return Err(syntax(i, format!("face refers to vertex {idx}, but only {n} vertices are defined before it")));
                     }
                     ids.push(resolved as usize);
                 }
                 if ids.len() < 3 {
                     return Err(syntax(i, format!("face has {} corners, at least 3 are needed", ids.len())));
                 }
-                let src = TriSource {
-                    kind: SourceKind::ObjFace,
-                    number: faces,
-                    line: Some(i as u32 + 1),
-                };
+                let src = TriSource { kind: SourceKind::ObjFace, number: faces, line: Some(i as u32 + 1) };
                 for k in 1..ids.len() - 1 {
                     soup.accept(src, [verts[ids[0]], verts[ids[k]], verts[ids[k + 1]]])?;
                 }

@@ -36,11 +36,7 @@ fn segment_meets_triangle(p: DVec3, q: DVec3, t: &[DVec3; 3]) -> bool {
     if s1 == s2 {
         return false; // same side, or both in the plane (handled in 2D)
     }
-    let o = [
-        orient3d(p, q, t[0], t[1]),
-        orient3d(p, q, t[1], t[2]),
-        orient3d(p, q, t[2], t[0]),
-    ];
+    let o = [orient3d(p, q, t[0], t[1]), orient3d(p, q, t[1], t[2]), orient3d(p, q, t[2], t[0])];
     (o[0] >= 0 && o[1] >= 0 && o[2] >= 0) || (o[0] <= 0 && o[1] <= 0 && o[2] <= 0)
 }
 

@@ -44,11 +44,7 @@ pub fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> TriClosest
     let vc = d1 * d4 - d3 * d2;
     if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
         let v = d1 / (d1 - d3);
-        return TriClosest {
-            point: a + ab * v,
-            bary: DVec3::new(1.0 - v, v, 0.0),
-            region: TriRegion::Edge(0),
-        };
+        return TriClosest { point: a + ab * v, bary: DVec3::new(1.0 - v, v, 0.0), region: TriRegion::Edge(0) };
     }
     let cp = p - c;
     let d5 = ab.dot(cp);
@@ -59,39 +55,23 @@ pub fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> TriClosest
     let vb = d5 * d2 - d1 * d6;
     if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
         let w = d2 / (d2 - d6);
-        return TriClosest {
-            point: a + ac * w,
-            bary: DVec3::new(1.0 - w, 0.0, w),
-            region: TriRegion::Edge(2),
-        };
+        return TriClosest { point: a + ac * w, bary: DVec3::new(1.0 - w, 0.0, w), region: TriRegion::Edge(2) };
     }
     let va = d3 * d6 - d5 * d4;
     if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
         let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        return TriClosest {
-            point: b + (c - b) * w,
-            bary: DVec3::new(0.0, 1.0 - w, w),
-            region: TriRegion::Edge(1),
-        };
+        return TriClosest { point: b + (c - b) * w, bary: DVec3::new(0.0, 1.0 - w, w), region: TriRegion::Edge(1) };
     }
     let denom = 1.0 / (va + vb + vc);
     let v = vb * denom;
     let w = vc * denom;
-    TriClosest {
-        point: a + ab * v + ac * w,
-        bary: DVec3::new(1.0 - v - w, v, w),
-        region: TriRegion::Face,
-    }
+    TriClosest { point: a + ab * v + ac * w, bary: DVec3::new(1.0 - v - w, v, w), region: TriRegion::Face }
 }
 
 fn vertex(p: DVec3, k: u8) -> TriClosest {
     let mut bary = DVec3::ZERO;
     bary[k as usize] = 1.0;
-    TriClosest {
-        point: p,
-        bary,
-        region: TriRegion::Vertex(k),
-    }
+    TriClosest { point: p, bary, region: TriRegion::Vertex(k) }
 }
 
 /// Closest point on segment `ab` to `p`, with its parameter in `[0, 1]`.

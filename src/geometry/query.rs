@@ -73,11 +73,7 @@ impl SurfaceQuery {
                 vertex_pseudo[v as usize] += *n * surface.corner_angle(t as u32, k);
             }
         }
-        let feature_edge: Vec<[bool; 3]> = surface
-            .tri_edges
-            .iter()
-            .map(|te| te.map(|e| features.is_feature[e as usize]))
-            .collect();
+        let feature_edge: Vec<[bool; 3]> = surface.tri_edges.iter().map(|te| te.map(|e| features.is_feature[e as usize])).collect();
         let mut feature_vertex = vec![false; surface.vertices.len()];
         for (e, edge) in surface.edges.iter().enumerate() {
             if features.is_feature[e] {
@@ -85,9 +81,7 @@ impl SurfaceQuery {
                 feature_vertex[edge.v[1] as usize] = true;
             }
         }
-        let boxes: Vec<Aabb> = (0..nt as u32)
-            .map(|t| Aabb::from_points(surface.corners(t)))
-            .collect();
+        let boxes: Vec<Aabb> = (0..nt as u32).map(|t| Aabb::from_points(surface.corners(t))).collect();
         Self {
             vertices: surface.vertices.clone(),
             triangles: surface.triangles.clone(),
@@ -135,13 +129,7 @@ impl SurfaceQuery {
                 Some((r.point.distance_squared(p), r))
             })
             .expect("a validated surface, and each of its patches, has triangles");
-        SurfacePoint {
-            point: hit.data.point,
-            triangle: hit.prim,
-            bary: hit.data.bary,
-            region: hit.data.region,
-            distance: hit.dist2.sqrt(),
-        }
+        SurfacePoint { point: hit.data.point, triangle: hit.prim, bary: hit.data.bary, region: hit.data.region, distance: hit.dist2.sqrt() }
     }
 
     /// True when a surface point lies on a feature edge or feature vertex,
@@ -239,10 +227,7 @@ impl SegmentIndex {
     /// Indexes the segments.
     pub fn new(segments: Vec<FeatureSegment>) -> Self {
         let boxes: Vec<Aabb> = segments.iter().map(|s| Aabb::from_points([s.a, s.b])).collect();
-        Self {
-            bvh: Bvh::build(&boxes),
-            segments,
-        }
+        Self { bvh: Bvh::build(&boxes), segments }
     }
 
     /// The closest segment to `p` whose unit tangent passes `accept`.
@@ -257,11 +242,6 @@ impl SegmentIndex {
                 let (q, _) = closest_on_segment(p, s.a, s.b);
                 Some((q.distance_squared(p), (q, t)))
             })
-            .map(|n| SegmentHit {
-                segment: n.prim,
-                point: n.data.0,
-                tangent: n.data.1,
-                distance: n.dist2.sqrt(),
-            })
+            .map(|n| SegmentHit { segment: n.prim, point: n.data.0, tangent: n.data.1, distance: n.dist2.sqrt() })
     }
 }

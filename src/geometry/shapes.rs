@@ -28,13 +28,7 @@ pub struct MechanicalPart {
 impl Default for MechanicalPart {
     /// The benchmark part: 22 x 22 x 5.5 plate, cylinder r 4.5 up to z 16.
     fn default() -> Self {
-        Self {
-            half_width: 11.0,
-            plate_height: 5.5,
-            radius: 4.5,
-            top: 16.0,
-            segments: 64,
-        }
+        Self { half_width: 11.0, plate_height: 5.5, radius: 4.5, top: 16.0, segments: 64 }
     }
 }
 
@@ -317,12 +311,7 @@ pub fn extrude_xz(name: &str, profile: &[DVec2], y0: f64, y1: f64) -> TriangleSo
 
 /// An axis-aligned box.
 pub fn cuboid(min: DVec3, max: DVec3) -> TriangleSoup {
-    let profile = [
-        DVec2::new(min.x, min.z),
-        DVec2::new(max.x, min.z),
-        DVec2::new(max.x, max.z),
-        DVec2::new(min.x, max.z),
-    ];
+    let profile = [DVec2::new(min.x, min.z), DVec2::new(max.x, min.z), DVec2::new(max.x, max.z), DVec2::new(min.x, max.z)];
     extrude_xz("<built-in box>", &profile, min.y, max.y)
 }
 
@@ -360,10 +349,26 @@ pub fn sphere(centre: DVec3, radius: f64, levels: u32) -> TriangleSoup {
     .map(|&(x, y, z)| DVec3::new(x, y, z).normalize())
     .collect();
     let mut faces: Vec<[usize; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
-        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     for _ in 0..levels {
         let mut mid = std::collections::HashMap::new();

@@ -71,10 +71,7 @@ impl SurfaceSummary {
             vertices: s.vertices.len(),
             volume: s.volume(),
             area: s.area(),
-            bbox: BboxSummary {
-                min: bbox.min.to_array(),
-                max: bbox.max.to_array(),
-            },
+            bbox: BboxSummary { min: bbox.min.to_array(), max: bbox.max.to_array() },
             shells: s.shells.len(),
             patches: f.patches.len(),
             feature_curves: f.curves.len(),
@@ -85,30 +82,13 @@ impl SurfaceSummary {
             shell_detail: s
                 .shells
                 .iter()
-                .map(|sh| ShellSummary {
-                    triangles: sh.triangles.len(),
-                    volume: sh.volume,
-                    area: sh.area,
-                    void: sh.is_void(),
-                })
+                .map(|sh| ShellSummary { triangles: sh.triangles.len(), volume: sh.volume, area: sh.area, void: sh.is_void() })
                 .collect(),
-            patch_detail: f
-                .patches
-                .iter()
-                .map(|p| PatchSummary {
-                    triangles: p.triangles.len(),
-                    area: p.area,
-                })
-                .collect(),
+            patch_detail: f.patches.iter().map(|p| PatchSummary { triangles: p.triangles.len(), area: p.area }).collect(),
             curve_detail: f
                 .curves
                 .iter()
-                .map(|c| CurveSummary {
-                    edges: c.edges.len(),
-                    length: c.length,
-                    closed: c.closed,
-                    patches: c.patches,
-                })
+                .map(|c| CurveSummary { edges: c.edges.len(), length: c.length, closed: c.closed, patches: c.patches })
                 .collect(),
         }
     }

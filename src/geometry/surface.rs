@@ -7,8 +7,8 @@
 //! internal voids), and orients every shell so the domain is on the inside
 //! (outer shells outward, voids inward), flipping and warning where needed.
 
-use super::error::{DegenerateReport, EdgeReport, Pt, SurfaceError, TriSource};
 use super::bvh::Bvh;
+use super::error::{DegenerateReport, EdgeReport, Pt, SurfaceError, TriSource};
 use super::io::TriangleSoup;
 use super::predicates::{triangles_cross_at_vertex, triangles_intersect};
 use super::Aabb;
@@ -92,9 +92,7 @@ pub(crate) struct UnionFind {
 
 impl UnionFind {
     pub(crate) fn new(n: usize) -> Self {
-        Self {
-            parent: (0..n as u32).collect(),
-        }
+        Self { parent: (0..n as u32).collect() }
     }
 
     pub(crate) fn find(&mut self, mut x: u32) -> u32 {
@@ -129,18 +127,14 @@ impl Surface {
     /// Welds, validates and orients a triangle soup.
     pub fn from_soup(soup: &TriangleSoup, opts: &SurfaceOptions) -> Result<Self, SurfaceError> {
         if soup.is_empty() {
-            return Err(SurfaceError::NoTriangles {
-                path: soup.name.clone(),
-            });
+            return Err(SurfaceError::NoTriangles { path: soup.name.clone() });
         }
         let bbox = Aabb::from_points(soup.corners.iter().flatten().copied());
         let tol = opts.weld_tolerance.max(0.0) * bbox.diagonal();
         let (vertices, triangles, inexact) = weld(&soup.corners, tol);
         let mut warnings = Vec::new();
         if inexact > 0 {
-            warnings.push(format!(
-                "welded {inexact} vertices that were within {tol:.3e} of another but not identical"
-            ));
+            warnings.push(format!("welded {inexact} vertices that were within {tol:.3e} of another but not identical"));
         }
         let mut s = Surface {
             name: soup.name.clone(),
@@ -180,11 +174,7 @@ impl Surface {
     /// The three corner positions of a triangle.
     pub fn corners(&self, t: u32) -> [DVec3; 3] {
         let [a, b, c] = self.triangles[t as usize];
-        [
-            self.vertices[a as usize],
-            self.vertices[b as usize],
-            self.vertices[c as usize],
-        ]
+        [self.vertices[a as usize], self.vertices[b as usize], self.vertices[c as usize]]
     }
 
     /// Unit normal of a triangle (outward from the domain).
@@ -221,28 +211,18 @@ impl Surface {
             if let Some(reason) = reason {
                 count += 1;
                 if examples.len() < MAX_EXAMPLES {
-                    examples.push(DegenerateReport {
-                        tri: self.sources[t],
-                        reason,
-                    });
+                    examples.push(DegenerateReport { tri: self.sources[t], reason });
                 }
             }
         }
         if count > 0 {
-            return Err(SurfaceError::Degenerate {
-                path: self.name.clone(),
-                count,
-                examples,
-            });
+            return Err(SurfaceError::Degenerate { path: self.name.clone(), count, examples });
         }
         Ok(())
     }
 
     fn edge_report(&self, key: [u32; 2], halves: &[HalfEdge]) -> EdgeReport {
-        EdgeReport {
-            ends: [self.pt(key[0]), self.pt(key[1])],
-            triangles: halves.iter().map(|h| self.sources[h.tri as usize]).collect(),
-        }
+        EdgeReport { ends: [self.pt(key[0]), self.pt(key[1])], triangles: halves.iter().map(|h| self.sources[h.tri as usize]).collect() }
     }
 
     /// Builds `edges` and `tri_edges`, rejecting open, non-manifold and
@@ -252,11 +232,7 @@ impl Surface {
         for (t, tri) in self.triangles.iter().enumerate() {
             for k in 0..3 {
                 let (a, b) = (tri[k], tri[(k + 1) % 3]);
-                halves.push(HalfEdge {
-                    key: [a.min(b), a.max(b)],
-                    tri: t as u32,
-                    forward: a < b,
-                });
+                halves.push(HalfEdge { key: [a.min(b), a.max(b)], tri: t as u32, forward: a < b });
             }
         }
         halves.sort_by_key(|h| (h.key, h.tri));
@@ -284,18 +260,10 @@ impl Surface {
             }
         }
         if open.0 > 0 {
-            return Err(SurfaceError::NotClosed {
-                path: self.name.clone(),
-                count: open.0,
-                examples: open.1,
-            });
+            return Err(SurfaceError::NotClosed { path: self.name.clone(), count: open.0, examples: open.1 });
         }
         if nonmanifold.0 > 0 {
-            return Err(SurfaceError::NonManifoldEdge {
-                path: self.name.clone(),
-                count: nonmanifold.0,
-                examples: nonmanifold.1,
-            });
+            return Err(SurfaceError::NonManifoldEdge { path: self.name.clone(), count: nonmanifold.0, examples: nonmanifold.1 });
         }
         let mut edges = Vec::with_capacity(groups.len());
         for &(i, _) in &groups {
@@ -394,9 +362,7 @@ impl Surface {
     /// boxes).
     fn check_self_intersections(&self) -> Result<(), SurfaceError> {
         use rayon::prelude::*;
-        let boxes: Vec<Aabb> = (0..self.triangles.len() as u32)
-            .map(|t| Aabb::from_points(self.corners(t)))
-            .collect();
+        let boxes: Vec<Aabb> = (0..self.triangles.len() as u32).map(|t| Aabb::from_points(self.corners(t))).collect();
         let bvh = Bvh::build(&boxes);
         let mut pairs: Vec<(u32, u32)> = (0..self.triangles.len() as u32)
             .into_par_iter()
@@ -409,9 +375,8 @@ impl Surface {
                         return;
                     }
                     let tj = self.triangles[j as usize];
-                    let shared: Vec<(usize, usize)> = (0..3)
-                        .flat_map(|a| (0..3).filter(move |&b| ti[a] == tj[b]).map(move |b| (a, b)))
-                        .collect();
+                    let shared: Vec<(usize, usize)> =
+                        (0..3).flat_map(|a| (0..3).filter(move |&b| ti[a] == tj[b]).map(move |b| (a, b))).collect();
                     let cj = self.corners(j);
                     let meet = match shared.as_slice() {
                         [] => triangles_intersect(&ci, &cj),
@@ -449,12 +414,7 @@ impl Surface {
         for t in 0..n as u32 {
             let root = uf.find(t);
             let id = *id_of_root.entry(root).or_insert_with(|| {
-                shells.push(Shell {
-                    triangles: Vec::new(),
-                    volume: 0.0,
-                    area: 0.0,
-                    depth: 0,
-                });
+                shells.push(Shell { triangles: Vec::new(), volume: 0.0, area: 0.0, depth: 0 });
                 shells.len() as u32 - 1
             });
             self.shell_of[t as usize] = id;
@@ -496,14 +456,10 @@ impl Surface {
         let ns = self.shells.len();
         for i in 0..ns {
             let probe = self.vertices[self.triangles[self.shells[i].triangles[0] as usize][0] as usize];
-            let depth = (0..ns)
-                .filter(|&j| j != i && self.shell_winding(j, probe).abs() > 0.5)
-                .count() as u32;
+            let depth = (0..ns).filter(|&j| j != i && self.shell_winding(j, probe).abs() > 0.5).count() as u32;
             self.shells[i].depth = depth;
         }
-        let wrong: Vec<usize> = (0..ns)
-            .filter(|&i| (self.shells[i].volume > 0.0) == self.shells[i].is_void())
-            .collect();
+        let wrong: Vec<usize> = (0..ns).filter(|&i| (self.shells[i].volume > 0.0) == self.shells[i].is_void()).collect();
         if wrong.is_empty() {
             return;
         }
@@ -560,13 +516,7 @@ fn weld(corners: &[[DVec3; 3]], tol: f64) -> (Vec<DVec3>, Vec<[u32; 3]>, usize) 
         let z = |x: f64| if x == 0.0 { 0.0f64.to_bits() } else { x.to_bits() };
         [z(p.x), z(p.y), z(p.z)]
     };
-    let cell = |p: DVec3| {
-        [
-            (p.x / tol).floor() as i64,
-            (p.y / tol).floor() as i64,
-            (p.z / tol).floor() as i64,
-        ]
-    };
+    let cell = |p: DVec3| [(p.x / tol).floor() as i64, (p.y / tol).floor() as i64, (p.z / tol).floor() as i64];
     let mut triangles = Vec::with_capacity(corners.len());
     for tri in corners {
         let mut ids = [0u32; 3];

@@ -144,11 +144,8 @@ impl GpuContext {
             wgpu::DeviceType::Other => 4,
         };
         let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
-        let adapter = adapters
-            .into_iter()
-            .filter(|a| choice == AdapterChoice::Any || rank(a) <= 1)
-            .min_by_key(|a| rank(a))
-            .ok_or_else(|| {
+        let adapter =
+            adapters.into_iter().filter(|a| choice == AdapterChoice::Any || rank(a) <= 1).min_by_key(|a| rank(a)).ok_or_else(|| {
                 GpuError::NoAdapter(if names.is_empty() {
                     "no Vulkan driver; install mesa-vulkan-drivers for the software adapter".into()
                 } else {
@@ -167,10 +164,7 @@ impl GpuContext {
             required_limits: limits.clone(),
             ..Default::default()
         }))
-        .map_err(|e| GpuError::Device {
-            adapter: info.name.clone(),
-            message: e.to_string(),
-        })?;
+        .map_err(|e| GpuError::Device { adapter: info.name.clone(), message: e.to_string() })?;
         let failure = std::sync::Arc::new(std::sync::Mutex::new(None::<String>));
         let record = failure.clone();
         device.on_uncaptured_error(std::sync::Arc::new(move |e: wgpu::Error| {
@@ -244,22 +238,13 @@ impl GpuContext {
             label: Some("smoke"),
             layout: &pipeline.get_bind_group_layout(0),
             entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: src.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: dst.as_entire_binding(),
-                },
+                wgpu::BindGroupEntry { binding: 0, resource: src.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: dst.as_entire_binding() },
             ],
         });
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("smoke") });
         {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("smoke"),
-                timestamp_writes: None,
-            });
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("smoke"), timestamp_writes: None });
             pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &bind, &[]);
             pass.dispatch_workgroups((input.len() as u32).div_ceil(WORKGROUP_SIZE), 1, 1);

@@ -266,7 +266,14 @@ impl OrderSort {
         Self::fill_group(d, k, params, starts, &self.starts, b)
     }
 
-    fn fill_group(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, order_starts: &wgpu::Buffer, b: &CellBuffers) -> wgpu::BindGroup {
+    fn fill_group(
+        d: &wgpu::Device,
+        k: &Kernels,
+        params: &wgpu::Buffer,
+        starts: &wgpu::Buffer,
+        order_starts: &wgpu::Buffer,
+        b: &CellBuffers,
+    ) -> wgpu::BindGroup {
         let order = &b.lists.as_ref().expect("the tile order comes with lists").order;
         bind(d, &k.order_fill_pipe, 0, &[(0, params), (4, starts), (10, order_starts), (11, order)])
     }
@@ -349,7 +356,13 @@ impl Kernels {
         let bub_m = module(d, "bubbles", shaders::bubbles(), checks);
         let pop_m = module(d, "population", shaders::population(), checks);
         let list_m = module(d, "lists", shaders::lists(), checks);
-        let bub_constants = [("PROBE", opts.probe as f64), ("PREFETCH", if opts.prefetch { 1.0 } else { 0.0 }), ("SKIP_CORNERS", if opts.skip_corners { 1.0 } else { 0.0 }), ("SAME_FRAMES", if opts.same_frames { 1.0 } else { 0.0 }), ("OWN_QUAT", if opts.own_quat { 1.0 } else { 0.0 })];
+        let bub_constants = [
+            ("PROBE", opts.probe as f64),
+            ("PREFETCH", if opts.prefetch { 1.0 } else { 0.0 }),
+            ("SKIP_CORNERS", if opts.skip_corners { 1.0 } else { 0.0 }),
+            ("SAME_FRAMES", if opts.same_frames { 1.0 } else { 0.0 }),
+            ("OWN_QUAT", if opts.own_quat { 1.0 } else { 0.0 }),
+        ];
         let pairs = ctx.float_atomics.then(|| {
             let m = module(d, "pairs", shaders::pairs(), checks);
             PairPipes {
@@ -661,7 +674,10 @@ impl CellBuffers {
     }
 
     fn bytes(&self) -> u64 {
-        let lists = self.lists.as_ref().map_or(0, |l| l.width as u64 * 2 + 4 + 16 + 4 + if l.pair_acc.is_some() { 16 } else { 0 } + if l.tiles { 4 } else { 0 });
+        let lists = self
+            .lists
+            .as_ref()
+            .map_or(0, |l| l.width as u64 * 2 + 4 + 16 + 4 + if l.pair_acc.is_some() { 16 } else { 0 } + if l.tiles { 4 } else { 0 });
         self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 2 * 16 + 2 * 32 + 3 * 4 + 16 + lists)
     }
 
@@ -743,10 +759,7 @@ pub struct GpuStepper {
 }
 
 fn module(d: &wgpu::Device, name: &str, src: String, checks: ShaderChecks) -> wgpu::ShaderModule {
-    let desc = wgpu::ShaderModuleDescriptor {
-        label: Some(name),
-        source: wgpu::ShaderSource::Wgsl(Cow::Owned(src)),
-    };
+    let desc = wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(Cow::Owned(src)) };
     let runtime = match checks {
         ShaderChecks::Full => return d.create_shader_module(desc),
         ShaderChecks::Bounds => {
@@ -787,12 +800,9 @@ pub(super) fn storage(d: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer 
 }
 
 pub(super) fn bind(d: &wgpu::Device, p: &wgpu::ComputePipeline, group: u32, entries: &[(u32, &wgpu::Buffer)]) -> wgpu::BindGroup {
-    let e: Vec<wgpu::BindGroupEntry> = entries.iter().map(|(b, buf)| wgpu::BindGroupEntry { binding: *b, resource: buf.as_entire_binding() }).collect();
-    d.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &p.get_bind_group_layout(group),
-        entries: &e,
-    })
+    let e: Vec<wgpu::BindGroupEntry> =
+        entries.iter().map(|(b, buf)| wgpu::BindGroupEntry { binding: *b, resource: buf.as_entire_binding() }).collect();
+    d.create_bind_group(&wgpu::BindGroupDescriptor { label: None, layout: &p.get_bind_group_layout(group), entries: &e })
 }
 
 fn uniform<T: Pod>(d: &wgpu::Device, label: &str, value: &T) -> wgpu::Buffer {
@@ -851,7 +861,13 @@ impl GpuStepper {
     }
 
     /// Like [`Self::new`], the moving cells re-oriented from `field`.
-    pub fn with_field(ctx: GpuContext, cells: &CellSet, dynamics: &Dynamics, resort_every: u32, field: &FieldGrid) -> Result<Self, GpuError> {
+    pub fn with_field(
+        ctx: GpuContext,
+        cells: &CellSet,
+        dynamics: &Dynamics,
+        resort_every: u32,
+        field: &FieldGrid,
+    ) -> Result<Self, GpuError> {
         Self::create(Kernels::compile(ctx), cells, dynamics, &StepperSetup { resort_every, field: Some(field), ..Default::default() })
     }
 
@@ -994,7 +1010,8 @@ impl GpuStepper {
         if let Some(e) = pollster::block_on(oom.pop()) {
             return Err(GpuError::Execution(format!("out of GPU memory for {capacity} cells: {e}")));
         }
-        let grid_group = |p: &wgpu::ComputePipeline| bind(d, p, 1, &[(0, &grids.nodes), (1, &grids.info), (2, &grids.dist), (3, &grids.dist_info)]);
+        let grid_group =
+            |p: &wgpu::ComputePipeline| bind(d, p, 1, &[(0, &grids.nodes), (1, &grids.info), (2, &grids.dist), (3, &grids.dist_info)]);
         let step_grids = [grid_group(&k.step_pipe), grid_group(&k.step_list_pipe)];
         let cand_grids = grid_group(&k.cand_pipe);
         let list_state = storage(d, "list-state", LIST_STATE_WORDS * 4);
@@ -1011,11 +1028,7 @@ impl GpuStepper {
         if setup.pair_once && pair_binds.is_none() {
             return Err(GpuError::Execution(format!("the pair-once step needs neighbour lists, for which the adapter's {max_binding}-byte bindings leave no room at {capacity} cells")));
         }
-        let memory = GpuMemory {
-            cells: bufs.bytes(),
-            grid: grid_bytes + grids.bytes,
-            total: bufs.bytes() + grid_bytes + grids.bytes,
-        };
+        let memory = GpuMemory { cells: bufs.bytes(), grid: grid_bytes + grids.bytes, total: bufs.bytes() + grid_bytes + grids.bytes };
         let mut s = Self {
             params,
             params_buf,
@@ -1194,7 +1207,8 @@ impl GpuStepper {
         if need <= self.bufs.capacity as u64 {
             return Ok(());
         }
-        let capacity = u32::try_from(need + need / 2).map_err(|_| GpuError::Execution(format!("{need} cells are too many for one buffer")))?;
+        let capacity =
+            u32::try_from(need + need / 2).map_err(|_| GpuError::Execution(format!("{need} cells are too many for one buffer")))?;
         check_size(&self.k.ctx, capacity)?;
         let d = self.k.ctx.device.clone();
         let oom = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
@@ -1202,7 +1216,9 @@ impl GpuStepper {
         let max_binding = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
         let fresh = CellBuffers::new(&d, capacity, self.list_room, max_binding);
         if self.list_room.pairs && fresh.lists.is_none() {
-            return Err(GpuError::Execution(format!("the pair-once step needs neighbour lists, for which the adapter's bindings leave no room at {capacity} cells")));
+            return Err(GpuError::Execution(format!(
+                "the pair-once step needs neighbour lists, for which the adapter's bindings leave no room at {capacity} cells"
+            )));
         }
         if let Some(e) = pollster::block_on(oom.pop()) {
             return Err(GpuError::Execution(format!("out of GPU memory growing to {capacity} cells: {e}")));
@@ -1295,7 +1311,8 @@ impl GpuStepper {
         let Some(snaps) = self.drift_snaps.as_mut() else {
             return true;
         };
-        let usable: Vec<_> = snaps.taken().into_iter().filter(|(_, t)| t.sorts == sorts && t.since_sort >= 1 && t.since_sort <= since).collect();
+        let usable: Vec<_> =
+            snaps.taken().into_iter().filter(|(_, t)| t.sorts == sorts && t.since_sort >= 1 && t.since_sort <= since).collect();
         let newest = usable.last().map(|(slot, _)| *slot);
         for (slot, tag) in usable {
             let Ok(raw) = snaps.read(&d, slot) else {
@@ -1421,11 +1438,7 @@ impl GpuStepper {
 
     /// Waits for the queued work; an error if the device failed.
     pub fn finish(&self) -> Result<(), GpuError> {
-        self.k.ctx
-            .device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map(|_| ())
-            .map_err(|e| GpuError::Execution(e.to_string()))?;
+        self.k.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map(|_| ()).map_err(|e| GpuError::Execution(e.to_string()))?;
         self.k.ctx.check()
     }
 
@@ -1448,7 +1461,19 @@ impl GpuStepper {
             self.encode_sort(&mut enc);
         }
         let b = &self.bufs;
-        let fb = bind(&d, &self.k.force_pipe, 0, &[(0, &self.params_buf), (1, &b.cells[self.cur]), (2, &self.starts), (4, &b.forces), (5, &b.pos[self.cur]), (7, &b.view[self.cur])]);
+        let fb = bind(
+            &d,
+            &self.k.force_pipe,
+            0,
+            &[
+                (0, &self.params_buf),
+                (1, &b.cells[self.cur]),
+                (2, &self.starts),
+                (4, &b.forces),
+                (5, &b.pos[self.cur]),
+                (7, &b.view[self.cur]),
+            ],
+        );
         {
             let mut p = enc.begin_compute_pass(&Default::default());
             p.set_pipeline(&self.k.force_pipe);
@@ -1510,7 +1535,11 @@ fn check_size(ctx: &GpuContext, capacity: u32) -> Result<(), GpuError> {
 fn timed<'a>(ts: Option<(&'a wgpu::QuerySet, Option<u32>, Option<u32>)>) -> wgpu::ComputePassDescriptor<'a> {
     wgpu::ComputePassDescriptor {
         label: None,
-        timestamp_writes: ts.map(|(query_set, b, e)| wgpu::ComputePassTimestampWrites { query_set, beginning_of_pass_write_index: b, end_of_pass_write_index: e }),
+        timestamp_writes: ts.map(|(query_set, b, e)| wgpu::ComputePassTimestampWrites {
+            query_set,
+            beginning_of_pass_write_index: b,
+            end_of_pass_write_index: e,
+        }),
     }
 }
 
@@ -1621,24 +1650,73 @@ struct PairBinds {
 }
 
 /// The pair-once step's bind groups where `b` has its accumulators.
-fn pair_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: &wgpu::Buffer, g: &GridBuffers) -> Option<PairBinds> {
+fn pair_binds(
+    d: &wgpu::Device,
+    k: &Kernels,
+    params: &wgpu::Buffer,
+    starts: &wgpu::Buffer,
+    b: &CellBuffers,
+    state: &wgpu::Buffer,
+    g: &GridBuffers,
+) -> Option<PairBinds> {
     let l = b.lists.as_ref()?;
     let acc = l.pair_acc.as_ref()?;
     let pp = k.pairs.as_ref()?;
     Some(PairBinds {
-        forces: [0usize, 1].map(|i| bind(d, &pp.forces, 0, &[(0, params), (7, &b.view[i]), (9, &l.entries), (10, &l.counts), (14, acc), (15, &l.order)])),
+        forces: [0usize, 1]
+            .map(|i| bind(d, &pp.forces, 0, &[(0, params), (7, &b.view[i]), (9, &l.entries), (10, &l.counts), (14, acc), (15, &l.order)])),
         integrate: [0usize, 1].map(|i| {
-            bind(d, &pp.integrate, 0, &[(0, params), (1, &b.cells[i]), (3, &b.cells[1 - i]), (4, &b.forces), (6, &b.pos[1 - i]), (7, &b.view[i]), (8, &b.view[1 - i]), (10, &l.counts), (11, &l.built_at), (12, state), (14, acc), (15, &l.order)])
+            bind(
+                d,
+                &pp.integrate,
+                0,
+                &[
+                    (0, params),
+                    (1, &b.cells[i]),
+                    (3, &b.cells[1 - i]),
+                    (4, &b.forces),
+                    (6, &b.pos[1 - i]),
+                    (7, &b.view[i]),
+                    (8, &b.view[1 - i]),
+                    (10, &l.counts),
+                    (11, &l.built_at),
+                    (12, state),
+                    (14, acc),
+                    (15, &l.order),
+                ],
+            )
         }),
         overflow: [0usize, 1].map(|i| {
-            bind(d, &pp.overflow, 0, &[(0, params), (1, &b.cells[i]), (2, starts), (4, &b.forces), (5, &b.pos[i]), (7, &b.view[i]), (12, state), (13, &l.overflowed), (14, acc)])
+            bind(
+                d,
+                &pp.overflow,
+                0,
+                &[
+                    (0, params),
+                    (1, &b.cells[i]),
+                    (2, starts),
+                    (4, &b.forces),
+                    (5, &b.pos[i]),
+                    (7, &b.view[i]),
+                    (12, state),
+                    (13, &l.overflowed),
+                    (14, acc),
+                ],
+            )
         }),
         grids: bind(d, &pp.integrate, 1, &[(0, &g.nodes), (1, &g.info), (2, &g.dist), (3, &g.dist_info)]),
     })
 }
 
 /// The step's bind groups: the listed step where `b` has lists.
-fn step_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: &wgpu::Buffer) -> [wgpu::BindGroup; 2] {
+fn step_binds(
+    d: &wgpu::Device,
+    k: &Kernels,
+    params: &wgpu::Buffer,
+    starts: &wgpu::Buffer,
+    b: &CellBuffers,
+    state: &wgpu::Buffer,
+) -> [wgpu::BindGroup; 2] {
     [0usize, 1].map(|i| {
         let mut e = vec![(0, params), (1, &b.cells[i]), (3, &b.cells[1 - i]), (6, &b.pos[1 - i]), (7, &b.view[i]), (8, &b.view[1 - i])];
         match &b.lists {
@@ -1658,18 +1736,55 @@ fn step_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgp
 
 /// The list kernels' bind groups; `state` is the lists' state
 /// and the build's indirect dispatch arguments.
-fn list_binds(d: &wgpu::Device, k: &Kernels, params: &wgpu::Buffer, starts: &wgpu::Buffer, b: &CellBuffers, state: [&wgpu::Buffer; 2]) -> Option<ListBinds> {
+fn list_binds(
+    d: &wgpu::Device,
+    k: &Kernels,
+    params: &wgpu::Buffer,
+    starts: &wgpu::Buffer,
+    b: &CellBuffers,
+    state: [&wgpu::Buffer; 2],
+) -> Option<ListBinds> {
     let l = b.lists.as_ref()?;
     let [state, args] = state;
     Some(ListBinds {
         build: [0usize, 1].map(|i| {
-            bind(d, &k.build_pipe, 0, &[(0, params), (1, &b.pos[i]), (2, starts), (3, &l.entries), (4, &l.counts), (5, &l.built_at), (6, state), (7, &b.cells[i]), (11, &l.overflowed), (15, &l.order)])
+            bind(
+                d,
+                &k.build_pipe,
+                0,
+                &[
+                    (0, params),
+                    (1, &b.pos[i]),
+                    (2, starts),
+                    (3, &l.entries),
+                    (4, &l.counts),
+                    (5, &l.built_at),
+                    (6, state),
+                    (7, &b.cells[i]),
+                    (11, &l.overflowed),
+                    (15, &l.order),
+                ],
+            )
         }),
         decide: bind(d, &k.decide_pipe, 0, &[(0, params), (6, state), (10, args)]),
         invalidate: bind(d, &k.invalidate_pipe, 0, &[(6, state)]),
         overflow_args: bind(d, &k.overflow_args_pipe, 0, &[(6, state), (10, args)]),
         overflow: [0usize, 1].map(|i| {
-            bind(d, &k.overflow_pipe, 0, &[(0, params), (1, &b.cells[i]), (2, starts), (4, &b.forces), (5, &b.pos[i]), (7, &b.view[i]), (12, state), (13, &l.overflowed)])
+            bind(
+                d,
+                &k.overflow_pipe,
+                0,
+                &[
+                    (0, params),
+                    (1, &b.cells[i]),
+                    (2, starts),
+                    (4, &b.forces),
+                    (5, &b.pos[i]),
+                    (7, &b.view[i]),
+                    (12, state),
+                    (13, &l.overflowed),
+                ],
+            )
         }),
     })
 }

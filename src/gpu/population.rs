@@ -143,14 +143,50 @@ impl GpuStepper {
         let b = &self.bufs;
         let (cells, pos, ids) = (&b.cells[self.cur], &b.pos[self.cur], &b.ids[self.id_cur]);
         let (pipe, group) = match which {
-            Kernel::Stats => (&self.k.stats_pipe, bind(d, &self.k.stats_pipe, 0, &[(0, &self.params_buf), (1, cells), (5, &pop.params), (6, &pop.counters), (9, &pop.partials)])),
+            Kernel::Stats => (
+                &self.k.stats_pipe,
+                bind(
+                    d,
+                    &self.k.stats_pipe,
+                    0,
+                    &[(0, &self.params_buf), (1, cells), (5, &pop.params), (6, &pop.counters), (9, &pop.partials)],
+                ),
+            ),
             Kernel::Crowding => (
                 &self.k.crowd_pipe,
-                bind(d, &self.k.crowd_pipe, 0, &[(0, &self.params_buf), (1, cells), (2, &self.starts), (3, pos), (4, ids), (5, &pop.params), (6, &pop.counters), (7, &pop.crowd)]),
+                bind(
+                    d,
+                    &self.k.crowd_pipe,
+                    0,
+                    &[
+                        (0, &self.params_buf),
+                        (1, cells),
+                        (2, &self.starts),
+                        (3, pos),
+                        (4, ids),
+                        (5, &pop.params),
+                        (6, &pop.counters),
+                        (7, &pop.crowd),
+                    ],
+                ),
             ),
             Kernel::Candidates => (
                 &self.k.cand_pipe,
-                bind(d, &self.k.cand_pipe, 0, &[(0, &self.params_buf), (1, cells), (2, &self.starts), (3, pos), (4, ids), (5, &pop.params), (6, &pop.counters), (8, &pop.cands)]),
+                bind(
+                    d,
+                    &self.k.cand_pipe,
+                    0,
+                    &[
+                        (0, &self.params_buf),
+                        (1, cells),
+                        (2, &self.starts),
+                        (3, pos),
+                        (4, ids),
+                        (5, &pop.params),
+                        (6, &pop.counters),
+                        (8, &pop.cands),
+                    ],
+                ),
             ),
             Kernel::MarkDead => (&self.k.dead_pipe, bind(d, &self.k.dead_pipe, 0, &[(5, &pop.params), (10, &pop.dead), (11, cells)])),
         };
@@ -195,12 +231,7 @@ impl GpuStepper {
                 break;
             }
         }
-        Ok(SpeedStats {
-            moving,
-            below: c[1],
-            mean: sum / moving.max(1) as f64,
-            median,
-        })
+        Ok(SpeedStats { moving, below: c[1], mean: sum / moving.max(1) as f64, median })
     }
 
     /// The moving cells closer than `spacing` times the mean size to a
@@ -223,7 +254,8 @@ impl GpuStepper {
     /// and distance grids. Also returns how many did not fit.
     pub fn candidates(&mut self, spacing: f64, min_clear: f64, slack: f64, from_id: u32) -> Result<(Vec<Candidate>, u32), GpuError> {
         let cap = self.pop_buffers().cand_cap;
-        let prm = PopParams { spacing: spacing as f32, min_clear: min_clear as f32, slack: slack as f32, from_id, cap, ..Default::default() };
+        let prm =
+            PopParams { spacing: spacing as f32, min_clear: min_clear as f32, slack: slack as f32, from_id, cap, ..Default::default() };
         self.run_pop(Kernel::Candidates, prm, self.params.n);
         let c = self.counters(2)?;
         let found = c[0].min(cap);

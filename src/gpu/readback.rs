@@ -86,8 +86,13 @@ impl<T: Copy> Snapshots<T> {
         let s = &mut self.slots[slot];
         if s.data.is_none() {
             let p = s.pending.take().ok_or_else(|| GpuError::Execution("snapshot slot holds no copy".into()))?;
-            d.poll(wgpu::PollType::Wait { submission_index: Some(p.submission), timeout: None }).map_err(|e| GpuError::Execution(e.to_string()))?;
-            let outcome = p.mapped.recv().map_err(|e| GpuError::Execution(e.to_string())).and_then(|r| r.map_err(|e| GpuError::Execution(e.to_string())));
+            d.poll(wgpu::PollType::Wait { submission_index: Some(p.submission), timeout: None })
+                .map_err(|e| GpuError::Execution(e.to_string()))?;
+            let outcome = p
+                .mapped
+                .recv()
+                .map_err(|e| GpuError::Execution(e.to_string()))
+                .and_then(|r| r.map_err(|e| GpuError::Execution(e.to_string())));
             if let Err(e) = outcome {
                 s.tag = None;
                 return Err(e);

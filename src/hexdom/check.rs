@@ -107,10 +107,7 @@ struct Faces {
 }
 
 fn faces_of(m: &HexDomMesh) -> Faces {
-    let mut f = Faces {
-        tris: FastMap::default(),
-        quads: FastMap::default(),
-    };
+    let mut f = Faces { tris: FastMap::default(), quads: FastMap::default() };
     let mut idx = [0usize; 4];
     for (kind, nodes) in m.elements() {
         let k = kind as usize;
@@ -147,11 +144,7 @@ pub fn nonconforming_quads(m: &HexDomMesh) -> usize {
 
 /// Checks a hex-dominant mesh; see the module documentation.
 pub fn check(m: &HexDomMesh) -> MeshCheck {
-    let mut c = MeshCheck {
-        worst_quality: f64::INFINITY,
-        boundary_facets: m.boundary.len(),
-        ..MeshCheck::default()
-    };
+    let mut c = MeshCheck { worst_quality: f64::INFINITY, boundary_facets: m.boundary.len(), ..MeshCheck::default() };
     for (kind, nodes) in m.elements() {
         c.elements += 1;
         if nodes.iter().any(|&i| i as usize >= m.nodes.len()) {
@@ -210,7 +203,12 @@ pub fn check(m: &HexDomMesh) -> MeshCheck {
                     }
                 } else {
                     c.open_faces += 1;
-                    c.problem(format!("{} {} quad {:?} is open (no boundary facet, no neighbour, not two tets)", u[0].kind.name(), u[0].element, u[0].nodes));
+                    c.problem(format!(
+                        "{} {} quad {:?} is open (no boundary facet, no neighbour, not two tets)",
+                        u[0].kind.name(),
+                        u[0].element,
+                        u[0].nodes
+                    ));
                 }
             }
             2 if reversed_cycle(&u[0].nodes, &u[1].nodes) => {}
@@ -292,13 +290,7 @@ mod tests {
             .enumerate()
             .map(|(p, f)| BoundaryFacet { nodes: [hex[f[0]], hex[f[1]], hex[f[2]], hex[f[3]]], patch: p as u32 })
             .collect();
-        HexDomMesh {
-            nodes,
-            place: vec![crate::tetmesh::NodePlace::Interior; 8],
-            hexes: vec![hex],
-            boundary,
-            ..HexDomMesh::default()
-        }
+        HexDomMesh { nodes, place: vec![crate::tetmesh::NodePlace::Interior; 8], hexes: vec![hex], boundary, ..HexDomMesh::default() }
     }
 
     #[test]

@@ -41,10 +41,7 @@ impl Graph {
         for i in 0..n {
             off[i + 1] += off[i];
         }
-        Self {
-            off,
-            adj: pairs.into_iter().map(|(_, b)| b).collect(),
-        }
+        Self { off, adj: pairs.into_iter().map(|(_, b)| b).collect() }
     }
 
     pub(crate) fn of(&self, v: u32) -> &[u32] {
@@ -256,7 +253,8 @@ fn ring_of(edges: &[[u32; 2]]) -> Option<[u32; 6]> {
         ring[k] = next;
     }
     // The last edge closes the cycle.
-    let closes = edges.iter().enumerate().any(|(i, e)| !used[i] && ((e[0] == ring[5] && e[1] == ring[0]) || (e[1] == ring[5] && e[0] == ring[0])));
+    let closes =
+        edges.iter().enumerate().any(|(i, e)| !used[i] && ((e[0] == ring[5] && e[1] == ring[0]) || (e[1] == ring[5] && e[0] == ring[0])));
     (closes && distinct(&ring)).then_some(ring)
 }
 
@@ -523,28 +521,28 @@ pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
     }
     stats.seconds_prisms = t1.elapsed().as_secs_f64();
     let mut boundary = b.boundary_quads.clone();
-    boundary.extend(tm.boundary.iter().filter(|f| !b.covered.contains(&sorted(f.nodes))).map(|f| BoundaryFacet {
-        nodes: [f.nodes[0], f.nodes[1], f.nodes[2], NONE],
-        patch: f.patch,
-    }));
+    boundary.extend(
+        tm.boundary
+            .iter()
+            .filter(|f| !b.covered.contains(&sorted(f.nodes)))
+            .map(|f| BoundaryFacet { nodes: [f.nodes[0], f.nodes[1], f.nodes[2], NONE], patch: f.patch }),
+    );
     let tets = b.tets.iter().zip(&b.alive).filter(|(_, &a)| a).map(|(t, _)| *t).collect();
-    let mesh = HexDomMesh {
-        nodes: x.clone(),
-        place: tm.place.clone(),
-        hexes,
-        prisms,
-        pyramids: Vec::new(),
-        tets,
-        boundary,
-        stats,
-    };
+    let mesh = HexDomMesh { nodes: x.clone(), place: tm.place.clone(), hexes, prisms, pyramids: Vec::new(), tets, boundary, stats };
     (mesh, sources)
 }
 
 /// Removes the elements of `kind` that own any of `quads` (with their
 /// source lists), their tets into `freed`. Returns how many.
-fn split_off<const N: usize>(kind: ElementKind, elems: &mut Vec<[u32; N]>, src: &mut Vec<Vec<[u32; 4]>>, quads: &FastSet<[u32; 4]>, freed: &mut Vec<[u32; 4]>) -> usize {
-    let owns = |e: &[u32; N]| kind.faces().iter().filter(|f| f.len() == 4).any(|f| quads.contains(&sorted([e[f[0]], e[f[1]], e[f[2]], e[f[3]]])));
+fn split_off<const N: usize>(
+    kind: ElementKind,
+    elems: &mut Vec<[u32; N]>,
+    src: &mut Vec<Vec<[u32; 4]>>,
+    quads: &FastSet<[u32; 4]>,
+    freed: &mut Vec<[u32; 4]>,
+) -> usize {
+    let owns =
+        |e: &[u32; N]| kind.faces().iter().filter(|f| f.len() == 4).any(|f| quads.contains(&sorted([e[f[0]], e[f[1]], e[f[2]], e[f[3]]])));
     let (mut keep, mut keep_src, mut n) = (Vec::new(), Vec::new(), 0);
     for (e, s) in elems.drain(..).zip(src.drain(..)) {
         if owns(&e) {

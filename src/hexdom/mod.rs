@@ -119,12 +119,7 @@ pub struct HexDomOptions {
 
 impl Default for HexDomOptions {
     fn default() -> Self {
-        Self {
-            hexes: true,
-            prisms: true,
-            min_quality: 0.0,
-            conforming: false,
-        }
+        Self { hexes: true, prisms: true, min_quality: 0.0, conforming: false }
     }
 }
 

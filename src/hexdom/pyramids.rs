@@ -39,10 +39,7 @@ struct Tets {
 
 impl Tets {
     fn new(tets: &[[u32; 4]]) -> Self {
-        let mut s = Self {
-            tets: Vec::with_capacity(tets.len()),
-            by_face: FastMap::default(),
-        };
+        let mut s = Self { tets: Vec::with_capacity(tets.len()), by_face: FastMap::default() };
         for t in tets {
             s.add(*t);
         }
@@ -200,11 +197,8 @@ fn make_pyramid(m: &mut HexDomMesh, tets: &mut Tets, in_quads: &FastSet<[u32; 3]
     // Heights along the quad's normal, then towards the centroid of the
     // shell's far nodes (a leaning cavity).
     let far: Vec<u32> = shell_tets.iter().flatten().copied().filter(|&i| i != u && i != w && !q.contains(&i)).collect();
-    let towards = if far.is_empty() {
-        normal
-    } else {
-        (far.iter().map(|&i| x(i, m)).sum::<DVec3>() / far.len() as f64 - centre).normalize_or_zero()
-    };
+    let towards =
+        if far.is_empty() { normal } else { (far.iter().map(|&i| x(i, m)).sum::<DVec3>() / far.len() as f64 - centre).normalize_or_zero() };
     let heights = [0.5, 0.4, 0.3, 0.22, 0.15, 0.1, 0.06];
     let tries = heights.iter().map(|&h| centre + normal * (h * edge)).chain(heights.iter().map(|&h| centre + towards * (h * edge)));
     for p in tries {

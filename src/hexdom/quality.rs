@@ -82,31 +82,15 @@ impl ElementKind {
 }
 
 /// Hex corners: 0 (1, 3, 4), ..., top corners looking down.
-const HEX_CORNERS: [[usize; 4]; 8] = [
-    [0, 1, 3, 4],
-    [1, 2, 0, 5],
-    [2, 3, 1, 6],
-    [3, 0, 2, 7],
-    [4, 7, 5, 0],
-    [5, 4, 6, 1],
-    [6, 5, 7, 2],
-    [7, 6, 4, 3],
-];
+const HEX_CORNERS: [[usize; 4]; 8] =
+    [[0, 1, 3, 4], [1, 2, 0, 5], [2, 3, 1, 6], [3, 0, 2, 7], [4, 7, 5, 0], [5, 4, 6, 1], [6, 5, 7, 2], [7, 6, 4, 3]];
 
 const PRISM_CORNERS: [[usize; 4]; 6] = [[0, 2, 1, 3], [1, 0, 2, 4], [2, 1, 0, 5], [3, 4, 5, 0], [4, 5, 3, 1], [5, 3, 4, 2]];
 
 /// Base corners with their two base neighbours and the apex; the apex with
 /// each three consecutive base corners.
-const PYRAMID_CORNERS: [[usize; 4]; 8] = [
-    [0, 1, 3, 4],
-    [1, 2, 0, 4],
-    [2, 3, 1, 4],
-    [3, 0, 2, 4],
-    [4, 1, 0, 2],
-    [4, 2, 1, 3],
-    [4, 3, 2, 0],
-    [4, 0, 3, 1],
-];
+const PYRAMID_CORNERS: [[usize; 4]; 8] =
+    [[0, 1, 3, 4], [1, 2, 0, 4], [2, 3, 1, 4], [3, 0, 2, 4], [4, 1, 0, 2], [4, 2, 1, 3], [4, 3, 2, 0], [4, 0, 3, 1]];
 
 const TET_CORNERS: [[usize; 4]; 4] = [[0, 1, 2, 3], [1, 0, 3, 2], [2, 0, 1, 3], [3, 0, 2, 1]];
 
@@ -122,10 +106,7 @@ pub fn corner_jacobian(n: DVec3, m1: DVec3, m2: DVec3, m3: DVec3) -> f64 {
 
 /// Minimum scaled Jacobian of an element (raw, Section 8.1).
 pub fn min_scaled_jacobian(kind: ElementKind, p: &[DVec3]) -> f64 {
-    kind.corners()
-        .iter()
-        .map(|c| corner_jacobian(p[c[0]], p[c[1]], p[c[2]], p[c[3]]))
-        .fold(f64::INFINITY, f64::min)
+    kind.corners().iter().map(|c| corner_jacobian(p[c[0]], p[c[1]], p[c[2]], p[c[3]])).fold(f64::INFINITY, f64::min)
 }
 
 /// Both forms of an element's quality.
@@ -140,10 +121,7 @@ pub struct ScaledJacobian {
 impl ScaledJacobian {
     pub fn of(kind: ElementKind, p: &[DVec3]) -> Self {
         let raw = min_scaled_jacobian(kind, p);
-        Self {
-            raw,
-            normalised: raw / kind.ideal(),
-        }
+        Self { raw, normalised: raw / kind.ideal() }
     }
 }
 
@@ -208,13 +186,7 @@ impl JacobianHistogram {
             sum += v;
             n += 1;
         }
-        Self {
-            edges,
-            counts,
-            min: if n > 0 { min } else { 0.0 },
-            mean: if n > 0 { sum / n as f64 } else { 0.0 },
-            count: n,
-        }
+        Self { edges, counts, min: if n > 0 { min } else { 0.0 }, mean: if n > 0 { sum / n as f64 } else { 0.0 }, count: n }
     }
 }
 
@@ -242,12 +214,7 @@ mod tests {
             DVec3::new(1.0, 0.0, 1.0),
         ];
         assert!((min_scaled_jacobian(ElementKind::Prism, &prism) - s).abs() < 1e-12);
-        let tet = [
-            DVec3::new(1.0, 1.0, 1.0),
-            DVec3::new(1.0, -1.0, -1.0),
-            DVec3::new(-1.0, 1.0, -1.0),
-            DVec3::new(-1.0, -1.0, 1.0),
-        ];
+        let tet = [DVec3::new(1.0, 1.0, 1.0), DVec3::new(1.0, -1.0, -1.0), DVec3::new(-1.0, 1.0, -1.0), DVec3::new(-1.0, -1.0, 1.0)];
         let t = if (tet[1] - tet[0]).cross(tet[2] - tet[0]).dot(tet[3] - tet[0]) > 0.0 { tet } else { [tet[1], tet[0], tet[2], tet[3]] };
         assert!((min_scaled_jacobian(ElementKind::Tet, &t) - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);
         let h = std::f64::consts::FRAC_1_SQRT_2;

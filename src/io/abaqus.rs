@@ -15,7 +15,9 @@ use std::io::{self, Write};
 /// Abaqus face numbering (1-based nodes in Abaqus order).
 fn abaqus_faces(kind: ElementKind) -> &'static [&'static [usize]] {
     match kind {
-        ElementKind::Hex | ElementKind::Pyramid => &[&[1, 2, 3, 4], &[5, 8, 7, 6], &[1, 5, 6, 2], &[2, 6, 7, 3], &[3, 7, 8, 4], &[4, 8, 5, 1]],
+        ElementKind::Hex | ElementKind::Pyramid => {
+            &[&[1, 2, 3, 4], &[5, 8, 7, 6], &[1, 5, 6, 2], &[2, 6, 7, 3], &[3, 7, 8, 4], &[4, 8, 5, 1]]
+        }
         ElementKind::Prism => &[&[1, 2, 3], &[4, 6, 5], &[1, 4, 5, 2], &[2, 5, 6, 3], &[3, 6, 4, 1]],
         ElementKind::Tet => &[&[1, 2, 3], &[1, 4, 2], &[2, 4, 3], &[3, 4, 1]],
     }
@@ -40,7 +42,14 @@ fn write_ids(out: &mut impl Write, ids: &[usize]) -> io::Result<()> {
 
 /// Writes `m` as an Abaqus input deck (mesh part only).
 pub fn write_inp(m: &HexDomMesh, out: &mut impl Write) -> io::Result<()> {
-    writeln!(out, "*HEADING\nhexpack hex-dominant mesh: {} hexes, {} prisms, {} pyramids, {} tets", m.hexes.len(), m.prisms.len(), m.pyramids.len(), m.tets.len())?;
+    writeln!(
+        out,
+        "*HEADING\nhexpack hex-dominant mesh: {} hexes, {} prisms, {} pyramids, {} tets",
+        m.hexes.len(),
+        m.prisms.len(),
+        m.pyramids.len(),
+        m.tets.len()
+    )?;
     writeln!(out, "*NODE")?;
     for (i, p) in m.nodes.iter().enumerate() {
         writeln!(out, "{}, {}, {}, {}", i + 1, p.x, p.y, p.z)?;

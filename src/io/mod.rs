@@ -47,10 +47,7 @@ impl MeshFormat {
             "vtu" => Ok(MeshFormat::Vtu),
             "mesh" => Ok(MeshFormat::Medit),
             "inp" => Ok(MeshFormat::Abaqus),
-            _ => Err(WriteError::UnknownFormat {
-                path: path.display().to_string(),
-                ext,
-            }),
+            _ => Err(WriteError::UnknownFormat { path: path.display().to_string(), ext }),
         }
     }
 }
@@ -75,10 +72,7 @@ pub fn write_atomic(
     write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), WriteError> {
     let shown = path.display().to_string();
-    let io = |source| WriteError::Io {
-        path: shown.clone(),
-        source,
-    };
+    let io = |source| WriteError::Io { path: shown.clone(), source };
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| WriteError::NoFileName { path: shown.clone() })?;
     let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));

@@ -313,7 +313,11 @@ fn numbers<T: std::str::FromStr>(body: (usize, &str), path: &str) -> Result<Vec<
     let mut out = Vec::new();
     for (i, l) in body.1.lines().enumerate() {
         for t in l.split_whitespace() {
-            out.push(t.parse().map_err(|_| ReadError::Syntax { path: path.into(), line: body.0 + i, what: format!("'{t}' is not a number") })?);
+            out.push(t.parse().map_err(|_| ReadError::Syntax {
+                path: path.into(),
+                line: body.0 + i,
+                what: format!("'{t}' is not a number"),
+            })?);
         }
     }
     Ok(out)
@@ -347,7 +351,9 @@ fn read_vtu(text: &str, path: &str) -> Result<HexDomMesh, ReadError> {
             14 => b'p',
             5 | 9 => b'f',
             1 | 3 => continue,
-            other => return Err(ReadError::Syntax { path: path.into(), line: 0, what: format!("cell {i}: unsupported VTK cell type {other}") }),
+            other => {
+                return Err(ReadError::Syntax { path: path.into(), line: 0, what: format!("cell {i}: unsupported VTK cell type {other}") })
+            }
         };
         let p = patch.get(i).copied().unwrap_or(0).max(0) as u32;
         if !push(&mut m, k, v, p) {

@@ -23,11 +23,7 @@ impl CurvePath {
         for w in pts.windows(2) {
             cum.push(cum.last().unwrap() + w[0].distance(w[1]));
         }
-        Self {
-            pts,
-            cum,
-            closed: curve.closed,
-        }
+        Self { pts, cum, closed: curve.closed }
     }
 
     /// Total length.

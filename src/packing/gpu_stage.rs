@@ -265,7 +265,8 @@ impl Sim<'_> {
                 let (x, v) = (self.x[i], self.v[i]);
                 let margin = WALL_MARGIN * self.size[i];
                 let grid_clearance = -distance.at(x);
-                let (x, v, clearance) = if grid_clearance - bound > margin { (x, v, grid_clearance - bound) } else { self.keep_inside(x, v, margin) };
+                let (x, v, clearance) =
+                    if grid_clearance - bound > margin { (x, v, grid_clearance - bound) } else { self.keep_inside(x, v, margin) };
                 (i, x, v, clearance, self.metric(x, CellKind::Interior))
             })
             .collect();

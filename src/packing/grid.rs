@@ -32,19 +32,9 @@ impl UniformGrid {
             return Self::default();
         }
         let h = h.max(1e-12);
-        let dims = [
-            ((hi.x - lo.x) / h).floor() as i64 + 1,
-            ((hi.y - lo.y) / h).floor() as i64 + 1,
-            ((hi.z - lo.z) / h).floor() as i64 + 1,
-        ];
+        let dims = [((hi.x - lo.x) / h).floor() as i64 + 1, ((hi.y - lo.y) / h).floor() as i64 + 1, ((hi.z - lo.z) / h).floor() as i64 + 1];
         let nb = (dims[0] * dims[1] * dims[2]) as usize;
-        let mut grid = UniformGrid {
-            origin: lo,
-            h,
-            dims,
-            start: vec![0; nb + 1],
-            items: Vec::new(),
-        };
+        let mut grid = UniformGrid { origin: lo, h, dims, start: vec![0; nb + 1], items: Vec::new() };
         let mut keys = Vec::with_capacity(points.len());
         for (i, p) in points.iter().enumerate() {
             let b = grid.bucket_of(*p);
@@ -65,11 +55,7 @@ impl UniformGrid {
 
     fn coord(&self, p: DVec3) -> [i64; 3] {
         let c = ((p - self.origin) / self.h).floor();
-        [
-            (c.x as i64).clamp(0, self.dims[0] - 1),
-            (c.y as i64).clamp(0, self.dims[1] - 1),
-            (c.z as i64).clamp(0, self.dims[2] - 1),
-        ]
+        [(c.x as i64).clamp(0, self.dims[0] - 1), (c.y as i64).clamp(0, self.dims[1] - 1), (c.z as i64).clamp(0, self.dims[2] - 1)]
     }
 
     fn bucket_of(&self, p: DVec3) -> usize {

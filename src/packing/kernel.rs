@@ -97,12 +97,7 @@ pub struct CpuStepper {
 impl CpuStepper {
     /// A stepper with the given neighbour search and skin (units of d).
     pub fn new(search: NeighbourSearch, skin: f64) -> Self {
-        Self {
-            search,
-            skin,
-            lists: None,
-            builds: 0,
-        }
+        Self { search, skin, lists: None, builds: 0 }
     }
 
     fn refresh(&mut self, cells: &CellSet) {
@@ -119,13 +114,15 @@ impl CpuStepper {
         let lists = self.lists.as_ref().expect("built");
         (0..cells.len())
             .into_par_iter()
-            .map(|i| {
-                if cells.mobile[i] {
-                    gather_force(lists, i, &cells.x, &cells.size, &cells.frame, model, |_| true)
-                } else {
-                    DVec3::ZERO
-                }
-            })
+            .map(
+                |i| {
+                    if cells.mobile[i] {
+                        gather_force(lists, i, &cells.x, &cells.size, &cells.frame, model, |_| true)
+                    } else {
+                        DVec3::ZERO
+                    }
+                },
+            )
             .collect()
     }
 
@@ -135,13 +132,7 @@ impl CpuStepper {
         let f = self.forces(cells, dynamics.model);
         let moved: Vec<(DVec3, DVec3)> = (0..cells.len())
             .into_par_iter()
-            .map(|i| {
-                if cells.mobile[i] {
-                    dynamics.step(cells.x[i], cells.v[i], f[i], cells.size[i])
-                } else {
-                    (cells.x[i], DVec3::ZERO)
-                }
-            })
+            .map(|i| if cells.mobile[i] { dynamics.step(cells.x[i], cells.v[i], f[i], cells.size[i]) } else { (cells.x[i], DVec3::ZERO) })
             .collect();
         let (mut sum, mut n) = (0.0, 0usize);
         for (i, (x, v)) in moved.into_iter().enumerate() {

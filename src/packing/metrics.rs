@@ -135,14 +135,7 @@ mod tests {
     use crate::field::Frame;
 
     fn cell(x: DVec3, frame: Frame) -> Cell {
-        Cell {
-            x,
-            kind: CellKind::Interior,
-            frame,
-            size: 1.0,
-            owner: 0,
-            speed: 0.0,
-        }
+        Cell { x, kind: CellKind::Interior, frame, size: 1.0, owner: 0, speed: 0.0 }
     }
 
     /// The ceiling the metric puts on a polar packing: an ideal polar
@@ -173,9 +166,8 @@ mod tests {
         let polar_fraction = regularity(&polar, inner);
         eprintln!("ideal polar lattice regularity {polar_fraction:.3}");
         assert!((0.5..0.62).contains(&polar_fraction), "polar {polar_fraction}");
-        let cubic: Vec<Cell> = (0..343)
-            .map(|i| cell(DVec3::new((i % 7) as f64, ((i / 7) % 7) as f64, (i / 49) as f64), Frame::IDENTITY))
-            .collect();
+        let cubic: Vec<Cell> =
+            (0..343).map(|i| cell(DVec3::new((i % 7) as f64, ((i / 7) % 7) as f64, (i / 49) as f64), Frame::IDENTITY)).collect();
         let cubic_inner = |c: &Cell| c.x.min_element() >= 1.0 && c.x.max_element() <= 5.0;
         assert_eq!(regularity(&cubic, cubic_inner), 1.0);
     }

@@ -16,19 +16,19 @@
 //! is deterministic whatever the thread count.
 
 mod curves;
+mod gpu_stage;
 mod grid;
 pub mod kernel;
 pub mod metrics;
 pub mod model;
 mod neighbours;
 mod seed;
-mod gpu_stage;
 mod sim;
 
 pub use curves::CurvePath;
 pub use grid::UniformGrid;
-pub use neighbours::{NeighbourLists, NeighbourSearch};
 pub use model::{bubble_force, pair_force, Dynamics, ForceModel, REACH, SUB_DIAMETER};
+pub use neighbours::{NeighbourLists, NeighbourSearch};
 pub use sim::pack;
 
 use crate::field::Frame;
@@ -258,12 +258,7 @@ pub enum PackError {
     #[error(
         "the edge length {size} would need about {estimate:.3e} cells, more than the limit of {limit}; choose a larger size (the part's bbox diagonal is {diagonal})"
     )]
-    TooManyCells {
-        size: f64,
-        estimate: f64,
-        limit: u64,
-        diagonal: f64,
-    },
+    TooManyCells { size: f64, estimate: f64, limit: u64, diagonal: f64 },
 }
 
 /// Progress events, for a progress bar.

@@ -199,14 +199,7 @@ impl Default for Dynamics {
     /// which speeds up the slow long-wavelength modes that a purely
     /// overdamped (gradient) relaxation would take thousands of steps for.
     fn default() -> Self {
-        Self {
-            k: 1.0,
-            mass: 1.0,
-            damping: 1.25,
-            dt: 0.2,
-            max_step: 0.1,
-            model: ForceModel::Reciprocal,
-        }
+        Self { k: 1.0, mass: 1.0, damping: 1.25, dt: 0.2, max_step: 0.1, model: ForceModel::Reciprocal }
     }
 }
 
@@ -356,9 +349,7 @@ mod stiffness {
     fn single_cell_stiffness_bounds_the_time_step() {
         let f = Frame::IDENTITY;
         let mut stiff = [0.0; 3];
-        for (axis, dir) in [DVec3::X, DVec3::new(1.0, 1.0, 0.0).normalize(), DVec3::new(1.0, 1.0, 1.0).normalize()]
-            .into_iter()
-            .enumerate()
+        for (axis, dir) in [DVec3::X, DVec3::new(1.0, 1.0, 0.0).normalize(), DVec3::new(1.0, 1.0, 1.0).normalize()].into_iter().enumerate()
         {
             let h = 1e-4;
             let mut total = DVec3::ZERO;

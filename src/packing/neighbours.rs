@@ -95,10 +95,7 @@ impl NeighbourLists {
                     .map(|i| {
                         let r = factor * size[i];
                         let hits = tree.query(&pts[i]).within::<SquaredEuclidean<f64>>(r * r).unsorted().execute();
-                        hits.into_iter()
-                            .map(|h| h.item)
-                            .filter(|&j| j as usize != i && within(i, j as usize))
-                            .collect()
+                        hits.into_iter().map(|h| h.item).filter(|&j| j as usize != i && within(i, j as usize)).collect()
                     })
                     .collect();
                 let mut lists = found.clone();
@@ -123,12 +120,7 @@ impl NeighbourLists {
             items.append(l);
             start.push(items.len() as u32);
         }
-        NeighbourLists {
-            start,
-            items,
-            anchor: x.to_vec(),
-            skin,
-        }
+        NeighbourLists { start, items, anchor: x.to_vec(), skin }
     }
 
     /// Neighbours of cell `i`, ascending.
@@ -151,10 +143,7 @@ impl NeighbourLists {
         if x.len() != self.anchor.len() {
             return true;
         }
-        x.par_iter()
-            .zip(&self.anchor)
-            .zip(size)
-            .any(|((p, a), d)| p.distance_squared(*a) >= (0.5 * self.skin * d).powi(2))
+        x.par_iter().zip(&self.anchor).zip(size).any(|((p, a), d)| p.distance_squared(*a) >= (0.5 * self.skin * d).powi(2))
     }
 
     /// Total number of list entries.
@@ -181,10 +170,8 @@ mod tests {
         let g = NeighbourLists::build(&x, &size, NeighbourSearch::Grid, skin);
         let k = NeighbourLists::build(&x, &size, NeighbourSearch::KdTree, skin);
         for i in 0..x.len() {
-            let brute: Vec<u32> = (0..x.len())
-                .filter(|&j| j != i && x[i].distance(x[j]) < (REACH + skin) * size[i].max(size[j]))
-                .map(|j| j as u32)
-                .collect();
+            let brute: Vec<u32> =
+                (0..x.len()).filter(|&j| j != i && x[i].distance(x[j]) < (REACH + skin) * size[i].max(size[j])).map(|j| j as u32).collect();
             assert_eq!(g.of(i), &brute[..], "grid, cell {i}");
             assert_eq!(k.of(i), &brute[..], "kd-tree, cell {i}");
         }

@@ -11,9 +11,9 @@
 
 use super::sim::{Constraint, Sim};
 use super::CellKind;
+use crate::fasthash::FastMap;
 use glam::DVec3;
 use rayon::prelude::*;
-use crate::fasthash::FastMap;
 use std::collections::VecDeque;
 
 /// A spatial hash for proximity tests while cells are being added.
@@ -24,10 +24,7 @@ struct Proximity {
 
 impl Proximity {
     fn new(sim: &Sim, h: f64) -> Self {
-        let mut p = Proximity {
-            h,
-            buckets: FastMap::default(),
-        };
+        let mut p = Proximity { h, buckets: FastMap::default() };
         for i in 0..sim.x.len() {
             p.insert(sim.x[i], i as u32);
         }

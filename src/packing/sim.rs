@@ -3,9 +3,9 @@
 
 use super::curves::CurvePath;
 use super::grid::UniformGrid;
-use super::neighbours::NeighbourLists;
 use super::kernel::gather_force;
 use super::model::{ForceModel, REACH};
+use super::neighbours::NeighbourLists;
 use super::{Cell, CellKind, InteriorField, IterationStat, PackError, PackOptions, PackStage, Packing, Progress, StageReport};
 use crate::field::{lattice_nodes, Field, FieldGrid, Frame, Metric};
 use crate::geometry::{Geometry, SurfaceQuery};
@@ -18,10 +18,16 @@ use std::time::Instant;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) enum Constraint {
     Fixed,
-    Curve { curve: u32, s: f64 },
+    Curve {
+        curve: u32,
+        s: f64,
+    },
     /// On a patch; `normal` is the patch normal at the cell's position,
     /// kept from the last projection so each step projects once.
-    Face { patch: u32, normal: DVec3 },
+    Face {
+        patch: u32,
+        normal: DVec3,
+    },
     Interior,
 }
 
@@ -67,12 +73,7 @@ pub(super) struct Sim<'a> {
 }
 
 /// Packs cells for `geometry` under `field` (paper Section 6).
-pub fn pack(
-    geometry: &Geometry,
-    field: &Field,
-    opts: &PackOptions,
-    progress: &mut dyn FnMut(Progress),
-) -> Result<Packing, PackError> {
+pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &mut dyn FnMut(Progress)) -> Result<Packing, PackError> {
     let estimate = lattice_nodes(geometry, field.size.min());
     if estimate > opts.max_cells as f64 {
         return Err(PackError::TooManyCells {
@@ -82,12 +83,7 @@ pub fn pack(
             diagonal: geometry.surface.bbox().diagonal(),
         });
     }
-    let paths = geometry
-        .features
-        .curves
-        .iter()
-        .map(|c| CurvePath::new(&geometry.surface, c))
-        .collect();
+    let paths = geometry.features.curves.iter().map(|c| CurvePath::new(&geometry.surface, c)).collect();
     let mut sim = Sim {
         geometry,
         field,
@@ -268,22 +264,19 @@ impl<'a> Sim<'a> {
     /// Records `steps` iterations ending at stage iteration `it` from
     /// speed statistics already taken.
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn record_speeds(&mut self, stage: PackStage, it: u32, steps: u32, cells: usize, mean_speed: f64, median_speed: f64, progress: &mut dyn FnMut(Progress)) {
+    pub(super) fn record_speeds(
+        &mut self,
+        stage: PackStage,
+        it: u32,
+        steps: u32,
+        cells: usize,
+        mean_speed: f64,
+        median_speed: f64,
+        progress: &mut dyn FnMut(Progress),
+    ) {
         self.iteration += steps;
-        self.history.push(IterationStat {
-            stage,
-            iteration: self.iteration,
-            mean_speed,
-            median_speed,
-            cells,
-        });
-        progress(Progress::Iteration {
-            stage,
-            iteration: it,
-            max: self.opts.max_iterations,
-            mean_speed,
-            cells,
-        });
+        self.history.push(IterationStat { stage, iteration: self.iteration, mean_speed, median_speed, cells });
+        progress(Progress::Iteration { stage, iteration: it, max: self.opts.max_iterations, mean_speed, cells });
     }
 
     /// One iteration over the moving cells: gather forces, integrate,
@@ -334,21 +327,9 @@ impl<'a> Sim<'a> {
     /// `seed_seconds`).
     fn run_stage(&mut self, stage: PackStage, seeded: usize, seed_seconds: f64, progress: &mut dyn FnMut(Progress)) {
         let t0 = Instant::now();
-        let mut report = StageReport {
-            stage,
-            iterations: 0,
-            converged: false,
-            seeded,
-            added: 0,
-            removed: 0,
-            cells: 0,
-            seconds: 0.0,
-            seed_seconds,
-        };
-        progress(Progress::StageStart {
-            stage,
-            cells: self.mobile(stage).len(),
-        });
+        let mut report =
+            StageReport { stage, iterations: 0, converged: false, seeded, added: 0, removed: 0, cells: 0, seconds: 0.0, seed_seconds };
+        progress(Progress::StageStart { stage, cells: self.mobile(stage).len() });
         let mut done = false;
         if stage == PackStage::Interior && self.opts.backend == super::Backend::Gpu {
             let (history, iteration) = (self.history.len(), self.iteration);
@@ -483,8 +464,7 @@ impl<'a> Sim<'a> {
                 match self.kind[j] {
                     CellKind::Edge => self.owner[j] == self.owner[i],
                     CellKind::Corner => {
-                        !curve.closed
-                            && (curve.vertices[0] == self.owner[j] || curve.vertices.last() == Some(&self.owner[j]))
+                        !curve.closed && (curve.vertices[0] == self.owner[j] || curve.vertices.last() == Some(&self.owner[j]))
                     }
                     _ => false,
                 }
@@ -505,10 +485,7 @@ impl<'a> Sim<'a> {
             }
             grid.for_each_candidate(self.x[i], |j| {
                 let j = j as usize;
-                if j > i
-                    && self.kind[j] != CellKind::Interior
-                    && self.x[i].distance(self.x[j]) < 0.25 * (self.size[i] + self.size[j])
-                {
+                if j > i && self.kind[j] != CellKind::Interior && self.x[i].distance(self.x[j]) < 0.25 * (self.size[i] + self.size[j]) {
                     count += 1;
                     example.get_or_insert(self.x[i]);
                 }
@@ -563,12 +540,6 @@ impl<'a> Sim<'a> {
                 speed: self.v[i].length() * self.opts.dynamics.dt / self.size[i],
             })
             .collect();
-        Packing {
-            cells,
-            stages: self.reports,
-            history: self.history,
-            warnings,
-            gpu: self.gpu_name,
-        }
+        Packing { cells, stages: self.reports, history: self.history, warnings, gpu: self.gpu_name }
     }
 }

@@ -132,8 +132,17 @@ impl QualityReport {
     pub fn summary(&self) -> String {
         let t = &self.table;
         let mut s = String::new();
-        let row = |name: &str, r: &TypeRow| format!("  {name:<8} {:>8} ({:5.1} %)   {:>12.4} ({:5.1} %)\n", r.count, r.count_percent, r.volume, r.volume_percent);
-        s += &format!("mesh: {} nodes, {} elements, volume {:.4} (input {:.4}, {:+.3} %)\n", self.nodes, t.elements, t.volume, self.domain_volume, 100.0 * self.volume_vs_domain);
+        let row = |name: &str, r: &TypeRow| {
+            format!("  {name:<8} {:>8} ({:5.1} %)   {:>12.4} ({:5.1} %)\n", r.count, r.count_percent, r.volume, r.volume_percent)
+        };
+        s += &format!(
+            "mesh: {} nodes, {} elements, volume {:.4} (input {:.4}, {:+.3} %)\n",
+            self.nodes,
+            t.elements,
+            t.volume,
+            self.domain_volume,
+            100.0 * self.volume_vs_domain
+        );
         s += "  type       elements               volume\n";
         s += &row("hex", &t.hex);
         s += &row("prism", &t.prism);

@@ -33,7 +33,12 @@ fn panel(out: &mut String, p: &Panel, x0: f64) {
             bw - 2.0
         );
         if c > 0 {
-            let _ = writeln!(out, r#"<text x="{:.1}" y="{:.1}" font-size="9" text-anchor="middle">{c}</text>"#, x + bw / 2.0, top + h - bh - 3.0);
+            let _ = writeln!(
+                out,
+                r#"<text x="{:.1}" y="{:.1}" font-size="9" text-anchor="middle">{c}</text>"#,
+                x + bw / 2.0,
+                top + h - bh - 3.0
+            );
         }
         let _ = writeln!(
             out,
@@ -44,7 +49,8 @@ fn panel(out: &mut String, p: &Panel, x0: f64) {
             top + h + 12.0
         );
     }
-    let _ = writeln!(out, r#"<text x="{:.1}" y="{:.1}" font-size="11" text-anchor="middle">{}</text>"#, left + w / 2.0, top + h + 50.0, p.axis);
+    let _ =
+        writeln!(out, r#"<text x="{:.1}" y="{:.1}" font-size="11" text-anchor="middle">{}</text>"#, left + w / 2.0, top + h + 50.0, p.axis);
     let _ = writeln!(
         out,
         r#"<text x="{:.1}" y="{:.1}" font-size="11" text-anchor="middle" transform="rotate(-90 {:.1} {:.1})">elements</text>"#,

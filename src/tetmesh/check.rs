@@ -4,10 +4,10 @@
 //! the tet volumes summing to the volume the boundary triangulation encloses.
 
 use super::predicates::orient3d;
+use super::spatial::FastMap;
 use super::{face_of, TetMesh};
 use glam::DVec3;
 use serde::Serialize;
-use super::spatial::FastMap;
 
 /// What [`validate`] found.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -36,11 +36,7 @@ pub struct Validation {
 impl Validation {
     /// True when the mesh passes every check (volume to 1e-9 relative).
     pub fn ok(&self) -> bool {
-        self.non_positive == 0
-            && self.bad_faces == 0
-            && self.missing_boundary == 0
-            && self.open_faces == 0
-            && self.volume_error < 1e-9
+        self.non_positive == 0 && self.bad_faces == 0 && self.missing_boundary == 0 && self.open_faces == 0 && self.volume_error < 1e-9
     }
 
     /// One line.
@@ -71,10 +67,7 @@ fn even(f: [u32; 3]) -> bool {
 
 /// Validates `mesh` exactly.
 pub fn validate(mesh: &TetMesh) -> Validation {
-    let mut v = Validation {
-        tets: mesh.tets.len(),
-        ..Validation::default()
-    };
+    let mut v = Validation { tets: mesh.tets.len(), ..Validation::default() };
     let note = |v: &mut Validation, s: String| {
         if v.first_problem.is_none() {
             v.first_problem = Some(s);
@@ -137,11 +130,7 @@ pub fn validate(mesh: &TetMesh) -> Validation {
             note(&mut v, format!("boundary triangle {k:?} is not a tet face"));
         }
     }
-    v.volume_error = if v.enclosed != 0.0 {
-        (v.volume - v.enclosed).abs() / v.enclosed.abs()
-    } else {
-        (v.volume - v.enclosed).abs()
-    };
+    v.volume_error = if v.enclosed != 0.0 { (v.volume - v.enclosed).abs() / v.enclosed.abs() } else { (v.volume - v.enclosed).abs() };
     v
 }
 

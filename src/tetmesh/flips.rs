@@ -14,9 +14,9 @@
 
 use super::predicates::orient3d;
 use super::quality::radius_ratio;
+use super::spatial::FastMap;
 use super::{face_of, TetMesh};
 use glam::DVec3;
-use super::spatial::FastMap;
 
 /// Tets with a radius ratio above this are tried.
 pub const TRY_ABOVE: f64 = 5.0;
@@ -361,21 +361,11 @@ mod tests {
                 count.entry(sorted(f)).or_insert((f, 0)).1 += 1;
             }
         }
-        let mut boundary: Vec<BoundaryFace> = count
-            .values()
-            .filter(|(_, n)| *n == 1)
-            .map(|(f, _)| BoundaryFace { nodes: *f, patch: 0 })
-            .collect();
+        let mut boundary: Vec<BoundaryFace> =
+            count.values().filter(|(_, n)| *n == 1).map(|(f, _)| BoundaryFace { nodes: *f, patch: 0 }).collect();
         boundary.sort_by_key(|b| b.nodes);
         let n = nodes.len();
-        let mut m = TetMesh {
-            nodes,
-            place: vec![NodePlace::Interior; n],
-            size: vec![1.0; n],
-            tets,
-            boundary,
-            ..TetMesh::default()
-        };
+        let mut m = TetMesh { nodes, place: vec![NodePlace::Interior; n], size: vec![1.0; n], tets, boundary, ..TetMesh::default() };
         m.build_adjacency();
         m
     }

@@ -32,7 +32,6 @@ use super::{BoundaryFace, BoundaryMesh, MeshNodes, NodePlace, TetError, TetMesh,
 use crate::geometry::predicates::{triangles_cross_at_vertex, triangles_intersect};
 use glam::DVec3;
 
-
 /// Backtracks allowed per mesh.
 const MAX_BACKTRACKS: usize = 8;
 
@@ -106,10 +105,7 @@ pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder) ->
         order,
         lo: nodes.x.iter().fold(DVec3::splat(f64::INFINITY), |a, b| a.min(*b)),
         hi: nodes.x.iter().fold(DVec3::splat(f64::NEG_INFINITY), |a, b| a.max(*b)),
-        stats: TetStats {
-            boundary_triangles: boundary.triangles.len(),
-            ..TetStats::default()
-        },
+        stats: TetStats { boundary_triangles: boundary.triangles.len(), ..TetStats::default() },
     };
     for t in &boundary.triangles {
         f.add_face(*t);
@@ -124,12 +120,7 @@ pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder) ->
         size: f.size,
         tets: f.tets.iter().zip(&f.removed).filter(|(_, &r)| !r).map(|(t, _)| *t).collect(),
         neighbours: Vec::new(),
-        boundary: boundary
-            .triangles
-            .iter()
-            .zip(&boundary.patch)
-            .map(|(t, p)| BoundaryFace { nodes: *t, patch: *p })
-            .collect(),
+        boundary: boundary.triangles.iter().zip(&boundary.patch).map(|(t, p)| BoundaryFace { nodes: *t, patch: *p }).collect(),
         stats: f.stats,
     })
 }
@@ -211,10 +202,7 @@ impl Front {
     }
 
     fn rank(&self, i: u32) -> Ranked<DVec3> {
-        Ranked {
-            p: self.x[i as usize],
-            id: i,
-        }
+        Ranked { p: self.x[i as usize], id: i }
     }
 
     fn run(&mut self) -> Result<(), TetError> {
@@ -707,7 +695,6 @@ impl Front {
     /// its unmeshed side such that the new tet is acceptable. True on
     /// success.
     fn insert_for(&mut self, waiting: &[[u32; 3]]) -> bool {
-
         if self.stats.inserted_nodes >= 16 + self.count.len() / 100 {
             return false;
         }
@@ -744,10 +731,7 @@ impl Front {
 fn faces_conflict(s: [u32; 3], t: [u32; 3], x: &[DVec3]) -> bool {
     let sx = s.map(|i| x[i as usize]);
     let tx = t.map(|i| x[i as usize]);
-    let shared: Vec<(usize, usize)> = (0..3)
-        .flat_map(|i| (0..3).map(move |j| (i, j)))
-        .filter(|&(i, j)| s[i] == t[j])
-        .collect();
+    let shared: Vec<(usize, usize)> = (0..3).flat_map(|i| (0..3).map(move |j| (i, j))).filter(|&(i, j)| s[i] == t[j]).collect();
     match shared.len() {
         0 => triangles_intersect(&sx, &tx),
         1 => {

@@ -35,9 +35,7 @@ pub fn lattice_cube(k: usize, jitter: f64) -> (Geometry, MeshNodes) {
                     }
                 }
                 let place = match on.iter().filter(|&&b| b).count() {
-                    3 => NodePlace::Corner(
-                        g.surface.vertices.iter().position(|w| w.distance(p) < 1e-9).expect("a cube corner") as u32,
-                    ),
+                    3 => NodePlace::Corner(g.surface.vertices.iter().position(|w| w.distance(p) < 1e-9).expect("a cube corner") as u32),
                     2 => NodePlace::Curve(
                         g.features
                             .curves

@@ -226,11 +226,7 @@ pub struct TetOptions {
 
 impl Default for TetOptions {
     fn default() -> Self {
-        Self {
-            flips: true,
-            max_flip_passes: 8,
-            front_order: front::FrontOrder::default(),
-        }
+        Self { flips: true, max_flip_passes: 8, front_order: front::FrontOrder::default() }
     }
 }
 

@@ -141,9 +141,7 @@ mod tests {
                             if o < 0 {
                                 t.swap(0, 1);
                             }
-                            let empty = (0..8)
-                                .filter(|&e| ![a, b, c, d].contains(&e))
-                                .all(|e| insphere(t, pts[e]) < 0);
+                            let empty = (0..8).filter(|&e| ![a, b, c, d].contains(&e)).all(|e| insphere(t, pts[e]) < 0);
                             if empty {
                                 tets += 1;
                                 volume += (t[1].p - t[0].p).cross(t[2].p - t[0].p).dot(t[3].p - t[0].p).abs() / 6.0;
@@ -160,11 +158,8 @@ mod tests {
     #[test]
     fn square_corners_split_into_two_triangles() {
         for perm in [[0u32, 1, 2, 3], [3, 1, 0, 2], [1, 3, 2, 0]] {
-            let pts: Vec<Ranked<[f64; 2]>> = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
-                .iter()
-                .zip(perm)
-                .map(|(p, id)| Ranked { p: *p, id })
-                .collect();
+            let pts: Vec<Ranked<[f64; 2]>> =
+                [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]].iter().zip(perm).map(|(p, id)| Ranked { p: *p, id }).collect();
             let mut tris = 0;
             for a in 0..4 {
                 for b in a + 1..4 {

@@ -50,14 +50,7 @@ impl RadiusRatioHistogram {
             max = max.max(r);
             sum += r.min(1e6);
         }
-        Self {
-            lower,
-            counts,
-            total,
-            above_7,
-            max,
-            mean: if total > 0 { sum / total as f64 } else { 0.0 },
-        }
+        Self { lower, counts, total, above_7, max, mean: if total > 0 { sum / total as f64 } else { 0.0 } }
     }
 
     /// Fraction of tets with ratio above 7.
@@ -74,11 +67,7 @@ impl RadiusRatioHistogram {
         let peak = self.counts.iter().copied().max().unwrap_or(1).max(1);
         let mut s = String::new();
         for (k, (&lo, &n)) in self.lower.iter().zip(&self.counts).enumerate() {
-            let label = if k + 1 == self.lower.len() {
-                format!("  >= {lo:4.1}   ")
-            } else {
-                format!("{lo:4.1} - {:4.1}  ", lo + 0.5)
-            };
+            let label = if k + 1 == self.lower.len() { format!("  >= {lo:4.1}   ") } else { format!("{lo:4.1} - {:4.1}  ", lo + 0.5) };
             let bar = "#".repeat((40 * n).div_ceil(peak));
             s.push_str(&format!("{label}{n:8}  {bar}\n"));
         }
@@ -92,12 +81,7 @@ mod tests {
 
     #[test]
     fn regular_tet_is_three_and_cube_tets_about_four() {
-        let reg = [
-            DVec3::new(1.0, 1.0, 1.0),
-            DVec3::new(1.0, -1.0, -1.0),
-            DVec3::new(-1.0, 1.0, -1.0),
-            DVec3::new(-1.0, -1.0, 1.0),
-        ];
+        let reg = [DVec3::new(1.0, 1.0, 1.0), DVec3::new(1.0, -1.0, -1.0), DVec3::new(-1.0, 1.0, -1.0), DVec3::new(-1.0, -1.0, 1.0)];
         assert!((radius_ratio(reg) - 3.0).abs() < 1e-12);
         let corner = [DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z];
         assert!((radius_ratio(corner) - 4.098).abs() < 1e-3);
@@ -144,12 +128,6 @@ impl AngleHistogram {
             min = min.min(a);
             sum += a;
         }
-        Self {
-            lower,
-            counts,
-            total,
-            min: if total > 0 { min } else { 0.0 },
-            mean: if total > 0 { sum / total as f64 } else { 0.0 },
-        }
+        Self { lower, counts, total, min: if total > 0 { min } else { 0.0 }, mean: if total > 0 { sum / total as f64 } else { 0.0 } }
     }
 }

@@ -16,11 +16,7 @@ impl NodeIndex {
     /// Indexes `points` (ids `0..points.len()`).
     pub fn new(points: &[DVec3]) -> Self {
         let pts: Vec<[f64; 3]> = points.iter().map(|p| p.to_array()).collect();
-        Self {
-            tree: ImmutableKdTree::new_from_slice(&pts).expect("finite node positions"),
-            base: points.len(),
-            extra: Vec::new(),
-        }
+        Self { tree: ImmutableKdTree::new_from_slice(&pts).expect("finite node positions"), base: points.len(), extra: Vec::new() }
     }
 
     /// Adds a node with the next id.
@@ -36,14 +32,7 @@ impl NodeIndex {
         let mut out: Vec<u32> = if self.base == 0 {
             Vec::new()
         } else {
-            self.tree
-                .query(&c.to_array())
-                .within::<SquaredEuclidean<f64>>(r2)
-                .unsorted()
-                .execute()
-                .into_iter()
-                .map(|h| h.item)
-                .collect()
+            self.tree.query(&c.to_array()).within::<SquaredEuclidean<f64>>(r2).unsorted().execute().into_iter().map(|h| h.item).collect()
         };
         out.extend(self.extra.iter().filter(|(_, p)| p.distance_squared(c) <= r2).map(|(i, _)| *i));
         out.sort_unstable();
@@ -65,11 +54,7 @@ pub struct BoxHash<K> {
 impl<K: Copy + PartialEq> BoxHash<K> {
     /// An empty hash with bucket side `h`.
     pub fn new(h: f64) -> Self {
-        Self {
-            h: h.max(1e-300),
-            reach: 0.0,
-            cells: FastMap::default(),
-        }
+        Self { h: h.max(1e-300), reach: 0.0, cells: FastMap::default() }
     }
 
     fn cell(&self, p: DVec3) -> [i64; 3] {

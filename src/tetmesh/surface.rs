@@ -63,23 +63,15 @@ fn curve_chains(geometry: &Geometry, nodes: &MeshNodes) -> Result<Vec<Vec<u32>>,
         if !curve.closed {
             let first = curve.vertices[0];
             let last = curve.vertices[curve.vertices.len() - 1];
-            let start = *corner_node.get(&first).ok_or(TetError::MissingCorner {
-                at: surface.vertices[first as usize],
-            })?;
-            let end = *corner_node.get(&last).ok_or(TetError::MissingCorner {
-                at: surface.vertices[last as usize],
-            })?;
+            let start = *corner_node.get(&first).ok_or(TetError::MissingCorner { at: surface.vertices[first as usize] })?;
+            let end = *corner_node.get(&last).ok_or(TetError::MissingCorner { at: surface.vertices[last as usize] })?;
             chain.push(start);
             chain.extend(list.iter().map(|e| e.1));
             chain.push(end);
         } else {
             chain.extend(list.iter().map(|e| e.1));
             if chain.len() < 3 {
-                return Err(TetError::ShortLoop {
-                    curve: c as u32,
-                    nodes: chain.len(),
-                    length: curve.length,
-                });
+                return Err(TetError::ShortLoop { curve: c as u32, nodes: chain.len(), length: curve.length });
             }
         }
         chains.push(chain);
@@ -234,12 +226,9 @@ impl PatchFront {
             // A closed patch: seed with the first node's nearest neighbour,
             // both ways (the nearest-neighbour edge is always Delaunay).
             let near = f.index.within(f.x[0], 3.0 * f.size[0]);
-            let b = near
-                .into_iter()
-                .filter(|&j| j != 0)
-                .min_by(|&i, &j| {
-                    f.x[0].distance_squared(f.x[i as usize]).total_cmp(&f.x[0].distance_squared(f.x[j as usize])).then(i.cmp(&j))
-                });
+            let b = near.into_iter().filter(|&j| j != 0).min_by(|&i, &j| {
+                f.x[0].distance_squared(f.x[i as usize]).total_cmp(&f.x[0].distance_squared(f.x[j as usize])).then(i.cmp(&j))
+            });
             if let Some(b) = b {
                 f.add_edge(0, b);
                 f.add_edge(b, 0);
@@ -321,7 +310,6 @@ impl PatchFront {
                     self.tris.push([self.global[a as usize], self.global[b as usize], self.global[p as usize]]);
                     progress = true;
                     relax = false;
-
                 }
                 None => waiting.push((a, b)),
             }
@@ -353,10 +341,7 @@ impl PatchFront {
             }
         };
         let mut cands: Vec<u32> = self.index.within(m, radius).into_iter().filter(|&j| eligible(j)).collect();
-        let rank = |j: u32| Ranked {
-            p: proj(self.x[j as usize]),
-            id: self.global[j as usize],
-        };
+        let rank = |j: u32| Ranked { p: proj(self.x[j as usize]), id: self.global[j as usize] };
         let (ra, rb) = (rank(a), rank(b));
         let mut first = true;
         while !cands.is_empty() {
