@@ -44,6 +44,24 @@ fn key(f: [u32; 3]) -> [u32; 3] {
     k
 }
 
+/// A front face in the bucket hash, with its bounding box, so that a
+/// conflict query rejects far faces without a lookup in the face map (the
+/// hash holds live faces only: removal is eager).
+#[derive(Clone, Copy, Debug)]
+struct FrontEntry {
+    key: [u32; 3],
+    face: [u32; 3],
+    lo: DVec3,
+    hi: DVec3,
+}
+
+/// Entries are the same face when their keys are (removal matches by key).
+impl PartialEq for FrontEntry {
+    fn eq(&self, other: &Self) -> bool {
+        self.key == other.key
+    }
+}
+
 struct Front {
     x: Vec<DVec3>,
     size: Vec<f64>,
@@ -53,7 +71,7 @@ struct Front {
     faces: FastMap<[u32; 3], [u32; 3]>,
     count: Vec<u32>,
     reached: Vec<bool>,
-    hash: BoxHash<[u32; 3]>,
+    hash: BoxHash<FrontEntry>,
     queue: std::collections::BinaryHeap<(std::cmp::Reverse<u64>, std::cmp::Reverse<[u32; 3]>)>,
     tets: Vec<[u32; 4]>,
     /// Tets taken out again by backtracking.
@@ -157,7 +175,8 @@ impl Front {
                 self.reached[v as usize] = true;
             }
             let (c, r) = self.centre_reach(f);
-            self.hash.insert(c, r, k);
+            let p = f.map(|i| self.x[i as usize]);
+            self.hash.insert(c, r, FrontEntry { key: k, face: f, lo: p[0].min(p[1]).min(p[2]), hi: p[0].max(p[1]).max(p[2]) });
             let prio = self.priority(f);
             self.queue.push((std::cmp::Reverse(prio), std::cmp::Reverse(k)));
         }
@@ -186,7 +205,7 @@ impl Front {
                 self.count[v as usize] -= 1;
             }
             let (c, _) = self.centre_reach(f);
-            self.hash.remove(c, k);
+            self.hash.remove(c, FrontEntry { key: k, face: f, lo: DVec3::ZERO, hi: DVec3::ZERO });
         }
     }
 
@@ -485,15 +504,13 @@ impl Front {
             })
         };
         let mut conflict = false;
-        self.hash.query(lo, hi, |k| {
-            if conflict || k == fk {
+        self.hash.query(lo, hi, |e| {
+            if conflict || e.key == fk || e.lo.cmpgt(hi).any() || e.hi.cmplt(lo).any() {
                 return;
             }
-            let Some(&g) = self.faces.get(&k) else { return };
+            let (k, g) = (e.key, e.face);
             let gx = g.map(|i| self.x[i as usize]);
-            let glo = gx[0].min(gx[1]).min(gx[2]);
-            let ghi = gx[0].max(gx[1]).max(gx[2]);
-            if glo.cmpgt(hi).any() || ghi.cmplt(lo).any() || separated(&g, &gx) {
+            if separated(&g, &gx) {
                 return;
             }
             for nf in new_faces {

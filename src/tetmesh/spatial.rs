@@ -80,14 +80,14 @@ impl<K: Copy + PartialEq> BoxHash<K> {
     }
 
     /// Every item that may touch the box `[lo, hi]`.
-    pub fn query(&self, lo: DVec3, hi: DVec3, mut visit: impl FnMut(K)) {
+    pub fn query(&self, lo: DVec3, hi: DVec3, mut visit: impl FnMut(&K)) {
         let (a, b) = (self.cell(lo - DVec3::splat(self.reach)), self.cell(hi + DVec3::splat(self.reach)));
         for x in a[0]..=b[0] {
             for y in a[1]..=b[1] {
                 for z in a[2]..=b[2] {
                     if let Some(list) = self.cells.get(&[x, y, z]) {
                         for k in list {
-                            visit(*k);
+                            visit(k);
                         }
                     }
                 }

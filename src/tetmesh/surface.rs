@@ -402,7 +402,7 @@ impl PatchFront {
         let lo = xa.min(xb).min(xp);
         let hi = xa.max(xb).max(xp);
         let mut conflict = false;
-        self.hash.query(lo, hi, |(u, v)| {
+        self.hash.query(lo, hi, |&(u, v)| {
             if conflict || (u, v) == (a, b) || (u, v) == (p, a) || (u, v) == (b, p) {
                 return;
             }
