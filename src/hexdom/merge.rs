@@ -293,9 +293,14 @@ fn prism_candidates(tet: [u32; 4], x: &[DVec3], g: &Graph, min_q: f64, out: &mut
 
 /// Keeps the best labelling per node set, then sorts best first (ties by
 /// nodes).
-fn dedup_sort<const N: usize>(mut v: Vec<Combo<N>>) -> Vec<Combo<N>> {
-    v.par_sort_unstable_by(|a, b| sorted(a.nodes).cmp(&sorted(b.nodes)).then(b.quality.total_cmp(&a.quality)).then(a.nodes.cmp(&b.nodes)));
-    v.dedup_by(|b, a| sorted(a.nodes) == sorted(b.nodes));
+fn dedup_sort<const N: usize>(v: Vec<Combo<N>>) -> Vec<Combo<N>> {
+    // Each combination's node set (sorted nodes) is computed once: keyed in
+    // the comparator, the first sort sorted two node arrays per comparison
+    // (measured: most of the conversion's candidate stage).
+    let mut keyed: Vec<([u32; N], Combo<N>)> = v.into_par_iter().map(|c| (sorted(c.nodes), c)).collect();
+    keyed.par_sort_unstable_by(|(ka, a), (kb, b)| ka.cmp(kb).then(b.quality.total_cmp(&a.quality)).then(a.nodes.cmp(&b.nodes)));
+    keyed.dedup_by(|(kb, _), (ka, _)| ka == kb);
+    let mut v: Vec<Combo<N>> = keyed.into_iter().map(|(_, c)| c).collect();
     v.par_sort_unstable_by(|a, b| b.quality.total_cmp(&a.quality).then(a.nodes.cmp(&b.nodes)));
     v
 }
