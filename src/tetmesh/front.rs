@@ -175,8 +175,7 @@ impl Front {
                 self.reached[v as usize] = true;
             }
             let (c, r) = self.centre_reach(f);
-            let p = f.map(|i| self.x[i as usize]);
-            self.hash.insert(c, r, FrontEntry { key: k, face: f, lo: p[0].min(p[1]).min(p[2]), hi: p[0].max(p[1]).max(p[2]) });
+            self.hash.insert(c, r, self.entry(k, f));
             let prio = self.priority(f);
             self.queue.push((std::cmp::Reverse(prio), std::cmp::Reverse(k)));
         }
@@ -205,8 +204,14 @@ impl Front {
                 self.count[v as usize] -= 1;
             }
             let (c, _) = self.centre_reach(f);
-            self.hash.remove(c, FrontEntry { key: k, face: f, lo: DVec3::ZERO, hi: DVec3::ZERO });
+            self.hash.remove(c, self.entry(k, f));
         }
+    }
+
+    /// The bucket-hash entry of face `f` (key `k`).
+    fn entry(&self, k: [u32; 3], f: [u32; 3]) -> FrontEntry {
+        let p = f.map(|i| self.x[i as usize]);
+        FrontEntry { key: k, face: f, lo: p[0].min(p[1]).min(p[2]), hi: p[0].max(p[1]).max(p[2]) }
     }
 
     /// Centroid of a face and its largest distance to a corner.
