@@ -189,13 +189,15 @@ fn sorted3(mut f: [u32; 3]) -> [u32; 3] {
 
 /// Face-adjacency of a tet list (sort-based, deterministic).
 pub fn adjacency(tets: &[[u32; 4]]) -> Vec<[u32; 4]> {
+    use rayon::prelude::*;
     let mut faces: Vec<([u32; 3], u32, u8)> = Vec::with_capacity(tets.len() * 4);
     for (t, tet) in tets.iter().enumerate() {
         for k in 0..4 {
             faces.push((sorted3(face_of(*tet, k)), t as u32, k as u8));
         }
     }
-    faces.sort_unstable();
+    // Entries are distinct (tet, corner), so any sort gives this order.
+    faces.par_sort_unstable();
     let mut nb = vec![[NONE; 4]; tets.len()];
     let mut i = 0;
     while i < faces.len() {
