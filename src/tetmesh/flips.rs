@@ -8,6 +8,13 @@
 //! Only interior faces and edges with a closed ring of tets are flipped, so
 //! the boundary triangulation never changes.
 //!
+//! The face-adjacency ([`TetMesh::neighbours`]) is kept up to date through
+//! the flips: a flip replaces a cavity of tets by new tets with the same
+//! outer faces, so only the cavity's outer neighbours and the new tets
+//! change. Walking neighbours touches tets that lie close in memory (the
+//! front makes them in a sweep), where a global face hash would miss the
+//! cache on almost every lookup.
+//!
 //! Passes visit the tets worse than [`TRY_ABOVE`] from worst to best (ties
 //! by index: deterministic); after the first, only the bad tets a flip made
 //! or touched, until a pass changes nothing.
@@ -15,7 +22,7 @@
 use super::predicates::orient3d;
 use super::quality::radius_ratio;
 use super::spatial::FastMap;
-use super::{face_of, TetMesh};
+use super::{face_of, TetMesh, NONE};
 use glam::DVec3;
 
 /// Tets with a radius ratio above this are tried.
@@ -29,12 +36,19 @@ fn sorted(mut f: [u32; 3]) -> [u32; 3] {
 struct Work<'a> {
     x: &'a [DVec3],
     tets: Vec<[u32; 4]>,
+    /// The tet across the face opposite each corner ([`NONE`]: boundary).
+    nbr: Vec<[u32; 4]>,
     alive: Vec<bool>,
     ratio: Vec<f64>,
-    faces: FastMap<[u32; 3], [u32; 2]>,
 }
 
-const EMPTY: u32 = u32::MAX;
+/// An outer face of a flip's cavity: its sorted corners and the tet
+/// outside it, with the slot of that tet that points into the cavity.
+struct OuterFace {
+    key: [u32; 3],
+    outside: u32,
+    slot: u8,
+}
 
 impl<'a> Work<'a> {
     fn ratio_of(&self, t: [u32; 4]) -> f64 {
@@ -46,46 +60,12 @@ impl<'a> Work<'a> {
         orient3d(p[0], p[1], p[2], p[3]) > 0
     }
 
-    fn add(&mut self, t: [u32; 4]) -> u32 {
-        let id = self.tets.len() as u32;
-        self.tets.push(t);
-        self.alive.push(true);
-        self.ratio.push(self.ratio_of(t));
-        for k in 0..4 {
-            let e = self.faces.entry(sorted(face_of(t, k))).or_insert([EMPTY, EMPTY]);
-            if e[0] == EMPTY {
-                e[0] = id;
-            } else {
-                e[1] = id;
-            }
-        }
-        id
-    }
-
-    fn kill(&mut self, id: u32) {
-        self.alive[id as usize] = false;
-        let t = self.tets[id as usize];
-        for k in 0..4 {
-            let key = sorted(face_of(t, k));
-            if let Some(e) = self.faces.get_mut(&key) {
-                if e[0] == id {
-                    e[0] = e[1];
-                    e[1] = EMPTY;
-                } else if e[1] == id {
-                    e[1] = EMPTY;
-                }
-                if e[0] == EMPTY {
-                    self.faces.remove(&key);
-                }
-            }
-        }
-    }
-
     /// The other tet on face `f` of tet `t`.
     fn across(&self, t: u32, f: [u32; 3]) -> Option<u32> {
-        let e = self.faces.get(&sorted(f))?;
-        let o = if e[0] == t { e[1] } else { e[0] };
-        (o != EMPTY).then_some(o)
+        let tet = self.tets[t as usize];
+        let k = (0..4).find(|&k| !f.contains(&tet[k]))?;
+        let o = self.nbr[t as usize][k];
+        (o != NONE).then_some(o)
     }
 
     fn worst(&self, ids: &[u32]) -> f64 {
@@ -103,13 +83,49 @@ impl<'a> Work<'a> {
         Some(w)
     }
 
+    /// Replaces the cavity `old` by `new` (the same region with the same
+    /// outer faces) and links the new tets to each other and to the tets
+    /// outside.
     fn replace(&mut self, old: &[u32], new: &[[u32; 4]]) {
+        let mut outer: Vec<OuterFace> = Vec::with_capacity(2 * new.len());
         for &o in old {
-            self.kill(o);
+            let (tet, nb) = (self.tets[o as usize], self.nbr[o as usize]);
+            for k in 0..4 {
+                let n = nb[k];
+                if old.contains(&n) {
+                    continue;
+                }
+                let slot =
+                    if n == NONE { 0 } else { self.nbr[n as usize].iter().position(|&m| m == o).expect("symmetric adjacency") as u8 };
+                outer.push(OuterFace { key: sorted(face_of(tet, k)), outside: n, slot });
+            }
+            self.alive[o as usize] = false;
         }
-        for t in new {
-            self.add(*t);
+        // Faces of new tets not yet paired: (sorted corners, tet, corner).
+        let mut open: Vec<([u32; 3], u32, usize)> = Vec::with_capacity(2 * new.len());
+        for &t in new {
+            let id = self.tets.len() as u32;
+            self.tets.push(t);
+            self.nbr.push([NONE; 4]);
+            self.alive.push(true);
+            self.ratio.push(self.ratio_of(t));
+            for k in 0..4 {
+                let key = sorted(face_of(t, k));
+                if let Some(i) = open.iter().position(|f| f.0 == key) {
+                    let (_, u, j) = open.swap_remove(i);
+                    self.nbr[id as usize][k] = u;
+                    self.nbr[u as usize][j] = id;
+                } else if let Some(f) = outer.iter().find(|f| f.key == key) {
+                    self.nbr[id as usize][k] = f.outside;
+                    if f.outside != NONE {
+                        self.nbr[f.outside as usize][f.slot as usize] = id;
+                    }
+                } else {
+                    open.push((key, id, k));
+                }
+            }
         }
+        debug_assert!(open.is_empty(), "a flip left unpaired faces: {open:?}");
     }
 
     /// 2-3 flip on face `k` of tet `t`.
@@ -195,10 +211,12 @@ impl<'a> Work<'a> {
         let mut memo: FastMap<(usize, usize, usize), Option<f64>> = FastMap::default();
         let mut score = |i: usize, j: usize, k: usize| -> Option<f64> {
             *memo.entry((i, j, k)).or_insert_with(|| {
+                // No check that the triangle is not a face elsewhere: the
+                // new tets have the ring's outer faces, so when all are
+                // positive they tile the ring's region exactly once
+                // (winding number), and no tet outside can share a face
+                // inside it.
                 let tri = [verts[i], verts[j], verts[k]];
-                if self.faces.contains_key(&sorted(tri)) {
-                    return None; // the face exists elsewhere already
-                }
                 let w = self.worst_new(&cone(tri))?;
                 (w < before - 1e-12).then_some(w)
             })
@@ -265,16 +283,18 @@ fn enumerate_triangulations(n: usize) -> Vec<Vec<[usize; 3]>> {
 
 /// Improves the worst tets of `mesh` by flips; at most `max_passes` passes.
 pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
+    if mesh.neighbours.len() != mesh.tets.len() {
+        mesh.build_adjacency();
+    }
     let mut w = Work {
         x: &mesh.nodes,
-        tets: Vec::with_capacity(mesh.tets.len()),
+        tets: std::mem::take(&mut mesh.tets),
+        nbr: std::mem::take(&mut mesh.neighbours),
         alive: Vec::new(),
         ratio: Vec::new(),
-        faces: FastMap::with_capacity_and_hasher(mesh.tets.len() * 2, Default::default()),
     };
-    for &t in &mesh.tets {
-        w.add(t);
-    }
+    w.alive = vec![true; w.tets.len()];
+    w.ratio = w.tets.iter().map(|t| w.ratio_of(*t)).collect();
     let (mut n23, mut n32, mut n44, mut nrem) = (0usize, 0usize, 0usize, 0usize);
     // Tets to try: the bad ones at first, then only bad tets made or
     // touched by a flip in the previous pass (a bad tet whose neighbourhood
@@ -330,21 +350,30 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
                 continue;
             }
             todo.push(t);
-            let tet = w.tets[t as usize];
-            for k in 0..4 {
-                if let Some(o) = w.across(t, face_of(tet, k)) {
+            for o in w.nbr[t as usize] {
+                if o != NONE {
                     todo.push(o);
                 }
             }
         }
     }
-    let tets: Vec<[u32; 4]> = w.tets.iter().zip(&w.alive).filter(|(_, &a)| a).map(|(t, _)| *t).collect();
-    mesh.tets = tets;
+    // Drop the dead tets; renumber the neighbours.
+    let mut id = vec![NONE; w.tets.len()];
+    let mut next = 0u32;
+    for (t, &a) in w.alive.iter().enumerate() {
+        if a {
+            id[t] = next;
+            next += 1;
+        }
+    }
+    let alive = |t: &usize| w.alive[*t];
+    mesh.tets = (0..w.tets.len()).filter(alive).map(|t| w.tets[t]).collect();
+    mesh.neighbours = (0..w.tets.len()).filter(alive).map(|t| w.nbr[t].map(|n| if n == NONE { NONE } else { id[n as usize] })).collect();
     mesh.stats.flips_23 += n23;
     mesh.stats.flips_32 += n32;
     mesh.stats.flips_44 += n44;
     mesh.stats.edge_removals += nrem;
-    mesh.build_adjacency();
+    debug_assert!(mesh.neighbours == super::adjacency(&mesh.tets), "flips broke the adjacency");
 }
 
 #[cfg(test)]
