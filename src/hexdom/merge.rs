@@ -361,8 +361,11 @@ impl Builder {
         // Condition 1: the live tets with all four nodes among `nodes`
         // bound a polyhedron with exactly the element's faces, each quad a
         // unique pair of adjacent triangles.
+        // A tet on four of the nodes has its first one (in `nodes` order)
+        // among the first n - 3, so only their incidences are scanned (the
+        // tets are found in the same order as by scanning all n).
         let mut inside: Vec<u32> = Vec::with_capacity(8);
-        for &v in nodes {
+        for &v in &nodes[..nodes.len() - 3] {
             for &t in self.inc.of(v) {
                 if self.alive[t as usize] && !inside.contains(&t) && self.tets[t as usize].iter().all(|w| nodes.contains(w)) {
                     inside.push(t);
