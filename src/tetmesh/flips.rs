@@ -90,8 +90,7 @@ impl<'a> Work<'a> {
         let mut outer: Vec<OuterFace> = Vec::with_capacity(2 * new.len());
         for &o in old {
             let (tet, nb) = (self.tets[o as usize], self.nbr[o as usize]);
-            for k in 0..4 {
-                let n = nb[k];
+            for (k, &n) in nb.iter().enumerate() {
                 if old.contains(&n) {
                     continue;
                 }
