@@ -281,10 +281,10 @@ fn enumerate_triangulations(n: usize) -> Vec<Vec<[usize; 3]>> {
 }
 
 /// Improves the worst tets of `mesh` by flips; at most `max_passes` passes.
+/// `mesh.neighbours` must be current ([`TetMesh::build_adjacency`]); it is
+/// kept so.
 pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
-    if mesh.neighbours.len() != mesh.tets.len() {
-        mesh.build_adjacency();
-    }
+    debug_assert!(mesh.neighbours == super::adjacency(&mesh.tets), "flips need the current adjacency");
     let mut w = Work {
         x: &mesh.nodes,
         tets: std::mem::take(&mut mesh.tets),
