@@ -95,6 +95,7 @@ impl Sim<'_> {
         let main_cap = self.main_cap();
         let mut it = 0;
         let mut next_population = opts.population_interval;
+        let mut last_changed = None;
         while it < main_cap && moving > 0 {
             let steps = batch.min(main_cap - it);
             g.step(steps);
@@ -109,7 +110,8 @@ impl Sim<'_> {
                 report.added += added;
                 report.removed += removed;
                 moving = moving + added - removed;
-                settled = Self::population_quiet(added + removed, moving) || it >= population_until;
+                settled = Self::population_quiet(added + removed, last_changed, moving) || it >= population_until;
+                last_changed = Some(added + removed);
             }
             if it >= opts.min_iterations && settled && speeds.converged() {
                 report.converged = true;

@@ -35,6 +35,16 @@ pub(super) enum Constraint {
 /// moving cells ends population control for the stage.
 const POPULATION_QUIET: f64 = 0.002;
 
+/// A pass that changes at most this fraction, and no fewer cells than the
+/// pass before it, ends population control too: the churn has reached its
+/// floor. Where the domain's thickness is not a whole number of cells (the
+/// mechanical part's 5.5-unit plate at d = 1/3 holds 16.5 layers) the
+/// lattices grown from opposite walls meet half a layer apart, and cells at
+/// that stacking fault keep doubling up and being deleted, 0.3 % to 0.6 %
+/// of the cells a pass, for as long as population control runs (300
+/// iterations at 95k nodes). The fault stays either way.
+const POPULATION_FLOOR: f64 = 0.01;
+
 /// Iterations of relaxation after each clean-up deletion.
 pub(super) const CLEANUP_RELAX: u32 = 30;
 
@@ -361,10 +371,13 @@ impl<'a> Sim<'a> {
         self.opts.max_iterations.saturating_sub(3 * CLEANUP_RELAX).max(self.opts.min_iterations)
     }
 
-    /// Whether a population pass that changed `changed` of `mobile` cells
-    /// ends population control.
-    pub(super) fn population_quiet(changed: usize, mobile: usize) -> bool {
+    /// Whether a population pass that changed `changed` of `mobile` cells,
+    /// after one that changed `before` (`None` for the first pass), ends
+    /// population control.
+    pub(super) fn population_quiet(changed: usize, before: Option<usize>, mobile: usize) -> bool {
+        let fraction = changed as f64 / (mobile as f64).max(1.0);
         changed as f64 <= (POPULATION_QUIET * mobile as f64).max(1.0)
+            || (fraction <= POPULATION_FLOOR && before.is_some_and(|b| changed >= b))
     }
 
     /// The stage's loop on the CPU: iterate, population control until
@@ -378,6 +391,7 @@ impl<'a> Sim<'a> {
         let main_cap = self.main_cap();
         let mut it = 0;
         let mut next_population = opts.population_interval;
+        let mut last_changed = None;
         while it < main_cap && !mobile.is_empty() {
             let median_speed = self.iterate(stage, it + 1, &mobile, progress);
             it += 1;
@@ -389,7 +403,8 @@ impl<'a> Sim<'a> {
                 if added + removed > 0 {
                     mobile = self.mobile(stage);
                 }
-                population_settled = Self::population_quiet(added + removed, mobile.len()) || it >= population_until;
+                population_settled = Self::population_quiet(added + removed, last_changed, mobile.len()) || it >= population_until;
+                last_changed = Some(added + removed);
             }
             if it >= opts.min_iterations && population_settled && median_speed < opts.tolerance {
                 report.converged = true;
@@ -541,5 +556,25 @@ impl<'a> Sim<'a> {
             })
             .collect();
         Packing { cells, stages: self.reports, history: self.history, warnings, gpu: self.gpu_name }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Sim;
+
+    #[test]
+    fn population_control_ends_when_quiet_or_at_its_floor() {
+        // 0.2 % of the cells or fewer: quiet, whatever came before.
+        assert!(Sim::population_quiet(200, None, 100_000));
+        assert!(!Sim::population_quiet(201, None, 100_000));
+        // Below 1 % and no fewer changes than the pass before: the churn of
+        // a stacking fault, which further passes do not reduce.
+        assert!(Sim::population_quiet(282, Some(250), 81_000));
+        assert!(!Sim::population_quiet(250, Some(294), 81_000));
+        // Still shrinking, or above 1 %: population control goes on.
+        assert!(!Sim::population_quiet(1_200, Some(1_000), 100_000));
+        // One cell is always quiet (tiny stages).
+        assert!(Sim::population_quiet(1, None, 10));
     }
 }
