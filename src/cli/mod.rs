@@ -765,7 +765,7 @@ fn run_pipeline(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64) -> Resu
     print_tetmesh(&out.tets, out.report.seconds.tet_mesh);
     let s = &out.mesh.stats;
     println!(
-        "hex-dominant: hex candidates {} (pattern 1) + {} (pattern 2), rejected by condition 1 / 2: {} / {}; prism candidates {}, rejected {} / {}  [{:.2} s]",
+        "hex-dominant: hex candidates {} (pattern 1) + {} (pattern 2), rejected by condition 1 / 2: {} / {}; prism candidates {}, rejected {} / {}  [{:.2} s: hex candidates {:.2}, hexes {:.2}, prisms {:.2}]",
         s.hex_candidates_pattern1,
         s.hex_candidates_pattern2,
         s.hex_rejected_condition1,
@@ -773,7 +773,10 @@ fn run_pipeline(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64) -> Resu
         s.prism_candidates,
         s.prism_rejected_condition1,
         s.prism_rejected_condition2,
-        out.report.seconds.hex_dominant
+        out.report.seconds.hex_dominant,
+        s.seconds_hex_candidates,
+        s.seconds_hexes - s.seconds_hex_candidates,
+        s.seconds_prisms
     );
     if opts.hexdom.conforming {
         println!(

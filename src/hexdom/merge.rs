@@ -13,6 +13,7 @@ use crate::tetmesh::spatial::{FastMap, FastSet};
 use crate::tetmesh::TetMesh;
 use glam::DVec3;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Node adjacency of a tet set (compressed rows, sorted).
 pub(crate) struct Graph {
@@ -52,23 +53,26 @@ impl Graph {
         self.of(a).binary_search(&b).is_ok()
     }
 
-    /// Nodes adjacent to both `a` and `b`.
-    fn common(&self, a: u32, b: u32) -> Vec<u32> {
+    /// Nodes adjacent to both `a` and `b`, in order (a merge of the two
+    /// sorted rows; no allocation, as it runs in the candidate search's
+    /// innermost loops).
+    fn common(&self, a: u32, b: u32) -> impl Iterator<Item = u32> + '_ {
         let (x, y) = (self.of(a), self.of(b));
         let (mut i, mut j) = (0, 0);
-        let mut out = Vec::new();
-        while i < x.len() && j < y.len() {
-            match x[i].cmp(&y[j]) {
-                std::cmp::Ordering::Less => i += 1,
-                std::cmp::Ordering::Greater => j += 1,
-                std::cmp::Ordering::Equal => {
-                    out.push(x[i]);
-                    i += 1;
-                    j += 1;
+        std::iter::from_fn(move || {
+            while i < x.len() && j < y.len() {
+                match x[i].cmp(&y[j]) {
+                    std::cmp::Ordering::Less => i += 1,
+                    std::cmp::Ordering::Greater => j += 1,
+                    std::cmp::Ordering::Equal => {
+                        i += 1;
+                        j += 1;
+                        return Some(x[i - 1]);
+                    }
                 }
             }
-        }
-        out
+            None
+        })
     }
 }
 
@@ -139,18 +143,15 @@ fn pattern1(tet: [u32; 4], x: &[DVec3], g: &Graph, min_q: f64, out: &mut Vec<Com
     let c = corners[best];
     let (a, b, cc, d) = (tet[c[0]], tet[c[1]], tet[c[2]], tet[c[3]]);
     let j = |n: u32, m1: u32, m2: u32, m3: u32| corner_jacobian(x[n as usize], x[m1 as usize], x[m2 as usize], x[m3 as usize]);
-    let c5 = g.common(b, d);
-    let c2 = g.common(b, cc);
-    let c7 = g.common(cc, d);
-    for &p5 in &c5 {
+    for p5 in g.common(b, d) {
         if [a, cc].contains(&p5) {
             continue;
         }
-        for &p2 in &c2 {
+        for p2 in g.common(b, cc) {
             if [a, d, p5].contains(&p2) || j(b, p2, a, p5) <= min_q {
                 continue;
             }
-            for &p7 in &c7 {
+            for p7 in g.common(cc, d) {
                 if [a, b, p5, p2].contains(&p7) || j(cc, a, p2, p7) <= min_q || j(d, p7, p5, a) <= min_q {
                     continue;
                 }
@@ -301,8 +302,138 @@ fn dedup_sort<const N: usize>(v: Vec<Combo<N>>) -> Vec<Combo<N>> {
     keyed.par_sort_unstable_by(|(ka, a), (kb, b)| ka.cmp(kb).then(b.quality.total_cmp(&a.quality)).then(a.nodes.cmp(&b.nodes)));
     keyed.dedup_by(|(kb, _), (ka, _)| ka == kb);
     let mut v: Vec<Combo<N>> = keyed.into_iter().map(|(_, c)| c).collect();
-    v.par_sort_unstable_by(|a, b| b.quality.total_cmp(&a.quality).then(a.nodes.cmp(&b.nodes)));
+    v.par_sort_unstable_by(best_first);
     v
+}
+
+/// Combinations whose tets are looked up in one parallel batch, a batch
+/// ahead of the greedy pass ([`Builder::create_all`]).
+const CREATE_CHUNK: usize = 1 << 13;
+
+/// The tets on a combination's nodes, inline up to 15 (a hex is five or
+/// six tets; more only where flat tets lie on its faces).
+#[derive(Clone, Debug, Default)]
+enum TetsOn {
+    #[default]
+    None,
+    Few(u8, [u32; 15]),
+    Many(Vec<u32>),
+}
+
+impl TetsOn {
+    fn as_slice(&self) -> &[u32] {
+        match self {
+            TetsOn::None => &[],
+            TetsOn::Few(n, a) => &a[..*n as usize],
+            TetsOn::Many(v) => v,
+        }
+    }
+
+    fn push(&mut self, t: u32) {
+        match self {
+            TetsOn::None => {
+                let mut a = [0; 15];
+                a[0] = t;
+                *self = TetsOn::Few(1, a);
+            }
+            TetsOn::Few(n, a) if (*n as usize) < a.len() => {
+                a[*n as usize] = t;
+                *n += 1;
+            }
+            TetsOn::Few(_, a) => {
+                let mut v = a.to_vec();
+                v.push(t);
+                *self = TetsOn::Many(v);
+            }
+            TetsOn::Many(v) => v.push(t),
+        }
+    }
+}
+
+/// The tets being merged. The look-ahead scan reads `alive` while the
+/// greedy pass clears it; a tet only ever goes from live to taken, so a
+/// scan sees a superset of the tets live when its combination's turn comes.
+struct TetSet {
+    tets: Vec<[u32; 4]>,
+    alive: Vec<AtomicBool>,
+    inc: Incidence,
+}
+
+impl TetSet {
+    fn new(n: usize, tets: Vec<[u32; 4]>) -> Self {
+        Self { inc: Incidence::new(n, &tets), alive: tets.iter().map(|_| AtomicBool::new(true)).collect(), tets }
+    }
+
+    fn alive(&self, t: u32) -> bool {
+        self.alive[t as usize].load(Ordering::Relaxed)
+    }
+
+    /// The tets still live, in order.
+    fn live(&self) -> Vec<[u32; 4]> {
+        self.tets.iter().enumerate().filter(|(k, _)| self.alive(*k as u32)).map(|(_, t)| *t).collect()
+    }
+
+    /// The live tets with all four nodes among `nodes`. A tet on four of
+    /// the nodes has its first one (in `nodes` order) among the first
+    /// n - 3, so only their incidences are scanned.
+    fn tets_on(&self, nodes: &[u32]) -> TetsOn {
+        let mut on = TetsOn::default();
+        for &v in &nodes[..nodes.len() - 3] {
+            for &t in self.inc.of(v) {
+                if self.alive(t) && !on.as_slice().contains(&t) && self.tets[t as usize].iter().all(|w| nodes.contains(w)) {
+                    on.push(t);
+                }
+            }
+        }
+        on
+    }
+}
+
+/// The order combinations are tried in: best first, ties by nodes (a total
+/// order, so the result is deterministic).
+fn best_first<const N: usize>(a: &Combo<N>, b: &Combo<N>) -> std::cmp::Ordering {
+    b.quality.total_cmp(&a.quality).then(a.nodes.cmp(&b.nodes))
+}
+
+/// The union of two [`dedup_sort`]ed lists, deduplicated and sorted the
+/// same way (what `dedup_sort` of their concatenation gives) without
+/// sorting the long list again: a node set in both keeps the entry that
+/// comes first in [`best_first`] order, and the lists are merged.
+fn union_sorted<const N: usize>(long: Vec<Combo<N>>, short: Vec<Combo<N>>) -> Vec<Combo<N>> {
+    let short_at: FastMap<[u32; N], usize> = short.iter().enumerate().map(|(i, c)| (sorted(c.nodes), i)).collect();
+    // For each entry of `long`: whether it loses to its twin in `short`,
+    // and which entries of `short` lose to theirs in `long`.
+    let twins: Vec<(usize, bool)> = long
+        .par_iter()
+        .enumerate()
+        .filter_map(|(i, c)| {
+            let j = *short_at.get(&sorted(c.nodes))?;
+            let long_wins = best_first(c, &short[j]) == std::cmp::Ordering::Less;
+            Some((i, long_wins))
+        })
+        .collect();
+    let mut drop_long = vec![false; long.len()];
+    let mut drop_short = vec![false; short.len()];
+    for &(i, long_wins) in &twins {
+        if long_wins {
+            drop_short[short_at[&sorted(long[i].nodes)]] = true;
+        } else {
+            drop_long[i] = true;
+        }
+    }
+    let mut a = long.into_iter().zip(drop_long).filter(|(_, d)| !d).map(|(c, _)| c).peekable();
+    let mut b = short.into_iter().zip(drop_short).filter(|(_, d)| !d).map(|(c, _)| c).peekable();
+    let mut out = Vec::with_capacity(a.size_hint().0 + b.size_hint().0);
+    loop {
+        let take_a = match (a.peek(), b.peek()) {
+            (Some(x), Some(y)) => best_first(x, y) != std::cmp::Ordering::Greater,
+            (Some(_), None) => true,
+            (None, Some(_)) => false,
+            (None, None) => break,
+        };
+        out.extend(if take_a { a.next() } else { b.next() });
+    }
+    out
 }
 
 /// Why a combination was not made.
@@ -313,9 +444,13 @@ enum Reject {
 
 /// The mesh being converted.
 struct Builder {
-    tets: Vec<[u32; 4]>,
-    alive: Vec<bool>,
-    inc: Incidence,
+    set: TetSet,
+    faces: Faces,
+}
+
+/// The faces of the elements made so far (what conditions 1 and 2 read
+/// besides the tets).
+struct Faces {
     /// Patch of each boundary triangle (sorted key).
     boundary: FastMap<[u32; 3], u32>,
     /// Each node triple of a made quad, with that quad's sorted key.
@@ -340,41 +475,54 @@ type Made<const N: usize> = (Vec<[u32; N]>, Vec<Vec<[u32; 4]>>, usize, usize);
 impl Builder {
     /// Makes the elements of `combos`, best first, where conditions 1 and 2
     /// allow.
-    fn create_all<const N: usize>(&mut self, kind: ElementKind, combos: Vec<Combo<N>>) -> Made<N> {
+    ///
+    /// The greedy pass is serial (each merge changes what later ones may
+    /// take), and most of its time went to finding the tets on each
+    /// combination's nodes, at random places in memory (the order is by
+    /// quality). That lookup runs in parallel a chunk ahead of the pass,
+    /// which then only drops the tets taken since: the same elements are
+    /// made, in the same order.
+    fn create_all<const N: usize>(&mut self, kind: ElementKind, combos: &[Combo<N>]) -> Made<N> {
+        let (set, faces) = (&self.set, &mut self.faces);
         let (mut made, mut tets, mut c1, mut c2) = (Vec::new(), Vec::new(), 0, 0);
-        for c in combos {
-            match self.try_make(kind, &c.nodes) {
-                Ok(src) => {
-                    made.push(c.nodes);
-                    tets.push(src);
-                }
-                Err(Reject::Condition1) => c1 += 1,
-                Err(Reject::Condition2) => c2 += 1,
-            }
+        let chunks: Vec<&[Combo<N>]> = combos.chunks(CREATE_CHUNK).collect();
+        let scan = |c: &[Combo<N>]| -> Vec<TetsOn> { c.par_iter().map(|c| set.tets_on(&c.nodes)).collect() };
+        let mut on = chunks.first().map(|c| scan(c)).unwrap_or_default();
+        for (k, chunk) in chunks.iter().enumerate() {
+            let (next, ()) = rayon::join(
+                || chunks.get(k + 1).map(|c| scan(c)).unwrap_or_default(),
+                || {
+                    for (c, o) in chunk.iter().zip(&on) {
+                        match faces.try_make(set, kind, &c.nodes, o) {
+                            Ok(src) => {
+                                made.push(c.nodes);
+                                tets.push(src);
+                            }
+                            Err(Reject::Condition1) => c1 += 1,
+                            Err(Reject::Condition2) => c2 += 1,
+                        }
+                    }
+                },
+            );
+            on = next;
         }
         (made, tets, c1, c2)
     }
+}
 
+impl Faces {
     /// Tries to merge the tets on `nodes` into one element of `kind`
     /// (conditions 1 and 2 of Sections 8.3 and 8.5).
-    fn try_make(&mut self, kind: ElementKind, nodes: &[u32]) -> Result<Vec<[u32; 4]>, Reject> {
+    /// `on`: the tets on `nodes` that were live a little earlier
+    /// ([`TetSet::tets_on`]).
+    fn try_make(&mut self, set: &TetSet, kind: ElementKind, nodes: &[u32], on: &TetsOn) -> Result<Vec<[u32; 4]>, Reject> {
         // Condition 1: the live tets with all four nodes among `nodes`
         // bound a polyhedron with exactly the element's faces, each quad a
         // unique pair of adjacent triangles.
-        // A tet on four of the nodes has its first one (in `nodes` order)
-        // among the first n - 3, so only their incidences are scanned (the
-        // tets are found in the same order as by scanning all n).
-        let mut inside: Vec<u32> = Vec::with_capacity(8);
-        for &v in &nodes[..nodes.len() - 3] {
-            for &t in self.inc.of(v) {
-                if self.alive[t as usize] && !inside.contains(&t) && self.tets[t as usize].iter().all(|w| nodes.contains(w)) {
-                    inside.push(t);
-                }
-            }
-        }
+        let inside: Vec<u32> = on.as_slice().iter().copied().filter(|&t| set.alive(t)).collect();
         let mut faces: Vec<[u32; 3]> = Vec::with_capacity(24);
         for &t in &inside {
-            let tet = self.tets[t as usize];
+            let tet = set.tets[t as usize];
             for f in ElementKind::Tet.faces() {
                 let tri = [tet[f[0]], tet[f[1]], tet[f[2]]];
                 let k = sorted(tri);
@@ -431,7 +579,7 @@ impl Builder {
             }
         }
         for &t in &inside {
-            self.alive[t as usize] = false;
+            set.alive[t as usize].store(false, Ordering::Relaxed);
         }
         for (q, patch) in new_quads {
             let key = sorted(q);
@@ -448,7 +596,7 @@ impl Builder {
         for t in tris {
             self.prism_triangles.insert(sorted(t));
         }
-        Ok(inside.iter().map(|&t| self.tets[t as usize]).collect())
+        Ok(inside.iter().map(|&t| set.tets[t as usize]).collect())
     }
 }
 
@@ -467,21 +615,22 @@ pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
     let tets: Vec<[u32; 4]> = tm.tets.iter().map(|t| vtk_tet(*t)).collect();
     let mut stats = HexDomStats::default();
     let mut b = Builder {
-        inc: Incidence::new(n, &tets),
-        alive: vec![true; tets.len()],
-        tets,
-        boundary: tm.boundary.iter().map(|f| (sorted(f.nodes), f.patch)).collect(),
-        quad_triples: FastMap::default(),
-        prism_triangles: FastSet::default(),
-        boundary_quads: Vec::new(),
-        covered: FastSet::default(),
+        set: TetSet::new(n, tets),
+        faces: Faces {
+            boundary: tm.boundary.iter().map(|f| (sorted(f.nodes), f.patch)).collect(),
+            quad_triples: FastMap::default(),
+            prism_triangles: FastSet::default(),
+            boundary_quads: Vec::new(),
+            covered: FastSet::default(),
+        },
     };
     let mut hexes: Vec<[u32; 8]> = Vec::new();
     let mut prisms: Vec<[u32; 6]> = Vec::new();
     let t0 = std::time::Instant::now();
     if opts.hexes {
-        let g = Graph::new(n, b.tets.iter().copied());
+        let g = Graph::new(n, b.set.tets.iter().copied());
         let p1: Vec<Combo<8>> = b
+            .set
             .tets
             .par_iter()
             .flat_map_iter(|t| {
@@ -491,11 +640,12 @@ pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
             })
             .collect();
         let p2: Vec<Combo<8>> = b
+            .set
             .tets
             .par_iter()
             .flat_map_iter(|t| {
                 let mut v = Vec::new();
-                pattern2(*t, x, &b.inc, &b.tets, opts.min_quality, &mut v);
+                pattern2(*t, x, &b.set.inc, &b.set.tets, opts.min_quality, &mut v);
                 v
             })
             .collect();
@@ -503,16 +653,15 @@ pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
         let p2 = dedup_sort(p2);
         stats.hex_candidates_pattern1 = p1.len();
         stats.hex_candidates_pattern2 = p2.len();
-        let mut all = p1;
-        all.extend(p2);
-        let all = dedup_sort(all);
-        let made = b.create_all(ElementKind::Hex, all);
+        let all = union_sorted(p1, p2);
+        stats.seconds_hex_candidates = t0.elapsed().as_secs_f64();
+        let made = b.create_all(ElementKind::Hex, &all);
         (hexes, sources.hexes, stats.hex_rejected_condition1, stats.hex_rejected_condition2) = made;
     }
     stats.seconds_hexes = t0.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
     if opts.prisms {
-        let live: Vec<[u32; 4]> = b.tets.iter().zip(&b.alive).filter(|(_, &a)| a).map(|(t, _)| *t).collect();
+        let live = b.set.live();
         let g = Graph::new(n, live.iter().copied());
         let c: Vec<Combo<6>> = live
             .par_iter()
@@ -524,18 +673,18 @@ pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
             .collect();
         let c = dedup_sort(c);
         stats.prism_candidates = c.len();
-        let made = b.create_all(ElementKind::Prism, c);
+        let made = b.create_all(ElementKind::Prism, &c);
         (prisms, sources.prisms, stats.prism_rejected_condition1, stats.prism_rejected_condition2) = made;
     }
     stats.seconds_prisms = t1.elapsed().as_secs_f64();
-    let mut boundary = b.boundary_quads.clone();
+    let mut boundary = b.faces.boundary_quads.clone();
     boundary.extend(
         tm.boundary
             .iter()
-            .filter(|f| !b.covered.contains(&sorted(f.nodes)))
+            .filter(|f| !b.faces.covered.contains(&sorted(f.nodes)))
             .map(|f| BoundaryFacet { nodes: [f.nodes[0], f.nodes[1], f.nodes[2], NONE], patch: f.patch }),
     );
-    let tets = b.tets.iter().zip(&b.alive).filter(|(_, &a)| a).map(|(t, _)| *t).collect();
+    let tets = b.set.live();
     let mesh = HexDomMesh { nodes: x.clone(), place: tm.place.clone(), hexes, prisms, pyramids: Vec::new(), tets, boundary, stats };
     (mesh, sources)
 }
@@ -623,5 +772,25 @@ mod tests {
             assert!(e.iter().any(|x| (x[0] == a && x[1] == b) || (x[0] == b && x[1] == a)));
         }
         assert!(ring_of(&[[1, 2], [2, 3], [3, 1], [4, 5], [5, 6], [6, 4]]).is_none());
+    }
+
+    /// Combinations on few nodes and few qualities, so that node sets and
+    /// qualities repeat within and across the lists.
+    fn combos(seed: u64, n: usize) -> Vec<Combo<4>> {
+        let mut r = seed;
+        let mut next = || {
+            r = r.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (r >> 33) as u32
+        };
+        (0..n).map(|_| Combo { quality: (next() % 5) as f64 / 4.0, nodes: [next() % 5, next() % 5, next() % 5, next() % 5] }).collect()
+    }
+
+    #[test]
+    fn union_of_sorted_lists_is_the_sort_of_their_concatenation() {
+        for seed in 0..50 {
+            let (a, b) = (combos(seed, 300), combos(seed + 1000, 40));
+            let whole = dedup_sort(a.iter().chain(&b).copied().collect());
+            assert_eq!(union_sorted(dedup_sort(a), dedup_sort(b)), whole, "seed {seed}");
+        }
     }
 }

@@ -98,7 +98,10 @@ pub struct HexDomStats {
     /// Hexes and prisms split back into tets because a quad of theirs got
     /// no pyramid.
     pub reverted_elements: usize,
+    /// Hexes in all, of which the candidate search and sort (parallel; the
+    /// rest is the greedy pass of conditions 1 and 2).
     pub seconds_hexes: f64,
+    pub seconds_hex_candidates: f64,
     pub seconds_prisms: f64,
     pub seconds_pyramids: f64,
 }
