@@ -168,7 +168,9 @@ pub fn convert(tets: &TetMesh, opts: &HexDomOptions) -> HexDomMesh {
         }
         mesh.stats.seconds_pyramids = t.elapsed().as_secs_f64();
     }
-    mesh.stats.nonconforming_left = check::nonconforming_quads(&mesh);
+    // Without pyramids nothing changed since the count above (a face map
+    // of the whole mesh: seconds at a million nodes).
+    mesh.stats.nonconforming_left = if opts.conforming { check::nonconforming_quads(&mesh) } else { mesh.stats.nonconforming_quads };
     mesh
 }
 
