@@ -461,6 +461,8 @@ struct Faces {
     /// triangles they replace.
     boundary_quads: Vec<BoundaryFacet>,
     covered: FastSet<[u32; 3]>,
+    /// Scratch for [`Faces::try_make`].
+    once: Vec<([u32; 3], [u32; 3])>,
 }
 
 /// Same cyclic order (a rotation of each other).
@@ -519,22 +521,48 @@ impl Faces {
         // Condition 1: the live tets with all four nodes among `nodes`
         // bound a polyhedron with exactly the element's faces, each quad a
         // unique pair of adjacent triangles.
-        let inside: Vec<u32> = on.as_slice().iter().copied().filter(|&t| set.alive(t)).collect();
-        let mut faces: Vec<[u32; 3]> = Vec::with_capacity(24);
-        for &t in &inside {
+        let mut inside = TetsOn::default();
+        for &t in on.as_slice() {
+            if set.alive(t) {
+                inside.push(t);
+            }
+        }
+        let inside = inside.as_slice();
+        // The faces used once, each with its sorted key (kept, not
+        // recomputed per comparison); a reused buffer, as almost every
+        // combination ends here.
+        let mut once = std::mem::take(&mut self.once);
+        once.clear();
+        for &t in inside {
             let tet = set.tets[t as usize];
             for f in ElementKind::Tet.faces() {
                 let tri = [tet[f[0]], tet[f[1]], tet[f[2]]];
                 let k = sorted(tri);
-                if let Some(i) = faces.iter().position(|g| sorted(*g) == k) {
-                    faces.swap_remove(i);
+                if let Some(i) = once.iter().position(|(g, _)| *g == k) {
+                    once.swap_remove(i);
                 } else {
-                    faces.push(tri);
+                    once.push((k, tri));
                 }
             }
         }
+        let result = self.faces_match(set, kind, nodes, inside, &once);
+        self.once = once;
+        result
+    }
+
+    /// The rest of [`Faces::try_make`], given the faces used once by the
+    /// live tets `inside` (sorted key, oriented).
+    fn faces_match(
+        &mut self,
+        set: &TetSet,
+        kind: ElementKind,
+        nodes: &[u32],
+        inside: &[u32],
+        once: &[([u32; 3], [u32; 3])],
+    ) -> Result<Vec<[u32; 4]>, Reject> {
+        let faces = || once.iter().map(|(_, g)| *g);
         let want: usize = kind.faces().iter().map(|f| if f.len() == 4 { 2 } else { 1 }).sum();
-        if faces.len() != want {
+        if once.len() != want {
             return Err(Reject::Condition1);
         }
         let mut new_quads: Vec<([u32; 4], Option<u32>)> = Vec::new();
@@ -542,7 +570,7 @@ impl Faces {
         for f in kind.faces() {
             if f.len() == 3 {
                 let t = [nodes[f[0]], nodes[f[1]], nodes[f[2]]];
-                if !faces.iter().any(|g| same_cycle(*g, t)) {
+                if !faces().any(|g| same_cycle(g, t)) {
                     return Err(Reject::Condition1);
                 }
                 tris.push(t);
@@ -550,7 +578,7 @@ impl Faces {
             }
             let q = [nodes[f[0]], nodes[f[1]], nodes[f[2]], nodes[f[3]]];
             let splits = [[[q[0], q[1], q[2]], [q[0], q[2], q[3]]], [[q[1], q[2], q[3]], [q[1], q[3], q[0]]]];
-            let Some(pair) = splits.iter().find(|s| s.iter().all(|t| faces.iter().any(|g| same_cycle(*g, *t)))) else {
+            let Some(pair) = splits.iter().find(|s| s.iter().all(|t| faces().any(|g| same_cycle(g, *t)))) else {
                 return Err(Reject::Condition1);
             };
             // Both triangles on the boundary (one patch) or both inside.
@@ -578,7 +606,7 @@ impl Faces {
                 return Err(Reject::Condition2);
             }
         }
-        for &t in &inside {
+        for &t in inside {
             set.alive[t as usize].store(false, Ordering::Relaxed);
         }
         for (q, patch) in new_quads {
@@ -622,6 +650,7 @@ pub fn merge(tm: &TetMesh, opts: &HexDomOptions) -> (HexDomMesh, Sources) {
             prism_triangles: FastSet::default(),
             boundary_quads: Vec::new(),
             covered: FastSet::default(),
+            once: Vec::with_capacity(64),
         },
     };
     let mut hexes: Vec<[u32; 8]> = Vec::new();
