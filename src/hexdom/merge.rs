@@ -299,7 +299,7 @@ fn dedup_sort<const N: usize>(v: Vec<Combo<N>>) -> Vec<Combo<N>> {
     // the comparator, the first sort sorted two node arrays per comparison
     // (measured: most of the conversion's candidate stage).
     let mut keyed: Vec<([u32; N], Combo<N>)> = v.into_par_iter().map(|c| (sorted(c.nodes), c)).collect();
-    keyed.par_sort_unstable_by(|(ka, a), (kb, b)| ka.cmp(kb).then(b.quality.total_cmp(&a.quality)).then(a.nodes.cmp(&b.nodes)));
+    keyed.par_sort_unstable_by(|(ka, a), (kb, b)| ka.cmp(kb).then_with(|| best_first(a, b)));
     keyed.dedup_by(|(kb, _), (ka, _)| ka == kb);
     let mut v: Vec<Combo<N>> = keyed.into_iter().map(|(_, c)| c).collect();
     v.par_sort_unstable_by(best_first);
@@ -312,18 +312,21 @@ const CREATE_CHUNK: usize = 1 << 13;
 
 /// The tets on a combination's nodes, inline up to 15 (a hex is five or
 /// six tets; more only where flat tets lie on its faces).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 enum TetsOn {
-    #[default]
-    None,
     Few(u8, [u32; 15]),
     Many(Vec<u32>),
+}
+
+impl Default for TetsOn {
+    fn default() -> Self {
+        TetsOn::Few(0, [0; 15])
+    }
 }
 
 impl TetsOn {
     fn as_slice(&self) -> &[u32] {
         match self {
-            TetsOn::None => &[],
             TetsOn::Few(n, a) => &a[..*n as usize],
             TetsOn::Many(v) => v,
         }
@@ -331,11 +334,6 @@ impl TetsOn {
 
     fn push(&mut self, t: u32) {
         match self {
-            TetsOn::None => {
-                let mut a = [0; 15];
-                a[0] = t;
-                *self = TetsOn::Few(1, a);
-            }
             TetsOn::Few(n, a) if (*n as usize) < a.len() => {
                 a[*n as usize] = t;
                 *n += 1;
@@ -403,20 +401,19 @@ fn union_sorted<const N: usize>(long: Vec<Combo<N>>, short: Vec<Combo<N>>) -> Ve
     let short_at: FastMap<[u32; N], usize> = short.iter().enumerate().map(|(i, c)| (sorted(c.nodes), i)).collect();
     // For each entry of `long`: whether it loses to its twin in `short`,
     // and which entries of `short` lose to theirs in `long`.
-    let twins: Vec<(usize, bool)> = long
+    let twins: Vec<(usize, usize, bool)> = long
         .par_iter()
         .enumerate()
         .filter_map(|(i, c)| {
             let j = *short_at.get(&sorted(c.nodes))?;
-            let long_wins = best_first(c, &short[j]) == std::cmp::Ordering::Less;
-            Some((i, long_wins))
+            Some((i, j, best_first(c, &short[j]) == std::cmp::Ordering::Less))
         })
         .collect();
     let mut drop_long = vec![false; long.len()];
     let mut drop_short = vec![false; short.len()];
-    for &(i, long_wins) in &twins {
+    for &(i, j, long_wins) in &twins {
         if long_wins {
-            drop_short[short_at[&sorted(long[i].nodes)]] = true;
+            drop_short[j] = true;
         } else {
             drop_long[i] = true;
         }
