@@ -186,29 +186,44 @@ fn scale(sizes: &[u32]) {
     let mut prev: Option<(f64, f64)> = None;
     for &n in sizes {
         let (g, nodes) = lattice_box(n);
-        let t = Instant::now();
-        let m = tetrahedralize(&g, &nodes, &TetOptions::default()).expect("tet mesh");
-        let secs = t.elapsed().as_secs_f64();
-        let v = validate(&m);
-        let nn = nodes.x.len() as f64;
-        println!(
-            "{:>9} nodes: {:>9} tets in {:>8.2} s = {:.3e} tets/s (surface {:.2} s, front {:.2} s, flips {:.2} s), valid {}, ratio > 7 {:.2} %, inserted {}",
+        for block in block_sizes() {
+            let t = Instant::now();
+            let opts = TetOptions { front_block_nodes: block.unwrap_or(TetOptions::default().front_block_nodes), ..TetOptions::default() };
+            let m = tetrahedralize(&g, &nodes, &opts).expect("tet mesh");
+            let secs = t.elapsed().as_secs_f64();
+            let v = validate(&m);
+            let nn = nodes.x.len() as f64;
+            println!(
+            "{:>9} nodes, blocks of {}: {:>9} tets in {:>8.2} s = {:.3e} tets/s (surface {:.2} s, front {:.2} s in {} rounds, {} picks redone, flips {:.2} s), valid {}, ratio > 7 {:.2} %, inserted {}",
             nodes.x.len(),
+            opts.front_block_nodes,
             m.tets.len(),
             secs,
             m.tets.len() as f64 / secs,
             m.stats.seconds_surface,
             m.stats.seconds_front,
+            m.stats.front_rounds,
+            m.stats.repicked,
             m.stats.seconds_flips,
             v.ok(),
             100.0 * m.radius_ratios().fraction_above_7(),
             m.stats.inserted_nodes
         );
-        if let Some((pn, pt)) = prev {
-            let e = (secs / pt).ln() / (nn / pn).ln();
-            let nlogn = ((nn * nn.ln()) / (pn * pn.ln())).ln() / (nn / pn).ln();
-            println!("growth {pn:.0} -> {nn:.0}: time ~ n^{e:.3} (n log n would be n^{nlogn:.3})");
+            if let Some((pn, pt)) = prev {
+                let e = (secs / pt).ln() / (nn / pn).ln();
+                let nlogn = ((nn * nn.ln()) / (pn * pn.ln())).ln() / (nn / pn).ln();
+                println!("growth {pn:.0} -> {nn:.0}: time ~ n^{e:.3} (n log n would be n^{nlogn:.3})");
+            }
+            prev = Some((nn, secs));
         }
-        prev = Some((nn, secs));
+    }
+}
+
+/// `BLOCKS=a,b,...`: the front's nodes per block to compare (0 is the
+/// sequential front); the default when unset.
+fn block_sizes() -> Vec<Option<usize>> {
+    match std::env::var("BLOCKS") {
+        Ok(v) => v.split(',').map(|b| Some(b.parse().expect("nodes per block"))).collect(),
+        Err(_) => vec![None],
     }
 }

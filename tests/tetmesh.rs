@@ -83,9 +83,15 @@ fn suite_of_parts_meshes_validly() {
         for direction in [DirectionSpec::Boundary, DirectionSpec::Global { u: DVec3::X, v: DVec3::Y }] {
             for nodes in [300, 900, 2000] {
                 let (g, n) = packed(soup, direction, SizeSpec::Auto { nodes });
-                let m =
-                    tetrahedralize(&g, &n, &TetOptions::default()).unwrap_or_else(|e| panic!("{} {direction:?} {nodes}: {e}", soup.name));
-                check(&format!("{} {direction:?} {nodes}", soup.name), &n, &m, 0.03);
+                // The largest size also through the parallel front with
+                // small blocks (about 20 of them).
+                let blocks: &[usize] = if nodes == 2000 { &[0, 100] } else { &[0] };
+                for &front_block_nodes in blocks {
+                    let opts = TetOptions { front_block_nodes, ..TetOptions::default() };
+                    let name = format!("{} {direction:?} {nodes}, blocks of {front_block_nodes}", soup.name);
+                    let m = tetrahedralize(&g, &n, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
+                    check(&name, &n, &m, 0.03);
+                }
             }
         }
     }
@@ -98,6 +104,27 @@ fn tet_mesh_is_deterministic() {
     let b = tetrahedralize(&g, &n, &TetOptions::default()).unwrap();
     assert_eq!(a.tets, b.tets);
     assert_eq!(a.boundary, b.boundary);
+}
+
+/// The parallel front (one face of every block per round, the picks made
+/// in parallel, a pick redone when an earlier tet of its round touched
+/// what it read): valid with many blocks, the same mesh on one thread as
+/// on three, and the redo path exercised.
+#[test]
+fn blocked_front_is_valid_and_the_same_on_any_thread_count() {
+    let (g, n) = packed(&shapes::MechanicalPart::default().soup(), DirectionSpec::Boundary, SizeSpec::Auto { nodes: 4000 });
+    let opts = TetOptions { front_block_nodes: 150, ..TetOptions::default() };
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| tetrahedralize(&g, &n, &opts).unwrap())
+    };
+    let (a, b) = (on(1), on(3));
+    check("mechanical part, blocks of 150", &n, &a, 0.03);
+    assert_eq!(a.tets, b.tets);
+    assert_eq!(a.nodes, b.nodes);
+    let s = &a.stats;
+    assert!(s.front_rounds * 4 < s.front_tets, "8 blocks, so most rounds make 8 tets: {s:?}");
+    assert!(s.repicked > 0, "{s:?}");
 }
 
 #[test]
@@ -149,13 +176,15 @@ fn a_missing_corner_node_is_a_clear_error() {
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 12, rng_seed: proptest::test_runner::RngSeed::Fixed(20261214), .. ProptestConfig::default() })]
-    /// Random boxes, sizes and frames: the mesher returns a valid mesh.
+    /// Random boxes, sizes, frames and front blocks: the mesher returns a
+    /// valid mesh.
     #[test]
     fn random_boxes_mesh_validly(
         ex in 1.5f64..5.0, ey in 1.5f64..5.0, ez in 1.0f64..3.0,
         d in 0.35f64..0.8,
         angle in 0.0f64..1.5,
         boundary in proptest::bool::ANY,
+        front_block_nodes in prop_oneof![Just(0usize), 10usize..120],
     ) {
         let soup = shapes::cuboid(DVec3::ZERO, DVec3::new(ex, ey, ez));
         let direction = if boundary {
@@ -164,7 +193,7 @@ proptest! {
             DirectionSpec::Global { u: DVec3::new(angle.cos(), angle.sin(), 0.0), v: DVec3::new(-angle.sin(), angle.cos(), 0.3) }
         };
         let (g, n) = packed(&soup, direction, SizeSpec::Uniform(d));
-        let m = tetrahedralize(&g, &n, &TetOptions::default());
+        let m = tetrahedralize(&g, &n, &TetOptions { front_block_nodes, ..TetOptions::default() });
         prop_assert!(m.is_ok(), "{:?}", m.err());
         let m = m.unwrap();
         prop_assert!(validate(&m).ok());

@@ -709,8 +709,8 @@ fn print_tetmesh(mesh: &TetMesh, seconds: f64) {
         s.seconds_surface
     );
     println!(
-        "tet mesh: front {} tets, {} postponed, {} by wider search, {} taken out by backtracking, {} inserted nodes  [{:.2} s]",
-        s.front_tets, s.postponed, s.relaxed, s.backtracked_tets, s.inserted_nodes, s.seconds_front
+        "tet mesh: front {} tets in {} rounds ({} picks redone), {} postponed, {} by wider search, {} taken out by backtracking, {} inserted nodes  [{:.2} s]",
+        s.front_tets, s.front_rounds, s.repicked, s.postponed, s.relaxed, s.backtracked_tets, s.inserted_nodes, s.seconds_front
     );
     println!(
         "tet mesh: flips 2-3 {}, 3-2 {}, 4-4 {}, edge removal (5-7) {}  [{:.2} s]",

@@ -25,6 +25,15 @@
 //! fails the stage returns an error. The front's faces are processed
 //! in Morton order of their centroids by default ([`FrontOrder`]), which
 //! sweeps the domain with a compact front.
+//!
+//! Parallel rounds: the Morton curve is cut into blocks of about
+//! `block_nodes` nodes, each with its own queue, and a round takes the
+//! smallest face of every block, picks their nodes in parallel from one
+//! state (a pick only reads), then makes the tets in block order. Each pick
+//! records the box it read (its node balls, its face boxes); one whose box
+//! meets a tet made earlier in the round is picked again, so every tet is
+//! what the sequential front would make at that point. The mesh depends on
+//! the blocks (the order), never on the number of threads.
 
 use super::predicates::{insphere, orient3d, Ranked};
 use super::spatial::{BoxHash, FastMap, NodeIndex};
@@ -72,7 +81,11 @@ struct Front {
     count: Vec<u32>,
     reached: Vec<bool>,
     hash: BoxHash<FrontEntry>,
-    queue: std::collections::BinaryHeap<(std::cmp::Reverse<u64>, std::cmp::Reverse<[u32; 3]>)>,
+    /// The faces to advance, one queue per block of the domain (a range of
+    /// Morton codes, [`Front::splits`]); each pops its smallest priority.
+    queues: Vec<Queue>,
+    /// Upper priorities of the blocks but the last, ascending.
+    splits: Vec<u64>,
     tets: Vec<[u32; 4]>,
     /// Tets taken out again by backtracking.
     removed: Vec<bool>,
@@ -89,6 +102,59 @@ struct Front {
     hi: DVec3,
 }
 
+/// Front faces by priority, smallest first.
+type Queue = std::collections::BinaryHeap<(std::cmp::Reverse<u64>, std::cmp::Reverse<[u32; 3]>)>;
+
+/// Default nodes per block of the parallel front: a block is a range of
+/// Morton codes holding about this many nodes, and each round advances the
+/// smallest face of every block. Blocks this large keep the fronts of one
+/// round far enough apart that almost no pick reads what another one's tet
+/// writes; a mesh of fewer nodes is one block (one face per round, the
+/// sequential order).
+pub const DEFAULT_BLOCK_NODES: usize = 25_000;
+
+/// Most blocks of the parallel front. Interleaving blocks costs each
+/// thread its cache locality (consecutive picks of one block read the same
+/// buckets and nodes): on 2 cores at 1M nodes of a jittered lattice, 40
+/// blocks made the picks 1.75x dearer each and ate the whole gain, 8 kept
+/// a small one, and at 300k nodes 4 to 12 blocks all gave about a quarter
+/// off the front.
+const MAX_BLOCKS: usize = 8;
+
+/// The region a pick read (node balls, face boxes), as a box: a tet made
+/// outside it cannot change the pick.
+#[derive(Clone, Copy, Debug)]
+struct Reads {
+    lo: DVec3,
+    hi: DVec3,
+}
+
+impl Default for Reads {
+    fn default() -> Self {
+        Self { lo: DVec3::splat(f64::INFINITY), hi: DVec3::splat(f64::NEG_INFINITY) }
+    }
+}
+
+impl Reads {
+    /// Adds the box `[lo, hi]`, widened by a margin far above the rounding
+    /// of the queries' own distance tests.
+    fn boxed(&mut self, lo: DVec3, hi: DVec3) {
+        let pad = DVec3::splat(1e-9 * (hi - lo).max_element().max(0.0)) + (lo.abs().max(hi.abs())) * 1e-12;
+        self.lo = self.lo.min(lo - pad);
+        self.hi = self.hi.max(hi + pad);
+    }
+
+    /// Adds the ball of radius `r` around `c`.
+    fn ball(&mut self, c: DVec3, r: f64) {
+        self.boxed(c - DVec3::splat(r), c + DVec3::splat(r));
+    }
+
+    /// Whether the two boxes meet (closed).
+    fn meets(&self, other: &Reads) -> bool {
+        self.lo.cmple(other.hi).all() && other.lo.cmple(self.hi).all()
+    }
+}
+
 /// Interleaves the low 21 bits of three integers (Morton code).
 fn morton3(x: u64, y: u64, z: u64) -> u64 {
     fn spread(mut v: u64) -> u64 {
@@ -103,7 +169,7 @@ fn morton3(x: u64, y: u64, z: u64) -> u64 {
 }
 
 /// Meshes the volume bounded by `boundary`.
-pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder) -> Result<TetMesh, TetError> {
+pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder, block_nodes: usize) -> Result<TetMesh, TetError> {
     let hmax = nodes.size.iter().cloned().fold(0.0, f64::max).max(1e-300);
     let mut f = Front {
         index: NodeIndex::new(&nodes.x),
@@ -114,7 +180,8 @@ pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder) ->
         count: vec![0; nodes.x.len()],
         reached: vec![false; nodes.x.len()],
         hash: BoxHash::new(2.0 * hmax),
-        queue: std::collections::BinaryHeap::new(),
+        queues: vec![Queue::new()],
+        splits: Vec::new(),
         tets: Vec::new(),
         removed: Vec::new(),
         zones: Vec::new(),
@@ -125,18 +192,22 @@ pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder) ->
         hi: nodes.x.iter().fold(DVec3::splat(f64::NEG_INFINITY), |a, b| a.max(*b)),
         stats: TetStats { boundary_triangles: boundary.triangles.len(), ..TetStats::default() },
     };
+    f.split_blocks(block_nodes);
     for t in &boundary.triangles {
         f.add_face(*t);
         for v in t {
             f.boundary_at.entry(*v).or_default().push(*t);
         }
     }
-    f.run()?;
+    // On a worker of the pool, so that each round's parallel picks start
+    // without waking a thread from outside it.
+    rayon::scope(|_| f.run())?;
+    let tets = f.kept_tets();
     Ok(TetMesh {
         nodes: f.x,
         place: f.place,
         size: f.size,
-        tets: f.tets.iter().zip(&f.removed).filter(|(_, &r)| !r).map(|(t, _)| *t).collect(),
+        tets,
         neighbours: Vec::new(),
         boundary: boundary.triangles.iter().zip(&boundary.patch).map(|(t, p)| BoundaryFace { nodes: *t, patch: *p }).collect(),
         stats: f.stats,
@@ -176,9 +247,67 @@ impl Front {
             }
             let (c, r) = self.centre_reach(f);
             self.hash.insert(c, r, self.entry(k, f));
-            let prio = self.priority(f);
-            self.queue.push((std::cmp::Reverse(prio), std::cmp::Reverse(k)));
+            self.enqueue(k, f);
         }
+    }
+
+    /// The tets made and not taken out again, grouped by the block of their
+    /// centroid, each group in the order made (one block: the order made).
+    /// The rounds interleave the blocks; grouped, neighbouring tets stay
+    /// near each other in memory for the flips and the stages after.
+    fn kept_tets(&self) -> Vec<[u32; 4]> {
+        let kept = self.tets.iter().zip(&self.removed).filter(|(_, &r)| !r).map(|(t, _)| *t);
+        if self.splits.is_empty() {
+            return kept.collect();
+        }
+        let block = |t: &[u32; 4]| {
+            let c = t.iter().map(|&i| self.x[i as usize]).sum::<DVec3>() * 0.25;
+            let code = self.morton(c);
+            self.splits.partition_point(|&s| s <= code)
+        };
+        let tagged: Vec<(usize, [u32; 4])> = kept.map(|t| (block(&t), t)).collect();
+        let mut start = vec![0usize; self.splits.len() + 2];
+        for (b, _) in &tagged {
+            start[b + 1] += 1;
+        }
+        for b in 1..start.len() {
+            start[b] += start[b - 1];
+        }
+        let mut out = vec![[0u32; 4]; tagged.len()];
+        for (b, t) in tagged {
+            out[start[b]] = t;
+            start[b] += 1;
+        }
+        out
+    }
+
+    /// Queues face `f` (key `k`) in its block.
+    fn enqueue(&mut self, k: [u32; 3], f: [u32; 3]) {
+        let prio = self.priority(f);
+        let b = self.splits.partition_point(|&s| s <= prio);
+        self.queues[b].push((std::cmp::Reverse(prio), std::cmp::Reverse(k)));
+    }
+
+    /// Cuts the Morton curve into blocks of about `block_nodes` nodes, at
+    /// most [`MAX_BLOCKS`] (Morton order only; other orders stay one
+    /// queue).
+    fn split_blocks(&mut self, block_nodes: usize) {
+        let n = self.x.len();
+        let blocks = n.checked_div(block_nodes).unwrap_or(1).clamp(1, MAX_BLOCKS);
+        if self.order != FrontOrder::Morton || blocks == 1 {
+            return;
+        }
+        let mut codes: Vec<u64> = (0..n).map(|i| self.morton(self.x[i])).collect();
+        codes.sort_unstable();
+        self.splits = (1..blocks).map(|b| codes[b * n / blocks]).collect();
+        self.splits.dedup();
+        self.queues = vec![Queue::new(); self.splits.len() + 1];
+    }
+
+    /// Morton code of a point in the nodes' bounding box.
+    fn morton(&self, c: DVec3) -> u64 {
+        let t = ((c - self.lo) / (self.hi - self.lo).max(DVec3::splat(1e-300))).clamp(DVec3::ZERO, DVec3::ONE) * 2097151.0;
+        morton3(t.x as u64, t.y as u64, t.z as u64)
     }
 
     /// Queue key of a face (smallest first).
@@ -189,11 +318,7 @@ impl Front {
                 self.seq += 1;
                 u64::MAX - self.seq
             }
-            FrontOrder::Morton => {
-                let c = (p[0] + p[1] + p[2]) / 3.0;
-                let t = ((c - self.lo) / (self.hi - self.lo).max(DVec3::splat(1e-300))).clamp(DVec3::ZERO, DVec3::ONE) * 2097151.0;
-                morton3(t.x as u64, t.y as u64, t.z as u64)
-            }
+            FrontOrder::Morton => self.morton((p[0] + p[1] + p[2]) / 3.0),
             FrontOrder::SmallestFirst => (p[1] - p[0]).cross(p[2] - p[0]).length().to_bits(),
         }
     }
@@ -229,12 +354,23 @@ impl Front {
         Ranked { p: self.x[i as usize], id: i }
     }
 
+    /// Advances the front in rounds. A round takes the smallest live face
+    /// of every block (only the first block's while the wider search is
+    /// on), picks a node for each in parallel from the same state, then
+    /// makes the tets in block order. A pick whose read region
+    /// ([`Reads`]) meets a tet made earlier in the round is redone first,
+    /// so every tet is the one the sequential front would make from that
+    /// state: the mesh depends on the blocks, never on the threads.
     fn run(&mut self) -> Result<(), TetError> {
+        use rayon::prelude::*;
         let mut waiting: Vec<[u32; 3]> = Vec::new();
         let mut progress = false;
         let mut effort = Effort::Normal;
+        let mut batch: Vec<([u32; 3], [u32; 3])> = Vec::new();
+        let mut made: Vec<Reads> = Vec::new();
         loop {
-            let Some((_, std::cmp::Reverse(k))) = self.queue.pop() else {
+            self.gather(&mut batch, effort);
+            if batch.is_empty() {
                 if waiting.is_empty() {
                     return Ok(());
                 }
@@ -258,28 +394,71 @@ impl Front {
                     }
                 }
                 progress = false;
-                for k in waiting.drain(..) {
+                for k in std::mem::take(&mut waiting) {
                     if let Some(&f) = self.faces.get(&k) {
-                        let prio = self.priority(f);
-                        self.queue.push((std::cmp::Reverse(prio), std::cmp::Reverse(k)));
+                        self.enqueue(k, f);
                     }
                 }
                 continue;
+            }
+            self.stats.front_rounds += 1;
+            let this = &*self;
+            let picks: Vec<(Option<u32>, Reads)> = if batch.len() == 1 {
+                let mut r = Reads::default();
+                vec![(this.pick(batch[0].1, effort, &mut r), r)]
+            } else {
+                batch
+                    .par_iter()
+                    .map(|&(_, f)| {
+                        let mut r = Reads::default();
+                        (this.pick(f, effort, &mut r), r)
+                    })
+                    .collect()
             };
-            let Some(&f) = self.faces.get(&k) else { continue };
-            match self.pick(f, effort) {
-                Some(p) => {
-                    if effort == Effort::Wide {
-                        self.stats.relaxed += 1;
+            made.clear();
+            for (&(k, f), (pick, reads)) in batch.iter().zip(picks) {
+                let Some(&now) = self.faces.get(&k) else { continue };
+                let pick = if now != f || made.iter().any(|m| m.meets(&reads)) {
+                    self.stats.repicked += 1;
+                    self.pick(now, effort, &mut Reads::default())
+                } else {
+                    pick
+                };
+                match pick {
+                    Some(p) => {
+                        if effort == Effort::Wide {
+                            self.stats.relaxed += 1;
+                        }
+                        let mut m = Reads::default();
+                        let v = [now[0], now[1], now[2], p].map(|i| self.x[i as usize]);
+                        m.boxed(v[0].min(v[1]).min(v[2]).min(v[3]), v[0].max(v[1]).max(v[2]).max(v[3]));
+                        made.push(m);
+                        self.make_tet(now, p);
+                        progress = true;
+                        effort = Effort::Normal;
                     }
-                    self.make_tet(f, p);
-                    progress = true;
-                    effort = Effort::Normal;
+                    None => {
+                        self.stats.postponed += 1;
+                        waiting.push(k);
+                    }
                 }
-                None => {
-                    self.stats.postponed += 1;
-                    waiting.push(k);
+            }
+        }
+    }
+
+    /// This round's faces: the smallest live face of each block in block
+    /// order, or of the first block that has one when `effort` is wide.
+    fn gather(&mut self, batch: &mut Vec<([u32; 3], [u32; 3])>, effort: Effort) {
+        batch.clear();
+        for q in &mut self.queues {
+            while let Some((_, std::cmp::Reverse(k))) = q.pop() {
+                if let Some(&f) = self.faces.get(&k) {
+                    batch.push((k, f));
+                    break;
                 }
+            }
+            if effort == Effort::Wide && !batch.is_empty() {
+                return;
             }
         }
     }
@@ -301,12 +480,12 @@ impl Front {
     }
 
     /// The node to advance face `f` with, if any is acceptable.
-    fn pick(&self, f: [u32; 3], effort: Effort) -> Option<u32> {
+    fn pick(&self, f: [u32; 3], effort: Effort, reads: &mut Reads) -> Option<u32> {
         let [a, b, c] = f;
         let p = f.map(|i| self.x[i as usize]);
         let centre = (p[0] + p[1] + p[2]) / 3.0;
         if self.zones.iter().any(|(z, r)| z.distance(centre) < *r) {
-            return self.pick_by_quality(f, effort);
+            return self.pick_by_quality(f, effort, reads);
         }
         let longest = p[0].distance(p[1]).max(p[1].distance(p[2])).max(p[2].distance(p[0]));
         let h = f.iter().map(|&i| self.size[i as usize]).fold(longest, f64::max);
@@ -315,6 +494,7 @@ impl Front {
             Effort::Wide => 2.0 * 3f64.sqrt() * h * 1.5,
         };
         let on_side = |q: u32| q != a && q != b && q != c && self.alive(q) && orient3d(p[0], p[1], p[2], self.x[q as usize]) > 0;
+        reads.ball(centre, radius);
         let mut cands: Vec<u32> = self.index.within(centre, radius).into_iter().filter(|&q| on_side(q)).collect();
         let tri = [self.rank(a), self.rank(b), self.rank(c)];
         // `verified`: the pick is Delaunay among all live nodes (its whole
@@ -347,9 +527,11 @@ impl Front {
                     let normal = (p[1] - p[0]).cross(p[2] - p[0]);
                     let (qc, qr) = if (cc - fc).dot(normal) > 0.0 && fr < r { (fc, fr) } else { (cc, r) };
                     let sphere = [tri[0], tri[1], tri[2], self.rank(best)];
+                    let qr = qr * (1.0 + 1e-9) + 1e-12 * h;
+                    reads.ball(qc, qr);
                     let more: Vec<u32> = self
                         .index
-                        .within(qc, qr * (1.0 + 1e-9) + 1e-12 * h)
+                        .within(qc, qr)
                         .into_iter()
                         .filter(|&q| !cands.contains(&q) && on_side(q) && insphere(sphere, self.rank(q)) > 0)
                         .collect();
@@ -362,7 +544,7 @@ impl Front {
             // A verified pick is the Delaunay tet: taken even when flat
             // (flips improve it later); an unverified one may not be.
             let sliver = !(first && verified) && effort == Effort::Normal && self.boundary_sliver(f, best);
-            if !sliver && self.acceptable(f, best, !(first && verified)) {
+            if !sliver && self.acceptable(f, best, !(first && verified), reads) {
                 return Some(best);
             }
             first = false;
@@ -374,12 +556,13 @@ impl Front {
 
     /// Inside a backtracked zone: the acceptable node giving the best tet
     /// (smallest radius ratio), ties to the lower id.
-    fn pick_by_quality(&self, f: [u32; 3], effort: Effort) -> Option<u32> {
+    fn pick_by_quality(&self, f: [u32; 3], effort: Effort, reads: &mut Reads) -> Option<u32> {
         let p = f.map(|i| self.x[i as usize]);
         let centre = (p[0] + p[1] + p[2]) / 3.0;
         let longest = p[0].distance(p[1]).max(p[1].distance(p[2])).max(p[2].distance(p[0]));
         let h = f.iter().map(|&i| self.size[i as usize]).fold(longest, f64::max);
         let radius = if effort == Effort::Normal { 2.0 * h } else { 4.0 * h };
+        reads.ball(centre, radius);
         let mut scored: Vec<(f64, u32)> = self
             .index
             .within(centre, radius)
@@ -388,7 +571,7 @@ impl Front {
             .map(|q| (super::radius_ratio([p[0], p[1], p[2], self.x[q as usize]]), q))
             .collect();
         scored.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        scored.into_iter().take(40).map(|(_, q)| q).find(|&q| self.acceptable(f, q, true))
+        scored.into_iter().take(40).map(|(_, q)| q).find(|&q| self.acceptable(f, q, true, reads))
     }
 
     /// Recovery: take out every tet with a corner within a ball around the
@@ -445,16 +628,19 @@ impl Front {
     }
 
     /// Whether tet (f, p) crosses no front face and, if `check_nodes`,
-    /// contains no live node.
-    fn acceptable(&self, f: [u32; 3], p: u32, check_nodes: bool) -> bool {
+    /// contains no live node. What it reads is added to `reads`.
+    fn acceptable(&self, f: [u32; 3], p: u32, check_nodes: bool, reads: &mut Reads) -> bool {
         let [a, b, c] = f;
         let v = [a, b, c, p];
         let x = v.map(|i| self.x[i as usize]);
         let lo = x[0].min(x[1]).min(x[2]).min(x[3]);
         let hi = x[0].max(x[1]).max(x[2]).max(x[3]);
+        // The face map and front hash are read within the tet's box.
+        reads.boxed(lo, hi);
         if check_nodes {
             let centre = (x[0] + x[1] + x[2] + x[3]) * 0.25;
             let r = x.iter().map(|q| q.distance(centre)).fold(0.0, f64::max);
+            reads.ball(centre, r);
             for q in self.index.within(centre, r) {
                 if v.contains(&q) || !self.alive(q) {
                     continue;
@@ -654,7 +840,7 @@ impl Front {
             }
             let size = verts.iter().map(|&v| self.size[v as usize]).sum::<f64>() / verts.len() as f64;
             let id = self.push_candidate(s, size);
-            if comp.iter().all(|f| self.acceptable(*f, id, true)) {
+            if comp.iter().all(|f| self.acceptable(*f, id, true, &mut Reads::default())) {
                 self.commit_candidate(id);
                 for f in comp {
                     if let Some(&g) = self.faces.get(&key(*f)) {
@@ -736,7 +922,7 @@ impl Front {
                 }
                 let size = f.iter().map(|&i| self.size[i as usize]).sum::<f64>() / 3.0;
                 let id = self.push_candidate(s, size);
-                if self.acceptable(f, id, true) {
+                if self.acceptable(f, id, true, &mut Reads::default()) {
                     self.commit_candidate(id);
                     self.make_tet(f, id);
                     return true;

@@ -101,6 +101,11 @@ pub struct TetStats {
     pub surface_relaxed: usize,
     /// Front faces that had to wait for a later pass.
     pub postponed: usize,
+    /// Rounds of the parallel front (each advances one face per block).
+    pub front_rounds: usize,
+    /// Picks made again in a round because an earlier tet of the round
+    /// changed what they read.
+    pub repicked: usize,
     /// Front faces closed only with the wider search.
     pub relaxed: usize,
     /// Nodes inserted by the last-resort recovery.
@@ -224,11 +229,16 @@ pub struct TetOptions {
     pub max_flip_passes: u32,
     /// Order of the advancing front.
     pub front_order: front::FrontOrder,
+    /// Nodes per block of the parallel front ([`front::advance`]): each
+    /// round advances one face of every block, the picks in parallel. 0
+    /// (or more than the nodes) makes one block: the sequential front. The
+    /// mesh depends on this value, never on the thread count.
+    pub front_block_nodes: usize,
 }
 
 impl Default for TetOptions {
     fn default() -> Self {
-        Self { flips: true, max_flip_passes: 8, front_order: front::FrontOrder::default() }
+        Self { flips: true, max_flip_passes: 8, front_order: front::FrontOrder::default(), front_block_nodes: front::DEFAULT_BLOCK_NODES }
     }
 }
 
@@ -259,7 +269,7 @@ pub fn tetrahedralize(geometry: &Geometry, nodes: &MeshNodes, opts: &TetOptions)
     let seconds_surface = t0.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
     let conformity = conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &boundary.triangles);
-    let mut mesh = front::advance(nodes, &boundary, opts.front_order)?;
+    let mut mesh = front::advance(nodes, &boundary, opts.front_order, opts.front_block_nodes)?;
     mesh.stats.boundary_not_delaunay = conformity.by_removal + conformity.by_boundary;
     mesh.stats.seconds_surface = seconds_surface;
     mesh.stats.surface_relaxed = boundary.relaxed;
