@@ -5,7 +5,9 @@
 # both ways; tile or slot order) and with turned frames; A/Bs of the single
 # push, the own frame by quaternion and the prefetch; the kernels' registers
 # (kernel_usage.py); then the GPU / CPU
-# ratio at 100k and 1M with GPU memory at 10M; then the 1M-node pipeline.
+# ratio at 100k and 1M with GPU memory at 10M; then the 1M-node pipeline
+# (or, without room for it, the parallel front's bench, .bin/tetmesh-bench
+# from `cargo bench --bench tetmesh --no-run`).
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 export __GL_SHADER_DISK_CACHE=1 __GL_SHADER_DISK_CACHE_PATH=/tmp/nvc __GL_SHADER_DISK_CACHE_SKIP_CLEANUP=1
 mkdir -p /tmp/nvc
@@ -38,6 +40,13 @@ timeout 150 $H bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --it
 kill $MON
 echo "bench done at $SECONDS" | tee -a "$OUT/bench.txt"
 R=$PWD
-left=$((E - SECONDS)); echo "pipeline gets $left s"; [ "$left" -gt 190 ] || exit 0
+left=$((E - SECONDS)); echo "pipeline gets $left s"
+if [ "$left" -le 190 ]; then
+    # No room for the pipeline: the parallel front on this host's cores
+    # instead (jittered lattice, one block against the default blocks).
+    [ "$left" -gt 60 ] && [ -x .bin/tetmesh-bench ] || exit 0
+    BLOCKS=0,25000 timeout $((left - 5)) .bin/tetmesh-bench scale 300000 2>&1 | tee "$OUT/front.txt"
+    exit 0
+fi
 (cd /tmp && timeout $left $R/.bin/hexpack mesh $R/.bin/mechanical_part.stl --nodes 1000000 --backend gpu -o /tmp/m.msh --report $OUT/report.json > $OUT/pipe.txt 2>&1; echo "pipeline rc $? at $SECONDS" >> $OUT/pipe.txt)
 tr '\r' '\n' < $OUT/pipe.txt | grep -E "^(backend|packing|tet mesh|hex-dominant|mesh|  hex|  prism|  tet|check|seconds|wrote|error|warning|pipeline)" | tail -30
