@@ -155,6 +155,11 @@ impl Reads {
     }
 }
 
+/// Bounding box of a tet's corners.
+fn tet_box(x: &[DVec3; 4]) -> (DVec3, DVec3) {
+    (x[0].min(x[1]).min(x[2]).min(x[3]), x[0].max(x[1]).max(x[2]).max(x[3]))
+}
+
 /// Interleaves the low 21 bits of three integers (Morton code).
 fn morton3(x: u64, y: u64, z: u64) -> u64 {
     fn spread(mut v: u64) -> u64 {
@@ -430,8 +435,8 @@ impl Front {
                             self.stats.relaxed += 1;
                         }
                         let mut m = Reads::default();
-                        let v = [now[0], now[1], now[2], p].map(|i| self.x[i as usize]);
-                        m.boxed(v[0].min(v[1]).min(v[2]).min(v[3]), v[0].max(v[1]).max(v[2]).max(v[3]));
+                        let (lo, hi) = tet_box(&[now[0], now[1], now[2], p].map(|i| self.x[i as usize]));
+                        m.boxed(lo, hi);
                         made.push(m);
                         self.make_tet(now, p);
                         progress = true;
@@ -633,8 +638,7 @@ impl Front {
         let [a, b, c] = f;
         let v = [a, b, c, p];
         let x = v.map(|i| self.x[i as usize]);
-        let lo = x[0].min(x[1]).min(x[2]).min(x[3]);
-        let hi = x[0].max(x[1]).max(x[2]).max(x[3]);
+        let (lo, hi) = tet_box(&x);
         // The face map and front hash are read within the tet's box.
         reads.boxed(lo, hi);
         if check_nodes {
