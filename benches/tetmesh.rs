@@ -188,7 +188,7 @@ fn scale(sizes: &[u32]) {
         let (g, nodes) = lattice_box(n);
         for block in block_sizes() {
             let t = Instant::now();
-            let opts = TetOptions { front_block_nodes: block.unwrap_or(TetOptions::default().front_block_nodes), ..TetOptions::default() };
+            let opts = TetOptions { front_block_nodes: block, ..TetOptions::default() };
             let m = tetrahedralize(&g, &nodes, &opts).expect("tet mesh");
             let secs = t.elapsed().as_secs_f64();
             let v = validate(&m);
@@ -221,9 +221,9 @@ fn scale(sizes: &[u32]) {
 
 /// `BLOCKS=a,b,...`: the front's nodes per block to compare (0 is the
 /// sequential front); the default when unset.
-fn block_sizes() -> Vec<Option<usize>> {
+fn block_sizes() -> Vec<usize> {
     match std::env::var("BLOCKS") {
-        Ok(v) => v.split(',').map(|b| Some(b.parse().expect("nodes per block"))).collect(),
-        Err(_) => vec![None],
+        Ok(v) => v.split(',').map(|b| b.parse().expect("nodes per block")).collect(),
+        Err(_) => vec![TetOptions::default().front_block_nodes],
     }
 }

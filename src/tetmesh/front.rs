@@ -265,11 +265,7 @@ impl Front {
         if self.splits.is_empty() {
             return kept.collect();
         }
-        let block = |t: &[u32; 4]| {
-            let c = t.iter().map(|&i| self.x[i as usize]).sum::<DVec3>() * 0.25;
-            let code = self.morton(c);
-            self.splits.partition_point(|&s| s <= code)
-        };
+        let block = |t: &[u32; 4]| self.block_of(self.morton(t.iter().map(|&i| self.x[i as usize]).sum::<DVec3>() * 0.25));
         let tagged: Vec<(usize, [u32; 4])> = kept.map(|t| (block(&t), t)).collect();
         let mut start = vec![0usize; self.splits.len() + 2];
         for (b, _) in &tagged {
@@ -289,8 +285,13 @@ impl Front {
     /// Queues face `f` (key `k`) in its block.
     fn enqueue(&mut self, k: [u32; 3], f: [u32; 3]) {
         let prio = self.priority(f);
-        let b = self.splits.partition_point(|&s| s <= prio);
+        let b = self.block_of(prio);
         self.queues[b].push((std::cmp::Reverse(prio), std::cmp::Reverse(k)));
+    }
+
+    /// The block holding Morton code (or face priority) `code`.
+    fn block_of(&self, code: u64) -> usize {
+        self.splits.partition_point(|&s| s <= code)
     }
 
     /// Cuts the Morton curve into blocks of about `block_nodes` nodes, at

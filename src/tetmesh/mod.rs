@@ -230,9 +230,9 @@ pub struct TetOptions {
     /// Order of the advancing front.
     pub front_order: front::FrontOrder,
     /// Nodes per block of the parallel front ([`front::advance`]): each
-    /// round advances one face of every block, the picks in parallel. 0
-    /// (or more than the nodes) makes one block: the sequential front. The
-    /// mesh depends on this value, never on the thread count.
+    /// round advances one face of every block, the picks in parallel. 0,
+    /// or more than half the nodes, makes one block: the sequential front.
+    /// The mesh depends on this value, never on the thread count.
     pub front_block_nodes: usize,
 }
 
