@@ -50,6 +50,19 @@ use hexpack::tetmesh::{conform, surface, tetrahedralize, MeshNodes, TetOptions};
 /// check each top-face triangle against the 3D in-sphere of its
 /// neighbours; or let the front flip a pair of nearly coplanar boundary
 /// triangles of one patch to the diagonal its Delaunay tet wants.
+/// 2026-12-20 (a trace of the recoveries when stuck): cone filling never
+/// succeeds, and backtracking never runs: its victims are the tets with a
+/// corner within 3 h of the first waiting face's centroid, but that face
+/// (two rim nodes and a node of the bottom face, 5.5 apart) reaches 1.9 to
+/// 3.7 from its centroid against 3 h = 1.7, so no tet qualifies; the ten
+/// inserted nodes come from `insert_for`, which then finds no acceptable
+/// point either. Widening the victim ball by the face's reach lets it
+/// backtrack (2 729 tets the first time), but the re-meshing by quality
+/// searches only 2 h (4 h when wide) around each face, short of the far
+/// side of an empty interior, so it strands faces of the bottom patch and
+/// each backtrack leaves more waiting (172 -> 1 693 -> 2 198 after four);
+/// not landed. The front's search radii are scaled by the node sizes; on
+/// an empty interior they would have to follow the gap to the far wall.
 #[test]
 #[ignore = "known bug: the front stalls on a nearly empty interior"]
 fn front_meshes_a_nearly_empty_interior() {
