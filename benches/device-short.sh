@@ -40,13 +40,18 @@ timeout 150 $H bench-pack --cells 100000,1000000,10000000 --cpu-max 1000000 --it
 kill $MON
 echo "bench done at $SECONDS" | tee -a "$OUT/bench.txt"
 R=$PWD
+# The front's block settings to time: one block, the default (8 blocks at
+# 300k nodes) and 16 blocks (for this host's 16 cores).
+FB=0,25000,18750/16
 left=$((E - SECONDS)); echo "pipeline gets $left s"
 if [ "$left" -le 190 ]; then
     # No room for the pipeline: the parallel front on this host's cores
-    # instead (jittered lattice, one block against the default blocks).
+    # instead (jittered lattice, the block settings of FB).
     [ "$left" -gt 60 ] && [ -x .bin/tetmesh-bench ] || exit 0
-    BLOCKS=0,25000 timeout $((left - 5)) .bin/tetmesh-bench scale 300000 2>&1 | tee "$OUT/front.txt"
+    BLOCKS=$FB timeout $((left - 5)) .bin/tetmesh-bench scale 300000 2>&1 | tee "$OUT/front.txt"
     exit 0
 fi
 (cd /tmp && timeout $left $R/.bin/hexpack mesh $R/.bin/mechanical_part.stl --nodes 1000000 --backend gpu -o /tmp/m.msh --report $OUT/report.json > $OUT/pipe.txt 2>&1; echo "pipeline rc $? at $SECONDS" >> $OUT/pipe.txt)
+left=$((E - SECONDS))
+[ "$left" -gt 70 ] && [ -x .bin/tetmesh-bench ] && BLOCKS=$FB timeout $((left - 5)) .bin/tetmesh-bench scale 300000 > "$OUT/front.txt" 2>&1
 tr '\r' '\n' < $OUT/pipe.txt | grep -E "^(backend|packing|tet mesh|hex-dominant|mesh|  hex|  prism|  tet|check|seconds|wrote|error|warning|pipeline)" | tail -30

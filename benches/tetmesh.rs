@@ -183,20 +183,23 @@ fn lattice_box(target: u32) -> (Geometry, MeshNodes) {
 
 fn scale(sizes: &[u32]) {
     println!("tet mesher on a jittered lattice in a box (jitter +-0.1 d), {} threads", rayon::current_num_threads());
-    let mut prev: Option<(f64, f64)> = None;
+    let blocks = block_sizes();
+    // The previous size's (nodes, seconds), for each block setting.
+    let mut prev: Vec<Option<(f64, f64)>> = vec![None; blocks.len()];
     for &n in sizes {
         let (g, nodes) = lattice_box(n);
-        for block in block_sizes() {
+        for (&(block, max), prev) in blocks.iter().zip(&mut prev) {
             let t = Instant::now();
-            let opts = TetOptions { front_block_nodes: block, ..TetOptions::default() };
+            let opts = TetOptions { front_block_nodes: block, front_max_blocks: max, ..TetOptions::default() };
             let m = tetrahedralize(&g, &nodes, &opts).expect("tet mesh");
             let secs = t.elapsed().as_secs_f64();
             let v = validate(&m);
             let nn = nodes.x.len() as f64;
             println!(
-            "{:>9} nodes, blocks of {}: {:>9} tets in {:>8.2} s = {:.3e} tets/s (surface {:.2} s, front {:.2} s in {} rounds, {} picks redone, flips {:.2} s), valid {}, ratio > 7 {:.2} %, inserted {}",
+            "{:>9} nodes, blocks of {} (at most {}): {:>9} tets in {:>8.2} s = {:.3e} tets/s (surface {:.2} s, front {:.2} s in {} rounds, {} picks redone, flips {:.2} s), valid {}, ratio > 7 {:.2} %, inserted {}",
             nodes.x.len(),
             opts.front_block_nodes,
+            opts.front_max_blocks,
             m.tets.len(),
             secs,
             m.tets.len() as f64 / secs,
@@ -209,21 +212,29 @@ fn scale(sizes: &[u32]) {
             100.0 * m.radius_ratios().fraction_above_7(),
             m.stats.inserted_nodes
         );
-            if let Some((pn, pt)) = prev {
+            if let Some((pn, pt)) = *prev {
                 let e = (secs / pt).ln() / (nn / pn).ln();
                 let nlogn = ((nn * nn.ln()) / (pn * pn.ln())).ln() / (nn / pn).ln();
                 println!("growth {pn:.0} -> {nn:.0}: time ~ n^{e:.3} (n log n would be n^{nlogn:.3})");
             }
-            prev = Some((nn, secs));
+            *prev = Some((nn, secs));
         }
     }
 }
 
-/// `BLOCKS=a,b,...`: the front's nodes per block to compare (0 is the
-/// sequential front); the default when unset.
-fn block_sizes() -> Vec<usize> {
+/// `BLOCKS=a,b/m,...`: the front's nodes per block to compare (0 is the
+/// sequential front), each optionally with its most blocks after a slash;
+/// the defaults when unset.
+fn block_sizes() -> Vec<(usize, usize)> {
+    let d = TetOptions::default();
     match std::env::var("BLOCKS") {
-        Ok(v) => v.split(',').map(|b| b.parse().expect("nodes per block")).collect(),
-        Err(_) => vec![TetOptions::default().front_block_nodes],
+        Ok(v) => v
+            .split(',')
+            .map(|b| match b.split_once('/') {
+                Some((n, m)) => (n.parse().expect("nodes per block"), m.parse().expect("most blocks")),
+                None => (b.parse().expect("nodes per block"), d.front_max_blocks),
+            })
+            .collect(),
+        Err(_) => vec![(d.front_block_nodes, d.front_max_blocks)],
     }
 }

@@ -113,17 +113,17 @@ fn tet_mesh_is_deterministic() {
 #[test]
 fn blocked_front_is_valid_and_the_same_on_any_thread_count() {
     let (g, n) = packed(&shapes::MechanicalPart::default().soup(), DirectionSpec::Boundary, SizeSpec::Auto { nodes: 4000 });
-    let opts = TetOptions { front_block_nodes: 150, ..TetOptions::default() };
+    let opts = TetOptions { front_block_nodes: 150, front_max_blocks: 16, ..TetOptions::default() };
     let on = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| tetrahedralize(&g, &n, &opts).unwrap())
     };
     let (a, b) = (on(1), on(3));
-    check("mechanical part, blocks of 150", &n, &a, 0.03);
+    check("mechanical part, 16 blocks of 150", &n, &a, 0.03);
     assert_eq!(a.tets, b.tets);
     assert_eq!(a.nodes, b.nodes);
     let s = &a.stats;
-    assert!(s.front_rounds * 4 < s.front_tets, "8 blocks, so most rounds make 8 tets: {s:?}");
+    assert!(s.front_rounds * 8 < s.front_tets, "16 blocks, so most rounds make 16 tets: {s:?}");
     assert!(s.repicked > 0, "{s:?}");
 }
 
@@ -185,6 +185,7 @@ proptest! {
         angle in 0.0f64..1.5,
         boundary in proptest::bool::ANY,
         front_block_nodes in prop_oneof![Just(0usize), 10usize..120],
+        front_max_blocks in 1usize..17,
     ) {
         let soup = shapes::cuboid(DVec3::ZERO, DVec3::new(ex, ey, ez));
         let direction = if boundary {
@@ -193,7 +194,7 @@ proptest! {
             DirectionSpec::Global { u: DVec3::new(angle.cos(), angle.sin(), 0.0), v: DVec3::new(-angle.sin(), angle.cos(), 0.3) }
         };
         let (g, n) = packed(&soup, direction, SizeSpec::Uniform(d));
-        let m = tetrahedralize(&g, &n, &TetOptions { front_block_nodes, ..TetOptions::default() });
+        let m = tetrahedralize(&g, &n, &TetOptions { front_block_nodes, front_max_blocks, ..TetOptions::default() });
         prop_assert!(m.is_ok(), "{:?}", m.err());
         let m = m.unwrap();
         prop_assert!(validate(&m).ok());

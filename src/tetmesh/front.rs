@@ -113,13 +113,21 @@ type Queue = std::collections::BinaryHeap<(std::cmp::Reverse<u64>, std::cmp::Rev
 /// sequential order).
 pub const DEFAULT_BLOCK_NODES: usize = 25_000;
 
-/// Most blocks of the parallel front. Interleaving blocks costs each
+/// Default most blocks of the parallel front. Interleaving blocks costs each
 /// thread its cache locality (consecutive picks of one block read the same
 /// buckets and nodes): on 2 cores at 1M nodes of a jittered lattice, 40
 /// blocks made the picks 1.75x dearer each and ate the whole gain, 8 kept
 /// a small one, and at 300k nodes 4 to 12 blocks all gave about a quarter
 /// off the front.
-const MAX_BLOCKS: usize = 8;
+pub const DEFAULT_MAX_BLOCKS: usize = 8;
+
+/// How the parallel front cuts the Morton curve: blocks of about `nodes`
+/// nodes, at most `max` of them (0 or 1 either way: one block).
+#[derive(Clone, Copy, Debug)]
+pub struct Blocks {
+    pub nodes: usize,
+    pub max: usize,
+}
 
 /// The region a pick read (node balls, face boxes), as a box: a tet made
 /// outside it cannot change the pick.
@@ -174,7 +182,7 @@ fn morton3(x: u64, y: u64, z: u64) -> u64 {
 }
 
 /// Meshes the volume bounded by `boundary`.
-pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder, block_nodes: usize) -> Result<TetMesh, TetError> {
+pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder, blocks: Blocks) -> Result<TetMesh, TetError> {
     let hmax = nodes.size.iter().cloned().fold(0.0, f64::max).max(1e-300);
     let mut f = Front {
         index: NodeIndex::new(&nodes.x),
@@ -197,7 +205,7 @@ pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder, bl
         hi: nodes.x.iter().fold(DVec3::splat(f64::NEG_INFINITY), |a, b| a.max(*b)),
         stats: TetStats { boundary_triangles: boundary.triangles.len(), ..TetStats::default() },
     };
-    f.split_blocks(block_nodes);
+    f.split_blocks(blocks);
     for t in &boundary.triangles {
         f.add_face(*t);
         for v in t {
@@ -294,12 +302,11 @@ impl Front {
         self.splits.partition_point(|&s| s <= code)
     }
 
-    /// Cuts the Morton curve into blocks of about `block_nodes` nodes, at
-    /// most [`MAX_BLOCKS`] (Morton order only; other orders stay one
-    /// queue).
-    fn split_blocks(&mut self, block_nodes: usize) {
+    /// Cuts the Morton curve into blocks of about `blocks.nodes` nodes, at
+    /// most `blocks.max` (Morton order only; other orders stay one queue).
+    fn split_blocks(&mut self, blocks: Blocks) {
         let n = self.x.len();
-        let blocks = n.checked_div(block_nodes).unwrap_or(1).clamp(1, MAX_BLOCKS);
+        let blocks = n.checked_div(blocks.nodes).unwrap_or(1).clamp(1, blocks.max.max(1));
         if self.order != FrontOrder::Morton || blocks == 1 {
             return;
         }

@@ -234,11 +234,22 @@ pub struct TetOptions {
     /// or more than half the nodes, makes one block: the sequential front.
     /// The mesh depends on this value, never on the thread count.
     pub front_block_nodes: usize,
+    /// Most blocks of the parallel front, however many nodes
+    /// ([`front::DEFAULT_MAX_BLOCKS`]): more blocks make more picks a
+    /// round, for more threads, at the price of each thread's cache
+    /// locality. The mesh depends on it as on `front_block_nodes`.
+    pub front_max_blocks: usize,
 }
 
 impl Default for TetOptions {
     fn default() -> Self {
-        Self { flips: true, max_flip_passes: 8, front_order: front::FrontOrder::default(), front_block_nodes: front::DEFAULT_BLOCK_NODES }
+        Self {
+            flips: true,
+            max_flip_passes: 8,
+            front_order: front::FrontOrder::default(),
+            front_block_nodes: front::DEFAULT_BLOCK_NODES,
+            front_max_blocks: front::DEFAULT_MAX_BLOCKS,
+        }
     }
 }
 
@@ -269,7 +280,8 @@ pub fn tetrahedralize(geometry: &Geometry, nodes: &MeshNodes, opts: &TetOptions)
     let seconds_surface = t0.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
     let conformity = conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &boundary.triangles);
-    let mut mesh = front::advance(nodes, &boundary, opts.front_order, opts.front_block_nodes)?;
+    let mut mesh =
+        front::advance(nodes, &boundary, opts.front_order, front::Blocks { nodes: opts.front_block_nodes, max: opts.front_max_blocks })?;
     mesh.stats.boundary_not_delaunay = conformity.by_removal + conformity.by_boundary;
     mesh.stats.seconds_surface = seconds_surface;
     mesh.stats.surface_relaxed = boundary.relaxed;
