@@ -37,6 +37,7 @@
 
 use super::predicates::{insphere, orient3d, Ranked};
 use super::spatial::{BoxHash, FastMap, NodeIndex};
+use super::team::Team;
 use super::{BoundaryFace, BoundaryMesh, MeshNodes, NodePlace, TetError, TetMesh, TetStats};
 use crate::geometry::predicates::{triangles_cross_at_vertex, triangles_intersect};
 use glam::DVec3;
@@ -212,9 +213,10 @@ pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder, bl
             f.boundary_at.entry(*v).or_default().push(*t);
         }
     }
-    // On a worker of the pool, so that each round's parallel picks start
-    // without waking a thread from outside it.
-    rayon::scope(|_| f.run())?;
+    // A team of as many threads as the pool has (one per block at most)
+    // for the rounds' picks; one block runs alone.
+    let workers = if f.splits.is_empty() { 0 } else { rayon::current_num_threads().min(f.queues.len()) - 1 };
+    Team::with(workers, |team| f.run(team))?;
     let tets = f.kept_tets();
     Ok(TetMesh {
         nodes: f.x,
@@ -374,8 +376,7 @@ impl Front {
     /// ([`Reads`]) meets a tet made earlier in the round is redone first,
     /// so every tet is the one the sequential front would make from that
     /// state: the mesh depends on the blocks, never on the threads.
-    fn run(&mut self) -> Result<(), TetError> {
-        use rayon::prelude::*;
+    fn run(&mut self, team: &mut Team<'_>) -> Result<(), TetError> {
         let mut waiting: Vec<[u32; 3]> = Vec::new();
         let mut progress = false;
         let mut effort = Effort::Normal;
@@ -416,18 +417,10 @@ impl Front {
             }
             self.stats.front_rounds += 1;
             let this = &*self;
-            let picks: Vec<(Option<u32>, Reads)> = if batch.len() == 1 {
+            let picks: Vec<(Option<u32>, Reads)> = team.map(batch.len(), |i| {
                 let mut r = Reads::default();
-                vec![(this.pick(batch[0].1, effort, &mut r), r)]
-            } else {
-                batch
-                    .par_iter()
-                    .map(|&(_, f)| {
-                        let mut r = Reads::default();
-                        (this.pick(f, effort, &mut r), r)
-                    })
-                    .collect()
-            };
+                (this.pick(batch[i].1, effort, &mut r), r)
+            });
             made.clear();
             for (&(k, f), (pick, reads)) in batch.iter().zip(picks) {
                 let Some(&now) = self.faces.get(&k) else { continue };

@@ -28,6 +28,7 @@ pub mod predicates;
 pub mod quality;
 pub(crate) mod spatial;
 pub mod surface;
+mod team;
 
 use crate::geometry::Geometry;
 use crate::packing::{CellKind, Packing};
