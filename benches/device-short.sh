@@ -53,5 +53,13 @@ if [ "$left" -le 190 ]; then
 fi
 (cd /tmp && timeout $left $R/.bin/hexpack mesh $R/.bin/mechanical_part.stl --nodes 1000000 --backend gpu -o /tmp/m.msh --report $OUT/report.json > $OUT/pipe.txt 2>&1; echo "pipeline rc $? at $SECONDS" >> $OUT/pipe.txt)
 left=$((E - SECONDS))
-[ "$left" -gt 70 ] && [ -x .bin/tetmesh-bench ] && BLOCKS=$FB timeout $((left - 5)) .bin/tetmesh-bench scale 300000 > "$OUT/front.txt" 2>&1
+if [ "$left" -gt 70 ] && [ -x .bin/tetmesh-bench ]; then
+    # The default blocks with the team's picks, then without (the build
+    # before team.rs), then 16 blocks and one block.
+    BLOCKS=25000 timeout $((left - 5)) .bin/tetmesh-bench scale 300000 > "$OUT/front.txt" 2>&1
+    left=$((E - SECONDS))
+    [ "$left" -gt 30 ] && [ -x .bin/tetmesh-bench-prev ] && { echo "== before team.rs"; BLOCKS=25000 timeout $((left - 5)) .bin/tetmesh-bench-prev scale 300000; } >> "$OUT/front.txt" 2>&1
+    left=$((E - SECONDS))
+    [ "$left" -gt 30 ] && BLOCKS=18750/16,0 timeout $((left - 5)) .bin/tetmesh-bench scale 300000 >> "$OUT/front.txt" 2>&1
+fi
 tr '\r' '\n' < $OUT/pipe.txt | grep -E "^(backend|packing|tet mesh|hex-dominant|mesh|  hex|  prism|  tet|check|seconds|wrote|error|warning|pipeline)" | tail -30
