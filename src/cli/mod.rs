@@ -12,7 +12,7 @@ use hexpack::mesher::{self, Event, MeshOptions, Meshed};
 use hexpack::packing::metrics::PackingMetrics;
 use hexpack::packing::{pack, Backend, ForceModel, PackOptions, Packing, Progress};
 use hexpack::pipeline::Stage;
-use hexpack::tetmesh::{tetrahedralize, validate, MeshNodes, TetMesh, TetOptions};
+use hexpack::tetmesh::{tetrahedralize, MeshNodes, TetMesh, TetOptions};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -402,7 +402,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                         "nodes": mesh.nodes.len(),
                         "tets": mesh.tets.len(),
                         "boundary_triangles": mesh.boundary.len(),
-                        "validation": validate(&mesh),
+                        "validation": mesh.stats.validation,
                         "radius_ratio": mesh.radius_ratios(),
                         "boundary_min_angle": mesh.boundary_angles(),
                         "stats": mesh.stats,
@@ -716,7 +716,7 @@ fn print_tetmesh(mesh: &TetMesh, seconds: f64) {
         "tet mesh: flips 2-3 {}, 3-2 {}, 4-4 {}, edge removal (5-7) {}  [{:.2} s]",
         s.flips_23, s.flips_32, s.flips_44, s.edge_removals, s.seconds_flips
     );
-    let v = validate(mesh);
+    let v = &mesh.stats.validation;
     let h = mesh.radius_ratios();
     println!(
         "tet mesh: {} nodes, {} tets, valid ({} interior faces, volume {:.6}, enclosed {:.6}, error {:.1e}), radius ratio > 7: {:.2} %, max {:.1}  [{:.2} s]",
@@ -812,7 +812,7 @@ fn write_report(path: &std::path::Path, g: &Geometry, out: &Meshed) -> Result<()
         "tet_mesh": {
             "nodes": out.tets.nodes.len(),
             "tets": out.tets.tets.len(),
-            "validation": validate(&out.tets),
+            "validation": out.tets.stats.validation,
             "radius_ratio": out.tets.radius_ratios(),
             "boundary_min_angle": out.tets.boundary_angles(),
         },

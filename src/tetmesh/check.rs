@@ -65,8 +65,16 @@ fn even(f: [u32; 3]) -> bool {
     inversions % 2 == 0
 }
 
-/// Validates `mesh` exactly.
+/// Tets a chunk of [`validate`]'s parallel passes: fixed, so the volume's
+/// partial sums, and so its rounding, are the same on any thread count.
+const CHUNK: usize = 4096;
+
+/// Validates `mesh` exactly. In parallel: the orientation tests and the
+/// volume by fixed chunks, the face census as a sort of every tet face
+/// (sorted nodes, orientation parity) rather than a hash map, so at a
+/// million nodes it is not a serial pass over 22M faces.
 pub fn validate(mesh: &TetMesh) -> Validation {
+    use rayon::prelude::*;
     let mut v = Validation { tets: mesh.tets.len(), ..Validation::default() };
     let note = |v: &mut Validation, s: String| {
         if v.first_problem.is_none() {
@@ -76,36 +84,60 @@ pub fn validate(mesh: &TetMesh) -> Validation {
     // Volumes relative to a nearby origin, for accuracy.
     let origin = mesh.nodes.first().copied().unwrap_or(DVec3::ZERO);
     let x = |i: u32| mesh.nodes[i as usize] - origin;
-    let mut faces: FastMap<[u32; 3], (u32, u32)> = FastMap::with_capacity_and_hasher(mesh.tets.len() * 2, Default::default());
-    for (t, tet) in mesh.tets.iter().enumerate() {
-        let p = tet.map(|i| mesh.nodes[i as usize]);
-        if orient3d(p[0], p[1], p[2], p[3]) <= 0 {
-            v.non_positive += 1;
-            note(&mut v, format!("tet {t} {tet:?} is not positively oriented"));
-        }
-        let q = tet.map(x);
-        v.volume += (q[0] - q[3]).dot((q[1] - q[3]).cross(q[2] - q[3])) / 6.0;
-        for k in 0..4 {
-            let f = face_of(*tet, k);
-            let e = faces.entry(sorted(f)).or_insert((0, 0));
-            // Count outward uses by parity: a shared face is seen once each way.
-            if even(f) {
-                e.0 += 1;
-            } else {
-                e.1 += 1;
+    let chunks: Vec<(f64, Vec<usize>)> = mesh
+        .tets
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(c, tets)| {
+            let mut volume = 0.0;
+            let mut bad = Vec::new();
+            for (i, tet) in tets.iter().enumerate() {
+                let p = tet.map(|i| mesh.nodes[i as usize]);
+                if orient3d(p[0], p[1], p[2], p[3]) <= 0 {
+                    bad.push(c * CHUNK + i);
+                }
+                let q = tet.map(x);
+                volume += (q[0] - q[3]).dot((q[1] - q[3]).cross(q[2] - q[3])) / 6.0;
             }
+            (volume, bad)
+        })
+        .collect();
+    for (volume, bad) in chunks {
+        v.volume += volume;
+        for t in bad {
+            v.non_positive += 1;
+            note(&mut v, format!("tet {t} {:?} is not positively oriented", mesh.tets[t]));
         }
     }
+    // Every face of every tet, by its sorted nodes and whether the tet's
+    // (outward) orientation is the sorted order's parity.
+    let mut faces: Vec<([u32; 3], bool)> =
+        mesh.tets.par_iter().flat_map_iter(|tet| (0..4).map(move |k| face_of(*tet, k))).map(|f| (sorted(f), even(f))).collect();
+    faces.par_sort_unstable();
     let mut boundary: FastMap<[u32; 3], bool> = FastMap::with_capacity_and_hasher(mesh.boundary.len(), Default::default());
     for b in &mesh.boundary {
         boundary.insert(sorted(b.nodes), even(b.nodes));
         let q = b.nodes.map(x);
         v.enclosed += q[0].dot(q[1].cross(q[2])) / 6.0;
     }
-    for (k, &(pos, neg)) in &faces {
+    let mut i = 0;
+    while i < faces.len() {
+        let k = faces[i].0;
+        let mut j = i;
+        let (mut pos, mut neg) = (0u32, 0u32);
+        while j < faces.len() && faces[j].0 == k {
+            // A shared face is seen once each way.
+            if faces[j].1 {
+                pos += 1;
+            } else {
+                neg += 1;
+            }
+            j += 1;
+        }
+        i = j;
         match (pos, neg) {
             (1, 1) => v.interior_faces += 1,
-            (1, 0) | (0, 1) => match boundary.get(k) {
+            (1, 0) | (0, 1) => match boundary.get(&k) {
                 // The tet's outward face must be the boundary triangle as
                 // oriented (outward too).
                 Some(&ev) if ev == (pos == 1) => {}
@@ -124,11 +156,11 @@ pub fn validate(mesh: &TetMesh) -> Validation {
             }
         }
     }
-    for k in boundary.keys() {
-        if !faces.contains_key(k) {
-            v.missing_boundary += 1;
-            note(&mut v, format!("boundary triangle {k:?} is not a tet face"));
-        }
+    let mut missing: Vec<[u32; 3]> = boundary.keys().filter(|k| faces.binary_search_by(|(f, _)| f.cmp(k)).is_err()).copied().collect();
+    missing.sort_unstable();
+    for k in missing {
+        v.missing_boundary += 1;
+        note(&mut v, format!("boundary triangle {k:?} is not a tet face"));
     }
     v.volume_error = if v.enclosed != 0.0 { (v.volume - v.enclosed).abs() / v.enclosed.abs() } else { (v.volume - v.enclosed).abs() };
     v
@@ -159,5 +191,86 @@ pub fn boundary_is_closed(triangles: &[[u32; 3]]) -> Result<(), String> {
         Ok(())
     } else {
         Err(problems.join("; "))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tetmesh::{lattice::lattice_cube, tetrahedralize, TetOptions};
+
+    /// The counts by a plain hash-map census, one tet at a time (the
+    /// straightforward form of [`validate`], as a reference).
+    fn counts_by_map(mesh: &TetMesh) -> [usize; 5] {
+        let mut faces: FastMap<[u32; 3], (u32, u32)> = FastMap::default();
+        let mut non_positive = 0;
+        for tet in &mesh.tets {
+            let p = tet.map(|i| mesh.nodes[i as usize]);
+            non_positive += (orient3d(p[0], p[1], p[2], p[3]) <= 0) as usize;
+            for k in 0..4 {
+                let f = face_of(*tet, k);
+                let e = faces.entry(sorted(f)).or_insert((0, 0));
+                if even(f) {
+                    e.0 += 1;
+                } else {
+                    e.1 += 1;
+                }
+            }
+        }
+        let boundary: FastMap<[u32; 3], bool> = mesh.boundary.iter().map(|b| (sorted(b.nodes), even(b.nodes))).collect();
+        let [mut interior, mut bad, mut missing, mut open] = [0; 4];
+        for (k, &(pos, neg)) in &faces {
+            match (pos, neg) {
+                (1, 1) => interior += 1,
+                (1, 0) | (0, 1) => match boundary.get(k) {
+                    Some(&ev) if ev == (pos == 1) => {}
+                    Some(_) => missing += 1,
+                    None => open += 1,
+                },
+                _ => bad += 1,
+            }
+        }
+        missing += boundary.keys().filter(|k| !faces.contains_key(*k)).count();
+        [non_positive, interior, bad, missing, open]
+    }
+
+    fn counts(v: &Validation) -> [usize; 5] {
+        [v.non_positive, v.interior_faces, v.bad_faces, v.missing_boundary, v.open_faces]
+    }
+
+    #[test]
+    fn finds_each_kind_of_problem_as_the_plain_census_does() {
+        let (g, nodes) = lattice_cube(6, 0.1);
+        let good = tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
+        let v = validate(&good);
+        assert!(v.ok(), "{}", v.summary());
+        assert_eq!(counts(&v), counts_by_map(&good));
+        assert!(v.volume_error < 1e-12 && v.first_problem.is_none());
+
+        let mut turned = good.clone();
+        turned.tets[7].swap(0, 1);
+        let v = validate(&turned);
+        assert_eq!(counts(&v), counts_by_map(&turned));
+        assert_eq!(v.non_positive, 1);
+        assert!(v.first_problem.as_deref().unwrap().starts_with("tet 7 "), "{:?}", v.first_problem);
+        assert!(!v.ok());
+
+        let mut holed = good.clone();
+        holed.tets.remove(0);
+        let v = validate(&holed);
+        assert_eq!(counts(&v), counts_by_map(&holed));
+        assert!(v.open_faces + v.missing_boundary > 0 && v.volume_error > 1e-6 && !v.ok(), "{}", v.summary());
+
+        let mut doubled = good.clone();
+        doubled.tets.push(doubled.tets[3]);
+        let v = validate(&doubled);
+        assert_eq!(counts(&v), counts_by_map(&doubled));
+        assert!(v.bad_faces == 4 && !v.ok(), "{}", v.summary());
+
+        let mut unbounded = good.clone();
+        unbounded.boundary.truncate(unbounded.boundary.len() - 2);
+        let v = validate(&unbounded);
+        assert_eq!(counts(&v), counts_by_map(&unbounded));
+        assert!(v.open_faces == 2 && !v.ok(), "{}", v.summary());
     }
 }

@@ -123,6 +123,11 @@ pub struct TetStats {
     pub seconds_surface: f64,
     pub seconds_front: f64,
     pub seconds_flips: f64,
+    /// The stage's exact check of the mesh it returns
+    /// ([`check::validate`]), so that callers need not run it again (in
+    /// the report beside the stats, not in them).
+    #[serde(skip)]
+    pub validation: check::Validation,
 }
 
 /// A tetrahedral mesh as plain data.
@@ -298,5 +303,6 @@ pub fn tetrahedralize(geometry: &Geometry, nodes: &MeshNodes, opts: &TetOptions)
     if !v.ok() {
         return Err(TetError::Invalid(v.summary()));
     }
+    mesh.stats.validation = v;
     Ok(mesh)
 }
