@@ -100,28 +100,78 @@ fn same_cycle(a: &[u32], b: &[u32]) -> bool {
     (0..n).any(|s| (0..n).all(|i| a[i] == b[(s + i) % n]))
 }
 
-/// Faces of all elements by sorted key.
+/// Every face use of every element, by sorted key: sorted by key, and
+/// within a key in element order ([`HexDomMesh::elements`], each
+/// element's faces in [`ElementKind::faces`] order). Sorted lists rather
+/// than a map of lists: no allocation per face, and the sort runs in
+/// parallel (at 1M nodes the map took most of the check).
 struct Faces {
-    tris: FastMap<[u32; 3], Vec<Use>>,
-    quads: FastMap<[u32; 4], Vec<Use>>,
+    tris: Vec<([u32; 3], Use)>,
+    quads: Vec<([u32; 4], Use)>,
+}
+
+/// The uses of key `k` in a list sorted by key.
+fn uses_of<'a, K: Ord>(list: &'a [(K, Use)], k: &K) -> &'a [(K, Use)] {
+    let a = list.partition_point(|(f, _)| f < k);
+    let b = a + list[a..].partition_point(|(f, _)| f == k);
+    &list[a..b]
+}
+
+/// The uses of one key after another, keys ascending.
+fn by_key<K: PartialEq>(list: &[(K, Use)]) -> impl Iterator<Item = &[(K, Use)]> {
+    list.chunk_by(|a, b| a.0 == b.0)
+}
+
+impl Faces {
+    fn tri_uses(&self, k: &[u32; 3]) -> &[([u32; 3], Use)] {
+        uses_of(&self.tris, k)
+    }
+}
+
+/// The triangle and quad uses of the elements of one kind, in element
+/// order (not yet sorted).
+fn uses_of_kind<const N: usize>(kind: ElementKind, elements: &[[u32; N]]) -> Faces {
+    use rayon::prelude::*;
+    let faces = kind.faces();
+    let tris = elements
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(element, nodes)| {
+            faces.iter().filter(|f| f.len() == 3).map(move |face| {
+                let t = [nodes[face[0]], nodes[face[1]], nodes[face[2]]];
+                (sorted(t), Use { kind, element, nodes: [t[0], t[1], t[2], NONE] })
+            })
+        })
+        .collect();
+    let quads = elements
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(element, nodes)| {
+            faces.iter().filter(|f| f.len() == 4).map(move |face| {
+                let q = [nodes[face[0]], nodes[face[1]], nodes[face[2]], nodes[face[3]]];
+                (sorted(q), Use { kind, element, nodes: q })
+            })
+        })
+        .collect();
+    Faces { tris, quads }
 }
 
 fn faces_of(m: &HexDomMesh) -> Faces {
-    let mut f = Faces { tris: FastMap::default(), quads: FastMap::default() };
-    let mut idx = [0usize; 4];
-    for (kind, nodes) in m.elements() {
-        let k = kind as usize;
-        for face in kind.faces() {
-            if face.len() == 3 {
-                let t = [nodes[face[0]], nodes[face[1]], nodes[face[2]]];
-                f.tris.entry(sorted(t)).or_default().push(Use { kind, element: idx[k], nodes: [t[0], t[1], t[2], NONE] });
-            } else {
-                let q = [nodes[face[0]], nodes[face[1]], nodes[face[2]], nodes[face[3]]];
-                f.quads.entry(sorted(q)).or_default().push(Use { kind, element: idx[k], nodes: q });
-            }
-        }
-        idx[k] += 1;
+    use rayon::prelude::*;
+    let parts = [
+        uses_of_kind(ElementKind::Hex, &m.hexes),
+        uses_of_kind(ElementKind::Prism, &m.prisms),
+        uses_of_kind(ElementKind::Pyramid, &m.pyramids),
+        uses_of_kind(ElementKind::Tet, &m.tets),
+    ];
+    let mut f = Faces { tris: Vec::new(), quads: Vec::new() };
+    for p in parts {
+        f.tris.extend(p.tris);
+        f.quads.extend(p.quads);
     }
+    // Stable: within a key the uses stay in element order.
+    f.tris.par_sort_by(|a, b| a.0.cmp(&b.0));
+    f.quads.par_sort_by(|a, b| a.0.cmp(&b.0));
     f
 }
 
@@ -131,7 +181,8 @@ fn tet_split(f: &Faces, q: [u32; 4]) -> Option<[[u32; 3]; 2]> {
     let splits = [[[q[0], q[1], q[2]], [q[0], q[2], q[3]]], [[q[1], q[2], q[3]], [q[1], q[3], q[0]]]];
     splits.into_iter().find(|s| {
         s.iter().all(|t| {
-            f.tris.get(&sorted(*t)).is_some_and(|u| u.len() == 1 && u[0].kind == ElementKind::Tet && reversed_cycle(&u[0].nodes[..3], t))
+            let u = f.tri_uses(&sorted(*t));
+            u.len() == 1 && u[0].1.kind == ElementKind::Tet && reversed_cycle(&u[0].1.nodes[..3], t)
         })
     })
 }
@@ -139,27 +190,40 @@ fn tet_split(f: &Faces, q: [u32; 4]) -> Option<[[u32; 3]; 2]> {
 /// Non-conforming quads (a hex or prism quad facing two tets).
 pub fn nonconforming_quads(m: &HexDomMesh) -> usize {
     let f = faces_of(m);
-    f.quads.values().filter(|u| u.len() == 1 && tet_split(&f, u[0].nodes).is_some()).count()
+    by_key(&f.quads).filter(|u| u.len() == 1 && tet_split(&f, u[0].1.nodes).is_some()).count()
 }
 
 /// Checks a hex-dominant mesh; see the module documentation.
 pub fn check(m: &HexDomMesh) -> MeshCheck {
+    use rayon::prelude::*;
     let mut c = MeshCheck { worst_quality: f64::INFINITY, boundary_facets: m.boundary.len(), ..MeshCheck::default() };
-    for (kind, nodes) in m.elements() {
-        c.elements += 1;
+    // Each element's quality and volume in parallel (None: a node out of
+    // range), then taken in element order as the serial loop would.
+    let measure = |kind: ElementKind, nodes: &[u32]| -> Option<(f64, f64)> {
         if nodes.iter().any(|&i| i as usize >= m.nodes.len()) {
+            return None;
+        }
+        let p = m.points(nodes);
+        Some((min_scaled_jacobian(kind, &p), element_volume(kind, &p)))
+    };
+    let mut measured: Vec<Option<(f64, f64)>> = Vec::with_capacity(m.hexes.len() + m.prisms.len() + m.pyramids.len() + m.tets.len());
+    measured.par_extend(m.hexes.par_iter().map(|e| measure(ElementKind::Hex, e)));
+    measured.par_extend(m.prisms.par_iter().map(|e| measure(ElementKind::Prism, e)));
+    measured.par_extend(m.pyramids.par_iter().map(|e| measure(ElementKind::Pyramid, e)));
+    measured.par_extend(m.tets.par_iter().map(|e| measure(ElementKind::Tet, e)));
+    for ((kind, nodes), measure) in m.elements().zip(measured) {
+        c.elements += 1;
+        let Some((q, volume)) = measure else {
             c.inverted += 1;
             c.problem(format!("{} {:?} names a node that does not exist", kind.name(), nodes));
             continue;
-        }
-        let p = m.points(nodes);
-        let q = min_scaled_jacobian(kind, &p);
+        };
         c.worst_quality = c.worst_quality.min(q);
         if q.is_nan() || q <= 0.0 {
             c.inverted += 1;
             c.problem(format!("{} {:?} has min scaled Jacobian {q:.3e}", kind.name(), nodes));
         }
-        c.volume += element_volume(kind, &p);
+        c.volume += volume;
     }
     if c.elements == 0 {
         c.worst_quality = 0.0;
@@ -179,21 +243,19 @@ pub fn check(m: &HexDomMesh) -> MeshCheck {
     let mut in_split: FastMap<[u32; 3], ()> = FastMap::default();
     let x = |i: u32| m.nodes[i as usize];
     // Quads.
-    let mut quad_keys: Vec<&[u32; 4]> = f.quads.keys().collect();
-    quad_keys.sort_unstable();
-    for k in quad_keys {
-        let u = &f.quads[k];
+    for u in by_key(&f.quads) {
+        let k = &u[0].0;
         match u.len() {
             1 => {
                 if let Some(&b) = boundary.get(k.as_slice()) {
                     used_boundary[b] = true;
-                    if !same_cycle(m.boundary[b].corners(), &u[0].nodes) {
+                    if !same_cycle(m.boundary[b].corners(), &u[0].1.nodes) {
                         c.bad_faces += 1;
-                        c.problem(format!("boundary quad {:?} faces inwards", u[0].nodes));
+                        c.problem(format!("boundary quad {:?} faces inwards", u[0].1.nodes));
                     }
-                } else if let Some(split) = tet_split(&f, u[0].nodes) {
+                } else if let Some(split) = tet_split(&f, u[0].1.nodes) {
                     c.nonconforming_quads += 1;
-                    let q = u[0].nodes.map(x);
+                    let q = u[0].1.nodes.map(x);
                     let tri: f64 = split.iter().map(|t| face_flux_triangle(x(t[0]), x(t[1]), x(t[2]))).sum();
                     // Outward from the element: positive where the
                     // bilinear quad bulges past the tets' triangles.
@@ -205,24 +267,22 @@ pub fn check(m: &HexDomMesh) -> MeshCheck {
                     c.open_faces += 1;
                     c.problem(format!(
                         "{} {} quad {:?} is open (no boundary facet, no neighbour, not two tets)",
-                        u[0].kind.name(),
-                        u[0].element,
-                        u[0].nodes
+                        u[0].1.kind.name(),
+                        u[0].1.element,
+                        u[0].1.nodes
                     ));
                 }
             }
-            2 if reversed_cycle(&u[0].nodes, &u[1].nodes) => {}
+            2 if reversed_cycle(&u[0].1.nodes, &u[1].1.nodes) => {}
             _ => {
                 c.bad_faces += 1;
-                c.problem(format!("quad {:?} is used by {} elements", u[0].nodes, u.len()));
+                c.problem(format!("quad {:?} is used by {} elements", u[0].1.nodes, u.len()));
             }
         }
     }
     // Triangles.
-    let mut tri_keys: Vec<&[u32; 3]> = f.tris.keys().collect();
-    tri_keys.sort_unstable();
-    for k in tri_keys {
-        let u = &f.tris[k];
+    for u in by_key(&f.tris) {
+        let k = &u[0].0;
         match u.len() {
             1 => {
                 if in_split.contains_key(k) {
@@ -230,19 +290,19 @@ pub fn check(m: &HexDomMesh) -> MeshCheck {
                 }
                 if let Some(&b) = boundary.get(k.as_slice()) {
                     used_boundary[b] = true;
-                    if !same_cycle(m.boundary[b].corners(), &u[0].nodes[..3]) {
+                    if !same_cycle(m.boundary[b].corners(), &u[0].1.nodes[..3]) {
                         c.bad_faces += 1;
-                        c.problem(format!("boundary triangle {:?} faces inwards", &u[0].nodes[..3]));
+                        c.problem(format!("boundary triangle {:?} faces inwards", &u[0].1.nodes[..3]));
                     }
                 } else {
                     c.open_faces += 1;
-                    c.problem(format!("{} {} triangle {:?} is open", u[0].kind.name(), u[0].element, &u[0].nodes[..3]));
+                    c.problem(format!("{} {} triangle {:?} is open", u[0].1.kind.name(), u[0].1.element, &u[0].1.nodes[..3]));
                 }
             }
-            2 if reversed_cycle(&u[0].nodes[..3], &u[1].nodes[..3]) && !in_split.contains_key(k) => {}
+            2 if reversed_cycle(&u[0].1.nodes[..3], &u[1].1.nodes[..3]) && !in_split.contains_key(k) => {}
             _ => {
                 c.bad_faces += 1;
-                c.problem(format!("triangle {:?} is used by {} elements", &u[0].nodes[..3], u.len()));
+                c.problem(format!("triangle {:?} is used by {} elements", &u[0].1.nodes[..3], u.len()));
             }
         }
     }
