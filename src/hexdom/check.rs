@@ -128,41 +128,37 @@ impl Faces {
     }
 }
 
-/// The triangle and quad uses of the elements of one kind, in element
-/// order (not yet sorted).
-fn uses_of_kind<const N: usize>(kind: ElementKind, elements: &[[u32; N]]) -> Faces {
+/// The uses of the `M`-node faces (triangles or quads) of the elements of
+/// one kind, in element order (not yet sorted).
+fn uses_of_kind<const N: usize, const M: usize>(kind: ElementKind, elements: &[[u32; N]]) -> Vec<([u32; M], Use)> {
     use rayon::prelude::*;
     let faces = kind.faces();
-    let tris = elements
+    elements
         .par_iter()
         .enumerate()
         .flat_map_iter(|(element, nodes)| {
-            faces.iter().filter(|f| f.len() == 3).map(move |face| {
-                let t = [nodes[face[0]], nodes[face[1]], nodes[face[2]]];
-                (sorted(t), Use { kind, element, nodes: [t[0], t[1], t[2], NONE] })
+            faces.iter().filter(|f| f.len() == M).map(move |face| {
+                let f: [u32; M] = std::array::from_fn(|i| nodes[face[i]]);
+                let mut padded = [NONE; 4];
+                padded[..M].copy_from_slice(&f);
+                (sorted(f), Use { kind, element, nodes: padded })
             })
         })
-        .collect();
-    let quads = elements
-        .par_iter()
-        .enumerate()
-        .flat_map_iter(|(element, nodes)| {
-            faces.iter().filter(|f| f.len() == 4).map(move |face| {
-                let q = [nodes[face[0]], nodes[face[1]], nodes[face[2]], nodes[face[3]]];
-                (sorted(q), Use { kind, element, nodes: q })
-            })
-        })
-        .collect();
-    Faces { tris, quads }
+        .collect()
+}
+
+/// Both face sizes of the elements of one kind.
+fn faces_of_kind<const N: usize>(kind: ElementKind, elements: &[[u32; N]]) -> Faces {
+    Faces { tris: uses_of_kind(kind, elements), quads: uses_of_kind(kind, elements) }
 }
 
 fn faces_of(m: &HexDomMesh) -> Faces {
     use rayon::prelude::*;
     let parts = [
-        uses_of_kind(ElementKind::Hex, &m.hexes),
-        uses_of_kind(ElementKind::Prism, &m.prisms),
-        uses_of_kind(ElementKind::Pyramid, &m.pyramids),
-        uses_of_kind(ElementKind::Tet, &m.tets),
+        faces_of_kind(ElementKind::Hex, &m.hexes),
+        faces_of_kind(ElementKind::Prism, &m.prisms),
+        faces_of_kind(ElementKind::Pyramid, &m.pyramids),
+        faces_of_kind(ElementKind::Tet, &m.tets),
     ];
     let mut f = Faces { tris: Vec::new(), quads: Vec::new() };
     for p in parts {
