@@ -120,21 +120,11 @@ pub fn validate(mesh: &TetMesh) -> Validation {
         let q = b.nodes.map(x);
         v.enclosed += q[0].dot(q[1].cross(q[2])) / 6.0;
     }
-    let mut i = 0;
-    while i < faces.len() {
-        let k = faces[i].0;
-        let mut j = i;
-        let (mut pos, mut neg) = (0u32, 0u32);
-        while j < faces.len() && faces[j].0 == k {
-            // A shared face is seen once each way.
-            if faces[j].1 {
-                pos += 1;
-            } else {
-                neg += 1;
-            }
-            j += 1;
-        }
-        i = j;
+    for uses in faces.chunk_by(|a, b| a.0 == b.0) {
+        let k = uses[0].0;
+        // A shared face is seen once each way.
+        let pos = uses.iter().filter(|u| u.1).count();
+        let neg = uses.len() - pos;
         match (pos, neg) {
             (1, 1) => v.interior_faces += 1,
             (1, 0) | (0, 1) => match boundary.get(&k) {
