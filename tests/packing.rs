@@ -187,3 +187,20 @@ fn a_wall_thinner_than_d_keeps_nodes_on_both_sides_and_warns() {
     assert_eq!(top, 9 * 7, "a 9 x 7 node grid on each face");
     assert!(p.warnings.iter().any(|w| w.contains("closer than 0.5 d")), "{:?}", p.warnings);
 }
+
+/// `max_iterations` is a cap on every stage, the clean-up's relaxation
+/// included, also below `min_iterations` (it once ran 130 iterations a stage
+/// when asked for 1).
+#[test]
+fn a_small_iteration_cap_holds_for_every_stage() {
+    let g = Geometry::from_soup(&shapes::l_bracket(), &GeometryOptions::default()).unwrap();
+    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Auto { nodes: 500 });
+    for cap in [1, 7, 60] {
+        let opts = PackOptions { max_iterations: cap, ..PackOptions::default() };
+        let p = pack(&g, &field, &opts, &mut |_| {}).unwrap();
+        assert!(p.stages.iter().all(|s| s.iterations <= cap), "cap {cap}: {:?}", p.stages);
+        if cap == 1 {
+            assert!(p.stages.iter().all(|s| s.iterations == 1), "{:?}", p.stages);
+        }
+    }
+}

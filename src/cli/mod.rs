@@ -84,8 +84,8 @@ enum Command {
         /// Write the packing figures and the convergence history as JSON.
         #[arg(long)]
         report: Option<PathBuf>,
-        /// Iteration cap per stage.
-        #[arg(long, default_value_t = 500)]
+        /// Iteration cap per stage (its clean-up included).
+        #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u32).range(1..))]
         max_iterations: u32,
         /// Sub-bubble force form: reciprocal (default; momentum-conserving)
         /// or paper (Section 6 literally: sub-bubbles push, nothing pushes back).

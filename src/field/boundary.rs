@@ -23,7 +23,7 @@
 //! leaves the interpolation open and reports zeroth order as sufficient);
 //! [`BoundaryDirection::zeroth_order`] is the paper's rule as written.
 
-use super::smooth::{self, FrameGrid, COS_45};
+use super::smooth::{self, FrameGrid};
 use super::Frame;
 use crate::geometry::{Geometry, SegmentIndex, SurfaceQuery};
 use glam::DVec3;
@@ -66,18 +66,25 @@ impl BoundaryDirection {
     }
 
     /// The frame at `x` (inside the domain or on its surface).
+    ///
+    /// One closest-surface-point query always; the feature-edge query
+    /// (rule 2) only where its result is used: for the literal rule, or
+    /// within one grid spacing of the surface for the smoothed field (deep
+    /// inside, the smoothed frame needs only the closest normal).
     pub fn at(&self, x: DVec3) -> Frame {
-        let (literal, n, distance) = smooth::zeroth_order(&self.surface, &self.edges, x);
+        let sp = self.surface.closest(x);
+        let n = self.surface.normal(&sp);
+        let literal = || smooth::frame_from_edge(n, smooth::qualifying_edge(&self.edges, x, n));
         let Some(grid) = &self.smooth else {
-            return literal;
+            return literal();
         };
         let Some(mut m) = grid.at(x) else {
-            return literal;
+            return literal();
         };
         let h = grid.spacing();
-        if distance < h {
-            m = smooth::snap_to_normal(&m, n, 1.0 - distance / h);
-            if let Some(hit) = self.edges.nearest_where(x, |t| t.dot(n).abs() < COS_45) {
+        if sp.distance < h {
+            m = smooth::snap_to_normal(&m, n, 1.0 - sp.distance / h);
+            if let Some(hit) = smooth::qualifying_edge(&self.edges, x, n) {
                 if hit.distance < h {
                     m = smooth::snap_about(&m, n, hit.tangent, 1.0 - hit.distance / h);
                 }

@@ -41,7 +41,7 @@
 //! Everything is deterministic (fixed order, no shared accumulators).
 
 use super::{least_aligned_axis, Frame};
-use crate::geometry::{Aabb, SegmentIndex, SurfaceQuery};
+use crate::geometry::{Aabb, SegmentHit, SegmentIndex, SurfaceQuery};
 use glam::{DMat3, DQuat, DVec3};
 use rayon::prelude::*;
 
@@ -61,12 +61,24 @@ const TOLERANCE: f64 = 0.05 * std::f64::consts::PI / 180.0;
 pub(super) fn zeroth_order(surface: &SurfaceQuery, edges: &SegmentIndex, x: DVec3) -> (Frame, DVec3, f64) {
     let sp = surface.closest(x);
     let u = surface.normal(&sp);
-    let hit = edges.nearest_where(x, |t| t.dot(u).abs() < COS_45);
+    (frame_from_edge(u, qualifying_edge(edges, x, u)), u, sp.distance)
+}
+
+/// Rule 2's edge: the feature-edge point closest to `x` whose tangent makes
+/// 45 to 135 degrees with `u`.
+pub(super) fn qualifying_edge(edges: &SegmentIndex, x: DVec3, u: DVec3) -> Option<SegmentHit> {
+    edges.nearest_where(x, |t| t.dot(u).abs() < COS_45)
+}
+
+/// The zeroth-order frame from its normal `u` and rule 2's edge: v is the
+/// edge tangent projected orthogonally to u, or without an edge the first
+/// world axis (z, x, y) at 45 to 135 degrees to u, projected likewise.
+pub(super) fn frame_from_edge(u: DVec3, hit: Option<SegmentHit>) -> Frame {
     let v = match hit {
         Some(h) => u.cross(h.tangent).cross(u),
         None => [DVec3::Z, DVec3::X, DVec3::Y].into_iter().find(|a| a.dot(u).abs() < COS_45).unwrap_or_else(|| least_aligned_axis(u)),
     };
-    (Frame::from_uv(u, v), u, sp.distance)
+    Frame::from_uv(u, v)
 }
 
 /// What a grid node's frame may do while smoothing.
@@ -193,17 +205,19 @@ impl Level {
                 let y = (i / dims[0]) % dims[1];
                 let z = i / (dims[0] * dims[1]);
                 let p = origin + DVec3::new(x as f64, y as f64, z as f64) * h;
-                let (frame, normal, distance) = zeroth_order(surface, edges, p);
-                let inside = surface.is_inside(p);
-                let c = if distance <= h {
+                // One closest-point query serves the constraint and the
+                // inside test; rule 2's edge only for inactive nodes.
+                let sp = surface.closest(p);
+                let normal = surface.normal(&sp);
+                let c = if sp.distance <= h {
                     Constraint::Normal(normal)
-                } else if inside {
+                } else if surface.is_inside_from(p, &sp) {
                     Constraint::Free
                 } else {
                     Constraint::Inactive
                 };
                 let start = match (c, coarser) {
-                    (Constraint::Inactive, _) => frame.rotation(),
+                    (Constraint::Inactive, _) => frame_from_edge(normal, qualifying_edge(edges, p, normal)).rotation(),
                     (_, Some(g)) => g.at(p).unwrap_or(*dominant),
                     (_, None) => *dominant,
                 };

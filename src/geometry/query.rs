@@ -181,8 +181,14 @@ impl SurfaceQuery {
     /// The closest surface point and whether `p` is strictly inside the domain.
     pub fn project(&self, p: DVec3) -> (SurfacePoint, bool) {
         let sp = self.closest(p);
-        let inside = sp.distance > 0.0 && (p - sp.point).dot(self.pseudonormal(&sp)) < 0.0;
+        let inside = self.is_inside_from(p, &sp);
         (sp, inside)
+    }
+
+    /// Whether `p` is strictly inside the domain, given `sp`, its closest
+    /// surface point (the angle-weighted pseudonormal test).
+    pub fn is_inside_from(&self, p: DVec3, sp: &SurfacePoint) -> bool {
+        sp.distance > 0.0 && (p - sp.point).dot(self.pseudonormal(sp)) < 0.0
     }
 
     /// Signed distance: negative inside the domain, positive outside.

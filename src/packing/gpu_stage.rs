@@ -14,7 +14,7 @@
 //! grid cannot vouch for are projected exactly, as on the CPU.
 
 use super::kernel::CellSet;
-use super::sim::{Constraint, Sim, CLEANUP_RELAX, WALL_MARGIN};
+use super::sim::{Constraint, Sim, WALL_MARGIN};
 use super::{CellKind, PackStage, Progress, StageReport};
 use crate::geometry::DistanceGrid;
 use crate::gpu::packing::{GpuCell, GpuStepper, Kernels, StepperSetup};
@@ -124,9 +124,9 @@ impl Sim<'_> {
             if removed == 0 {
                 break;
             }
-            let mut relaxed = 0;
-            while relaxed < CLEANUP_RELAX {
-                let steps = batch.min(CLEANUP_RELAX - relaxed);
+            let (mut relaxed, relax) = (0, self.cleanup_relax());
+            while relaxed < relax {
+                let steps = batch.min(relax - relaxed);
                 g.step(steps);
                 relaxed += steps;
                 it += steps;

@@ -12,6 +12,7 @@
 use super::sim::{Constraint, Sim};
 use super::CellKind;
 use crate::fasthash::FastMap;
+use crate::field::Metric;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::collections::VecDeque;
@@ -232,15 +233,19 @@ impl<'a> Sim<'a> {
     /// cells and the geometry, so they are found in parallel (the exact
     /// surface projection is the cost); they are then accepted one by one
     /// in queue order against the cells placed so far: the same cells in
-    /// the same order as one cell at a time.
+    /// the same order as one cell at a time. A candidate already crowded by
+    /// the cells placed before its wave would be refused in that order
+    /// too (cells are only added here), so it is refused before its
+    /// projection: about half of the candidates of a lattice wave point
+    /// back at the wave before.
     pub(super) fn grow_interior(&mut self) -> usize {
         let spacing = self.opts.interior_spacing;
         let mut prox = Proximity::new(self, self.max_size());
         let before = self.x.len();
         let mut wave: Vec<u32> = (0..self.x.len() as u32).collect();
         while !wave.is_empty() {
-            let found: Vec<[Option<(DVec3, f64)>; 6]> = {
-                let sim = &*self;
+            let found: Vec<[Option<(DVec3, f64, Metric)>; 6]> = {
+                let (sim, prox) = (&*self, &prox);
                 wave.par_iter()
                     .map(|&i| {
                         let iu = i as usize;
@@ -248,15 +253,18 @@ impl<'a> Sim<'a> {
                         let dirs = [fi.u, -fi.u, fi.v, -fi.v, fi.w, -fi.w];
                         dirs.map(|dir| {
                             let x = xi + sim.midpoint_step(xi, dir, di, CellKind::Interior);
+                            let m = sim.metric(x, CellKind::Interior);
+                            if prox.crowded(sim, x, m.size, spacing, |_| true) {
+                                return None;
+                            }
                             let (sp, inside) = sim.query.project(x);
-                            (inside && sp.distance >= 0.45 * di).then_some((x, sp.distance))
+                            (inside && sp.distance >= 0.45 * di).then_some((x, sp.distance, m))
                         })
                     })
                     .collect()
             };
             let mut next = Vec::new();
-            for (x, clearance) in found.into_iter().flatten().flatten() {
-                let m = self.metric(x, CellKind::Interior);
+            for (x, clearance, m) in found.into_iter().flatten().flatten() {
                 if prox.crowded(self, x, m.size, spacing, |_| true) {
                     continue;
                 }

@@ -46,7 +46,7 @@ const POPULATION_QUIET: f64 = 0.002;
 const POPULATION_FLOOR: f64 = 0.01;
 
 /// Iterations of relaxation after each clean-up deletion.
-pub(super) const CLEANUP_RELAX: u32 = 30;
+const CLEANUP_RELAX: u32 = 30;
 
 /// Interior cells are kept at least this fraction of d inside the surface.
 pub(super) const WALL_MARGIN: f64 = 0.1;
@@ -364,11 +364,19 @@ impl<'a> Sim<'a> {
         self.reports.push(report);
     }
 
-    /// The iteration cap before the clean-up: the clean-up may relax for up
-    /// to 3 CLEANUP_RELAX iterations, kept inside the cap so a stage never
-    /// runs past it.
+    /// Iterations of relaxation after each of the (up to three) clean-up
+    /// deletions: CLEANUP_RELAX, less under a small cap, so the clean-up
+    /// takes at most half of `max_iterations`.
+    pub(super) fn cleanup_relax(&self) -> u32 {
+        CLEANUP_RELAX.min(self.opts.max_iterations / 6)
+    }
+
+    /// The iteration cap before the clean-up, which may relax for up to 3
+    /// `cleanup_relax()` iterations after it: together they stay inside
+    /// `max_iterations`, so a stage never runs past its cap (the cap wins
+    /// over `min_iterations`).
     pub(super) fn main_cap(&self) -> u32 {
-        self.opts.max_iterations.saturating_sub(3 * CLEANUP_RELAX).max(self.opts.min_iterations)
+        self.opts.max_iterations - 3 * self.cleanup_relax()
     }
 
     /// Whether a population pass that changed `changed` of `mobile` cells,
@@ -420,7 +428,7 @@ impl<'a> Sim<'a> {
                 break;
             }
             mobile = self.mobile(stage);
-            for _ in 0..CLEANUP_RELAX {
+            for _ in 0..self.cleanup_relax() {
                 it += 1;
                 self.iterate(stage, it, &mobile, progress);
             }
