@@ -12,7 +12,7 @@ use hexpack::mesher::{self, Event, MeshOptions, Meshed};
 use hexpack::packing::metrics::PackingMetrics;
 use hexpack::packing::{pack, Backend, ForceModel, PackOptions, Packing, Progress};
 use hexpack::pipeline::Stage;
-use hexpack::tetmesh::{tetrahedralize, MeshNodes, TetMesh, TetOptions};
+use hexpack::tetmesh::{tetrahedralize, AngleHistogram, MeshNodes, RadiusRatioHistogram, TetMesh, TetOptions};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -393,8 +393,8 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let pack_opts = PackOptions { backend: backend.resolve(), ..PackOptions::default() };
             if tets_only {
                 let (g, field) = load_with_field(&input, &geometry, &field)?;
-                let packing = run_packing(&g, &field, &pack_opts)?;
-                let mesh = run_tetmesh(&g, &packing, &tet)?;
+                let (packing, _) = run_packing(&g, &field, &pack_opts)?;
+                let (mesh, figures) = run_tetmesh(&g, &packing, &tet)?;
                 hexpack::io::write_atomic(&output, |w| hexpack::io::vtu::write_tets(&mesh, true, w))?;
                 println!("wrote {} tets to {}", mesh.tets.len(), output.display());
                 if let Some(path) = report {
@@ -403,8 +403,8 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                         "tets": mesh.tets.len(),
                         "boundary_triangles": mesh.boundary.len(),
                         "validation": mesh.stats.validation,
-                        "radius_ratio": mesh.radius_ratios(),
-                        "boundary_min_angle": mesh.boundary_angles(),
+                        "radius_ratio": figures.radius_ratio,
+                        "boundary_min_angle": figures.boundary_min_angle,
                         "stats": mesh.stats,
                     });
                     hexpack::io::write_atomic(&path, |w| serde_json::to_writer_pretty(w, &json).map_err(Into::into))?;
@@ -416,8 +416,8 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let t0 = Instant::now();
             let g = Geometry::load(&input, &geometry.options()?)?;
             report_geometry(&g, t0);
-            let out = run_pipeline(&g, &opts, t0.elapsed().as_secs_f64())?;
-            finish(&g, &out, &output, msh, report.as_deref())?;
+            let (out, printed) = run_pipeline(&g, &opts, t0.elapsed().as_secs_f64())?;
+            finish(&out, &printed, &output, msh, report.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Check { mesh, json } => {
@@ -453,11 +453,10 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             let (g, field) = load_with_field(&input, &geometry, &field)?;
             let mut opts = PackOptions { backend: backend.resolve(), max_iterations, ..PackOptions::default() };
             opts.dynamics.model = if force_model == "paper" { ForceModel::Paper } else { ForceModel::Reciprocal };
-            let packing = run_packing(&g, &field, &opts)?;
+            let (packing, metrics) = run_packing(&g, &field, &opts)?;
             hexpack::io::write_atomic(&output, |w| hexpack::io::vtu::write_cells(&packing.cells, w))?;
             println!("wrote {} cells to {}", packing.cells.len(), output.display());
             if let Some(path) = report {
-                let metrics = PackingMetrics::measure(&packing, &g.query());
                 let json = serde_json::json!({
                     "metrics": metrics,
                     "stages": packing.stages,
@@ -495,7 +494,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 v = part.exact_volume()
             );
             report_geometry(&g, t0);
-            let out = run_pipeline(&g, &opts, t0.elapsed().as_secs_f64())?;
+            let (out, printed) = run_pipeline(&g, &opts, t0.elapsed().as_secs_f64())?;
             if let Some(path) = &cells {
                 hexpack::io::write_atomic(path, |w| hexpack::io::vtu::write_cells(&out.packing.cells, w))?;
                 println!("wrote {} packed cells to {}", out.packing.cells.len(), path.display());
@@ -504,7 +503,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
                 hexpack::io::write_atomic(path, |w| hexpack::io::vtu::write_tets(&out.tets, true, w))?;
                 println!("wrote {} tets to {}", out.tets.tets.len(), path.display());
             }
-            finish(&g, &out, &output, msh, report.as_deref())?;
+            finish(&out, &printed, &output, msh, report.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
         Command::BenchPack {
@@ -618,7 +617,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
 
 /// Runs the packing stage with a one-line progress display on stderr and
 /// prints the per-stage summary and the packing figures.
-fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packing> {
+fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<(Packing, PackingMetrics)> {
     let t0 = Instant::now();
     let mut last = Instant::now();
     let packing = pack(g, field, opts, &mut |p| match p {
@@ -633,8 +632,8 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<Packin
         }
     })?;
     eprintln!();
-    print_packing(g, &packing, t0.elapsed().as_secs_f64());
-    Ok(packing)
+    let metrics = print_packing(g, &packing, t0.elapsed().as_secs_f64());
+    Ok((packing, metrics))
 }
 
 /// One progress line (overwritten in place) for a packing iteration.
@@ -650,7 +649,7 @@ fn progress_bar(stage: hexpack::packing::PackStage, iteration: u32, max: u32, ce
 }
 
 /// The packing stage's per-stage lines and figures.
-fn print_packing(g: &Geometry, packing: &Packing, seconds: f64) {
+fn print_packing(g: &Geometry, packing: &Packing, seconds: f64) -> PackingMetrics {
     for s in &packing.stages {
         println!(
             "packing {:<8?} {:>4} iterations ({}), seeded {} in {:.2} s, +{} -{}, {} cells  [{:.2} s]",
@@ -684,20 +683,35 @@ fn print_packing(g: &Geometry, packing: &Packing, seconds: f64) {
         m.max_surface_offset,
         m.interior_outside
     );
+    m
 }
 
 /// Runs the tetrahedral mesh stage and prints what it did.
-fn run_tetmesh(g: &Geometry, packing: &Packing, opts: &TetOptions) -> Result<TetMesh> {
+fn run_tetmesh(g: &Geometry, packing: &Packing, opts: &TetOptions) -> Result<(TetMesh, TetFigures)> {
     let t0 = Instant::now();
     let nodes = MeshNodes::from_packing(packing);
     eprintln!("tet mesh: {} nodes ...", nodes.x.len());
     let mesh = tetrahedralize(g, &nodes, opts)?;
-    print_tetmesh(&mesh, t0.elapsed().as_secs_f64());
-    Ok(mesh)
+    let figures = print_tetmesh(&mesh, t0.elapsed().as_secs_f64());
+    Ok((mesh, figures))
 }
 
-/// The tet mesh stage's lines and radius-ratio histogram.
-fn print_tetmesh(mesh: &TetMesh, seconds: f64) {
+/// The tet mesh's quality figures, printed and (with `--report`) reported:
+/// each computed once.
+struct TetFigures {
+    radius_ratio: RadiusRatioHistogram,
+    boundary_min_angle: AngleHistogram,
+}
+
+/// What the pipeline's printout measured, for the report.
+struct Printed {
+    packing: PackingMetrics,
+    tets: TetFigures,
+}
+
+/// The tet mesh stage's lines and radius-ratio histogram; returns the
+/// figures printed.
+fn print_tetmesh(mesh: &TetMesh, seconds: f64) -> TetFigures {
     let s = &mesh.stats;
     let angles = mesh.boundary_angles();
     println!(
@@ -732,11 +746,12 @@ fn print_tetmesh(mesh: &TetMesh, seconds: f64) {
     );
     println!("radius ratio (circumradius / inradius; 3 = regular):");
     print!("{}", h.render());
+    TetFigures { radius_ratio: h, boundary_min_angle: angles }
 }
 
 /// Runs the whole pipeline (`hexpack::mesher::mesh`) with a progress line
 /// per stage on stderr, then prints each stage's figures and the report.
-fn run_pipeline(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64) -> Result<Meshed> {
+fn run_pipeline(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64) -> Result<(Meshed, Printed)> {
     let mut last = Instant::now();
     let mut stage_start = Instant::now();
     let out = mesher::mesh(g, opts, &mut |e| match e {
@@ -761,8 +776,8 @@ fn run_pipeline(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64) -> Resu
     let mut out = out;
     out.report.seconds.geometry = geometry_seconds;
     out.report.seconds.total += geometry_seconds;
-    print_packing(g, &out.packing, out.report.seconds.packing);
-    print_tetmesh(&out.tets, out.report.seconds.tet_mesh);
+    let packing = print_packing(g, &out.packing, out.report.seconds.packing);
+    let tets = print_tetmesh(&out.tets, out.report.seconds.tet_mesh);
     let s = &out.mesh.stats;
     println!(
         "hex-dominant: hex candidates {} (pattern 1) + {} (pattern 2), rejected by condition 1 / 2: {} / {}; prism candidates {}, rejected {} / {}  [{:.2} s: hex candidates {:.2}, hexes {:.2}, prisms {:.2}]",
@@ -785,11 +800,11 @@ fn run_pipeline(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64) -> Resu
         );
     }
     print!("{}", out.report.summary());
-    Ok(out)
+    Ok((out, Printed { packing, tets }))
 }
 
 /// Writes the mesh and, if asked, the report.
-fn finish(g: &Geometry, out: &Meshed, output: &std::path::Path, msh: MshVersion, report: Option<&std::path::Path>) -> Result<()> {
+fn finish(out: &Meshed, printed: &Printed, output: &std::path::Path, msh: MshVersion, report: Option<&std::path::Path>) -> Result<()> {
     let format = hexpack::io::write_mesh(output, &out.mesh, msh)?;
     let [h, p, y, t] = out.mesh.counts();
     println!(
@@ -798,23 +813,23 @@ fn finish(g: &Geometry, out: &Meshed, output: &std::path::Path, msh: MshVersion,
         out.mesh.boundary.len()
     );
     if let Some(path) = report {
-        write_report(path, g, out)?;
+        write_report(path, out, printed)?;
     }
     Ok(())
 }
 
 /// Writes the report JSON and, beside it (same name, `.svg`), the
 /// histograms.
-fn write_report(path: &std::path::Path, g: &Geometry, out: &Meshed) -> Result<()> {
+fn write_report(path: &std::path::Path, out: &Meshed, printed: &Printed) -> Result<()> {
     let json = serde_json::json!({
         "report": out.report,
-        "packing": PackingMetrics::measure(&out.packing, &g.query()),
+        "packing": printed.packing,
         "tet_mesh": {
             "nodes": out.tets.nodes.len(),
             "tets": out.tets.tets.len(),
             "validation": out.tets.stats.validation,
-            "radius_ratio": out.tets.radius_ratios(),
-            "boundary_min_angle": out.tets.boundary_angles(),
+            "radius_ratio": printed.tets.radius_ratio,
+            "boundary_min_angle": printed.tets.boundary_min_angle,
         },
     });
     hexpack::io::write_atomic(path, |w| serde_json::to_writer_pretty(w, &json).map_err(Into::into))?;
