@@ -210,18 +210,11 @@ pub fn adjacency(tets: &[[u32; 4]]) -> Vec<[u32; 4]> {
     // Entries are distinct (tet, corner), so any sort gives this order.
     faces.par_sort_unstable();
     let mut nb = vec![[NONE; 4]; tets.len()];
-    let mut i = 0;
-    while i < faces.len() {
-        let mut j = i + 1;
-        while j < faces.len() && faces[j].0 == faces[i].0 {
-            j += 1;
-        }
-        if j - i == 2 {
-            let (a, b) = (faces[i], faces[i + 1]);
+    for run in faces.chunk_by(|a, b| a.0 == b.0) {
+        if let [a, b] = run {
             nb[a.1 as usize][a.2 as usize] = b.1;
             nb[b.1 as usize][b.2 as usize] = a.1;
         }
-        i = j;
     }
     nb
 }
