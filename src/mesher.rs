@@ -20,7 +20,7 @@ use crate::hexdom::{convert, HexDomMesh, HexDomOptions};
 use crate::packing::{pack, PackError, PackOptions, Packing, Progress};
 use crate::pipeline::Stage;
 use crate::quality::{QualityReport, StageTimes};
-use crate::tetmesh::{tetrahedralize, MeshNodes, TetError, TetMesh, TetOptions};
+use crate::tetmesh::{tetrahedralize_with_progress, MeshNodes, TetError, TetMesh, TetOptions, TetProgress};
 use std::time::Instant;
 
 /// Options of every stage, with the paper's defaults.
@@ -54,6 +54,9 @@ pub enum Event {
     Start(Stage),
     /// Packing progress (per iteration).
     Packing(Progress),
+    /// Tet mesh progress (the front every few thousand rounds, then the
+    /// flips and the check).
+    TetMesh(TetProgress),
     /// A stage finished after this many seconds.
     Done(Stage, f64),
 }
@@ -97,7 +100,7 @@ pub fn mesh(g: &Geometry, opts: &MeshOptions, progress: &mut dyn FnMut(Event)) -
     progress(Event::Done(Stage::Packing, times.packing));
     progress(Event::Start(Stage::TetMesh));
     let t = Instant::now();
-    let tets = tetrahedralize(g, &MeshNodes::from_packing(&packing), &opts.tet)?;
+    let tets = tetrahedralize_with_progress(g, &MeshNodes::from_packing(&packing), &opts.tet, &mut |p| progress(Event::TetMesh(p)))?;
     times.tet_mesh = t.elapsed().as_secs_f64();
     progress(Event::Done(Stage::TetMesh, times.tet_mesh));
     progress(Event::Start(Stage::HexDominant));

@@ -12,7 +12,7 @@ use hexpack::mesher::{self, Event, MeshOptions, Meshed};
 use hexpack::packing::metrics::PackingMetrics;
 use hexpack::packing::{pack, Backend, ForceModel, PackOptions, Packing, Progress};
 use hexpack::pipeline::Stage;
-use hexpack::tetmesh::{tetrahedralize, AngleHistogram, MeshNodes, RadiusRatioHistogram, TetMesh, TetOptions};
+use hexpack::tetmesh::{tetrahedralize_with_progress, AngleHistogram, MeshNodes, RadiusRatioHistogram, TetMesh, TetOptions, TetProgress};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -636,6 +636,24 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<(Packi
     Ok((packing, metrics))
 }
 
+/// One progress line of the tet stage (rewritten in place on stderr): the
+/// share of the nodes the front has reached.
+fn tet_progress(p: TetProgress, seconds: f64) {
+    let width = 30usize;
+    match p {
+        TetProgress::Front { reached, nodes, tets, open_faces } => {
+            let filled = (width * reached.min(nodes)) / nodes.max(1);
+            eprint!(
+                "\r  front    [{}{}] {reached:>8}/{nodes} nodes reached  tets {tets:>9}  open faces {open_faces:>8}  {seconds:.0} s ",
+                "#".repeat(filled),
+                ".".repeat(width - filled)
+            );
+        }
+        TetProgress::Flips => eprint!("\r  front done; flips ...{:>60}", ""),
+        TetProgress::Check => eprint!("\r  flips done; checking ...{:>57}", ""),
+    }
+}
+
 /// One progress line (overwritten in place) for a packing iteration.
 fn progress_bar(stage: hexpack::packing::PackStage, iteration: u32, max: u32, cells: usize, mean_speed: f64, seconds: f64) {
     let width = 30usize;
@@ -691,7 +709,14 @@ fn run_tetmesh(g: &Geometry, packing: &Packing, opts: &TetOptions) -> Result<(Te
     let t0 = Instant::now();
     let nodes = MeshNodes::from_packing(packing);
     eprintln!("tet mesh: {} nodes ...", nodes.x.len());
-    let mesh = tetrahedralize(g, &nodes, opts)?;
+    let mut last = Instant::now();
+    let mesh = tetrahedralize_with_progress(g, &nodes, opts, &mut |p| {
+        if !matches!(p, TetProgress::Front { .. }) || last.elapsed().as_millis() > 200 {
+            last = Instant::now();
+            tet_progress(p, t0.elapsed().as_secs_f64());
+        }
+    })?;
+    eprintln!();
     let figures = print_tetmesh(&mesh, t0.elapsed().as_secs_f64());
     Ok((mesh, figures))
 }
@@ -766,8 +791,14 @@ fn run_pipeline(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64) -> Resu
                 progress_bar(stage, iteration, max, cells, mean_speed, stage_start.elapsed().as_secs_f64());
             }
         }
+        Event::TetMesh(p) => {
+            if !matches!(p, TetProgress::Front { .. }) || last.elapsed().as_millis() > 200 {
+                last = Instant::now();
+                tet_progress(p, stage_start.elapsed().as_secs_f64());
+            }
+        }
         Event::Done(stage, secs) => {
-            if stage == Stage::Packing {
+            if stage == Stage::Packing || stage == Stage::TetMesh {
                 eprintln!();
             }
             eprintln!("[{stage}] done  [{secs:.2} s]");

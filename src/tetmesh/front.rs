@@ -38,9 +38,12 @@
 use super::predicates::{insphere, orient3d, Ranked};
 use super::spatial::{BoxHash, FastMap, NodeIndex};
 use super::team::Team;
-use super::{BoundaryFace, BoundaryMesh, MeshNodes, NodePlace, TetError, TetMesh, TetStats};
+use super::{BoundaryFace, BoundaryMesh, MeshNodes, NodePlace, TetError, TetMesh, TetProgress, TetStats};
 use crate::geometry::predicates::{triangles_cross_at_vertex, triangles_intersect};
 use glam::DVec3;
+
+/// The front reports its progress every this many rounds.
+const PROGRESS_ROUNDS: usize = 4096;
 
 /// Backtracks allowed per mesh.
 const MAX_BACKTRACKS: usize = 8;
@@ -81,6 +84,8 @@ struct Front {
     faces: FastMap<[u32; 3], [u32; 3]>,
     count: Vec<u32>,
     reached: Vec<bool>,
+    /// How many of `reached` are true (for progress reports).
+    reached_count: usize,
     hash: BoxHash<FrontEntry>,
     /// The faces to advance, one queue per block of the domain (a range of
     /// Morton codes, [`Front::splits`]); each pops its smallest priority.
@@ -183,7 +188,13 @@ fn morton3(x: u64, y: u64, z: u64) -> u64 {
 }
 
 /// Meshes the volume bounded by `boundary`.
-pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder, blocks: Blocks) -> Result<TetMesh, TetError> {
+pub fn advance(
+    nodes: &MeshNodes,
+    boundary: &BoundaryMesh,
+    order: FrontOrder,
+    blocks: Blocks,
+    progress: &mut dyn FnMut(TetProgress),
+) -> Result<TetMesh, TetError> {
     let hmax = nodes.size.iter().cloned().fold(0.0, f64::max).max(1e-300);
     let mut f = Front {
         index: NodeIndex::new(&nodes.x),
@@ -193,6 +204,7 @@ pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder, bl
         faces: FastMap::default(),
         count: vec![0; nodes.x.len()],
         reached: vec![false; nodes.x.len()],
+        reached_count: 0,
         hash: BoxHash::new(2.0 * hmax),
         queues: vec![Queue::new()],
         splits: Vec::new(),
@@ -216,7 +228,7 @@ pub fn advance(nodes: &MeshNodes, boundary: &BoundaryMesh, order: FrontOrder, bl
     // A team of as many threads as the pool has (one per block at most)
     // for the rounds' picks; one block runs alone.
     let workers = if f.splits.is_empty() { 0 } else { rayon::current_num_threads().min(f.queues.len()) - 1 };
-    Team::with(workers, |team| f.run(team))?;
+    Team::with(workers, |team| f.run(team, progress))?;
     let tets = f.kept_tets();
     Ok(TetMesh {
         nodes: f.x,
@@ -258,7 +270,7 @@ impl Front {
         if self.faces.insert(k, f).is_none() {
             for v in f {
                 self.count[v as usize] += 1;
-                self.reached[v as usize] = true;
+                self.reach(v);
             }
             let (c, r) = self.centre_reach(f);
             self.hash.insert(c, r, self.entry(k, f));
@@ -361,6 +373,13 @@ impl Front {
         (c, p.iter().map(|q| q.distance(c)).fold(0.0, f64::max))
     }
 
+    /// Marks node `v` reached by the front.
+    fn reach(&mut self, v: u32) {
+        if !std::mem::replace(&mut self.reached[v as usize], true) {
+            self.reached_count += 1;
+        }
+    }
+
     fn alive(&self, i: u32) -> bool {
         !self.reached[i as usize] || self.count[i as usize] > 0
     }
@@ -376,7 +395,7 @@ impl Front {
     /// ([`Reads`]) meets a tet made earlier in the round is redone first,
     /// so every tet is the one the sequential front would make from that
     /// state: the mesh depends on the blocks, never on the threads.
-    fn run(&mut self, team: &mut Team<'_>) -> Result<(), TetError> {
+    fn run(&mut self, team: &mut Team<'_>, report: &mut dyn FnMut(TetProgress)) -> Result<(), TetError> {
         let mut waiting: Vec<[u32; 3]> = Vec::new();
         let mut progress = false;
         let mut effort = Effort::Normal;
@@ -416,6 +435,14 @@ impl Front {
                 continue;
             }
             self.stats.front_rounds += 1;
+            if self.stats.front_rounds % PROGRESS_ROUNDS == 0 {
+                report(TetProgress::Front {
+                    reached: self.reached_count,
+                    nodes: self.x.len(),
+                    tets: self.tets.len(),
+                    open_faces: self.faces.len(),
+                });
+            }
             let this = &*self;
             let picks: Vec<(Option<u32>, Reads)> = team.map(batch.len(), |i| {
                 let mut r = Reads::default();
@@ -472,7 +499,7 @@ impl Front {
     fn make_tet(&mut self, f: [u32; 3], p: u32) {
         let [a, b, c] = f;
         self.remove_face(key(f));
-        self.reached[p as usize] = true;
+        self.reach(p);
         for nf in [[a, b, p], [b, c, p], [c, a, p]] {
             let k = key(nf);
             if self.faces.contains_key(&k) {
@@ -628,7 +655,9 @@ impl Front {
         for v in tet {
             if self.count[v as usize] == 0 {
                 // No front face left at v: every tet around it is gone.
-                self.reached[v as usize] = false;
+                if std::mem::replace(&mut self.reached[v as usize], false) {
+                    self.reached_count -= 1;
+                }
             }
         }
     }

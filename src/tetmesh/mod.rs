@@ -273,14 +273,40 @@ pub enum TetError {
 /// Runs the stage: boundary triangulation, advancing front, flips; then
 /// validates the result exactly.
 pub fn tetrahedralize(geometry: &Geometry, nodes: &MeshNodes, opts: &TetOptions) -> Result<TetMesh, TetError> {
+    tetrahedralize_with_progress(geometry, nodes, opts, &mut |_| {})
+}
+
+/// Progress of the tet stage, for a progress display: the front reports
+/// every few thousand rounds, then the flips and the check announce
+/// themselves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TetProgress {
+    /// The advancing front has reached `reached` of the `nodes` nodes
+    /// (the boundary's from the start) and made `tets` tets; `open_faces`
+    /// faces are on the front.
+    Front { reached: usize, nodes: usize, tets: usize, open_faces: usize },
+    /// The front is done; the flips run.
+    Flips,
+    /// The flips are done; the mesh is checked.
+    Check,
+}
+
+/// [`tetrahedralize`], reporting its progress to `progress` (called on
+/// the calling thread).
+pub fn tetrahedralize_with_progress(
+    geometry: &Geometry,
+    nodes: &MeshNodes,
+    opts: &TetOptions,
+    progress: &mut dyn FnMut(TetProgress),
+) -> Result<TetMesh, TetError> {
     let t0 = std::time::Instant::now();
     let boundary = surface::triangulate_boundary(geometry, nodes)?;
     check::boundary_is_closed(&boundary.triangles).map_err(TetError::OpenBoundary)?;
     let seconds_surface = t0.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
     let conformity = conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &boundary.triangles);
-    let mut mesh =
-        front::advance(nodes, &boundary, opts.front_order, front::Blocks { nodes: opts.front_block_nodes, max: opts.front_max_blocks })?;
+    let blocks = front::Blocks { nodes: opts.front_block_nodes, max: opts.front_max_blocks };
+    let mut mesh = front::advance(nodes, &boundary, opts.front_order, blocks, progress)?;
     mesh.stats.boundary_not_delaunay = conformity.by_removal + conformity.by_boundary;
     mesh.stats.seconds_surface = seconds_surface;
     mesh.stats.surface_relaxed = boundary.relaxed;
@@ -288,10 +314,12 @@ pub fn tetrahedralize(geometry: &Geometry, nodes: &MeshNodes, opts: &TetOptions)
     mesh.stats.front_tets = mesh.tets.len();
     mesh.build_adjacency();
     if opts.flips {
+        progress(TetProgress::Flips);
         let t2 = std::time::Instant::now();
         flips::improve(&mut mesh, opts.max_flip_passes);
         mesh.stats.seconds_flips = t2.elapsed().as_secs_f64();
     }
+    progress(TetProgress::Check);
     let v = validate(&mesh);
     if !v.ok() {
         return Err(TetError::Invalid(v.summary()));
