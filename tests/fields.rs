@@ -250,3 +250,43 @@ fn smooth_field_is_deterministic_and_continuous_in_the_core() {
     // 0.027 apart; the grid spacing is about 0.4.
     assert!(worst < 3.0, "frame jumps {worst} deg over 0.027");
 }
+
+/// The culled background grids (what the packing stage samples) equal the
+/// exact ones at every node that is inside the domain or within the reach
+/// of its surface, and leave out a real share of the nodes of a part with
+/// empty corners in its box (the mechanical part's boss over its plate).
+#[test]
+fn culled_grids_are_exact_within_reach() {
+    use hexpack::geometry::DistanceGrid;
+    let g = geometry(shapes::MechanicalPart::default().soup());
+    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(1.0));
+    let q = g.query();
+    let reach = 2.0;
+    let bbox = g.surface.bbox().expanded(1.0);
+    let unread = |c: DVec3, r: f64| q.ball_is_outside(c, r + reach);
+    let exact = FieldGrid::sample(&field, bbox, 0.25, 1 << 20);
+    let culled = FieldGrid::sample_culled(&field, bbox, 0.25, 1 << 20, unread);
+    let exact_d = DistanceGrid::sample(&q, bbox, 0.25, 1 << 20);
+    let culled_d = DistanceGrid::sample_near(&q, bbox, 0.25, 1 << 20, reach);
+    assert_eq!((exact.dims, exact.spacing), (culled.dims, culled.spacing));
+    assert_eq!((exact_d.dims, exact_d.spacing), (culled_d.dims, culled_d.spacing));
+    let (mut near, mut differ) = (0usize, 0usize);
+    for i in 0..exact.nodes.len() {
+        let x = i as u32 % exact.dims[0];
+        let y = (i as u32 / exact.dims[0]) % exact.dims[1];
+        let z = i as u32 / (exact.dims[0] * exact.dims[1]);
+        let p = exact.origin + DVec3::new(x as f64, y as f64, z as f64) * exact.spacing;
+        let sd = q.signed_distance(p);
+        if sd <= reach {
+            near += 1;
+            assert_eq!(exact.nodes[i], culled.nodes[i], "field node {i} at {p} ({sd} from the domain)");
+            assert_eq!(exact_d.values[i], culled_d.values[i], "distance node {i} at {p}");
+        } else {
+            // Outside the reach a culled distance is a lower bound.
+            assert!(culled_d.values[i] as f64 > reach && culled_d.values[i] <= exact_d.values[i] + 1e-5);
+        }
+        differ += usize::from(exact.nodes[i] != culled.nodes[i]);
+    }
+    let total = exact.nodes.len();
+    assert!(differ * 10 > total, "culled {differ} of {total} nodes ({near} within reach)");
+}

@@ -38,13 +38,23 @@ impl FieldGrid {
     /// (coarsened so the grid has at most `max_nodes` nodes). Parallel and
     /// deterministic.
     pub fn sample(field: &Field, bounds: Aabb, spacing: f64, max_nodes: usize) -> Self {
-        let (h, dims, nodes) = bounds.sample_grid(spacing, max_nodes, |p| {
+        Self::sample_culled(field, bounds, spacing, max_nodes, |_, _| false)
+    }
+
+    /// [`FieldGrid::sample`] with the blocks of nodes that are never read
+    /// left out: where `unread(centre, radius)` says so of a block's ball
+    /// ([`Aabb::sample_grid_culled`]), its nodes all take M at the centre,
+    /// one query for the block. The other nodes are as `sample`'s.
+    pub fn sample_culled(field: &Field, bounds: Aabb, spacing: f64, max_nodes: usize, unread: impl Fn(DVec3, f64) -> bool + Sync) -> Self {
+        let node = |p: DVec3| {
             let m = field.at(p);
             GridNode {
                 u: [m.frame.u.x as f32, m.frame.u.y as f32, m.frame.u.z as f32, m.size as f32],
                 v: [m.frame.v.x as f32, m.frame.v.y as f32, m.frame.v.z as f32, 0.0],
             }
-        });
+        };
+        let skip = |c: DVec3, r: f64| unread(c, r).then(|| node(c));
+        let (h, dims, nodes) = bounds.sample_grid_culled(spacing, max_nodes, skip, node);
         FieldGrid { origin: bounds.min, spacing: h, dims, nodes }
     }
 

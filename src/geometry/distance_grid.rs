@@ -29,6 +29,20 @@ impl DistanceGrid {
         DistanceGrid { origin: bounds.min, spacing: h, dims, values }
     }
 
+    /// [`DistanceGrid::sample`] exact only where it can be read: at the
+    /// nodes within `reach` of the domain. Each block of nodes
+    /// ([`Aabb::sample_grid_culled`]) whose ball lies farther than that
+    /// outside takes a lower bound of its nodes' distance (the block
+    /// centre's less the ball's radius, still above `reach`) from one query.
+    pub fn sample_near(query: &SurfaceQuery, bounds: Aabb, spacing: f64, max_nodes: usize, reach: f64) -> Self {
+        let skip = |c: DVec3, r: f64| {
+            let sp = query.closest(c);
+            (sp.distance > r + reach && !query.is_inside_from(c, &sp)).then_some((sp.distance - r) as f32)
+        };
+        let (h, dims, values) = bounds.sample_grid_culled(spacing, max_nodes, skip, |p| query.signed_distance(p) as f32);
+        DistanceGrid { origin: bounds.min, spacing: h, dims, values }
+    }
+
     /// Largest difference between the interpolated and the true distance
     /// inside the grid: a 1-Lipschitz function differs from each corner
     /// value by at most the distance to that corner (<= sqrt(3) h), plus the

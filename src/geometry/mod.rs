@@ -89,13 +89,10 @@ impl Aabb {
         self.min.cmple(o.max).all() && o.min.cmple(self.max).all()
     }
 
-    /// Samples `f` at the nodes of a regular grid over the box, in
-    /// parallel, x fastest, then y, then z. Returns the node spacing
-    /// (`spacing`, coarsened by 10 % steps until there are at most
-    /// `max_nodes` nodes), the nodes per axis (the first at `min`, the last
-    /// at or past `max`) and the values.
-    pub fn sample_grid<T: Send>(&self, spacing: f64, max_nodes: usize, f: impl Fn(DVec3) -> T + Sync) -> (f64, [u32; 3], Vec<T>) {
-        use rayon::prelude::*;
+    /// The spacing and nodes per axis of [`Aabb::sample_grid`]'s grid:
+    /// `spacing`, coarsened by 10 % steps until there are at most
+    /// `max_nodes` nodes; the first node at `min`, the last at or past `max`.
+    pub fn grid_shape(&self, spacing: f64, max_nodes: usize) -> (f64, [u32; 3]) {
         let ext = self.extent().max(DVec3::splat(1e-12));
         let count = |h: f64| [(ext.x / h).ceil() as u32 + 1, (ext.y / h).ceil() as u32 + 1, (ext.z / h).ceil() as u32 + 1];
         let total = |d: [u32; 3]| d[0] as usize * d[1] as usize * d[2] as usize;
@@ -103,14 +100,59 @@ impl Aabb {
         while total(count(h)) > max_nodes.max(8) {
             h *= 1.1;
         }
-        let dims = count(h);
-        let values = (0..total(dims))
+        (h, count(h))
+    }
+
+    /// Samples `f` at the nodes of a regular grid over the box, in
+    /// parallel, x fastest, then y, then z. Returns the node spacing and
+    /// the nodes per axis ([`Aabb::grid_shape`]) and the values.
+    pub fn sample_grid<T: Send + Sync + Clone>(
+        &self,
+        spacing: f64,
+        max_nodes: usize,
+        f: impl Fn(DVec3) -> T + Sync,
+    ) -> (f64, [u32; 3], Vec<T>) {
+        self.sample_grid_culled(spacing, max_nodes, |_, _| None, f)
+    }
+
+    /// [`Aabb::sample_grid`], block by block: the nodes are taken in blocks
+    /// of [`CULL_BLOCK`]^3, and where `skip(centre, radius)` (the ball
+    /// holding the block's nodes) gives a value every node of the block
+    /// takes it without calling `f`. For grids whose far-outside nodes are
+    /// never read: one query a block instead of one a node there. The other
+    /// nodes' values are `f`'s, at the same points as `sample_grid`'s.
+    pub fn sample_grid_culled<T: Send + Sync + Clone>(
+        &self,
+        spacing: f64,
+        max_nodes: usize,
+        skip: impl Fn(DVec3, f64) -> Option<T> + Sync,
+        f: impl Fn(DVec3) -> T + Sync,
+    ) -> (f64, [u32; 3], Vec<T>) {
+        use rayon::prelude::*;
+        let (h, dims) = self.grid_shape(spacing, max_nodes);
+        let blocks = dims.map(|n| n.div_ceil(CULL_BLOCK));
+        let fills: Vec<Option<T>> = (0..blocks[0] as usize * blocks[1] as usize * blocks[2] as usize)
+            .into_par_iter()
+            .map(|b| {
+                let b = b as u32;
+                let lo = [b % blocks[0], (b / blocks[0]) % blocks[1], b / (blocks[0] * blocks[1])].map(|c| c * CULL_BLOCK);
+                let hi = [0, 1, 2].map(|k| (lo[k] + CULL_BLOCK).min(dims[k]) - 1);
+                let lo = DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64);
+                let hi = DVec3::new(hi[0] as f64, hi[1] as f64, hi[2] as f64);
+                skip(self.min + 0.5 * (lo + hi) * h, 0.5 * (hi - lo).length() * h)
+            })
+            .collect();
+        let values = (0..dims[0] as usize * dims[1] as usize * dims[2] as usize)
             .into_par_iter()
             .map(|i| {
                 let x = i as u32 % dims[0];
                 let y = (i as u32 / dims[0]) % dims[1];
                 let z = i as u32 / (dims[0] * dims[1]);
-                f(self.min + DVec3::new(x as f64, y as f64, z as f64) * h)
+                let b = x / CULL_BLOCK + blocks[0] * (y / CULL_BLOCK + blocks[1] * (z / CULL_BLOCK));
+                match &fills[b as usize] {
+                    Some(v) => v.clone(),
+                    None => f(self.min + DVec3::new(x as f64, y as f64, z as f64) * h),
+                }
             })
             .collect();
         (h, dims, values)
@@ -121,6 +163,10 @@ impl Aabb {
         Aabb { min: self.min - DVec3::splat(margin), max: self.max + DVec3::splat(margin) }
     }
 }
+
+/// Nodes per side of the blocks that [`Aabb::sample_grid_culled`] tests
+/// at once (one query a block: 1/64 of a query a node).
+pub const CULL_BLOCK: u32 = 4;
 
 /// Options of the whole geometry stage.
 #[derive(Clone, Copy, Debug, Default)]

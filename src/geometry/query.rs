@@ -191,6 +191,14 @@ impl SurfaceQuery {
         sp.distance > 0.0 && (p - sp.point).dot(self.pseudonormal(sp)) < 0.0
     }
 
+    /// Whether the ball of radius `r` about `p` lies outside the domain:
+    /// `p` outside and farther than `r` from the surface (the ball then
+    /// meets no surface, so it is all on `p`'s side).
+    pub fn ball_is_outside(&self, p: DVec3, r: f64) -> bool {
+        let sp = self.closest(p);
+        sp.distance > r && !self.is_inside_from(p, &sp)
+    }
+
     /// Signed distance: negative inside the domain, positive outside.
     pub fn signed_distance(&self, p: DVec3) -> f64 {
         let (sp, inside) = self.project(p);

@@ -14,7 +14,7 @@
 //! grid cannot vouch for are projected exactly, as on the CPU.
 
 use super::kernel::CellSet;
-use super::sim::{Constraint, Sim, WALL_MARGIN};
+use super::sim::{grid_reach, Constraint, Sim, WALL_MARGIN};
 use super::{CellKind, PackStage, Progress, StageReport};
 use crate::geometry::DistanceGrid;
 use crate::gpu::packing::{GpuCell, GpuStepper, Kernels, StepperSetup};
@@ -59,7 +59,8 @@ impl Sim<'_> {
         let opts = self.opts;
         let field = self.grid_field.as_ref().ok_or_else(|| GpuError::Execution("the GPU stage needs the field grid".into()))?;
         let bbox = self.geometry.surface.bbox().expanded(self.field.size.max());
-        let distance = DistanceGrid::sample(&self.query, bbox, DISTANCE_SPACING * self.field.size.min(), DISTANCE_NODES);
+        let distance =
+            DistanceGrid::sample_near(&self.query, bbox, DISTANCE_SPACING * self.field.size.min(), DISTANCE_NODES, grid_reach(self.field));
         let n0 = self.x.len();
         let cells = CellSet {
             x: self.x.clone(),

@@ -130,11 +130,24 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
     // has one (and the CPU parts of that stage read it too).
     if opts.interior_field == InteriorField::Grid || opts.backend == super::Backend::Gpu {
         let bbox = geometry.surface.bbox().expanded(field.size.max());
-        sim.grid_field = Some(FieldGrid::sample(field, bbox, 0.5 * field.size.min(), 1 << 24));
+        let (query, reach) = (&sim.query, grid_reach(field));
+        let unread = |c: DVec3, r: f64| query.ball_is_outside(c, r + reach);
+        sim.grid_field = Some(FieldGrid::sample_culled(field, bbox, 0.5 * field.size.min(), 1 << 24, unread));
     }
     let seeded = sim.grow_interior();
     sim.run_stage(PackStage::Interior, seeded, t.elapsed().as_secs_f64(), progress);
     Ok(sim.finish())
+}
+
+/// How far outside the domain the background grids (M, and the GPU's
+/// signed distance) must be exact: 2 d_max. Whatever reads them is within
+/// about d of the domain (interior cells move at most 0.1 d a step before
+/// they are put back; seeding and growth candidates are a lattice step
+/// from a cell), and a point reads the nodes of its grid cube, within
+/// sqrt(3) h < d of it. Farther out, blocks of nodes are filled from one
+/// query ([`crate::geometry::Aabb::sample_grid_culled`]).
+pub(super) fn grid_reach(field: &Field) -> f64 {
+    2.0 * field.size.max()
 }
 
 /// The patches around every corner vertex, in one pass over the triangles.
