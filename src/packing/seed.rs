@@ -43,13 +43,17 @@ impl Proximity {
     }
 
     /// True when a cell accepted by `blocks` is closer to `x` than `spacing`
-    /// times the mean of the sizes (`size` for the candidate).
+    /// times the mean of the sizes (`size` for the candidate). Walks only
+    /// the buckets the largest such ball meets (the other size at most
+    /// `h`, with room for the f32 rounding of grid-sampled sizes): two or
+    /// three a side instead of always three, and any spacing.
     fn crowded(&self, sim: &Sim, x: DVec3, size: f64, spacing: f64, blocks: impl Fn(usize) -> bool) -> bool {
-        let k = self.key(x);
-        for dz in -1..=1 {
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    if let Some(list) = self.buckets.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
+        let r = spacing * 0.5 * (size + self.h) * (1.0 + 1e-5);
+        let (lo, hi) = (self.key(x - DVec3::splat(r)), self.key(x + DVec3::splat(r)));
+        for kz in lo[2]..=hi[2] {
+            for ky in lo[1]..=hi[1] {
+                for kx in lo[0]..=hi[0] {
+                    if let Some(list) = self.buckets.get(&[kx, ky, kz]) {
                         for &j in list {
                             let j = j as usize;
                             if x.distance(sim.x[j]) < spacing * 0.5 * (size + sim.size[j]) && blocks(j) {
