@@ -263,7 +263,7 @@ fn culled_grids_are_exact_within_reach() {
     let q = g.query();
     let reach = 2.0;
     let bbox = g.surface.bbox().expanded(1.0);
-    let unread = |c: DVec3, r: f64| q.ball_is_outside(c, r + reach);
+    let unread = |c: DVec3, r: f64| q.ball_is_outside(c, r + reach).is_some();
     let exact = FieldGrid::sample(&field, bbox, 0.25, 1 << 20);
     let culled = FieldGrid::sample_culled(&field, bbox, 0.25, 1 << 20, unread);
     let exact_d = DistanceGrid::sample(&q, bbox, 0.25, 1 << 20);

@@ -637,8 +637,13 @@ fn run_packing(g: &Geometry, field: &Field, opts: &PackOptions) -> Result<(Packi
 }
 
 /// One progress line of the tet stage (rewritten in place on stderr): the
-/// share of the nodes the front has reached.
-fn tet_progress(p: TetProgress, seconds: f64) {
+/// share of the nodes the front has reached, at most every 200 ms (`last`:
+/// when the line was last drawn); the flips and the check always.
+fn tet_progress(p: TetProgress, seconds: f64, last: &mut Instant) {
+    if matches!(p, TetProgress::Front { .. }) && last.elapsed().as_millis() <= 200 {
+        return;
+    }
+    *last = Instant::now();
     let width = 30usize;
     match p {
         TetProgress::Front { reached, nodes, tets, open_faces } => {
@@ -710,12 +715,7 @@ fn run_tetmesh(g: &Geometry, packing: &Packing, opts: &TetOptions) -> Result<(Te
     let nodes = MeshNodes::from_packing(packing);
     eprintln!("tet mesh: {} nodes ...", nodes.x.len());
     let mut last = Instant::now();
-    let mesh = tetrahedralize_with_progress(g, &nodes, opts, &mut |p| {
-        if !matches!(p, TetProgress::Front { .. }) || last.elapsed().as_millis() > 200 {
-            last = Instant::now();
-            tet_progress(p, t0.elapsed().as_secs_f64());
-        }
-    })?;
+    let mesh = tetrahedralize_with_progress(g, &nodes, opts, &mut |p| tet_progress(p, t0.elapsed().as_secs_f64(), &mut last))?;
     eprintln!();
     let figures = print_tetmesh(&mesh, t0.elapsed().as_secs_f64());
     Ok((mesh, figures))
@@ -791,12 +791,7 @@ fn run_pipeline(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64) -> Resu
                 progress_bar(stage, iteration, max, cells, mean_speed, stage_start.elapsed().as_secs_f64());
             }
         }
-        Event::TetMesh(p) => {
-            if !matches!(p, TetProgress::Front { .. }) || last.elapsed().as_millis() > 200 {
-                last = Instant::now();
-                tet_progress(p, stage_start.elapsed().as_secs_f64());
-            }
-        }
+        Event::TetMesh(p) => tet_progress(p, stage_start.elapsed().as_secs_f64(), &mut last),
         Event::Done(stage, secs) => {
             if stage == Stage::Packing || stage == Stage::TetMesh {
                 eprintln!();

@@ -35,10 +35,7 @@ impl DistanceGrid {
     /// outside takes a lower bound of its nodes' distance (the block
     /// centre's less the ball's radius, still above `reach`) from one query.
     pub fn sample_near(query: &SurfaceQuery, bounds: Aabb, spacing: f64, max_nodes: usize, reach: f64) -> Self {
-        let skip = |c: DVec3, r: f64| {
-            let sp = query.closest(c);
-            (sp.distance > r + reach && !query.is_inside_from(c, &sp)).then_some((sp.distance - r) as f32)
-        };
+        let skip = |c: DVec3, r: f64| query.ball_is_outside(c, r + reach).map(|d| (d - r) as f32);
         let (h, dims, values) = bounds.sample_grid_culled(spacing, max_nodes, skip, |p| query.signed_distance(p) as f32);
         DistanceGrid { origin: bounds.min, spacing: h, dims, values }
     }

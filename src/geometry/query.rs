@@ -193,10 +193,10 @@ impl SurfaceQuery {
 
     /// Whether the ball of radius `r` about `p` lies outside the domain:
     /// `p` outside and farther than `r` from the surface (the ball then
-    /// meets no surface, so it is all on `p`'s side).
-    pub fn ball_is_outside(&self, p: DVec3, r: f64) -> bool {
+    /// meets no surface, so it is all on `p`'s side). Gives that distance.
+    pub fn ball_is_outside(&self, p: DVec3, r: f64) -> Option<f64> {
         let sp = self.closest(p);
-        sp.distance > r && !self.is_inside_from(p, &sp)
+        (sp.distance > r && !self.is_inside_from(p, &sp)).then_some(sp.distance)
     }
 
     /// Signed distance: negative inside the domain, positive outside.

@@ -131,7 +131,7 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
     if opts.interior_field == InteriorField::Grid || opts.backend == super::Backend::Gpu {
         let bbox = geometry.surface.bbox().expanded(field.size.max());
         let (query, reach) = (&sim.query, grid_reach(field));
-        let unread = |c: DVec3, r: f64| query.ball_is_outside(c, r + reach);
+        let unread = |c: DVec3, r: f64| query.ball_is_outside(c, r + reach).is_some();
         sim.grid_field = Some(FieldGrid::sample_culled(field, bbox, 0.5 * field.size.min(), 1 << 24, unread));
     }
     let seeded = sim.grow_interior();
