@@ -56,12 +56,10 @@ const MAX_ITERATIONS: usize = 300;
 /// A level has converged when no frame turned more than this (radians).
 const TOLERANCE: f64 = 0.05 * std::f64::consts::PI / 180.0;
 
-/// The paper's zeroth-order frame at `x` (Section 5, rules 1 and 2), with the
-/// normal used and the distance to the closest surface point.
-pub(super) fn zeroth_order(surface: &SurfaceQuery, edges: &SegmentIndex, x: DVec3) -> (Frame, DVec3, f64) {
-    let sp = surface.closest(x);
-    let u = surface.normal(&sp);
-    (frame_from_edge(u, qualifying_edge(edges, x, u)), u, sp.distance)
+/// The paper's zeroth-order frame at `x` (Section 5, rules 1 and 2).
+pub(super) fn zeroth_order(surface: &SurfaceQuery, edges: &SegmentIndex, x: DVec3) -> Frame {
+    let u = surface.normal(&surface.closest(x));
+    frame_from_edge(u, qualifying_edge(edges, x, u))
 }
 
 /// Rule 2's edge: the feature-edge point closest to `x` whose tangent makes
@@ -297,7 +295,7 @@ impl Level {
 /// from the heaviest sample's frame, then repeatedly average the samples'
 /// frames matched to the current estimate (sequential sums: deterministic).
 fn dominant_frame(surface: &SurfaceQuery, edges: &SegmentIndex, samples: &[(DVec3, f64)]) -> DMat3 {
-    let frames: Vec<(DMat3, f64)> = samples.par_iter().map(|&(p, w)| (zeroth_order(surface, edges, p).0.rotation(), w)).collect();
+    let frames: Vec<(DMat3, f64)> = samples.par_iter().map(|&(p, w)| (zeroth_order(surface, edges, p).rotation(), w)).collect();
     let Some(start) = frames.iter().fold(None, |best: Option<&(DMat3, f64)>, f| match best {
         Some(b) if b.1 >= f.1 => best,
         _ => Some(f),
