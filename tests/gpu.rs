@@ -158,7 +158,7 @@ fn packing_structs_match_wgsl() {
             offset_of!(PopParams, from_id),
             offset_of!(PopParams, cap),
             offset_of!(PopParams, count),
-            offset_of!(PopParams, pad),
+            offset_of!(PopParams, to_id),
         ]
         .map(|o| o as u32)
     );
@@ -756,7 +756,7 @@ fn pair_once_steps_follow_through_deletion_and_growth() {
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dynamics, &setup).unwrap();
         assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
         gpu.step(5);
-        let (crowded, _) = gpu.crowded(0.6).unwrap();
+        let crowded = gpu.crowded(0.6).unwrap();
         let mut deleted: Vec<u32> = crowded.iter().map(|r| r.id).collect();
         deleted.sort_unstable();
         gpu.delete(&crowded.iter().map(|r| r.slot).collect::<Vec<_>>()).unwrap();
@@ -798,4 +798,46 @@ fn pair_once_steps_follow_through_deletion_and_growth() {
         eprintln!("run {k}: max |x - x_both, slot order| = {worst:.3e}");
         assert!(worst <= 1e-5, "run {k} and the both-ways step differ by {worst:.3e}");
     }
+}
+
+/// Re-sorts are stable (wgsl/sort.wgsl: scatter_slots, bucket_order,
+/// gather): after the first sort of the uploaded cells (ids in slot order)
+/// each bucket's cells are in id order, and the GPU stage's packing of a
+/// part comes out the same, bit for bit, on every run.
+#[test]
+fn stable_sorts_make_gpu_runs_repeat() {
+    use hexpack::field::{DirectionSpec, Field, SizeSpec};
+    use hexpack::geometry::{shapes, Geometry, GeometryOptions};
+    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::{pack, Backend, Dynamics, PackOptions};
+    let Some(ctx) = device() else { return };
+    let cells = test_cells(14, 5, 0.2);
+    let setup = StepperSetup { resort_every: 4, span: 2, ..Default::default() };
+    let gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &Dynamics::default(), &setup).unwrap();
+    let p = gpu.params();
+    let (o, h) = (glam::Vec3::from_array(p.origin), p.h);
+    let mut last: Option<(u32, u32)> = None;
+    let mut same_bucket = 0;
+    for (id, c) in gpu.download_live().unwrap() {
+        let t = (glam::Vec3::from_array(c.pos) - o) / h;
+        let f = t.floor().as_uvec3().min(glam::UVec3::from_array(p.dims) - 1);
+        let bucket = f.x + p.dims[0] * (f.y + p.dims[1] * f.z);
+        let near_face = (0..3).any(|k| (t[k] - t[k].round()).abs() < 1e-4);
+        if let Some((b, prev)) = last.filter(|&(b, _)| b == bucket && !near_face) {
+            assert!(id > prev, "bucket {b}: id {id} after {prev}");
+            same_bucket += 1;
+        }
+        last = Some((bucket, id));
+    }
+    assert!(same_bucket > cells.len() / 4, "{same_bucket} cells follow one of their bucket");
+    drop(gpu);
+
+    let g = Geometry::from_soup(&shapes::MechanicalPart::default().soup(), &GeometryOptions::default()).unwrap();
+    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Auto { nodes: 900 });
+    let opts = PackOptions { backend: Backend::Gpu, ..PackOptions::default() };
+    let runs: Vec<_> = (0..2).map(|_| pack(&g, &field, &opts, &mut |_| {}).unwrap()).collect();
+    assert!(runs[0].gpu.is_some(), "{:?}", runs[0].warnings);
+    assert_eq!(runs[0].cells.len(), runs[1].cells.len());
+    assert!(runs[0].cells == runs[1].cells, "two GPU runs packed differently");
+    assert_eq!(runs[0].history.len(), runs[1].history.len());
 }

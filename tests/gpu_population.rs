@@ -114,14 +114,21 @@ fn blockers(c: &CellSet, i: usize, spacing: f64) -> BTreeSet<u32> {
 }
 
 /// Crowding records: exactly the moving cells with blockers, with those
-/// blockers; deletion drops exactly the slots given.
+/// blockers; deletion drops exactly the slots given. Also where the
+/// records outnumber the record buffer's first room (4096): it grows.
 #[test]
 fn crowding_records_and_deletion_match_brute_force() {
-    let Some(ctx) = device() else { return };
-    let mut cells = test_cells(9, 6, 0.3);
+    for (side, every) in [(9, 7), (17, 1)] {
+        let Some(ctx) = device() else { return };
+        crowding_case(ctx, side, every);
+    }
+}
+
+fn crowding_case(ctx: hexpack::gpu::GpuContext, side: usize, every: usize) {
+    let mut cells = test_cells(side, 6, 0.3);
     // Near-duplicates: of moving cells, and next to fixed cells.
     let n = cells.len();
-    for i in (0..n).step_by(7) {
+    for i in (0..n).step_by(every) {
         let p = cells.x[i] + DVec3::new(0.21, -0.13, 0.08);
         cells.x.push(p);
         cells.v.push(DVec3::ZERO);
@@ -131,8 +138,7 @@ fn crowding_records_and_deletion_match_brute_force() {
     }
     let spacing = 0.6;
     let mut gpu = GpuStepper::new(ctx, &cells, &Dynamics::default(), 4).unwrap();
-    let (records, late) = gpu.crowded(spacing).unwrap();
-    assert_eq!(late, 0);
+    let records = gpu.crowded(spacing).unwrap();
     let got: BTreeMap<u32, (u32, BTreeSet<u32>)> =
         records.iter().map(|r| (r.id, (r.count, r.listed().iter().copied().collect()))).collect();
     let want: BTreeMap<u32, BTreeSet<u32>> = (0..cells.len())
@@ -159,7 +165,7 @@ fn crowding_records_and_deletion_match_brute_force() {
     for (id, c) in &live {
         assert!(c.position().distance(cells.x[*id as usize]) < 1e-5);
     }
-    let (again, _) = gpu.crowded(spacing).unwrap();
+    let again = gpu.crowded(spacing).unwrap();
     assert!(again.iter().all(|r| r.count as usize == blockers(&cells, r.id as usize, spacing).intersection(&expect).count()));
 }
 
@@ -191,8 +197,7 @@ fn candidates_and_appended_cells_match_brute_force() {
     let (accept, clear, slack) = (0.8, 0.45, 0.0);
     let setup = StepperSetup { field: Some(&grid), distance: Some(&distance), span: 3, ..Default::default() };
     let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &Dynamics::default(), &setup).unwrap();
-    let (found, late) = gpu.candidates(accept, clear, slack, 0).unwrap();
-    assert_eq!(late, 0);
+    let found = gpu.candidates(accept, clear, slack, 0).unwrap();
     // Brute force in f64.
     let mut want = BTreeMap::new();
     for i in 0..cells.len() {
@@ -245,7 +250,7 @@ fn candidates_and_appended_cells_match_brute_force() {
             assert_eq!(c.pos, new[(*id - first) as usize].pos);
         }
     }
-    let (after, _) = gpu.candidates(accept, clear, slack, 0).unwrap();
+    let after = gpu.candidates(accept, clear, slack, 0).unwrap();
     eprintln!("{} cells appended; {} candidates left", new.len(), after.len());
     assert!(after.len() < found.len());
     for c in &after {

@@ -21,10 +21,10 @@ struct PopParams {
     spacing: f32,     // crowding / candidates: fraction of the mean size
     min_clear: f32,   // candidates: least distance inside, times d
     slack: f32,       // candidates: allowance for the distance grid's error
-    from_id: u32,     // candidates: only cells with id >= from_id grow
+    from_id: u32,     // crowding / candidates: only cells with ids in
     cap: u32,         // records the output buffer holds
     count: u32,       // mark_dead: slots listed
-    pad: u32,
+    to_id: u32,       // [from_id, to_id) are looked at
 }
 
 struct CrowdRecord {
@@ -111,7 +111,7 @@ fn speed_stats(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
 @compute @workgroup_size(64)
 fn crowding(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = flat_index(gid, nwg);
-    if (i >= prm.n || cells[i].mobile != 1u) {
+    if (i >= prm.n || cells[i].mobile != 1u || ids[i] < pop.from_id || ids[i] >= pop.to_id) {
         return;
     }
     let mp = pos[i];
@@ -174,7 +174,7 @@ fn occupied(p: vec3<f32>, size: f32) -> bool {
 @compute @workgroup_size(64)
 fn candidates(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = flat_index(gid, nwg);
-    if (i >= prm.n || ids[i] < pop.from_id) {
+    if (i >= prm.n || ids[i] < pop.from_id || ids[i] >= pop.to_id) {
         return;
     }
     let me = cells[i];

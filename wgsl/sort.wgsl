@@ -35,6 +35,18 @@ fn cell_keys(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
 @group(0) @binding(8) var<storage, read_write> dst_pos: array<vec4<f32>>;
 @group(0) @binding(9) var<storage, read_write> dst_view: array<CellView>;
 
+// Writes cell `i` of the old order into `slot` of the new one.
+fn place(slot: u32, i: u32) {
+    let c = cells_in[i];
+    dst[slot] = c;
+    dst_pos[slot] = vec4<f32>(c.pos, c.size);
+    dst_view[slot] = CellView(vec4<f32>(c.pos, c.size), frame_quat(c.u.xyz, c.v.xyz));
+    dst_ids[slot] = src_ids[i];
+}
+
+// The fast scatter: each cell into the next free slot of its bucket.
+// Within a bucket the cells land in the order the threads arrive, so the
+// order (and the force sums' rounding after it) can differ from run to run.
 @compute @workgroup_size(64)
 fn scatter(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = flat_index(gid, nwg);
@@ -42,12 +54,59 @@ fn scatter(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
         return;
     }
     let k = keys[i];
-    let slot = starts[k] + atomicAdd(&counts[k], 1u);
-    let c = cells_in[i];
-    dst[slot] = c;
-    dst_pos[slot] = vec4<f32>(c.pos, c.size);
-    dst_view[slot] = CellView(vec4<f32>(c.pos, c.size), frame_quat(c.u.xyz, c.v.xyz));
-    dst_ids[slot] = src_ids[i];
+    place(starts[k] + atomicAdd(&counts[k], 1u), i);
+}
+
+// The stable scatter (the default: a stable counting sort, the same order
+// on every run), in three passes. scatter_slots writes each cell's old
+// slot into a slot of its bucket (in arrival order); bucket_order sorts
+// each bucket's old slots ascending, so its cells keep their old relative
+// order; gather moves the cells there. Costs an extra 4-byte write and
+// read a cell and one thread a key over the fast scatter.
+@group(0) @binding(12) var<storage, read_write> perm: array<u32>;
+
+@compute @workgroup_size(64)
+fn scatter_slots(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = flat_index(gid, nwg);
+    if (i >= prm.n) {
+        return;
+    }
+    let k = keys[i];
+    perm[starts[k] + atomicAdd(&counts[k], 1u)] = i;
+}
+
+// Insertion sort of key k's old slots (a bucket or sub-bucket holds a few
+// cells). The deleted cells' key is left as it is: its slots are past the
+// live count once the deletion is done, and no kernel reads them.
+@compute @workgroup_size(64)
+fn bucket_order(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = flat_index(gid, nwg);
+    if (k >= prm.buckets * prm.sub * prm.sub * prm.sub) {
+        return;
+    }
+    let a = starts[k];
+    let b = starts[k + 1u];
+    for (var s = a + 1u; s < b; s++) {
+        let v = perm[s];
+        var t = s;
+        for (; t > a; t--) {
+            let w = perm[t - 1u];
+            if (w <= v) {
+                break;
+            }
+            perm[t] = w;
+        }
+        perm[t] = v;
+    }
+}
+
+@compute @workgroup_size(64)
+fn gather(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let s = flat_index(gid, nwg);
+    if (s >= prm.n) {
+        return;
+    }
+    place(s, perm[s]);
 }
 
 // The thread order of the listed kernels (shared/order.wgsl), after the

@@ -169,6 +169,11 @@ enum Command {
         /// run.
         #[arg(long, value_delimiter = ',', default_value = "0")]
         tiles: Vec<u32>,
+        /// 1: stable re-sorts (a bucket's cells keep their order: the same
+        /// run every time, the default); 0: the one-pass scatter (cells in
+        /// the order the threads arrive); each is run.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        stable_sort: Vec<u32>,
         /// Iterations after which a timing window of `--iterations` starts
         /// (one run, windows in ascending order; the cells relax from the
         /// jittered lattice, so late windows see less motion).
@@ -517,6 +522,7 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             sub,
             pairs,
             tiles,
+            stable_sort,
             mut timed_from,
             checks,
             probe,
@@ -587,8 +593,11 @@ fn dispatch(cmd: Command) -> Result<ExitCode> {
             anyhow::ensure!(same_frames.iter().all(|p| *p <= 1), "--same-frames: 0 (off) or 1 (on)");
             anyhow::ensure!(own_quat.iter().all(|p| *p <= 1), "--own-quat: 0 (axes) or 1 (quaternion)");
             anyhow::ensure!(probe.iter().all(|p| matches!(p, 0 | 1 | 2 | 4 | 5)), "--probe: 0 (the model), 1 (walk and listing), 2 (walk and distance tests), 4 (the listed step's reads) or 5 (the listed step without its neighbours)");
+            anyhow::ensure!(stable_sort.iter().all(|t| *t <= 1), "--stable-sort: 0 (one-pass scatter) or 1 (stable)");
             let tiles = tiles.iter().map(|&t| t == 1).collect();
-            let layouts = Layouts { resort_every, resort_check, span, skins, subs: sub, pairs, tiles, timed_from, kernels, models, turn };
+            let stable = stable_sort.iter().map(|&t| t == 1).collect();
+            let layouts =
+                Layouts { resort_every, resort_check, span, skins, subs: sub, pairs, tiles, stable, timed_from, kernels, models, turn };
             bench_pack(&cells, cpu_max, iterations.max(1), &layouts, allow_software)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -921,6 +930,8 @@ struct Layouts {
     /// Whether the listed kernels' threads go in tile order
     /// (`StepperSetup::tiles`).
     tiles: Vec<bool>,
+    /// Whether re-sorts are stable (`StepperSetup::stable_sort`).
+    stable: Vec<bool>,
     /// Iterations (from the jittered lattice) at which timing windows
     /// start, ascending; the first gives the GPU / CPU ratio.
     timed_from: Vec<u32>,
@@ -943,10 +954,11 @@ struct Layout {
     sub_order: u32,
     pair_once: bool,
     tiles: bool,
+    stable: bool,
 }
 
 impl Layouts {
-    /// Every combination, models outermost, tile order innermost.
+    /// Every combination, models outermost, the sort's stability innermost.
     fn each(&self) -> Vec<Layout> {
         let mut out = Vec::new();
         for &model in &self.models {
@@ -957,7 +969,9 @@ impl Layouts {
                             for &sub_order in &self.subs {
                                 for &pair_once in &self.pairs {
                                     for &tiles in &self.tiles {
-                                        out.push(Layout { model, every, check, span, skin, sub_order, pair_once, tiles });
+                                        for &stable in &self.stable {
+                                            out.push(Layout { model, every, check, span, skin, sub_order, pair_once, tiles, stable });
+                                        }
                                     }
                                 }
                             }
@@ -979,7 +993,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
     let cpu_model = layouts.models.first().copied().unwrap_or(Dynamics::default().model);
     let choice = if allow_software { AdapterChoice::Any } else { AdapterChoice::HardwareOnly };
     println!(
-        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; frames turned up to {} rad; GPU re-sort every {:?} (drift checked every {:?}), span {:?}, skin {:?}, sub-buckets {:?}, pairs once {:?}, tile order {:?}, kernels {:?}, models {:?}",
+        "CPU: {} threads, model {cpu_model:?}; timed iterations {iterations}; frames turned up to {} rad; GPU re-sort every {:?} (drift checked every {:?}), span {:?}, skin {:?}, sub-buckets {:?}, pairs once {:?}, tile order {:?}, stable sort {:?}, kernels {:?}, models {:?}",
         rayon::current_num_threads(),
         layouts.turn,
         layouts.resort_every,
@@ -989,6 +1003,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
         layouts.subs,
         layouts.pairs,
         layouts.tiles,
+        layouts.stable,
         layouts.kernels,
         layouts.models
     );
@@ -1017,7 +1032,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
         for kopts in &layouts.kernels {
             let Some(c) = ctx.take() else { break };
             let mut kernels = Some(Kernels::compile_with(c, kopts));
-            for Layout { model, every, check, span, skin, sub_order, pair_once, tiles } in layouts.each() {
+            for Layout { model, every, check, span, skin, sub_order, pair_once, tiles, stable } in layouts.each() {
                 let Some(k) = kernels.take() else { break };
                 let setup = StepperSetup {
                     resort_every: every,
@@ -1027,6 +1042,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                     resort_check: check,
                     pair_once,
                     tiles,
+                    stable_sort: stable,
                     ..Default::default()
                 };
                 if let Some(lacks) = k.pair_once_lacks(&setup, model).filter(|_| pair_once) {
@@ -1084,7 +1100,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                         String::new()
                     };
                     println!(
-                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, prefetch {}, corner skips {}, one-frame pairs {}, own frame by {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, pairs {}, threads {}, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
+                        "GPU {name}: {n:>9} cells ({mobile} moving), {model:?}, checks {:?}, probe {}, prefetch {}, corner skips {}, one-frame pairs {}, own frame by {}, re-sort every {every} ({}; {sorts} sorts timed), span {span}, skin {skin:?}, sub-buckets {sub_order}, pairs {}, threads {}, {} sort, iterations {from}..{}, {lists}: {:>9.3} ms/iteration (sort amortised{sort}), {rate:.3e} cell-iterations/s; upload + first sort {upload:.2} s; GPU memory {:.1} MiB (cells {:.1}, grid {:.1}; {} buckets)",
                         kopts.checks,
                         kopts.probe,
                         if kopts.prefetch { "on" } else { "off" },
@@ -1097,6 +1113,7 @@ fn bench_pack(sizes: &[u64], cpu_max: u64, iterations: u32, layouts: &Layouts, a
                             0 => "in slot order".to_string(),
                             t => format!("by tiles of {t}^3 buckets"),
                         },
+                        if stable { "stable" } else { "one-pass" },
                         from + iterations,
                         per * 1e3,
                         g.memory.total as f64 / (1u64 << 20) as f64,

@@ -308,6 +308,9 @@ pub struct Kernels {
     pub(super) ctx: GpuContext,
     keys_pipe: wgpu::ComputePipeline,
     scatter_pipe: wgpu::ComputePipeline,
+    scatter_slots_pipe: wgpu::ComputePipeline,
+    bucket_order_pipe: wgpu::ComputePipeline,
+    gather_pipe: wgpu::ComputePipeline,
     order_counts_pipe: wgpu::ComputePipeline,
     order_fill_pipe: wgpu::ComputePipeline,
     scan_pipe: wgpu::ComputePipeline,
@@ -375,6 +378,9 @@ impl Kernels {
             pairs,
             keys_pipe: pipeline(d, &sort_m, "cell_keys", &[]),
             scatter_pipe: pipeline(d, &sort_m, "scatter", &[]),
+            scatter_slots_pipe: pipeline(d, &sort_m, "scatter_slots", &[]),
+            bucket_order_pipe: pipeline(d, &sort_m, "bucket_order", &[]),
+            gather_pipe: pipeline(d, &sort_m, "gather", &[]),
             order_counts_pipe: pipeline(d, &sort_m, "order_counts", &[]),
             order_fill_pipe: pipeline(d, &sort_m, "order_fill", &[]),
             scan_pipe: pipeline(d, &scan_m, "scan_blocks", &[]),
@@ -543,6 +549,13 @@ pub struct StepperSetup<'a> {
     /// then fill a compact box, about half as many to read. With lists
     /// only; the order is made at each re-sort.
     pub tiles: bool,
+    /// Each re-sort keeps the cells of a bucket in their previous order (a
+    /// stable counting sort: wgsl/sort.wgsl, scatter_slots, bucket_order,
+    /// gather), so a run is the same on every run of one build and
+    /// adapter. Off, the one-pass scatter places them in the order the
+    /// threads arrive (a little faster; the last bits of the force sums,
+    /// and so the packing, then vary from run to run).
+    pub stable_sort: bool,
 }
 
 impl Default for StepperSetup<'_> {
@@ -560,6 +573,7 @@ impl Default for StepperSetup<'_> {
             pair_once: false,
             list_room: None,
             tiles: false,
+            stable_sort: true,
         }
     }
 }
@@ -637,6 +651,9 @@ pub(super) struct CellBuffers {
     view: [wgpu::Buffer; 2],
     pub(super) ids: [wgpu::Buffer; 2],
     keys: wgpu::Buffer,
+    /// The stable scatter's old slot of each new slot (wgsl/sort.wgsl,
+    /// perm).
+    perm: wgpu::Buffer,
     forces: wgpu::Buffer,
     lists: Option<ListBuffers>,
 }
@@ -669,6 +686,7 @@ impl CellBuffers {
             view: [storage(d, "view-a", c * 32), storage(d, "view-b", c * 32)],
             ids: [storage(d, "ids-a", c * 4), storage(d, "ids-b", c * 4)],
             keys: storage(d, "keys", c * 4),
+            perm: storage(d, "perm", c * 4),
             forces: storage(d, "forces", c * 16),
         }
     }
@@ -678,7 +696,7 @@ impl CellBuffers {
             .lists
             .as_ref()
             .map_or(0, |l| l.width as u64 * 2 + 4 + 16 + 4 + if l.pair_acc.is_some() { 16 } else { 0 } + if l.tiles { 4 } else { 0 });
-        self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 2 * 16 + 2 * 32 + 3 * 4 + 16 + lists)
+        self.capacity as u64 * (2 * std::mem::size_of::<GpuCell>() as u64 + 2 * 16 + 2 * 32 + 4 * 4 + 16 + lists)
     }
 
     /// The lists' width, 0 without lists.
@@ -754,6 +772,8 @@ pub struct GpuStepper {
     pub drift_checks: DriftChecks,
     /// Re-sorts so far.
     pub sorts: u32,
+    /// Whether re-sorts are stable (`StepperSetup::stable_sort`).
+    stable_sort: bool,
     pub memory: GpuMemory,
     pub(super) pop: Option<super::population::PopBuffers>,
 }
@@ -1057,6 +1077,7 @@ impl GpuStepper {
             drift_snaps: (lists && setup.resort_check > 0).then(|| Snapshots::new(d, 3, LIST_STATE_WORDS * 4)),
             drift_checks: DriftChecks::default(),
             sorts: 0,
+            stable_sort: setup.stable_sort,
             memory,
             pop: None,
             k,
@@ -1139,33 +1160,43 @@ impl GpuStepper {
             self.scan.encode(&mut p, &self.k, MAX_GROUPS);
         }
         enc.clear_buffer(&self.counts, 0, None);
-        let sb = bind(
-            d,
-            &self.k.scatter_pipe,
-            0,
-            &[
-                (0, &self.params_buf),
-                (1, &b.cells[src]),
-                (2, &b.keys),
-                (3, &self.counts),
-                (4, &self.starts),
-                (5, &b.cells[dst]),
-                (6, &b.ids[isrc]),
-                (7, &b.ids[idst]),
-                (8, &b.pos[dst]),
-                (9, &b.view[dst]),
-            ],
-        );
-        {
-            let mut p = enc.begin_compute_pass(&timed(ts.map(|(q, i)| (q, None, Some(i + 1)))));
+        let (cells_in, ids_in) = (&b.cells[src], &b.ids[isrc]);
+        let placed = [(5, &b.cells[dst]), (7, &b.ids[idst]), (8, &b.pos[dst]), (9, &b.view[dst])];
+        let (x, y) = groups(n);
+        let mut p = enc.begin_compute_pass(&timed(ts.map(|(q, i)| (q, None, Some(i + 1)))));
+        if self.stable_sort {
+            let slots_b = bind(
+                d,
+                &self.k.scatter_slots_pipe,
+                0,
+                &[(0, &self.params_buf), (2, &b.keys), (3, &self.counts), (4, &self.starts), (12, &b.perm)],
+            );
+            let order_b = bind(d, &self.k.bucket_order_pipe, 0, &[(0, &self.params_buf), (4, &self.starts), (12, &b.perm)]);
+            let mut gather = vec![(0, &self.params_buf), (1, cells_in), (6, ids_in), (12, &b.perm)];
+            gather.extend(placed);
+            let gather_b = bind(d, &self.k.gather_pipe, 0, &gather);
+            p.set_pipeline(&self.k.scatter_slots_pipe);
+            p.set_bind_group(0, &slots_b, &[]);
+            p.dispatch_workgroups(x, y, 1);
+            p.set_pipeline(&self.k.bucket_order_pipe);
+            p.set_bind_group(0, &order_b, &[]);
+            let (kx, ky) = groups(self.params.sort_keys() as u32);
+            p.dispatch_workgroups(kx, ky, 1);
+            p.set_pipeline(&self.k.gather_pipe);
+            p.set_bind_group(0, &gather_b, &[]);
+            p.dispatch_workgroups(x, y, 1);
+        } else {
+            let mut scatter = vec![(0, &self.params_buf), (1, cells_in), (2, &b.keys), (3, &self.counts), (4, &self.starts), (6, ids_in)];
+            scatter.extend(placed);
+            let sb = bind(d, &self.k.scatter_pipe, 0, &scatter);
             p.set_pipeline(&self.k.scatter_pipe);
             p.set_bind_group(0, &sb, &[]);
-            let (x, y) = groups(n);
             p.dispatch_workgroups(x, y, 1);
-            if let Some(o) = &self.order {
-                o.encode(&mut p, &self.k);
-            }
         }
+        if let Some(o) = &self.order {
+            o.encode(&mut p, &self.k);
+        }
+        drop(p);
         self.encode_invalidate(enc);
         self.cur = dst;
         self.id_cur = idst;

@@ -21,7 +21,7 @@ pub struct PopParams {
     pub from_id: u32,
     pub cap: u32,
     pub count: u32,
-    pub pad: u32,
+    pub to_id: u32,
 }
 
 /// Most blockers a crowding record lists.
@@ -102,6 +102,8 @@ pub(crate) struct PopBuffers {
     dead: wgpu::Buffer,
     crowd_cap: u32,
     cand_cap: u32,
+    /// Slots the deletion buffer holds.
+    dead_cap: u32,
 }
 
 impl GpuStepper {
@@ -126,6 +128,7 @@ impl GpuStepper {
                 dead: storage(d, "dead-slots", crowd_cap as u64 * 4),
                 crowd_cap,
                 cand_cap,
+                dead_cap: crowd_cap,
             });
         }
         self.pop.as_ref().expect("made above")
@@ -235,39 +238,84 @@ impl GpuStepper {
     }
 
     /// The moving cells closer than `spacing` times the mean size to a
-    /// fixed cell or an older one, with their blockers; and how many did
-    /// not fit the record buffer (handled at a later call).
-    pub fn crowded(&mut self, spacing: f64) -> Result<(Vec<CrowdRecord>, u32), GpuError> {
-        let cap = self.pop_buffers().crowd_cap;
-        self.run_pop(Kernel::Crowding, PopParams { spacing: spacing as f32, cap, ..Default::default() }, self.params.n);
-        let c = self.counters(2)?;
-        let found = c[0].min(cap);
-        let pop = self.pop.as_ref().expect("population buffers exist");
-        let raw = self.read(&pop.crowd, found as u64 * std::mem::size_of::<CrowdRecord>() as u64)?;
-        Ok((bytemuck::pod_collect_to_vec::<u8, CrowdRecord>(&raw), c[1]))
+    /// fixed cell or an older one, with their blockers, in no particular
+    /// order (sort by id for the CPU's order).
+    pub fn crowded(&mut self, spacing: f64) -> Result<Vec<CrowdRecord>, GpuError> {
+        let prm = PopParams { spacing: spacing as f32, ..Default::default() };
+        self.collect(Kernel::Crowding, prm, 0, self.next_id)
     }
 
     /// Sparse spots: for every live cell with id >= `from_id`, the lattice
     /// points one size away along +-u, +-v, +-w (midpoint rule) at least
     /// `min_clear` d inside (less `slack`, the distance grid's error) with
-    /// no cell closer than `spacing` times the mean size. Needs the field
-    /// and distance grids. Also returns how many did not fit.
-    pub fn candidates(&mut self, spacing: f64, min_clear: f64, slack: f64, from_id: u32) -> Result<(Vec<Candidate>, u32), GpuError> {
-        let cap = self.pop_buffers().cand_cap;
-        let prm =
-            PopParams { spacing: spacing as f32, min_clear: min_clear as f32, slack: slack as f32, from_id, cap, ..Default::default() };
-        self.run_pop(Kernel::Candidates, prm, self.params.n);
-        let c = self.counters(2)?;
-        let found = c[0].min(cap);
-        let pop = self.pop.as_ref().expect("population buffers exist");
-        let raw = self.read(&pop.cands, found as u64 * std::mem::size_of::<Candidate>() as u64)?;
-        Ok((bytemuck::pod_collect_to_vec::<u8, Candidate>(&raw), c[1]))
+    /// no cell closer than `spacing` times the mean size, in no particular
+    /// order (sort by source and direction for a fixed one). Needs the
+    /// field and distance grids.
+    pub fn candidates(&mut self, spacing: f64, min_clear: f64, slack: f64, from_id: u32) -> Result<Vec<Candidate>, GpuError> {
+        let prm = PopParams { spacing: spacing as f32, min_clear: min_clear as f32, slack: slack as f32, ..Default::default() };
+        self.collect(Kernel::Candidates, prm, from_id, self.next_id)
+    }
+
+    /// Every record `which` (crowding or candidates) makes for the cells
+    /// with ids in `[from, to)`. All of them, so the set is the same on
+    /// every run: the kernel counts the records that do not fit its buffer,
+    /// and then the buffer grows to the count (within the adapter's binding
+    /// size) and the kernel runs again, or, past that size, the ids are
+    /// taken in halves.
+    fn collect<T: Pod>(&mut self, which: Kernel, prm: PopParams, from: u32, to: u32) -> Result<Vec<T>, GpuError> {
+        let record = std::mem::size_of::<T>() as u64;
+        let lim = &self.k.ctx.limits;
+        let most = (lim.max_storage_buffer_binding_size.min(lim.max_buffer_size) / record).min(u32::MAX as u64) as u32;
+        let mut cap = self.record_cap(which);
+        loop {
+            self.run_pop(which, PopParams { from_id: from, to_id: to, cap, ..prm }, self.params.n);
+            let total = self.counters(1)?[0];
+            if total <= cap {
+                let pop = self.pop.as_ref().expect("population buffers exist");
+                let buf = if which == Kernel::Crowding { &pop.crowd } else { &pop.cands };
+                return Ok(bytemuck::pod_collect_to_vec::<u8, T>(&self.read(buf, total as u64 * record)?));
+            }
+            if total <= most {
+                cap = total.max(cap.saturating_mul(2)).min(most);
+                self.grow_records(which, cap);
+            } else if to - from > 1 {
+                let mid = from + (to - from) / 2;
+                let mut out = self.collect(which, prm, from, mid)?;
+                out.extend(self.collect::<T>(which, prm, mid, to)?);
+                return Ok(out);
+            } else {
+                return Err(GpuError::Execution(format!("one cell makes {total} population records, more than a {most}-record buffer")));
+            }
+        }
+    }
+
+    /// Records the buffer of `which` holds.
+    fn record_cap(&mut self, which: Kernel) -> u32 {
+        let pop = self.pop_buffers();
+        if which == Kernel::Crowding {
+            pop.crowd_cap
+        } else {
+            pop.cand_cap
+        }
+    }
+
+    /// Makes the record buffer of `which` hold `cap` records.
+    fn grow_records(&mut self, which: Kernel, cap: u32) {
+        let d = self.k.ctx.device.clone();
+        let pop = self.pop.as_mut().expect("population buffers exist");
+        if which == Kernel::Crowding {
+            pop.crowd = storage(&d, "crowd", cap as u64 * std::mem::size_of::<CrowdRecord>() as u64);
+            pop.crowd_cap = cap;
+        } else {
+            pop.cands = storage(&d, "candidates", cap as u64 * std::mem::size_of::<Candidate>() as u64);
+            pop.cand_cap = cap;
+        }
     }
 
     /// Deletes the cells in `slots` (slots of the current order, as
     /// [`Self::crowded`] gave them) and re-sorts them out of range.
     pub fn delete(&mut self, slots: &[u32]) -> Result<(), GpuError> {
-        let cap = self.pop_buffers().crowd_cap as usize;
+        let cap = self.pop_buffers().dead_cap as usize;
         let live = self.params.n;
         if slots.iter().any(|&s| s >= live) {
             return Err(GpuError::Execution("deletion of a slot past the live cells".into()));

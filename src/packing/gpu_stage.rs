@@ -88,6 +88,7 @@ impl Sim<'_> {
             pair_once: false,
             list_room: None,
             tiles: false,
+            stable_sort: true,
         };
         let mut g = GpuStepper::create(Kernels::compile(ctx), &cells, &opts.dynamics, &setup)?;
         let batch = opts.gpu_batch.max(1);
@@ -145,7 +146,7 @@ impl Sim<'_> {
     /// (`remove_crowded`): a flagged cell goes when any blocker is still
     /// there. Returns how many went.
     fn gpu_remove_crowded(&mut self, g: &mut GpuStepper) -> Result<usize, GpuError> {
-        let (mut records, _late) = g.crowded(self.opts.crowd_spacing)?;
+        let mut records = g.crowded(self.opts.crowd_spacing)?;
         if records.is_empty() {
             return Ok(0);
         }
@@ -185,7 +186,7 @@ impl Sim<'_> {
         let mut from = 0;
         let mut added = 0;
         for _ in 0..GROWTH_ROUNDS {
-            let (mut found, late) = g.candidates(spacing, GROW_CLEAR, slack, from)?;
+            let mut found = g.candidates(spacing, GROW_CLEAR, slack, from)?;
             found.sort_unstable_by_key(|c| (c.source, c.dir));
             let checked: Vec<Option<(DVec3, crate::field::Metric)>> = found
                 .par_iter()
@@ -224,12 +225,8 @@ impl Sim<'_> {
                 break;
             }
             let cells: Vec<GpuCell> = accepted.iter().map(|(p, m)| GpuCell::new(*p, m, true)).collect();
-            let first = g.append(&cells)?;
+            from = g.append(&cells)?;
             added += cells.len();
-            // With candidates left over, look again from the same cells.
-            if late == 0 {
-                from = first;
-            }
         }
         Ok(added)
     }
