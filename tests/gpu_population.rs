@@ -115,16 +115,17 @@ fn blockers(c: &CellSet, i: usize, spacing: f64) -> BTreeSet<u32> {
 
 /// Crowding records: exactly the moving cells with blockers, with those
 /// blockers; deletion drops exactly the slots given. Also where the
-/// records outnumber the record buffer's first room (4096): it grows.
+/// records outnumber the record buffer's first room (4096): it grows; and
+/// where they outnumber the most a buffer may hold: the ids are halved.
 #[test]
 fn crowding_records_and_deletion_match_brute_force() {
-    for (side, every) in [(9, 7), (17, 1)] {
+    for (side, every, limit) in [(9, 7, None), (17, 1, None), (17, 1, Some(1000))] {
         let Some(ctx) = device() else { return };
-        crowding_case(ctx, side, every);
+        crowding_case(ctx, side, every, limit);
     }
 }
 
-fn crowding_case(ctx: hexpack::gpu::GpuContext, side: usize, every: usize) {
+fn crowding_case(ctx: hexpack::gpu::GpuContext, side: usize, every: usize, limit: Option<u32>) {
     let mut cells = test_cells(side, 6, 0.3);
     // Near-duplicates: of moving cells, and next to fixed cells.
     let n = cells.len();
@@ -138,6 +139,9 @@ fn crowding_case(ctx: hexpack::gpu::GpuContext, side: usize, every: usize) {
     }
     let spacing = 0.6;
     let mut gpu = GpuStepper::new(ctx, &cells, &Dynamics::default(), 4).unwrap();
+    if let Some(l) = limit {
+        gpu.limit_records(l);
+    }
     let records = gpu.crowded(spacing).unwrap();
     let got: BTreeMap<u32, (u32, BTreeSet<u32>)> =
         records.iter().map(|r| (r.id, (r.count, r.listed().iter().copied().collect()))).collect();
@@ -198,6 +202,18 @@ fn candidates_and_appended_cells_match_brute_force() {
     let setup = StepperSetup { field: Some(&grid), distance: Some(&distance), span: 3, ..Default::default() };
     let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &Dynamics::default(), &setup).unwrap();
     let found = gpu.candidates(accept, clear, slack, 0).unwrap();
+    // The same set when a buffer may hold only a tenth of them (collected
+    // over halves of the ids).
+    let key = |c: &hexpack::gpu::population::Candidate| (c.source, c.dir);
+    let mut halved = {
+        let mut again = GpuStepper::create(Kernels::compile(device().unwrap()), &cells, &Dynamics::default(), &setup).unwrap();
+        again.limit_records((found.len() / 10).max(8) as u32);
+        again.candidates(accept, clear, slack, 0).unwrap()
+    };
+    let mut sorted = found.clone();
+    sorted.sort_unstable_by_key(key);
+    halved.sort_unstable_by_key(key);
+    assert!(halved == sorted, "{} candidates collected in halves, {} at once", halved.len(), sorted.len());
     // Brute force in f64.
     let mut want = BTreeMap::new();
     for i in 0..cells.len() {

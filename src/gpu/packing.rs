@@ -776,6 +776,9 @@ pub struct GpuStepper {
     stable_sort: bool,
     pub memory: GpuMemory,
     pub(super) pop: Option<super::population::PopBuffers>,
+    /// Most population records a buffer may hold, below what the adapter
+    /// allows (`GpuStepper::limit_records`; tests of the id halving).
+    pub(super) record_limit: Option<u32>,
 }
 
 fn module(d: &wgpu::Device, name: &str, src: String, checks: ShaderChecks) -> wgpu::ShaderModule {
@@ -1080,6 +1083,7 @@ impl GpuStepper {
             stable_sort: setup.stable_sort,
             memory,
             pop: None,
+            record_limit: None,
             k,
         };
         s.sort_now();

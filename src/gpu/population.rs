@@ -266,7 +266,8 @@ impl GpuStepper {
         let record = std::mem::size_of::<T>() as u64;
         let lim = &self.k.ctx.limits;
         let most = (lim.max_storage_buffer_binding_size.min(lim.max_buffer_size) / record).min(u32::MAX as u64) as u32;
-        let mut cap = self.record_cap(which);
+        let most = self.record_limit.map_or(most, |l| l.min(most));
+        let mut cap = self.record_cap(which).min(most);
         loop {
             self.run_pop(which, PopParams { from_id: from, to_id: to, cap, ..prm }, self.params.n);
             let total = self.counters(1)?[0];
@@ -287,6 +288,14 @@ impl GpuStepper {
                 return Err(GpuError::Execution(format!("one cell makes {total} population records, more than a {most}-record buffer")));
             }
         }
+    }
+
+    /// Caps the population record buffers at `records` records (at least
+    /// one), as if the adapter's binding size allowed no more: the records
+    /// are then collected over halves of the ids. For tests of that path.
+    #[doc(hidden)]
+    pub fn limit_records(&mut self, records: u32) {
+        self.record_limit = Some(records.max(1));
     }
 
     /// Records the buffer of `which` holds.
