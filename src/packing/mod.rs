@@ -151,8 +151,8 @@ pub struct PackOptions {
     /// tests/hexdom.rs it raises the non-conforming gap volume from 7e-4 to
     /// 5.2e-3 of the volume. (Trying it found two bugs: at 0.87 a split-back
     /// hex reopened its boundary quad, fixed; at 1.0, where ties at exactly
-    /// d block the growth, the tet front stalls on the nearly empty
-    /// interior, tests/known_bugs.rs.)
+    /// d block the growth, the tet front stalled on the nearly empty
+    /// interior; fixed, tests/tetmesh.rs, nearly_empty_interior_meshes_validly.)
     pub interior_spacing: f64,
     /// Cells closer than this times the mean of their sizes are crowded: one
     /// of them is deleted.

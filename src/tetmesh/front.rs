@@ -765,11 +765,15 @@ impl Front {
     }
 
     /// Whether a face that is not a boundary triangle would lie on the
-    /// boundary: all three corners are boundary nodes and the face is in
-    /// the plane of a boundary triangle at one of them (exact). Such a face
-    /// would leave a flat, unfillable gap between itself and the boundary
-    /// triangles (seen on faceted spheres, where the nodes of one STL facet
-    /// are exactly coplanar).
+    /// boundary: all three corners are boundary nodes and, at one of them,
+    /// the face is in the plane of a boundary triangle and overlaps it
+    /// there (exact). Such a face would leave a flat, unfillable gap
+    /// between itself and the boundary triangles (seen on faceted spheres,
+    /// where the nodes of one STL facet are exactly coplanar). A face in
+    /// the plane but beside the boundary triangles is inside the domain:
+    /// where a planar patch meets a curve at a concave edge (a boss on a
+    /// plate), faces of three rim nodes cross the boss on the plate's
+    /// plane.
     fn lies_on_boundary(&self, f: [u32; 3]) -> bool {
         if f.iter().any(|&v| self.place[v as usize] == NodePlace::Interior) {
             return false;
@@ -779,7 +783,11 @@ impl Front {
             let (o1, o2) = (x[(k + 1) % 3], x[(k + 2) % 3]);
             for t in self.boundary_at.get(v).map(Vec::as_slice).unwrap_or(&[]) {
                 let q = t.map(|i| self.x[i as usize]);
-                if orient3d(q[0], q[1], q[2], o1) == 0 && orient3d(q[0], q[1], q[2], o2) == 0 {
+                if orient3d(q[0], q[1], q[2], o1) != 0 || orient3d(q[0], q[1], q[2], o2) != 0 {
+                    continue;
+                }
+                let j = t.iter().position(|u| u == v).unwrap_or(0);
+                if sectors_overlap(x[k], [o1, o2], [q[(j + 1) % 3], q[(j + 2) % 3]]) {
                     return true;
                 }
             }
@@ -1003,6 +1011,25 @@ fn faces_conflict(s: [u32; 3], t: [u32; 3], x: &[DVec3]) -> bool {
         }
         _ => false,
     }
+}
+
+/// Whether the angles at apex `v` of two coplanar triangles (v, a0, a1) and
+/// (v, b0, b1) share an open piece of the plane. Exact sides (orient3d
+/// against a point off the plane): they do exactly when a side ray of one
+/// is strictly inside the other's angle, or, for angles with the same two
+/// rays, when one angle's interior direction is inside the other.
+fn sectors_overlap(v: DVec3, a: [DVec3; 2], b: [DVec3; 2]) -> bool {
+    let n = (a[0] - v).cross(a[1] - v);
+    let n = if n.length_squared() > 0.0 { n } else { (b[0] - v).cross(b[1] - v) };
+    let up = v + n.normalize_or_zero() * (a[0] - v).length().max((b[0] - v).length());
+    // Strictly inside the angle (v; r0, r1), r0 to r1 counter-clockwise
+    // about n or the other way.
+    let inside = |r: [DVec3; 2], d: DVec3| {
+        let turn = orient3d(v, r[0], r[1], up);
+        turn != 0 && orient3d(v, r[0], d, up) == turn && orient3d(v, d, r[1], up) == turn
+    };
+    let mid = |r: [DVec3; 2]| v + (r[0] - v).normalize_or_zero() + (r[1] - v).normalize_or_zero();
+    a.iter().any(|&d| inside(b, d)) || b.iter().any(|&d| inside(a, d)) || inside(b, mid(a)) || inside(a, mid(b))
 }
 
 /// Coplanar triangles sharing vertex `s[i] == t[j]`: do they overlap?
