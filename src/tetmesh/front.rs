@@ -1066,3 +1066,33 @@ fn circumsphere(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> Option<(DVec3, f64)> 
     let r = off.length();
     r.is_finite().then_some((a + off, r))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::sectors_overlap;
+    use glam::DVec3;
+
+    /// The angle cases at one apex in the plane z = 0: crossing, nested,
+    /// equal, sharing one ray on the same or the other side, apart.
+    #[test]
+    fn sectors_overlap_in_every_case() {
+        let v = DVec3::new(0.5, 0.25, 0.0);
+        let at = |deg: f64| v + DVec3::new(deg.to_radians().cos(), deg.to_radians().sin(), 0.0) * 2.0;
+        let cases = [
+            ((0.0, 60.0), (30.0, 90.0), true),
+            ((0.0, 90.0), (20.0, 40.0), true),
+            ((0.0, 90.0), (0.0, 90.0), true),
+            ((0.0, 90.0), (90.0, 0.0), true),
+            ((0.0, 40.0), (0.0, 80.0), true),
+            ((0.0, 40.0), (-40.0, 0.0), false),
+            ((0.0, 40.0), (40.0, 80.0), false),
+            ((0.0, 40.0), (100.0, 170.0), false),
+            ((0.0, 40.0), (180.0, 220.0), false),
+        ];
+        for ((a0, a1), (b0, b1), want) in cases {
+            let (a, b) = ([at(a0), at(a1)], [at(b0), at(b1)]);
+            assert_eq!(sectors_overlap(v, a, b), want, "({a0}, {a1}) and ({b0}, {b1})");
+            assert_eq!(sectors_overlap(v, b, a), want, "({b0}, {b1}) and ({a0}, {a1})");
+        }
+    }
+}
