@@ -203,27 +203,32 @@ proptest! {
 
 /// Without interior nodes the front must close the volume from the
 /// boundary nodes alone: large, badly shaped cavities, the hard case for an
-/// advancing front. The result is a valid mesh (recoveries counted) or a
-/// clear error, never an invalid mesh.
+/// advancing front. Six parts at two sizes: each a valid mesh of exactly
+/// the boundary nodes (before the coplanar-overlap test of
+/// `lies_on_boundary`, faces of a boss's or hole's rim in the plate's
+/// plane were refused and the front could stall).
 #[test]
-fn boundary_nodes_alone_mesh_validly_or_fail_clearly() {
-    for soup in [shapes::cuboid(DVec3::ZERO, DVec3::new(4.0, 3.0, 2.0)), shapes::l_bracket(), shapes::MechanicalPart::default().soup()] {
-        let (g, n) = packed(&soup, DirectionSpec::Boundary, SizeSpec::Auto { nodes: 600 });
-        let keep: Vec<usize> = (0..n.x.len()).filter(|&i| n.place[i] != NodePlace::Interior).collect();
-        let only = MeshNodes {
-            x: keep.iter().map(|&i| n.x[i]).collect(),
-            size: keep.iter().map(|&i| n.size[i]).collect(),
-            place: keep.iter().map(|&i| n.place[i]).collect(),
-        };
-        match tetrahedralize(&g, &only, &TetOptions::default()) {
-            Ok(m) => {
-                eprintln!("{}: boundary nodes only: {:?}", soup.name, m.stats);
-                assert!(validate(&m).ok());
-            }
-            Err(e) => {
-                eprintln!("{}: boundary nodes only: {e}", soup.name);
-                assert!(matches!(e, TetError::FrontStalled { .. }), "{e}");
-            }
+fn boundary_nodes_alone_mesh_validly() {
+    let parts = [
+        shapes::cuboid(DVec3::ZERO, DVec3::new(4.0, 3.0, 2.0)),
+        shapes::l_bracket(),
+        shapes::MechanicalPart::default().soup(),
+        shapes::sphere(DVec3::ZERO, 3.0, 3),
+        shapes::torus(4.0, 1.5, 48, 24),
+        shapes::plate_with_hole(5.0, 2.0, 2.0, 32),
+    ];
+    for soup in &parts {
+        for nodes in [600, 5000] {
+            let (g, n) = packed(soup, DirectionSpec::Boundary, SizeSpec::Auto { nodes });
+            let keep: Vec<usize> = (0..n.x.len()).filter(|&i| n.place[i] != NodePlace::Interior).collect();
+            let only = MeshNodes {
+                x: keep.iter().map(|&i| n.x[i]).collect(),
+                size: keep.iter().map(|&i| n.size[i]).collect(),
+                place: keep.iter().map(|&i| n.place[i]).collect(),
+            };
+            let name = format!("{} at {nodes}, boundary nodes only", soup.name);
+            let m = tetrahedralize(&g, &only, &TetOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
+            check(&name, &only, &m, 1.0);
         }
     }
 }
