@@ -3,7 +3,8 @@
 # it). Most telling first: the 10M-cell iteration in the layouts that were
 # fastest (skin 0.1, every 8 re-checked every 2, span 3; each pair once or
 # both ways; tile or slot order) and with turned frames; A/Bs of the single
-# push, the own frame by quaternion and the prefetch; the kernels' registers
+# push, the own frame by quaternion, the prefetch and the stable re-sort; the
+# kernels' registers
 # (kernel_usage.py); then the GPU / CPU
 # ratio at 100k and 1M with GPU memory at 10M; then the 1M-node pipeline
 # (or, without room for it, the parallel front's bench, .bin/tetmesh-bench
@@ -30,7 +31,7 @@ if [ -x .bin/hexpack-prev ]; then
 fi
 timeout 40 $H bench-pack $W --pairs 0,1 --tiles 1 --turn 0.5 2>&1 | tee -a "$OUT/probe.txt"
 echo "sweep done at $SECONDS" | tee -a "$OUT/probe.txt"
-for f in "--same-frames 0" "--own-quat 1" "--prefetch 0"; do echo "== $f"; timeout 30 $H bench-pack $W --pairs 0,1 --tiles 1 $f 2>&1; done | tee "$OUT/extra.txt"
+for f in "--same-frames 0" "--own-quat 1" "--prefetch 0" "--stable-sort 0"; do echo "== $f"; timeout 30 $H bench-pack $W --pairs 0,1 --tiles 1 $f 2>&1; done | tee "$OUT/extra.txt"
 timeout 20 python3 benches/kernel_usage.py /tmp/nvc > "$OUT/usage.txt" 2>&1
 echo "extra done at $SECONDS" | tee -a "$OUT/extra.txt"
 (nvidia-smi --query-gpu=timestamp,memory.used,utilization.gpu --format=csv -lms 200 > "$OUT/mem.txt") &
