@@ -554,7 +554,10 @@ pub struct StepperSetup<'a> {
     /// gather), so a run is the same on every run of one build and
     /// adapter. Off, the one-pass scatter places them in the order the
     /// threads arrive (a little faster; the last bits of the force sums,
-    /// and so the packing, then vary from run to run).
+    /// and so the packing, then vary from run to run). With
+    /// `resort_check`, when the re-sorts come depends on when the drift
+    /// read-backs arrive, so runs can differ there too (the GPU stage
+    /// re-sorts on the interval).
     pub stable_sort: bool,
 }
 
