@@ -989,10 +989,10 @@ fn faces_conflict(s: [u32; 3], t: [u32; 3], x: &[DVec3]) -> bool {
             if triangles_cross_at_vertex(&sx, i, &tx, j) {
                 return true;
             }
-            // Coplanar fans around the shared vertex overlap when an edge of
-            // one lies inside the other's angle.
+            // Coplanar triangles around the shared vertex overlap where
+            // their angles there do.
             let coplanar = (0..3).all(|k| orient3d(sx[0], sx[1], sx[2], tx[k]) == 0);
-            coplanar && coplanar_overlap_at_vertex(&sx, i, &tx, j)
+            coplanar && sectors_overlap(sx[i], [sx[(i + 1) % 3], sx[(i + 2) % 3]], [tx[(j + 1) % 3], tx[(j + 2) % 3]])
         }
         2 => {
             // Sharing an edge: they overlap only if coplanar with the third
@@ -1030,20 +1030,6 @@ fn sectors_overlap(v: DVec3, a: [DVec3; 2], b: [DVec3; 2]) -> bool {
     };
     let mid = |r: [DVec3; 2]| v + (r[0] - v).normalize_or_zero() + (r[1] - v).normalize_or_zero();
     a.iter().any(|&d| inside(b, d)) || b.iter().any(|&d| inside(a, d)) || inside(b, mid(a)) || inside(a, mid(b))
-}
-
-/// Coplanar triangles sharing vertex `s[i] == t[j]`: do they overlap?
-fn coplanar_overlap_at_vertex(s: &[DVec3; 3], i: usize, t: &[DVec3; 3], j: usize) -> bool {
-    let normal = (s[1] - s[0]).cross(s[2] - s[0]);
-    let inside_angle = |tri: &[DVec3; 3], k: usize, q: DVec3| {
-        let a = tri[(k + 1) % 3] - tri[k];
-        let b = tri[(k + 2) % 3] - tri[k];
-        let d = q - tri[k];
-        let side = |u: DVec3, v: DVec3| u.cross(v).dot(normal);
-        let ab = side(a, b);
-        ab != 0.0 && side(a, d) * ab > 0.0 && side(d, b) * ab > 0.0
-    };
-    (1..3).any(|m| inside_angle(s, i, t[(j + m) % 3])) || (1..3).any(|m| inside_angle(t, j, s[(i + m) % 3]))
 }
 
 /// Centre and radius of the circle through a triangle's corners (in its
