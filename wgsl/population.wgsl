@@ -53,7 +53,9 @@ const STAT_HEAD: u32 = 4u;     // counters[0] moving, [1] below tolerance
 @group(0) @binding(3) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read> ids: array<u32>;
 @group(0) @binding(5) var<uniform> pop: PopParams;
-// Output counters: records written, records that did not fit.
+// Output counters. Crowding and candidates: [0] records made (those numbered
+// cap or more are not written; the host then grows the buffer and runs
+// the kernel again). speed_stats: see STAT_HEAD.
 @group(0) @binding(6) var<storage, read_write> counters: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read_write> crowd_out: array<CrowdRecord>;
 @group(0) @binding(8) var<storage, read_write> cand_out: array<Candidate>;
@@ -147,8 +149,6 @@ fn crowding(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
         let k = atomicAdd(&counters[0], 1u);
         if (k < pop.cap) {
             crowd_out[k] = rec;
-        } else {
-            atomicAdd(&counters[1], 1u);
         }
     }
 }
@@ -211,8 +211,6 @@ fn candidates(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
             let k = atomicAdd(&counters[0], 1u);
             if (k < pop.cap) {
                 cand_out[k] = Candidate(p, size, ids[i], 2u * a + s, d, 0u);
-            } else {
-                atomicAdd(&counters[1], 1u);
             }
         }
     }
