@@ -289,20 +289,20 @@ fn listed_steps_apply_the_cpu_forces() {
     let cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6).forces(&cells, dyn_.model);
     let scale = cpu.iter().map(|f| f.length()).fold(0.0, f64::max);
     let mut kernels = Some(Kernels::compile(ctx));
-    // The measurement variants compute the same forces: two cases without
-    // the record prefetch and the corner skips, two with the own frame's
-    // rotations by its quaternion.
-    let lean = KernelOptions { prefetch: false, skip_corners: false, ..Default::default() };
-    let by_quat = KernelOptions { own_quat: true, ..Default::default() };
+    // The measurement variants compute the same forces: two cases with the
+    // record prefetch and without the corner skips, two with the own
+    // frame's rotations by its axes instead of its quaternion.
+    let prefetched = KernelOptions { prefetch: true, skip_corners: false, ..Default::default() };
+    let by_axes = KernelOptions { own_quat: false, ..Default::default() };
     let cases = [
         (false, false, None),
         (true, false, None),
         (false, true, None),
         (true, true, None),
-        (false, false, Some(lean)),
-        (true, true, Some(lean)),
-        (false, false, Some(by_quat)),
-        (true, true, Some(by_quat)),
+        (false, false, Some(prefetched)),
+        (true, true, Some(prefetched)),
+        (false, false, Some(by_axes)),
+        (true, true, Some(by_axes)),
     ];
     for (pair_once, tiles, opts) in cases {
         if let Some(o) = opts {

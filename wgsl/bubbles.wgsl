@@ -20,9 +20,9 @@
 // integration alone: no list read, no pair force).
 override PROBE: u32 = 0u;
 // Whether the listed steps load the next entry's record before the
-// current pair force (KernelOptions::prefetch; off for measuring what the
-// overlap buys against the registers it holds).
-override PREFETCH: bool = true;
+// current pair force (KernelOptions::prefetch; off by default: on an H100
+// the registers it holds cost more than the overlap buys).
+override PREFETCH: bool = false;
 // Whether the sub-bubble push skips the corners out of range
 // (sub_push_local; KernelOptions::skip_corners; off for measuring what the
 // branches cost against the corners they save).
@@ -35,8 +35,9 @@ override SAME_FRAMES: bool = true;
 // quaternion (Own.q, 4 numbers held through the list loop) instead of its
 // axes (Own.u, v, w, 9 numbers): a few more multiplies a pair for fewer
 // registers, which set how many threads an SM keeps in flight
-// (KernelOptions::own_quat).
-override OWN_QUAT: bool = false;
+// (KernelOptions::own_quat; on by default: 4.05 against 4.33 ms a settled
+// 10M-cell iteration on an H100).
+override OWN_QUAT: bool = true;
 
 const SUB_DIAMETER: f32 = 0.7320508;
 const W_MAX: f32 = 1.5;

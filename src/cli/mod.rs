@@ -193,8 +193,8 @@ enum Command {
         #[arg(long, value_delimiter = ',', default_value = "0")]
         probe: Vec<u32>,
         /// Whether the listed steps load the next entry's record before the
-        /// current pair force: 1 (the default) or 0; each is run.
-        #[arg(long, value_delimiter = ',', default_value = "1")]
+        /// current pair force: 0 (the default) or 1; each is run.
+        #[arg(long, value_delimiter = ',', default_value = "0")]
         prefetch: Vec<u32>,
         /// Whether the sub-bubble push skips the corners out of range: 1
         /// (the default) or 0; each is run.
@@ -206,8 +206,8 @@ enum Command {
         #[arg(long, value_delimiter = ',', default_value = "1")]
         same_frames: Vec<u32>,
         /// Whether the kernels rotate into a cell's own frame by its
-        /// quaternion (1) or its axes (0, the default); each is run.
-        #[arg(long, value_delimiter = ',', default_value = "0")]
+        /// quaternion (1, the default) or its axes (0); each is run.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
         own_quat: Vec<u32>,
         /// Force models: reciprocal (the default), paper, main-only; each
         /// is run; the CPU runs the first.

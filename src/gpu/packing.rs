@@ -474,7 +474,10 @@ pub struct KernelOptions {
     pub probe: u32,
     /// Whether the listed steps load the next list entry's record before
     /// the current pair force (overlapping the load's latency, for the
-    /// registers that record holds); on by default, off to measure it.
+    /// registers that record holds). Off by default: on an H100 at 10M
+    /// cells the step took 5.40 ms with it and 4.50 ms without (the
+    /// registers it holds cost more threads in flight than the overlap
+    /// buys; benches/RESULTS.md, 2026-12-21).
     pub prefetch: bool,
     /// Whether the sub-bubble push skips the corners out of range (exact:
     /// a skipped corner pushes nothing); on by default, off to measure
@@ -488,13 +491,15 @@ pub struct KernelOptions {
     /// Whether the kernels rotate into and out of a cell's own frame by its
     /// quaternion instead of its axes (the same rotation to rounding: 5
     /// fewer numbers held through the list loop, a few more multiplies a
-    /// pair); off by default until measured.
+    /// pair). On by default: on an H100 at 10M cells (prefetch off, both
+    /// ways, slot order) a settled iteration took 4.05 ms with it and 4.33
+    /// ms by the axes (benches/RESULTS.md, 2026-12-21).
     pub own_quat: bool,
 }
 
 impl Default for KernelOptions {
     fn default() -> Self {
-        Self { checks: ShaderChecks::Bounds, probe: 0, prefetch: true, skip_corners: true, same_frames: true, own_quat: false }
+        Self { checks: ShaderChecks::Bounds, probe: 0, prefetch: false, skip_corners: true, same_frames: true, own_quat: true }
     }
 }
 
