@@ -1,9 +1,9 @@
 # The device run that confirms issue 6's 10M-cell bar with the kernels'
 # defaults (record prefetch off, own frame by quaternion) and times the
-# rest with them (run there from
-# the repository root with `.gl` and `.bin` carried; END=seconds caps it).
-# Writes at most six files under $OUT (the device tool brings back only so
-# many).
+# rest with them: the GPU / CPU ratio, GPU memory and the 1M pipeline.
+# Run there from the repository root with `.gl` and `.bin` carried;
+# END=seconds caps it. Writes at most six files under $OUT (the device tool
+# brings back only so many).
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 export __GL_SHADER_DISK_CACHE=1 __GL_SHADER_DISK_CACHE_PATH=/tmp/nvc __GL_SHADER_DISK_CACHE_SKIP_CLEANUP=1
 mkdir -p /tmp/nvc
@@ -12,7 +12,6 @@ H=.bin/hexpack
 { nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.sm --format=csv
   $H gpu-info 2>&1 || { export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json; $H gpu-info 2>&1; }
 } > "$OUT/card.txt"
-[ -f /usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json ] && ! $H gpu-info >/dev/null 2>&1 && export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
 E=${END:-480}
 W="--cells 10000000 --cpu-max 0 --iterations 20 --timed-from 4,100 --skin 0.1 --resort-every 8 --resort-check 2 --span 3"
 {

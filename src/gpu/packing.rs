@@ -475,9 +475,9 @@ pub struct KernelOptions {
     /// Whether the listed steps load the next list entry's record before
     /// the current pair force (overlapping the load's latency, for the
     /// registers that record holds). Off by default: on an H100 at 10M
-    /// cells the step took 5.40 ms with it and 4.50 ms without (the
-    /// registers it holds cost more threads in flight than the overlap
-    /// buys; benches/RESULTS.md, 2026-12-21).
+    /// cells (both ways, slot order, axes) the step took 5.11 ms with it
+    /// and 4.22 ms without (the registers it holds cost more threads in
+    /// flight than the overlap buys; benches/RESULTS.md, 2026-12-21).
     pub prefetch: bool,
     /// Whether the sub-bubble push skips the corners out of range (exact:
     /// a skipped corner pushes nothing); on by default, off to measure
