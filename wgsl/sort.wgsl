@@ -44,6 +44,13 @@ fn place(slot: u32, i: u32) {
     dst_ids[slot] = src_ids[i];
 }
 
+// The next free slot of cell i's bucket, taken in the order the threads
+// arrive (both scatters claim slots this way).
+fn claim_slot(i: u32) -> u32 {
+    let k = keys[i];
+    return starts[k] + atomicAdd(&counts[k], 1u);
+}
+
 // The fast scatter: each cell into the next free slot of its bucket.
 // Within a bucket the cells land in the order the threads arrive, so the
 // order (and the force sums' rounding after it) can differ from run to run.
@@ -53,8 +60,7 @@ fn scatter(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
     if (i >= prm.n) {
         return;
     }
-    let k = keys[i];
-    place(starts[k] + atomicAdd(&counts[k], 1u), i);
+    place(claim_slot(i), i);
 }
 
 // The stable scatter (the default: a stable counting sort, the same order
@@ -71,8 +77,7 @@ fn scatter_slots(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wor
     if (i >= prm.n) {
         return;
     }
-    let k = keys[i];
-    perm[starts[k] + atomicAdd(&counts[k], 1u)] = i;
+    perm[claim_slot(i)] = i;
 }
 
 // Insertion sort of key k's old slots (a bucket or sub-bucket holds a few
