@@ -4,8 +4,7 @@
 //! The pipeline is one stage per module, data flowing one way:
 //! [`geometry`] (read and validate the surface, find features) ->
 //! [`field`] (directionality and size M(x) = R(x) S(x)) -> packing ->
-//! tetmesh -> hexdom -> quality / io. Stages that have not landed yet are
-//! listed by [`pipeline::Stage`].
+//! tetmesh -> hexdom -> quality / io; [`mesher`] runs them in order.
 
 pub mod fasthash;
 pub mod field;
@@ -15,6 +14,5 @@ pub mod hexdom;
 pub mod io;
 pub mod mesher;
 pub mod packing;
-pub mod pipeline;
 pub mod quality;
 pub mod tetmesh;

@@ -194,7 +194,9 @@ fn check_names_what_is_wrong_with_a_mesh_file() {
         std::fs::write(&p, text).unwrap();
         let out = Command::new(env!("CARGO_BIN_EXE_hexpack")).arg("check").arg(&p).output().unwrap();
         let all = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-        assert_eq!(out.status.code(), Some(1), "{name}: {all}");
+        // 1: read, and invalid; 2: could not be read.
+        let unreadable = matches!(name, "truncated.msh" | "ghost.msh" | "mesh.xyz");
+        assert_eq!(out.status.code(), Some(if unreadable { 2 } else { 1 }), "{name}: {all}");
         assert!(all.contains(phrase), "{name}: {all}");
         assert!(!all.contains("panicked"), "{name}: {all}");
     }

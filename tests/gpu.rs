@@ -6,7 +6,7 @@
 //! HEXPACK_REQUIRE_GPU=1 (set by ci/test.sh), where it fails.
 
 use hexpack::field::GridNode;
-use hexpack::gpu::shaders;
+use hexpack::packing::gpu::shaders::{self, Module};
 
 mod common;
 use common::{device, test_cells};
@@ -27,11 +27,11 @@ fn smoke_kernel_runs_on_a_vulkan_adapter() {
 /// over one to three levels of blocks, in rows of 65535 workgroups (the
 /// dispatch limit) and of 3 (blocks numbered over rows of a 2-D dispatch,
 /// the rows' surplus workgroups idle; how the scan runs past 65535 blocks,
-/// 67M keys: sub-bucket sorts of 10M cells).
+/// 67M buckets).
 #[test]
 fn scan_matches_the_sequential_prefix_sum_in_rows_of_workgroups() {
     let Some(ctx) = device() else { return };
-    let k = hexpack::gpu::packing::Kernels::compile(ctx);
+    let k = hexpack::packing::gpu::Kernels::compile(ctx);
     for len in [0usize, 1, 1000, 1024, 1025, 7 * 1024 + 5, 1024 * 1024 + 3000] {
         let values: Vec<u32> = (0..len).map(|i| ((i * 2_654_435_761) >> 7) as u32 % 9).collect();
         let mut want = Vec::with_capacity(len);
@@ -51,14 +51,97 @@ fn parse(src: &str, name: &str) -> naga::Module {
     naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)))
 }
 
+fn validate(src: &str, name: &str) -> (naga::Module, naga::valid::ModuleInfo) {
+    let module = parse(src, name);
+    let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+    (module, info)
+}
+
 #[test]
 fn every_shader_validates() {
-    for (name, src) in shaders::all() {
-        let src = src.as_str();
-        let module = parse(src, name);
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+    validate(hexpack::gpu::SMOKE_WGSL, "smoke.wgsl");
+    for (name, src) in [
+        ("shared/field_grid.wgsl", shaders::FIELD_GRID),
+        ("shared/distance_grid.wgsl", shaders::DISTANCE_GRID),
+        ("shared/cells.wgsl", shaders::CELLS),
+    ] {
+        validate(src, name);
+    }
+    for m in Module::ALL {
+        validate(&m.source(), m.file());
+    }
+}
+
+/// Every kernel's declared binding table (packing::gpu::kernels) is the
+/// shader's: each binding names the WGSL variable at its slot, and the
+/// table holds exactly the globals of its group the entry point uses
+/// (wgpu's derived layout has those and no others).
+#[test]
+fn binding_tables_match_the_shaders() {
+    use hexpack::packing::gpu::kernels::ALL;
+    use std::collections::BTreeMap;
+    let mut modules = std::collections::HashMap::new();
+    for (k, grids) in ALL {
+        let (module, info) = modules.entry(k.module).or_insert_with(|| validate(&k.module.source(), k.module.file()));
+        let index = module
+            .entry_points
+            .iter()
+            .position(|e| e.name == k.entry)
+            .unwrap_or_else(|| panic!("{} has no entry point {}", k.module.file(), k.entry));
+        let uses = info.get_entry_point(index);
+        for (group, table) in [(0u32, k.bindings), (1, grids.unwrap_or(&[]))] {
+            let used: BTreeMap<u32, String> = module
+                .global_variables
+                .iter()
+                .filter(|(h, _)| !uses[*h].is_empty())
+                .filter_map(|(_, v)| {
+                    v.binding.as_ref().filter(|b| b.group == group).map(|b| (b.binding, v.name.clone().unwrap_or_default()))
+                })
+                .collect();
+            let declared: BTreeMap<u32, String> = table.iter().map(|b| (b.slot, b.name.to_string())).collect();
+            assert_eq!(declared.len(), table.len(), "{}: a slot declared twice", k.entry);
+            assert_eq!(declared, used, "{} group {group}: the table against the shader", k.entry);
+        }
+    }
+}
+
+/// The lists' state words are defined once (packing::gpu::ListState) and
+/// reach the kernels that read them as WGSL constants of the same values.
+#[test]
+fn list_state_words_reach_the_kernels() {
+    use hexpack::packing::gpu::ListState;
+    let want = [
+        ("E_SLOTS", ListState::E_SLOTS),
+        ("BUILDS", ListState::BUILDS),
+        ("OVERFLOWS", ListState::OVERFLOWS),
+        ("DRIFT", ListState::DRIFT),
+        ("WHOLE", ListState::WHOLE),
+        ("LSTATE_WORDS", ListState::WORDS),
+    ];
+    for m in [Module::Bubbles, Module::Lists] {
+        let module = parse(&m.source(), m.file());
+        for (name, value) in want {
+            let (_, c) =
+                module.constants.iter().find(|(_, c)| c.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("{name} in {}", m.file()));
+            let naga::Expression::Literal(naga::Literal::U32(v)) = module.global_expressions[c.init] else {
+                panic!("{name} is not a u32 literal")
+            };
+            assert_eq!(v, value, "{name} in {}", m.file());
+        }
+    }
+    for m in Module::ALL {
+        for name in ["OVERFLOWS", "WHOLE", "DRIFT"] {
+            let body = match m {
+                Module::Bubbles => shaders::BUBBLES,
+                Module::Lists => shaders::LISTS,
+                Module::Sort => shaders::SORT,
+                Module::Scan => shaders::SCAN,
+                Module::Population => shaders::POPULATION,
+            };
+            assert!(!body.contains(&format!("const {name}")), "{} defines {name} itself", m.file());
+        }
     }
 }
 
@@ -86,7 +169,7 @@ fn struct_layout(module: &naga::Module, name: &str) -> (usize, Vec<u32>) {
 
 #[test]
 fn packing_structs_match_wgsl() {
-    use hexpack::gpu::packing::{GpuCell, PackParams, ScanInfo};
+    use hexpack::packing::gpu::{GpuCell, PackParams, ScanInfo};
     use std::mem::{offset_of, size_of};
     let cells = parse(shaders::CELLS, "cells.wgsl");
     let (size, offsets) = struct_layout(&cells, "Cell");
@@ -127,24 +210,20 @@ fn packing_structs_match_wgsl() {
             offset_of!(PackParams, skin),
             offset_of!(PackParams, list_near),
             offset_of!(PackParams, reach_max),
-            offset_of!(PackParams, sub),
-            offset_of!(PackParams, tile),
             offset_of!(PackParams, pad),
-            offset_of!(PackParams, pad) + 4,
-            offset_of!(PackParams, pad) + 8,
         ]
         .map(|o| o as u32)
     );
     // Both grids' info blocks are one host struct.
-    use hexpack::gpu::packing::GridInfo;
+    use hexpack::packing::gpu::GridInfo;
     for (src, name) in [(shaders::FIELD_GRID, "FieldGridInfo"), (shaders::DISTANCE_GRID, "DistanceGridInfo")] {
         let (size, offsets) = struct_layout(&parse(src, name), name);
         assert_eq!(size, size_of::<GridInfo>(), "{name}");
         assert_eq!(offsets, [offset_of!(GridInfo, origin) as u32, offset_of!(GridInfo, dims) as u32], "{name}");
     }
     // The population kernels' records.
-    use hexpack::gpu::population::{Candidate, CrowdRecord, PopParams};
-    let pop_src = shaders::population();
+    use hexpack::packing::gpu::{Candidate, CrowdRecord, PopParams};
+    let pop_src = Module::Population.source();
     let pop = parse(&pop_src, "population.wgsl");
     let (size, offsets) = struct_layout(&pop, "PopParams");
     assert_eq!(size, size_of::<PopParams>());
@@ -197,7 +276,7 @@ fn packing_structs_match_wgsl() {
 
 #[test]
 fn gpu_and_cpu_forces_agree() {
-    use hexpack::gpu::packing::GpuStepper;
+    use hexpack::packing::gpu::GpuStepper;
     use hexpack::packing::kernel::CpuStepper;
     use hexpack::packing::{Dynamics, NeighbourSearch};
     let Some(ctx) = device() else { return };
@@ -217,13 +296,12 @@ fn gpu_and_cpu_forces_agree() {
 /// reciprocal model, on both backends (the exact branch of
 /// `pair_force` and `add_pair`): on a block of two frames and two sizes (so
 /// both branches run, also within one wave), the walked GPU forces and one
-/// listed step, both ways and each pair once, agree with the CPU to 1e-5
-/// relative, with the branch and without it (KernelOptions::same_frames).
+/// listed step agree with the CPU to 1e-5 relative.
 #[test]
 fn one_frame_pairs_take_the_single_push_on_both_backends() {
     use glam::DVec3;
     use hexpack::field::Frame;
-    use hexpack::gpu::packing::{GpuStepper, KernelOptions, Kernels, StepperSetup};
+    use hexpack::packing::gpu::{GpuStepper, Kernels, StepperSetup};
     use hexpack::packing::kernel::{CellSet, CpuStepper};
     use hexpack::packing::{Dynamics, NeighbourSearch};
     let Some(ctx) = device() else { return };
@@ -240,12 +318,9 @@ fn one_frame_pairs_take_the_single_push_on_both_backends() {
     let scale = cpu.iter().map(|f| f.length()).fold(0.0, f64::max);
     assert!(scale > 0.1);
     let mut kernels = Some(Kernels::compile(ctx));
-    for same_frames in [true, false] {
-        let opts = KernelOptions { same_frames, ..Default::default() };
-        kernels = Some(Kernels::compile_with(kernels.take().unwrap().into_context(), &opts));
-        for (listed, pair_once) in [(false, false), (true, false), (true, true)] {
-            let setup =
-                StepperSetup { resort_every: 4, span: 2, pair_once, skin: if listed { Some(0.2) } else { None }, ..Default::default() };
+    {
+        for listed in [false, true] {
+            let setup = StepperSetup { resort_every: 4, span: 2, skin: if listed { Some(0.2) } else { None }, ..Default::default() };
             let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dyn_, &setup).unwrap();
             let g: Vec<DVec3> = if listed {
                 gpu.step(1);
@@ -264,7 +339,7 @@ fn one_frame_pairs_take_the_single_push_on_both_backends() {
                 worst = worst.max((g[i] - *want).length());
                 compared += 1;
             }
-            eprintln!("single push {same_frames}, lists {listed}, pairs once {pair_once}: {compared} cells compared, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", worst / scale);
+            eprintln!("lists {listed}: {compared} cells compared, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", worst / scale);
             assert!(compared > 300, "{compared} cells compared");
             assert!(worst <= 1e-5 * scale, "relative force error {:.2e}", worst / scale);
             kernels = Some(gpu.into_kernels());
@@ -273,14 +348,12 @@ fn one_frame_pairs_take_the_single_push_on_both_backends() {
 }
 
 /// The listed steps apply the CPU's forces: from cells at rest, one step
-/// with lists (all pairs a cell, and each pair once, in slot and in tile
-/// order) gives each moving cell
-/// the velocity F k d dt / m of the CPU's force F, to 1e-5 relative as the
-/// walked force kernel (cells whose step the cap clips aside), with frames
-/// of every orientation.
+/// with lists gives each moving cell the velocity F k d dt / m of the
+/// CPU's force F, to 1e-5 relative as the walked force kernel (cells whose
+/// step the cap clips aside), with frames of every orientation.
 #[test]
 fn listed_steps_apply_the_cpu_forces() {
-    use hexpack::gpu::packing::{GpuStepper, KernelOptions, Kernels, StepperSetup};
+    use hexpack::packing::gpu::{GpuStepper, Kernels, StepperSetup};
     use hexpack::packing::kernel::CpuStepper;
     use hexpack::packing::{Dynamics, NeighbourSearch};
     let Some(ctx) = device() else { return };
@@ -288,65 +361,40 @@ fn listed_steps_apply_the_cpu_forces() {
     let dyn_ = Dynamics::default();
     let cpu = CpuStepper::new(NeighbourSearch::Grid, 0.6).forces(&cells, dyn_.model);
     let scale = cpu.iter().map(|f| f.length()).fold(0.0, f64::max);
-    let mut kernels = Some(Kernels::compile(ctx));
-    // The measurement variants compute the same forces: two cases with the
-    // record prefetch and without the corner skips, two with the own
-    // frame's rotations by its axes instead of its quaternion.
-    let prefetched = KernelOptions { prefetch: true, skip_corners: false, ..Default::default() };
-    let by_axes = KernelOptions { own_quat: false, ..Default::default() };
-    let cases = [
-        (false, false, None),
-        (true, false, None),
-        (false, true, None),
-        (true, true, None),
-        (false, false, Some(prefetched)),
-        (true, true, Some(prefetched)),
-        (false, false, Some(by_axes)),
-        (true, true, Some(by_axes)),
-    ];
-    for (pair_once, tiles, opts) in cases {
-        if let Some(o) = opts {
-            kernels = Some(Kernels::compile_with(kernels.take().unwrap().into_context(), &o));
+    let setup = StepperSetup { resort_every: 4, span: 2, ..Default::default() };
+    let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &dyn_, &setup).unwrap();
+    gpu.step(1);
+    let mut after = cells.clone();
+    gpu.download(&mut after).unwrap();
+    let (mut worst, mut compared) = (0.0f64, 0);
+    for (i, want) in cpu.iter().enumerate() {
+        let limit = dyn_.max_step * cells.size[i] / dyn_.dt;
+        let v = after.v[i];
+        if !cells.mobile[i] {
+            assert_eq!(v, glam::DVec3::ZERO);
+            continue;
         }
-        let setup = StepperSetup { resort_every: 4, span: 2, pair_once, tiles, ..Default::default() };
-        let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dyn_, &setup).unwrap();
-        assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
-        gpu.step(1);
-        let mut after = cells.clone();
-        gpu.download(&mut after).unwrap();
-        let (mut worst, mut compared) = (0.0f64, 0);
-        for (i, want) in cpu.iter().enumerate() {
-            let limit = dyn_.max_step * cells.size[i] / dyn_.dt;
-            let v = after.v[i];
-            if !cells.mobile[i] {
-                assert_eq!(v, glam::DVec3::ZERO);
-                continue;
-            }
-            if v.length() >= limit * (1.0 - 1e-4) {
-                continue;
-            }
-            let f = v * dyn_.mass / (dyn_.k * cells.size[i] * dyn_.dt);
-            worst = worst.max((f - *want).length());
-            compared += 1;
+        if v.length() >= limit * (1.0 - 1e-4) {
+            continue;
         }
-        eprintln!("pairs once {pair_once}, tiles {}, options {opts:?}: {compared} cells compared, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", gpu.params().tile, worst / scale);
-        assert!(compared > 300, "{compared} cells below the cap");
-        assert!(worst <= 1e-5 * scale, "relative force error {:.2e}", worst / scale);
-        kernels = Some(gpu.into_kernels());
+        let f = v * dyn_.mass / (dyn_.k * cells.size[i] * dyn_.dt);
+        worst = worst.max((f - *want).length());
+        compared += 1;
     }
+    eprintln!("{compared} cells compared, max |F_gpu - F_cpu| {worst:.3e} ({:.2e} relative)", worst / scale);
+    assert!(compared > 300, "{compared} cells below the cap");
+    assert!(worst <= 1e-5 * scale, "relative force error {:.2e}", worst / scale);
 }
 
 /// 100 iterations on both backends, for the bucket layouts the GPU can
 /// use: (re-sort every 4, 27 buckets of the full reach), (every
 /// iteration, 125 buckets of half the reach), (every 2, 343 buckets), each
 /// with the neighbour lists and walking the buckets every step; lists
-/// with a skin so thin and re-sorts so rare that motion forces most builds;
-/// cells sorted by 2^3 and 3^3 sub-buckets within their buckets;
-/// re-sorts only where the drift read back needs them; each pair once; and
-/// the listed kernels' threads in tile order.
+/// with a skin so thin and re-sorts so rare that motion forces most builds,
+/// and a few more spans, skins and intervals.
 #[test]
 fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
-    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::gpu::{GpuStepper, Kernels, StepperSetup};
     use hexpack::packing::kernel::CpuStepper;
     use hexpack::packing::{Dynamics, NeighbourSearch};
     let Some(ctx) = device() else { return };
@@ -360,32 +408,22 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
     let moved = start.x.iter().zip(&cpu_cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
     assert!(moved > 0.05, "the cells did move");
     let mut kernels = Some(Kernels::compile(ctx));
-    let layouts = [(4, 1), (1, 2), (2, 3)]
-        .into_iter()
-        .flat_map(|(e, s)| [(e, s, Some(0.3), 1, 0, false), (e, s, None, 1, 0, false)])
-        .chain([
-            (50, 2, Some(0.02), 1, 0, false),
-            (8, 2, Some(0.2), 2, 0, false),
-            (16, 1, None, 3, 0, false),
-            (2, 2, Some(0.2), 1, 1, false),
-            (4, 3, Some(0.1), 2, 3, false),
-            (4, 2, Some(0.2), 1, 0, true),
-            (8, 3, Some(0.02), 2, 4, true),
-        ])
-        .map(|(resort_every, span, skin, sub_order, resort_check, pair_once)| {
-            (resort_every, span, skin, sub_order, resort_check, pair_once, false)
-        })
-        .chain([(4, 2, Some(0.2), 1, 0, false, true), (8, 3, Some(0.02), 2, 4, true, true)]);
-    for (resort_every, span, skin, sub_order, resort_check, pair_once, tiles) in layouts {
+    let layouts = [(4, 1), (1, 2), (2, 3)].into_iter().flat_map(|(e, s)| [(e, s, Some(0.3)), (e, s, None)]).chain([
+        (50, 2, Some(0.02)),
+        (8, 2, Some(0.2)),
+        (16, 1, None),
+        (4, 3, Some(0.1)),
+        (8, 3, Some(0.02)),
+    ]);
+    for (resort_every, span, skin) in layouts {
         let mut gpu_cells = start.clone();
-        let setup = StepperSetup { resort_every, span, skin, sub_order, resort_check, pair_once, tiles, ..Default::default() };
+        let setup = StepperSetup { resort_every, span, skin, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &gpu_cells, &dynamics, &setup).unwrap();
         gpu.step(100);
         gpu.download(&mut gpu_cells).unwrap();
         let lists = gpu.list_stats().unwrap();
         let worst = cpu_cells.x.iter().zip(&gpu_cells.x).zip(&cpu_cells.size).map(|((a, b), d)| a.distance(*b) / d).fold(0.0, f64::max);
-        assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
-        eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}, sub-buckets {sub_order}, drift checked every {resort_check}, pairs once {pair_once}, tiles {}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.params().tile, gpu.sorts);
+        eprintln!("re-sort every {resort_every}, span {span}, skin {skin:?}: largest move {moved:.3} d, max |x_gpu - x_cpu| = {worst:.3e} d after 100 iterations ({} sorts, lists {lists:?})", gpu.sorts);
         assert!(worst <= 1e-3, "trajectories differ by {worst:.3e} d");
         // No field: every cell keeps its frame, though the listed steps
         // write only the first step after each sort's whole records.
@@ -406,38 +444,26 @@ fn gpu_and_cpu_trajectories_agree_over_100_iterations() {
 /// The neighbour lists hold the cells the walk finds, in the walk's order:
 /// 100 steps with lists and walking every step agree to rounding (the
 /// kernels compile the pair force apart, so a fused multiply-add may fall
-/// differently), with forced rebuilds as well as motion-driven ones; so do
-/// the steps that find each pair's force once (their float atomics add in
-/// any order), overflowed lists (the 0.5 skin, in a smaller room for the
-/// half lists of the pair-once step) included, and so do both with the
-/// threads in tile order.
+/// differently), with forced rebuilds as well as motion-driven ones, and
+/// with overflowed lists (the 0.5 skin, also in a room of 32 halves).
 #[test]
 fn listed_and_walked_steps_agree() {
-    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::gpu::{GpuStepper, Kernels, StepperSetup};
     use hexpack::packing::Dynamics;
     let Some(ctx) = device() else { return };
     let start = test_cells(9, 11, 0.15);
     let dynamics = Dynamics::default();
     let mut kernels = Some(Kernels::compile(ctx));
     let mut runs = Vec::new();
-    let runs_of = [
-        (None, false, None, false),
-        (Some(0.05), false, None, false),
-        (Some(0.5), false, None, false),
-        (Some(0.05), true, None, false),
-        (Some(0.5), true, Some(32), false),
-        (Some(0.5), false, None, true),
-        (Some(0.5), true, Some(32), true),
-    ];
-    for (skin, pair_once, list_room, tiles) in runs_of {
+    let runs_of = [(None, None), (Some(0.05), None), (Some(0.5), None), (Some(0.5), Some(32))];
+    for (skin, list_room) in runs_of {
         let mut cells = start.clone();
-        let setup = StepperSetup { resort_every: 8, span: 2, skin, pair_once, list_room, tiles, ..Default::default() };
+        let setup = StepperSetup { resort_every: 8, span: 2, skin, list_room, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dynamics, &setup).unwrap();
         gpu.step(100);
         gpu.download(&mut cells).unwrap();
         let lists = gpu.list_stats().unwrap();
-        assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
-        eprintln!("skin {skin:?}, pairs once {pair_once}, tiles {}: {} sorts, lists {lists:?}", gpu.params().tile, gpu.sorts);
+        eprintln!("skin {skin:?}, room {list_room:?}: {} sorts, lists {lists:?}", gpu.sorts);
         if skin == Some(0.5) {
             assert!(lists.is_some_and(|l| l.overflows > 0), "the wide skin overflows some lists");
         }
@@ -451,51 +477,6 @@ fn listed_and_walked_steps_agree() {
     }
 }
 
-/// With sub-buckets (`StepperSetup::sub_order`) the sorted buffer is in
-/// (bucket, sub-bucket) order: the keys recomputed on the host from the
-/// sorted cells never decrease (cells within 1e-4 of a sub-bucket face,
-/// where the host's and the device's rounding may differ, aside), and a
-/// bucket's cells are not all in one sub-bucket.
-#[test]
-fn sub_buckets_order_the_sorted_buffer() {
-    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
-    use hexpack::packing::Dynamics;
-    let Some(ctx) = device() else { return };
-    let cells = test_cells(12, 3, 0.2);
-    let setup = StepperSetup { resort_every: 16, span: 1, sub_order: 2, ..Default::default() };
-    let gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &Dynamics::default(), &setup).unwrap();
-    let p = gpu.params();
-    assert_eq!(p.sub, 2);
-    let (o, h) = (glam::Vec3::from_array(p.origin), p.h);
-    let mut last = 0u64;
-    let (mut checked, mut mixed) = (0, 0);
-    let mut prev_bucket = u64::MAX;
-    let mut prev_sub = u64::MAX;
-    for (_, c) in gpu.download_live().unwrap() {
-        let t = (glam::Vec3::from_array(c.pos) - o) / h * 2.0;
-        if (0..3).any(|k| (t[k] - t[k].round()).abs() < 1e-4) {
-            continue;
-        }
-        let f = t.floor().as_uvec3();
-        let b = glam::UVec3::new((f.x / 2).min(p.dims[0] - 1), (f.y / 2).min(p.dims[1] - 1), (f.z / 2).min(p.dims[2] - 1));
-        let bucket = (b.x + p.dims[0] * (b.y + p.dims[1] * b.z)) as u64;
-        let q = f - b * 2;
-        let subk = (q.x + 2 * (q.y + 2 * q.z)) as u64;
-        let key = bucket * 8 + subk;
-        assert!(key >= last, "key {key} after {last}");
-        if bucket == prev_bucket && subk != prev_sub {
-            mixed += 1;
-        }
-        last = key;
-        prev_bucket = bucket;
-        prev_sub = subk;
-        checked += 1;
-    }
-    eprintln!("{checked} cells checked, {mixed} sub-bucket changes within a bucket");
-    assert!(checked > cells.len() / 2);
-    assert!(mixed > 0, "buckets hold cells of several sub-buckets");
-}
-
 /// The list build walks only as far beyond the reach and skin as the
 /// cells have drifted since the last re-sort (wgsl/lists.wgsl, DRIFT): the
 /// device's bound (the motion summed at each build, plus the motion since
@@ -503,7 +484,7 @@ fn sub_buckets_order_the_sorted_buffer() {
 /// and stays of its size (a rebuild every few steps, no re-sort).
 #[test]
 fn list_drift_bound_covers_the_motion() {
-    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::gpu::{GpuStepper, Kernels, StepperSetup};
     use hexpack::packing::Dynamics;
     let Some(ctx) = device() else { return };
     let mut cells = test_cells(9, 5, 0.3);
@@ -530,66 +511,6 @@ fn list_drift_bound_covers_the_motion() {
     assert!(last > 0.05, "the cells moved {last}");
 }
 
-/// Re-sorting when the drift needs it (`StepperSetup::resort_check`):
-/// relaxing cells are re-sorted before any has drifted past the buckets'
-/// allowance, and settled ones are not re-sorted at all. With re-sorts
-/// every 4 and checks every 2 the batch before last's copy of the drift is
-/// never tight enough, so each check waits for the last batch; with every
-/// 8 the earlier copy answers the settled cells' checks without waiting.
-#[test]
-fn drift_checked_resorts_follow_the_motion() {
-    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
-    use hexpack::packing::Dynamics;
-    let Some(mut ctx) = device() else { return };
-    for every in [4u32, 8] {
-        let mut cells = test_cells(9, 5, 0.3);
-        let dynamics = Dynamics::default();
-        let setup = StepperSetup { resort_every: every, span: 2, skin: Some(0.2), resort_check: 2, ..Default::default() };
-        let mut gpu = GpuStepper::create(Kernels::compile(ctx), &cells, &dynamics, &setup).unwrap();
-        let dmax = cells.size.iter().cloned().fold(0.0, f64::max);
-        let allowance = (every - 1) as f64 * dynamics.max_step * dmax;
-        let mut sorted = cells.x.clone();
-        let mut sorts = gpu.sorts;
-        let mut sorts_per_round = Vec::new();
-        for round in 0..30 {
-            // Two batches a round, so the second's check has the first's
-            // copy and the one before it.
-            gpu.step(4);
-            let before = cells.x.clone();
-            gpu.download(&mut cells).unwrap();
-            let l = gpu.list_stats().unwrap().unwrap();
-            if gpu.sorts > sorts {
-                // A sort runs at a batch's start: the first batch's, where
-                // the last round left the cells, or the second's, two steps
-                // on, which the allowance covers as well.
-                sorted = before;
-            }
-            // No cell is ever further from where it was sorted than the
-            // allowance plus the steps a batch may make past it (the
-            // population kernels' margin), counting a sort at a round's
-            // second batch from the round's start.
-            let moved = sorted.iter().zip(&cells.x).map(|(a, b)| a.distance(*b)).fold(0.0, f64::max);
-            let slack = 3.0 * dynamics.max_step * dmax + 1e-5;
-            assert!(moved <= allowance + slack, "every {every}, round {round}: moved {moved} since the sort");
-            assert!(l.drift + l.motion <= allowance + dynamics.max_step * dmax + 1e-5, "drift bound {} + {}", l.drift, l.motion);
-            sorts_per_round.push(gpu.sorts - sorts);
-            sorts = gpu.sorts;
-        }
-        let c = gpu.drift_checks;
-        eprintln!("every {every}: re-sorts a round of 4 steps: {sorts_per_round:?}; checks {c:?}");
-        let early: u32 = sorts_per_round[..5].iter().sum();
-        let late: u32 = sorts_per_round[20..].iter().sum();
-        assert!(early > 0, "the relaxing cells were re-sorted");
-        assert_eq!(late, 0, "the settled cells were not re-sorted");
-        if every == 4 {
-            assert_eq!(c.early, 0, "two steps' lag leave no room at every 4");
-        } else {
-            assert!(c.early > c.waited, "the batch before last answered most checks: {c:?}");
-        }
-        ctx = gpu.into_kernels().into_context();
-    }
-}
-
 /// Lists whose slot steps pass 16 bits (stored as escapes, wgsl/lists.wgsl):
 /// a slab of 218k cells 330 x 330 x 2, whose bucket layers are more than
 /// 65535 slots apart and whose slots mostly pass 65535, steps with lists
@@ -598,7 +519,7 @@ fn drift_checked_resorts_follow_the_motion() {
 fn listed_steps_decode_long_slot_steps() {
     use glam::DVec3;
     use hexpack::field::Frame;
-    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::gpu::{GpuStepper, Kernels, StepperSetup};
     use hexpack::packing::kernel::CellSet;
     use hexpack::packing::Dynamics;
     let Some(ctx) = device() else { return };
@@ -682,7 +603,7 @@ fn gpu_resamples_the_field_grid_like_the_cpu() {
     use glam::DVec3;
     use hexpack::field::{DirectionSpec, Field, FieldGrid, SizeSpec};
     use hexpack::geometry::{shapes, Aabb, Geometry, GeometryOptions};
-    use hexpack::gpu::packing::GpuStepper;
+    use hexpack::packing::gpu::GpuStepper;
     use hexpack::packing::kernel::CpuStepper;
     use hexpack::packing::{Dynamics, NeighbourSearch};
     let Some(ctx) = device() else { return };
@@ -720,18 +641,14 @@ fn gpu_resamples_the_field_grid_like_the_cpu() {
     assert!(worst <= 1e-3, "{worst:e}");
 }
 
-/// The pair-once step (`StepperSetup::pair_once`: each pair's force found
-/// once, added to both cells) follows the both-ways step through what
-/// population control does to the buffers: crowded cells deleted, new ones
-/// appended past the spare room (the buffers grow, the accumulators start
-/// again from zero), then more steps; the same cells by id end within
-/// rounding of each other; so do both with the threads in tile order
-/// (kept through the growth, made again at each sort), and with re-sorts
-/// only where the drift needs them.
+/// The listed step follows the walked one through what population control
+/// does to the buffers: crowded cells deleted, new ones appended past the
+/// spare room (the buffers grow, the lists are built again), then more
+/// steps; the same cells by id end within rounding of each other.
 #[test]
-fn pair_once_steps_follow_through_deletion_and_growth() {
+fn steps_follow_through_deletion_and_growth() {
     use glam::DVec3;
-    use hexpack::gpu::packing::{GpuCell, GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::gpu::{GpuCell, GpuStepper, Kernels, StepperSetup};
     use hexpack::packing::Dynamics;
     let Some(ctx) = device() else { return };
     let mut cells = test_cells(9, 13, 0.15);
@@ -749,12 +666,9 @@ fn pair_once_steps_follow_through_deletion_and_growth() {
     let centre = cells.x.iter().copied().sum::<DVec3>() / cells.len() as f64;
     let mut kernels = Some(Kernels::compile(ctx));
     let mut runs = Vec::new();
-    // The last run re-sorts only where the drift needs it (checked every 2
-    // steps), as the pipeline's stage does.
-    for (pair_once, tiles, resort_check) in [(false, false, 0), (true, false, 0), (false, true, 0), (true, true, 0), (true, true, 2)] {
-        let setup = StepperSetup { resort_every: 8, span: 2, pair_once, tiles, resort_check, ..Default::default() };
+    for skin in [None, Some(0.2)] {
+        let setup = StepperSetup { resort_every: 8, span: 2, skin, ..Default::default() };
         let mut gpu = GpuStepper::create(kernels.take().unwrap(), &cells, &dynamics, &setup).unwrap();
-        assert_eq!(gpu.params().tile >= 2, tiles, "tile order as asked");
         gpu.step(5);
         let crowded = gpu.crowded(0.6).unwrap();
         let mut deleted: Vec<u32> = crowded.iter().map(|r| r.id).collect();
@@ -775,8 +689,7 @@ fn pair_once_steps_follow_through_deletion_and_growth() {
         let mut live = gpu.download_live().unwrap();
         live.sort_by_key(|(id, _)| *id);
         eprintln!(
-            "pairs once {pair_once}, tiles {}, drift checked every {resort_check}: {} deleted, {} live, {} sorts, lists {:?}",
-            gpu.params().tile,
+            "skin {skin:?}: {} deleted, {} live, {} sorts, lists {:?}",
             deleted.len(),
             live.len(),
             gpu.sorts,
@@ -795,8 +708,8 @@ fn pair_once_steps_follow_through_deletion_and_growth() {
             assert_eq!(ia, ib);
             worst = worst.max(ca.position().distance(cb.position()));
         }
-        eprintln!("run {k}: max |x - x_both, slot order| = {worst:.3e}");
-        assert!(worst <= 1e-5, "run {k} and the both-ways step differ by {worst:.3e}");
+        eprintln!("run {k}: max |x_listed - x_walked| = {worst:.3e}");
+        assert!(worst <= 1e-5, "run {k} and the walked step differ by {worst:.3e}");
     }
 }
 
@@ -808,7 +721,7 @@ fn pair_once_steps_follow_through_deletion_and_growth() {
 fn stable_sorts_make_gpu_runs_repeat() {
     use hexpack::field::{DirectionSpec, Field, SizeSpec};
     use hexpack::geometry::{shapes, Geometry, GeometryOptions};
-    use hexpack::gpu::packing::{GpuStepper, Kernels, StepperSetup};
+    use hexpack::packing::gpu::{GpuStepper, Kernels, StepperSetup};
     use hexpack::packing::{pack, Backend, Dynamics, PackOptions};
     let Some(ctx) = device() else { return };
     let cells = test_cells(14, 5, 0.2);

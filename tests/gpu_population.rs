@@ -9,7 +9,7 @@ use common::{device, test_cells};
 use glam::DVec3;
 use hexpack::field::{DirectionSpec, Field, FieldGrid, SizeSpec};
 use hexpack::geometry::{shapes, DistanceGrid, Geometry, GeometryOptions};
-use hexpack::gpu::packing::{GpuCell, GpuStepper, Kernels, StepperSetup};
+use hexpack::packing::gpu::{GpuCell, GpuStepper, Kernels, StepperSetup};
 use hexpack::packing::kernel::{CellSet, CpuStepper};
 use hexpack::packing::{Dynamics, NeighbourSearch};
 use std::collections::{BTreeMap, BTreeSet};
@@ -204,7 +204,7 @@ fn candidates_and_appended_cells_match_brute_force() {
     let found = gpu.candidates(accept, clear, slack, 0).unwrap();
     // The same set when a buffer may hold only a tenth of them (collected
     // over halves of the ids).
-    let key = |c: &hexpack::gpu::population::Candidate| (c.source, c.dir);
+    let key = |c: &hexpack::packing::gpu::Candidate| (c.source, c.dir);
     let mut halved = {
         let mut again = GpuStepper::create(Kernels::compile(device().unwrap()), &cells, &Dynamics::default(), &setup).unwrap();
         again.limit_records((found.len() / 10).max(8) as u32);

@@ -9,7 +9,7 @@
 
 use glam::DVec3;
 use hexpack::field::Frame;
-use hexpack::gpu::packing::GpuStepper;
+use hexpack::packing::gpu::GpuStepper;
 use hexpack::packing::kernel::{CellSet, CpuStepper};
 use hexpack::packing::{Dynamics, ForceModel, NeighbourSearch};
 use std::io::Write;

@@ -10,34 +10,8 @@
 // closer (or outside) it moves back along the distance gradient and loses
 // its outward velocity, as the CPU's projection does.
 // Prepended: shared/cells.wgsl, shared/buckets.wgsl, shared/field_grid.wgsl,
-// shared/distance_grid.wgsl, shared/order.wgsl.
-
-// Measurement probe (src/gpu/packing.rs, KernelOptions::probe): 0 the
-// model; 1 the neighbourhood walk and listing alone; 2 the walk and the
-// distance tests alone (nothing listed); 4 the listed steps' reads of the
-// lists and the listed cells' records alone (no pair force); 5 the listed
-// steps without their neighbours (each cell's own reads, writes and
-// integration alone: no list read, no pair force).
-override PROBE: u32 = 0u;
-// Whether the listed steps load the next entry's record before the
-// current pair force (KernelOptions::prefetch; off by default: on an H100
-// the registers it holds cost more than the overlap buys).
-override PREFETCH: bool = false;
-// Whether the sub-bubble push skips the corners out of range
-// (sub_push_local; KernelOptions::skip_corners; off for measuring what the
-// branches cost against the corners they save).
-override SKIP_CORNERS: bool = true;
-// Whether the reciprocal model takes the paper's single push between cells
-// of one frame and size (add_pair; KernelOptions::same_frames; exact, as
-// the CPU's pair_force; off for measuring what it saves).
-override SAME_FRAMES: bool = true;
-// Whether the kernels rotate into and out of a cell's own frame by its
-// quaternion (Own.q, 4 numbers held through the list loop) instead of its
-// axes (Own.u, v, w, 9 numbers): a few more multiplies a pair for fewer
-// registers, which set how many threads an SM keeps in flight
-// (KernelOptions::own_quat; on by default: 4.05 against 4.33 ms a settled
-// 10M-cell iteration on an H100).
-override OWN_QUAT: bool = true;
+// shared/distance_grid.wgsl, and the lists' state words (OVERFLOWS, WHOLE;
+// src/packing/gpu/layout.rs, ListState).
 
 const SUB_DIAMETER: f32 = 0.7320508;
 const W_MAX: f32 = 1.5;
@@ -68,8 +42,6 @@ const W_MAX: f32 = 1.5;
 // The slots whose lists overflowed at the last build (lists.wgsl; their
 // count is lstate's OVERFLOWS word).
 @group(0) @binding(13) var<storage, read> overflowed: array<u32>;
-const OVERFLOWS: u32 = 33u;
-const WHOLE: u32 = 35u;
 
 fn bubble_force(w: f32) -> f32 {
     if (w < 0.0 || w > W_MAX) {
@@ -123,7 +95,7 @@ fn sub_push_local(p: vec3<f32>, d_recv: f32, d_own: f32) -> vec3<f32> {
     let zf = select(a.z, b.z, c.z >= 0.0);
     let zn2 = zn * zn;
     let zf2 = zf * zf;
-    if (SKIP_CORNERS && near_xy + zn2 >= lim2) {
+    if (near_xy + zn2 >= lim2) {
         return vec3<f32>(0.0);
     }
     // Corner bits: x on the + side (bit 0), y on the + side (bit 1), the
@@ -140,7 +112,7 @@ fn sub_push_local(p: vec3<f32>, d_recv: f32, d_own: f32) -> vec3<f32> {
     var g5 = 0.0;
     var g6 = 0.0;
     var g7 = 0.0;
-    if (!SKIP_CORNERS || near_xy + zf2 < lim2) {
+    if (near_xy + zf2 < lim2) {
         g4 = corner_push(s00 + zf2, inv_rsum, lim2);
         g5 = corner_push(s10 + zf2, inv_rsum, lim2);
         g6 = corner_push(s01 + zf2, inv_rsum, lim2);
@@ -157,15 +129,13 @@ fn sub_push_local(p: vec3<f32>, d_recv: f32, d_own: f32) -> vec3<f32> {
     return select(select(l, l.yzx, last_y), l.zxy, last_x);
 }
 
-// The cell whose force is summed: centre and size, and its frame's axes
-// (the reciprocal term is computed in this frame: Own.u, v, w are the rows
-// of the world-to-local rotation; q is the frame's quaternion as the views
-// hold it, for add_pair's test of one frame).
+// The cell whose force is summed: centre and size, and its frame as a
+// quaternion (the views' form): the reciprocal term is computed in this
+// frame, rotated into and out of it by q (4 numbers held through the list
+// loop where the axes would take 9: fewer registers, more threads in
+// flight, for a few more multiplies a pair; benches/RESULTS.md).
 struct Own {
     pos: vec4<f32>,
-    u: vec3<f32>,
-    v: vec3<f32>,
-    w: vec3<f32>,
     q: vec4<f32>,
 }
 
@@ -173,34 +143,14 @@ struct Own {
 // cur_pos entry holds the same centre and size: the sort and the step
 // write both together).
 fn own_cell(i: u32, cell: Cell) -> Own {
-    let u = cell.u.xyz;
-    let v = cell.v.xyz;
-    return Own(vec4<f32>(cell.pos, cell.size), u, v, cross(u, v), cur_view[i].quat);
+    return Own(vec4<f32>(cell.pos, cell.size), cur_view[i].quat);
 }
 
 // From the cell's 32-byte view (centre, size, frame quaternion), for the
 // kernels that need nothing else of the cell: half the bytes of its
-// record. The axes are the quaternion's rotation matrix's columns, equal
-// to the record's u, v, w to rounding.
+// record.
 fn own_view(view: CellView) -> Own {
-    let q = view.quat;
-    if (OWN_QUAT) {
-        return Own(view.pos, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0), q);
-    }
-    let x2 = 2.0 * q.xyz;
-    let xx = q.x * x2.x;
-    let yy = q.y * x2.y;
-    let zz = q.z * x2.z;
-    let xy = q.x * x2.y;
-    let xz = q.x * x2.z;
-    let yz = q.y * x2.z;
-    let wx = q.w * x2.x;
-    let wy = q.w * x2.y;
-    let wz = q.w * x2.z;
-    let u = vec3<f32>(1.0 - (yy + zz), xy + wz, xz - wy);
-    let v = vec3<f32>(xy - wz, 1.0 - (xx + zz), yz + wx);
-    let w = vec3<f32>(xz + wy, yz - wx, 1.0 - (xx + yy));
-    return Own(view.pos, u, v, w, q);
+    return Own(view.pos, view.quat);
 }
 
 // The pair forces on a cell so far: in world coordinates, and the
@@ -212,11 +162,7 @@ struct Acc {
 }
 
 fn total(own: Own, acc: Acc) -> vec3<f32> {
-    let l = acc.local;
-    if (OWN_QUAT) {
-        return acc.world + quat_rotate(own.q, l);
-    }
-    return acc.world + own.u * l.x + own.v * l.y + own.w * l.z;
+    return acc.world + quat_rotate(own.q, acc.local);
 }
 
 // Adds the pair force on `own` from a cell (centre and size op, frame qb)
@@ -235,16 +181,13 @@ fn add_pair(acc: ptr<function, Acc>, rel: vec3<f32>, dist2: f32, own: Own, op: v
     // The paper's push; and the reciprocal model's between cells of one
     // frame and size, where A's push on B is the opposite of B's on A
     // (src/packing/model.rs, pair_force).
-    if (prm.model == 0u || (SAME_FRAMES && da == db && all(qb == own.q))) {
+    if (prm.model == 0u || (da == db && all(qb == own.q))) {
         (*acc).world += main + from_b;
         return;
     }
     // Reciprocal: half B's push on A minus half A's push on B, the latter
     // in A's frame (the offset of B from A is -rel).
-    var p = -vec3<f32>(dot(own.u, rel), dot(own.v, rel), dot(own.w, rel));
-    if (OWN_QUAT) {
-        p = -quat_unrotate(own.q, rel);
-    }
+    let p = -quat_unrotate(own.q, rel);
     (*acc).world += main + 0.5 * from_b;
     (*acc).local -= 0.5 * sub_push_local(p, db, da);
 }
@@ -258,17 +201,6 @@ const LIST: u32 = 64u;
 // Adds the pair forces on `own` (cell i) from the `count` listed cells, in
 // order.
 fn add_listed(list: ptr<function, array<u32, LIST>>, count: u32, own: Own, acc: ptr<function, Acc>) {
-    if (PROBE == 1u) {
-        // Keep the list live without a pair force.
-        if (count > 0u) {
-            (*acc).world.x += f32((*list)[count - 1u]) * 1e-30;
-        }
-        return;
-    }
-    if (PROBE == 2u) {
-        (*acc).world.x += f32(count) * 1e-30;
-        return;
-    }
     for (var k = 0u; k < count; k++) {
         let j = (*list)[k];
         let v = cur_view[j];
@@ -288,10 +220,6 @@ fn within_reach(i: u32, mp: vec4<f32>, j: u32, op: vec4<f32>) -> bool {
 
 // Lists slot j (the list summed and emptied when full).
 fn push(list: ptr<function, array<u32, LIST>>, count: ptr<function, u32>, j: u32, own: Own, acc: ptr<function, Acc>) {
-    if (PROBE == 2u) {
-        *count = (*count + 1u) % LIST;
-        return;
-    }
     (*list)[*count] = j;
     *count += 1u;
     if (*count == LIST) {
@@ -354,10 +282,9 @@ fn list_half(row: u32, h: u32) -> u32 {
 // A segment of a list being read (halves h .. end of row `row`): the next
 // half's index, the last slot decoded (steps count from it), the word
 // holding half h (loaded when h is even, so each word is read once); the
-// current entry's slot and record, whether another follows, and (with
-// PREFETCH) that next entry's slot and record, loaded before the current
-// entry's pair force is computed so that the load's latency overlaps the
-// arithmetic.
+// current entry's slot and record, and whether another follows. (Loading
+// the next entry's record before the current pair force cost more in
+// registers than its overlap bought: benches/RESULTS.md.)
 struct Entries {
     h: u32,
     end: u32,
@@ -366,8 +293,6 @@ struct Entries {
     j: u32,
     v: CellView,
     more: bool,
-    jn: u32,
-    vn: CellView,
 }
 
 // The slot of the entry of list row `row` at half (*e).h (an escape takes
@@ -402,32 +327,17 @@ fn open_entries(row: u32, h0: u32, h1: u32) -> Entries {
     e.j = next_slot(row, &e);
     e.v = cur_view[e.j];
     e.more = e.h < h1;
-    if (PREFETCH && e.more) {
-        e.jn = next_slot(row, &e);
-        e.vn = cur_view[e.jn];
-    }
     return e;
 }
 
-// Moves to the next entry (and, with PREFETCH, loads the one after);
-// false past the last.
+// Moves to the next entry; false past the last.
 fn next_entry(row: u32, e: ptr<function, Entries>) -> bool {
     if (!(*e).more) {
         return false;
     }
-    if (PREFETCH) {
-        (*e).j = (*e).jn;
-        (*e).v = (*e).vn;
-        (*e).more = (*e).h < (*e).end;
-        if ((*e).more) {
-            (*e).jn = next_slot(row, e);
-            (*e).vn = cur_view[(*e).jn];
-        }
-    } else {
-        (*e).j = next_slot(row, e);
-        (*e).v = cur_view[(*e).j];
-        (*e).more = (*e).h < (*e).end;
-    }
+    (*e).j = next_slot(row, e);
+    (*e).v = cur_view[(*e).j];
+    (*e).more = (*e).h < (*e).end;
     return true;
 }
 
@@ -440,10 +350,7 @@ fn add_segment(i: u32, row: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, 
     }
     var e = open_entries(row, h0, h1);
     loop {
-        if (PROBE == 4u) {
-            // Keep the loads live without a pair force.
-            (*acc).world += e.v.pos.xyz * 1e-30;
-        } else if (within_reach(i, own.pos, e.j, e.v.pos)) {
+        if (within_reach(i, own.pos, e.j, e.v.pos)) {
             let rel = own.pos.xyz - e.v.pos.xyz;
             add_pair(acc, rel, dot(rel, rel), own, e.v.pos, e.v.quat);
         }
@@ -463,9 +370,6 @@ fn listed_force(i: u32, row: u32, own: Own) -> vec3<f32> {
     let far = counts >> 16u;
     if (list_overflowed(counts, prm)) {
         return force_out[i].xyz;
-    }
-    if (PROBE == 5u) {
-        return vec3<f32>(0.0);
     }
     var acc = Acc(vec3<f32>(0.0), vec3<f32>(0.0));
     add_segment(i, row, 0u, near, own, &acc);
@@ -581,21 +485,20 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 
 var<workgroup> wg_e: array<f32, 64>;
 
-// One step, the neighbours read from the lists (thread `row` steps the
-// cell whose list is row `row`, shared/order.wgsl); each workgroup's max e
-// (lists.wgsl) goes to one of the E_SLOTS words of lstate.
+// One step, the neighbours read from the lists (thread i steps the cell in
+// slot i, whose list is row i); each workgroup's max e (lists.wgsl) goes to
+// one of the E_SLOTS words of lstate.
 @compute @workgroup_size(64)
 fn step_listed(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let row = flat_index(gid, nwg);
+    let i = flat_index(gid, nwg);
     var e = 0.0;
-    if (row < prm.n) {
-        let i = thread_slot(row);
+    if (i < prm.n) {
         let m = motion_of(i);
         var f = vec3<f32>(0.0);
         if (m.mobile == 1u) {
             // The frame from the view (which the neighbours read too), not
             // the record's second half.
-            f = listed_force(i, row, own_view(cur_view[i]));
+            f = listed_force(i, i, own_view(cur_view[i]));
         }
         e = motion_since_build(i, integrate(i, m, f, whole_records()));
     }
@@ -620,6 +523,6 @@ fn reduce_motion(lid: u32, wid: vec3<u32>, e: f32) {
         workgroupBarrier();
     }
     if (lid == 0u) {
-        atomicMax(&lstate[(wid.x + wid.y) % 32u], bitcast<u32>(wg_e[0]));
+        atomicMax(&lstate[(wid.x + wid.y) % E_SLOTS], bitcast<u32>(wg_e[0]));
     }
 }

@@ -22,23 +22,19 @@
 // 0xffff is stored as a 0 then the slot's low and high halves. Halves
 // 2m and 2m + 1 of list row t share word m * list_stride + t (low half
 // first): neighbouring lanes read neighbouring words, and a thread writes
-// only its own words. Row t is thread t's, the list of the cell in slot t
-// or, in tile order (shared/order.wgsl), in slot order[t]; its count is
-// ncount[t]. Counts and room are in halves.
-// Prepended: shared/cells.wgsl, shared/buckets.wgsl, shared/order.wgsl.
+// only its own words. Row t is the list of the cell in slot t; its count
+// is ncount[t]. Counts and room are in halves.
+// Prepended: shared/cells.wgsl, shared/buckets.wgsl, and the lists' state
+// words (E_SLOTS, BUILDS, OVERFLOWS, DRIFT, WHOLE; src/packing/gpu/layout.rs,
+// ListState).
 
 // lstate words: 0 .. E_SLOTS the step's max e per workgroup (spread over
 // slots against atomic contention), then the builds so far and the lists
-// that overflowed their room at the last build (src/gpu/packing.rs reads
-// these two), then DRIFT: a bound on how far any cell has moved since the
-// last re-sort (an f32), which the build's walk reaches beyond the reach
-// and skin, then WHOLE: whether the coming step writes whole records
-// (bubbles.wgsl, whole_records: after a re-sort or a growth).
-const E_SLOTS: u32 = 32u;
-const BUILDS: u32 = 32u;
-const OVERFLOWS: u32 = 33u;
-const DRIFT: u32 = 34u;
-const WHOLE: u32 = 35u;
+// that overflowed their room at the last build, then DRIFT: a bound on how
+// far any cell has moved since the last re-sort (an f32), which the
+// build's walk reaches beyond the reach and skin, then WHOLE: whether the
+// coming step writes whole records (bubbles.wgsl, whole_records: after a
+// re-sort or a growth).
 
 @group(0) @binding(0) var<uniform> prm: PackParams;
 @group(0) @binding(1) var<storage, read> cur_pos: array<vec4<f32>>;
@@ -56,7 +52,7 @@ const WHOLE: u32 = 35u;
 // (lstate[OVERFLOWS] of them).
 @group(0) @binding(11) var<storage, read_write> overflowed: array<u32>;
 
-// The 2-D workgroup grid of src/gpu/packing.rs, groups(), for `threads`
+// The 2-D workgroup grid of src/gpu/dispatch.rs, groups(), for `threads`
 // threads in workgroups of 64, as dispatch arguments at word `at`.
 fn write_groups(at: u32, threads: u32, on: bool) {
     let g = max((threads + 63u) / 64u, 1u);
@@ -175,42 +171,34 @@ fn flush(row: u32, s: vec4<u32>) {
 // room). Neighbouring lanes thus mostly meet an entry within reach at the
 // same point of their lists, and run the pair force together, instead of
 // each waiting on the others' pair forces entry by entry. Fixed cells
-// feel no force and get an empty list. With flags bit 2 (pairs.wgsl)
-// a list holds each pair once, in the lower slot's list: every cell lists
-// the cells of higher slots (the rows' slots below its own are not read),
-// a fixed cell only the moving ones (it feels no force; the pair kernel
-// gives its neighbours their share). ncount holds the near segment's
+// feel no force and get an empty list. ncount holds the near segment's
 // halves in its low 16 bits, the far one's above.
 @compute @workgroup_size(64)
 fn build_lists(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    // Thread `row` builds the list in row `row` of the list buffer, of the
-    // cell in slot i (shared/order.wgsl).
-    let row = flat_index(gid, nwg);
-    if (row >= prm.n) {
+    // Thread i builds the list of the cell in slot i (row i).
+    let i = flat_index(gid, nwg);
+    if (i >= prm.n) {
         return;
     }
-    let i = thread_slot(row);
+    let row = i;
     let mp = cur_pos[i];
     build_pos[i] = mp;
     var near = segment(0u, prm.list_near);
     var far = segment(prm.list_near, prm.list_width);
-    let mobile = cur_cells[i].mobile == 1u;
-    let half = (prm.flags & 4u) != 0u;
-    if (mobile || half) {
+    if (cur_cells[i].mobile == 1u) {
         let c = vec3<i32>(bucket_coords(mp.xyz, prm));
         let t = bucket_point(mp.xyz);
         let drift = bitcast<f32>(atomicLoad(&lstate[DRIFT]));
         let radius = min(f32(prm.span), (prm.reach_max + prm.skin + drift) / prm.h) + 1e-2;
         for (var r = 0u; r < neighbourhood_rows(); r++) {
             let slots = row_slots_near(t, c, r, radius);
-            for (var j = select(slots.x, max(slots.x, i + 1u), half); j < slots.y; j++) {
+            for (var j = slots.x; j < slots.y; j++) {
                 let op = cur_pos[j];
                 let rel = mp.xyz - op.xyz;
                 let d2 = dot(rel, rel);
                 let reach = REACH * max(mp.w, op.w);
                 let listed = reach + prm.skin;
-                // A fixed cell (half lists only) lists moving cells alone.
-                if (j != i && d2 < listed * listed && (mobile || cur_cells[j].mobile == 1u)) {
+                if (j != i && d2 < listed * listed) {
                     let to_near = d2 < reach * reach;
                     let t = append(row, select(far, near, to_near), j);
                     near = select(near, t, to_near);

@@ -1,88 +1,23 @@
-//! GPU access through wgpu (Vulkan): device creation with the adapter's own
-//! limits, and a smoke kernel proving the compute path end to end.
-//!
-//! The interior packing kernel ([`packing::GpuStepper`]) builds on
-//! [`GpuContext`]. Absence of an
-//! adapter is an ordinary error ([`GpuError::NoAdapter`]), so callers can fall
-//! back to the CPU path with a message.
+//! GPU access through wgpu (Vulkan), for any stage that runs kernels:
+//! device creation with the adapter's own limits ([`GpuContext`]), errors
+//! ([`GpuError`]), read-back, buffer and pipeline helpers
+//! ([`resources`]), dispatch shapes ([`dispatch`]) and a smoke kernel
+//! proving the compute path end to end. Nothing here knows a pipeline
+//! stage: each stage keeps its kernels (the packing's are in
+//! `packing::gpu`). Absence of an adapter is an ordinary error
+//! ([`GpuError::NoAdapter`]), so callers can fall back to the CPU path
+//! with a message.
 
-pub mod packing;
-pub mod population;
-mod readback;
+pub mod dispatch;
+pub mod resources;
 
 use std::borrow::Cow;
 use wgpu::util::DeviceExt;
 
-/// Workgroup size of the 1-D kernels (must match `@workgroup_size` in wgsl/).
-pub const WORKGROUP_SIZE: u32 = 64;
+pub use dispatch::WORKGROUP_SIZE;
 
-/// WGSL sources, embedded at build time (one file per kernel family).
-pub mod shaders {
-    /// Smoke kernel: out = 2 in + 1.
-    pub const SMOKE: &str = include_str!("../../wgsl/smoke.wgsl");
-    /// Shared field-grid types and lookup.
-    pub const FIELD_GRID: &str = include_str!("../../wgsl/shared/field_grid.wgsl");
-    /// Shared packing types (`Cell`, `PackParams`), prepended to the
-    /// packing kernels.
-    pub const CELLS: &str = include_str!("../../wgsl/shared/cells.wgsl");
-    /// Bucket keys and scatter of the sorted cell buffer.
-    pub const SORT: &str = include_str!("../../wgsl/sort.wgsl");
-    /// Exclusive prefix scan.
-    pub const SCAN: &str = include_str!("../../wgsl/scan.wgsl");
-    /// Bubble forces and integration.
-    pub const BUBBLES: &str = include_str!("../../wgsl/bubbles.wgsl");
-    /// Shared neighbourhood walk over the sorted cell buffer.
-    pub const BUCKETS: &str = include_str!("../../wgsl/shared/buckets.wgsl");
-    /// Shared distance-grid lookup (containment).
-    pub const DISTANCE_GRID: &str = include_str!("../../wgsl/shared/distance_grid.wgsl");
-    /// Each pair's force once (Newton's third law), appended to BUBBLES.
-    pub const PAIRS: &str = include_str!("../../wgsl/pairs.wgsl");
-    /// Shared thread order of the listed kernels (tile order).
-    pub const ORDER: &str = include_str!("../../wgsl/shared/order.wgsl");
-    /// Neighbour lists: build, rebuild decision, invalidation.
-    pub const LISTS: &str = include_str!("../../wgsl/lists.wgsl");
-    /// Population statistics: speeds, crowding, sparse-spot candidates.
-    pub const POPULATION: &str = include_str!("../../wgsl/population.wgsl");
-
-    /// The packing kernels' modules as compiled (`Kernels::compile_with`),
-    /// each its file with the shared parts it uses prepended.
-    pub fn sort() -> String {
-        format!("{CELLS}\n{SORT}")
-    }
-
-    pub fn bubbles() -> String {
-        format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{ORDER}\n{BUBBLES}")
-    }
-
-    /// Appended to the bubbles module (its helpers and bindings).
-    pub fn pairs() -> String {
-        format!("{}\n{PAIRS}", bubbles())
-    }
-
-    pub fn lists() -> String {
-        format!("{CELLS}\n{BUCKETS}\n{ORDER}\n{LISTS}")
-    }
-
-    pub fn population() -> String {
-        format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{POPULATION}")
-    }
-
-    /// Every shader as compiled, with its file name, for validation tests.
-    pub fn all() -> Vec<(&'static str, String)> {
-        vec![
-            ("smoke.wgsl", SMOKE.to_string()),
-            ("shared/field_grid.wgsl", FIELD_GRID.to_string()),
-            ("shared/cells.wgsl", CELLS.to_string()),
-            ("sort.wgsl", sort()),
-            ("scan.wgsl", SCAN.to_string()),
-            ("shared/distance_grid.wgsl", DISTANCE_GRID.to_string()),
-            ("bubbles.wgsl", bubbles()),
-            ("pairs.wgsl", pairs()),
-            ("lists.wgsl", lists()),
-            ("population.wgsl", population()),
-        ]
-    }
-}
+/// The smoke kernel's source: out = 2 in + 1 (wgsl/smoke.wgsl).
+pub const SMOKE_WGSL: &str = include_str!("../../wgsl/smoke.wgsl");
 
 /// Why the GPU path is unavailable or failed.
 #[derive(Debug, thiserror::Error)]
@@ -111,14 +46,8 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
-    /// Whether passes can be timed on the device (timestamp queries, for
-    /// `bench-pack`'s split of an iteration).
-    pub timestamps: bool,
-    /// Whether shaders may add floats atomically in storage buffers (the
-    /// pair-once step, wgsl/pairs.wgsl, needs it).
-    pub float_atomics: bool,
-    /// Everything the adapter offers (for `gpu-info`; only timestamp
-    /// queries are requested of the device).
+    /// Everything the adapter offers (for `gpu-info`; the device is
+    /// created with no optional feature).
     pub adapter_features: wgpu::Features,
     /// The first uncaptured device error or the device-lost reason, if any
     /// (wgpu would panic on an uncaptured error; we record it and report
@@ -155,12 +84,9 @@ impl GpuContext {
         let info = adapter.get_info();
         let limits = adapter.limits();
         let adapter_features = adapter.features();
-        // Timestamps for the bench's split of an iteration; float atomics
-        // for the pair-once step (wgsl/pairs.wgsl).
-        let features = adapter_features & (wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::SHADER_FLOAT32_ATOMIC);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("hexpack"),
-            required_features: features,
+            required_features: wgpu::Features::empty(),
             required_limits: limits.clone(),
             ..Default::default()
         }))
@@ -178,16 +104,7 @@ impl GpuContext {
                 f.get_or_insert_with(|| format!("device lost ({reason:?}): {message}"));
             }
         });
-        Ok(Self {
-            device,
-            queue,
-            info,
-            limits,
-            timestamps: features.contains(wgpu::Features::TIMESTAMP_QUERY),
-            float_atomics: features.contains(wgpu::Features::SHADER_FLOAT32_ATOMIC),
-            adapter_features,
-            failure,
-        })
+        Ok(Self { device, queue, info, limits, adapter_features, failure })
     }
 
     /// An error if the device reported one (out of memory, validation,
@@ -197,6 +114,17 @@ impl GpuContext {
             Some(m) => Err(GpuError::Execution(m)),
             None => Ok(()),
         }
+    }
+
+    /// Waits for the work submitted so far; an error if the device failed.
+    pub fn finish(&self) -> Result<(), GpuError> {
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map(|_| ()).map_err(|e| GpuError::Execution(e.to_string()))?;
+        self.check()
+    }
+
+    /// The most bytes one storage binding (and one buffer) may hold.
+    pub fn max_binding(&self) -> u64 {
+        self.limits.max_storage_buffer_binding_size.min(self.limits.max_buffer_size)
     }
 
     /// One line naming the adapter, for logs.
@@ -212,7 +140,7 @@ impl GpuContext {
         let d = &self.device;
         let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("smoke"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(shaders::SMOKE)),
+            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(SMOKE_WGSL)),
         });
         let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("smoke"),
@@ -256,7 +184,7 @@ impl GpuContext {
 
     /// The first `bytes` of `buf` (a COPY_SRC buffer) once the work
     /// submitted so far has run.
-    pub(crate) fn read_buffer(&self, buf: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>, GpuError> {
+    pub fn read_buffer(&self, buf: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>, GpuError> {
         let d = &self.device;
         let bytes = bytes.next_multiple_of(4);
         let staging = d.create_buffer(&wgpu::BufferDescriptor {

@@ -15,8 +15,9 @@
 //! per cell in a fixed order (no order-dependent reductions), so the result
 //! is deterministic whatever the thread count.
 
+pub mod bench;
 mod curves;
-mod gpu_stage;
+pub mod gpu;
 mod grid;
 pub mod kernel;
 pub mod metrics;
@@ -101,14 +102,48 @@ pub enum Backend {
     /// Rayon over the cores (deterministic).
     #[default]
     Cpu,
-    /// WGSL kernels (`gpu::packing::GpuStepper`), the cells resident on
+    /// WGSL kernels (`packing::gpu::GpuStepper`), the cells resident on
     /// the device for the whole interior stage: forces, integration,
     /// containment by a distance grid and M from the field grid every step;
     /// speed statistics every `PackOptions::gpu_batch` iterations and
     /// population control from the device's crowding and sparse-spot
-    /// records (`packing::gpu_stage`). If no device can be opened, or one
-    /// fails, the stage runs on the CPU with a warning.
+    /// records (`packing::gpu`). Any Vulkan adapter, software ones
+    /// (lavapipe) too. If no device can be opened, or one fails, the stage
+    /// runs on the CPU with a warning.
     Gpu,
+    /// A hardware GPU if Vulkan finds one, else the CPU
+    /// ([`Backend::resolve`]).
+    Auto,
+}
+
+/// The backend a run takes, and why, in words.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BackendChoice {
+    /// `Cpu` or `Gpu`, never `Auto`.
+    pub backend: Backend,
+    pub description: String,
+}
+
+impl Backend {
+    /// The backend that runs: `Auto` becomes `Gpu` where a hardware
+    /// adapter opens, else `Cpu`; the description names the adapter or
+    /// why there is none.
+    pub fn resolve(self) -> BackendChoice {
+        use crate::gpu::{AdapterChoice, GpuContext};
+        let threads = rayon::current_num_threads();
+        let (backend, description) = match self {
+            Backend::Cpu => (Backend::Cpu, format!("CPU ({threads} threads)")),
+            Backend::Gpu => match GpuContext::new(AdapterChoice::Any) {
+                Ok(c) => (Backend::Gpu, format!("GPU, {}", c.describe())),
+                Err(e) => (Backend::Gpu, format!("GPU asked for, but {e}; the packing will fall back to the CPU")),
+            },
+            Backend::Auto => match GpuContext::new(AdapterChoice::HardwareOnly) {
+                Ok(c) => (Backend::Gpu, format!("GPU (auto), {}", c.describe())),
+                Err(e) => (Backend::Cpu, format!("CPU (auto: {e}; {threads} threads)")),
+            },
+        };
+        BackendChoice { backend, description }
+    }
 }
 
 /// Options of the packing stage.

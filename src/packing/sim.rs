@@ -100,7 +100,11 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
         grid_field: None,
         query: geometry.query(),
         paths,
-        opts: *opts,
+        // Auto picks here; Cpu and Gpu are taken as given.
+        opts: PackOptions {
+            backend: if opts.backend == super::Backend::Auto { opts.backend.resolve().backend } else { opts.backend },
+            ..*opts
+        },
         x: Vec::new(),
         v: Vec::new(),
         frame: Vec::new(),
@@ -128,7 +132,7 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
     let t = Instant::now();
     // The GPU kernels sample M from the grid, so the GPU backend always
     // has one (and the CPU parts of that stage read it too).
-    if opts.interior_field == InteriorField::Grid || opts.backend == super::Backend::Gpu {
+    if opts.interior_field == InteriorField::Grid || sim.opts.backend == super::Backend::Gpu {
         let bbox = geometry.surface.bbox().expanded(field.size.max());
         let (query, reach) = (&sim.query, grid_reach(field));
         let unread = |c: DVec3, r: f64| query.ball_is_outside(c, r + reach).is_some();

@@ -6,6 +6,7 @@
 //! as JSON, as an SVG with the three histograms, and as a one-screen text
 //! summary.
 
+pub mod json;
 pub mod svg;
 
 use crate::hexdom::{check, element_volume, min_scaled_jacobian, ElementKind, HexDomMesh, HexDomStats, JacobianHistogram, MeshCheck};

@@ -4,7 +4,7 @@
 // (2 span + 1) buckets around its bucket; the buckets of a row are
 // consecutive in the sorted buffer (x fastest), so each row is one slot
 // range. (A blocked numbering, compact clumps of buckets for a wave, split
-// rows into pieces and ran 1.5x slower on the H100: benches/RESULTS.md.)
+// rows into pieces and ran slower: benches/RESULTS.md.)
 
 // Rows of the neighbourhood, numbered 0 .. neighbourhood_rows().
 fn neighbourhood_rows() -> u32 {
@@ -15,8 +15,7 @@ fn neighbourhood_rows() -> u32 {
 // Slots of the buckets x0 ..= x1 of row (y, z).
 fn run_slots(y: u32, z: u32, x0: u32, x1: u32) -> vec2<u32> {
     let row = prm.dims.x * (y + prm.dims.y * z);
-    let s3 = prm.sub * prm.sub * prm.sub;
-    return vec2<u32>(starts[(row + x0) * s3], starts[(row + x1 + 1u) * s3]);
+    return vec2<u32>(starts[row + x0], starts[row + x1 + 1u]);
 }
 
 // Row `r` of the neighbourhood of bucket `c`: its (y, z), or (-1, -1)

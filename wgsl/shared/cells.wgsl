@@ -1,4 +1,4 @@
-// Shared types of the packing kernels (src/gpu/packing.rs: GpuCell,
+// Shared types of the packing kernels (src/packing/gpu/layout.rs: GpuCell,
 // PackParams; layouts checked against naga in tests/gpu.rs).
 //
 // A cell (paper Section 6): centre and edge length d, velocity and whether
@@ -30,10 +30,7 @@ struct PackParams {
     model: u32,     // 0 paper, 1 reciprocal, 2 main only
     buckets: u32,   // grid buckets; bucket `buckets` holds deleted cells (sorted last)
     flags: u32,     // bit 0: re-sample frame and size from the field grid each step;
-                    // bit 1: keep cells wall_margin d inside by the distance grid;
-                    // bit 2: lists hold each pair once (pairs.wgsl);
-                    // bit 3: the listed kernels' threads take the cells in
-                    // tile order (shared/order.wgsl)
+                    // bit 1: keep cells wall_margin d inside by the distance grid
     wall_margin: f32,
     span: u32,      // buckets searched either side (the bucket side is reach / span)
     list_width: u32,  // neighbour-list halves a cell has room for (0: no lists)
@@ -41,13 +38,7 @@ struct PackParams {
     skin: f32,        // list radius beyond the reach (absolute, lists.wgsl)
     list_near: u32,   // halves of that room for the cells within reach at the build
     reach_max: f32,   // REACH times the largest size a cell can take (absolute)
-    sub: u32,         // sub-buckets per axis in the sort key (1: none): a bucket's
-                      // cells in sub-bucket order, bucket b's at starts[b sub^3]
-    tile: u32,        // with flags bit 3: the tiles' side in buckets (sort.wgsl,
-                      // order_counts): threads take the cells tile by tile
     pad0: u32,
-    pad1: u32,
-    pad2: u32,
 }
 
 // What a neighbour's pair force reads of a cell, in one 32-byte record
@@ -87,18 +78,9 @@ fn bucket_index(c: vec3<u32>, prm: PackParams) -> u32 {
     return c.x + prm.dims.x * (c.y + prm.dims.y * c.z);
 }
 
-// A cell's sort key: its bucket, then (prm.sub > 1) its sub-bucket within
-// it, x fastest; the keys of bucket b are b sub^3 .. (b + 1) sub^3.
+// A cell's sort key: its bucket.
 fn sort_key(p: vec3<f32>, prm: PackParams) -> u32 {
-    let c = bucket_coords(p, prm);
-    let s = prm.sub;
-    let k = bucket_index(c, prm) * s * s * s;
-    if (s == 1u) {
-        return k;
-    }
-    let f = floor((p - prm.origin) / prm.h * f32(s)) - vec3<f32>(c * s);
-    let q = vec3<u32>(clamp(f, vec3<f32>(0.0), vec3<f32>(f32(s - 1u))));
-    return k + q.x + s * (q.y + s * q.z);
+    return bucket_index(bucket_coords(p, prm), prm);
 }
 
 // A cell's frame as a unit quaternion (x, y, z, w): the rotation taking

@@ -13,13 +13,12 @@
 //! come back once, at the end of the stage, where the ones the distance
 //! grid cannot vouch for are projected exactly, as on the CPU.
 
-use super::kernel::CellSet;
-use super::sim::{grid_reach, Constraint, Sim, WALL_MARGIN};
-use super::{CellKind, PackStage, Progress, StageReport};
+use super::{GpuCell, GpuStepper, Kernels, StepperSetup, MAX_BLOCKERS};
 use crate::geometry::DistanceGrid;
-use crate::gpu::packing::{GpuCell, GpuStepper, Kernels, StepperSetup};
-use crate::gpu::population::MAX_BLOCKERS;
 use crate::gpu::{AdapterChoice, GpuContext, GpuError};
+use crate::packing::kernel::CellSet;
+use crate::packing::sim::{grid_reach, Constraint, Sim, WALL_MARGIN};
+use crate::packing::{CellKind, PackStage, Progress, StageReport};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -31,13 +30,6 @@ const GROWTH_ROUNDS: u32 = 32;
 /// A grown cell lies at least this times its source's size inside (as
 /// `grow_interior` on the CPU).
 const GROW_CLEAR: f64 = 0.45;
-
-/// Bucket layout of the stage's kernels: buckets of about half the reach
-/// (the rows of 125 searched, trimmed to the ball), re-sorted every 4
-/// iterations, and neighbour lists (a re-sort forces a list build, so
-/// re-sorting every iteration would rebuild them every iteration).
-const RESORT_EVERY: u32 = 4;
-const SPAN: u32 = 2;
 
 /// Distance-grid spacing, times the smallest cell size, and its node cap.
 const DISTANCE_SPACING: f64 = 0.5;
@@ -54,7 +46,11 @@ enum Crowd {
 impl Sim<'_> {
     /// Runs the interior stage on the GPU. On an error the cells are as
     /// the stage found them (they are written back only at the end).
-    pub(super) fn run_interior_gpu(&mut self, report: &mut StageReport, progress: &mut dyn FnMut(Progress)) -> Result<(), GpuError> {
+    pub(in crate::packing) fn run_interior_gpu(
+        &mut self,
+        report: &mut StageReport,
+        progress: &mut dyn FnMut(Progress),
+    ) -> Result<(), GpuError> {
         let stage = PackStage::Interior;
         let opts = self.opts;
         let field = self.grid_field.as_ref().ok_or_else(|| GpuError::Execution("the GPU stage needs the field grid".into()))?;
@@ -76,19 +72,11 @@ impl Sim<'_> {
         let ctx = GpuContext::new(AdapterChoice::Any)?;
         self.gpu_name = Some(ctx.describe());
         let setup = StepperSetup {
-            resort_every: RESORT_EVERY,
-            span: SPAN,
             field: Some(field),
             distance: Some(&distance),
             wall_margin: WALL_MARGIN,
             spare: (n0 / 4).max(4096),
-            skin: Some(crate::gpu::packing::DEFAULT_SKIN),
-            sub_order: 1,
-            resort_check: 0,
-            pair_once: false,
-            list_room: None,
-            tiles: false,
-            stable_sort: true,
+            ..StepperSetup::stage()
         };
         let mut g = GpuStepper::create(Kernels::compile(ctx), &cells, &opts.dynamics, &setup)?;
         let batch = opts.gpu_batch.max(1);

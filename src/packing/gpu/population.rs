@@ -5,65 +5,13 @@
 //! counters and the flagged cells, never the whole buffer; and the edits
 //! that follow (deletion marks, appended cells).
 
-use super::packing::{bind, groups, storage, GpuCell, GpuStepper};
-use super::GpuError;
-use bytemuck::{Pod, Zeroable};
-
-/// Parameters of one population kernel (`PopParams` in
-/// wgsl/population.wgsl).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct PopParams {
-    pub tolerance: f32,
-    pub spacing: f32,
-    pub min_clear: f32,
-    pub slack: f32,
-    pub from_id: u32,
-    pub cap: u32,
-    pub count: u32,
-    pub to_id: u32,
-}
-
-/// Most blockers a crowding record lists.
-pub const MAX_BLOCKERS: usize = 8;
-
-/// A moving cell closer than the crowding spacing to fixed or older cells
-/// (`CrowdRecord` in wgsl/population.wgsl).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct CrowdRecord {
-    /// Its slot in the current order (valid until the next sort).
-    pub slot: u32,
-    pub id: u32,
-    /// Blockers found; the first `MAX_BLOCKERS` are listed.
-    pub count: u32,
-    pub pad: u32,
-    pub blockers: [u32; MAX_BLOCKERS],
-}
-
-impl CrowdRecord {
-    /// The listed blockers' ids.
-    pub fn listed(&self) -> &[u32] {
-        &self.blockers[..(self.count as usize).min(MAX_BLOCKERS)]
-    }
-}
-
-/// A lattice point next to a cell with no cell near it (`Candidate` in
-/// wgsl/population.wgsl).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct Candidate {
-    pub pos: [f32; 3],
-    /// M's size at `pos`.
-    pub size: f32,
-    /// Id of the cell it grows from.
-    pub source: u32,
-    /// 2 axis + 1 if along the negative axis (axes u, v, w).
-    pub dir: u32,
-    /// Size of that cell.
-    pub source_size: f32,
-    pub pad: u32,
-}
+use super::kernels::{self, Kernel};
+use super::layout::{Candidate, CrowdRecord, GpuCell, PopParams};
+use super::stepper::{GpuStepper, Sides};
+use crate::gpu::dispatch::groups;
+use crate::gpu::resources::storage;
+use crate::gpu::GpuError;
+use bytemuck::Pod;
 
 /// Quarter-octave bins of the relative-speed histogram (wgsl/population.wgsl).
 const HIST_BINS: usize = 160;
@@ -93,13 +41,13 @@ impl SpeedStats {
 }
 
 /// The population kernels' buffers, made on first use.
-pub(crate) struct PopBuffers {
-    params: wgpu::Buffer,
-    counters: wgpu::Buffer,
-    crowd: wgpu::Buffer,
-    cands: wgpu::Buffer,
-    partials: wgpu::Buffer,
-    dead: wgpu::Buffer,
+pub(super) struct PopBuffers {
+    pub params: wgpu::Buffer,
+    pub counters: wgpu::Buffer,
+    pub crowd: wgpu::Buffer,
+    pub cands: wgpu::Buffer,
+    pub partials: wgpu::Buffer,
+    pub dead: wgpu::Buffer,
     crowd_cap: u32,
     cand_cap: u32,
     /// Slots the deletion buffer holds.
@@ -108,13 +56,13 @@ pub(crate) struct PopBuffers {
 
 impl GpuStepper {
     fn pop_buffers(&mut self) -> &PopBuffers {
-        if self.pop.is_none() {
+        if self.res.pop.is_none() {
             let d = &self.k.ctx.device;
-            let capacity = self.bufs.capacity;
+            let capacity = self.res.bufs.capacity;
             let crowd_cap = (capacity / 8).max(4096);
             let cand_cap = (capacity / 4).max(8192);
             let (x, y) = groups(capacity);
-            self.pop = Some(PopBuffers {
+            self.res.pop = Some(PopBuffers {
                 params: d.create_buffer(&wgpu::BufferDescriptor {
                     label: Some("pop-params"),
                     size: std::mem::size_of::<PopParams>() as u64,
@@ -131,75 +79,25 @@ impl GpuStepper {
                 dead_cap: crowd_cap,
             });
         }
-        self.pop.as_ref().expect("made above")
+        self.res.pop.as_ref().expect("made above")
     }
 
-    /// Runs `pipe` over the live cells with `bindings` of group 0 (and the
-    /// grids in group 1 for the candidates) after writing `prm` and
-    /// clearing the counters.
-    fn run_pop(&mut self, which: Kernel, prm: PopParams, threads: u32) {
+    /// Runs kernel `which` over `threads` threads after writing `prm`
+    /// and clearing the counters (the candidates read the grids too).
+    fn run_pop(&mut self, which: &Kernel, prm: PopParams, threads: u32) {
         self.pop_buffers();
-        let pop = self.pop.as_ref().expect("made above");
-        let d = &self.k.ctx.device;
         let q = &self.k.ctx.queue;
+        let pop = self.res.pop.as_ref().expect("made above");
         q.write_buffer(&pop.params, 0, bytemuck::bytes_of(&prm));
-        let b = &self.bufs;
-        let (cells, pos, ids) = (&b.cells[self.cur], &b.pos[self.cur], &b.ids[self.id_cur]);
-        let (pipe, group) = match which {
-            Kernel::Stats => (
-                &self.k.stats_pipe,
-                bind(
-                    d,
-                    &self.k.stats_pipe,
-                    0,
-                    &[(0, &self.params_buf), (1, cells), (5, &pop.params), (6, &pop.counters), (9, &pop.partials)],
-                ),
-            ),
-            Kernel::Crowding => (
-                &self.k.crowd_pipe,
-                bind(
-                    d,
-                    &self.k.crowd_pipe,
-                    0,
-                    &[
-                        (0, &self.params_buf),
-                        (1, cells),
-                        (2, &self.starts),
-                        (3, pos),
-                        (4, ids),
-                        (5, &pop.params),
-                        (6, &pop.counters),
-                        (7, &pop.crowd),
-                    ],
-                ),
-            ),
-            Kernel::Candidates => (
-                &self.k.cand_pipe,
-                bind(
-                    d,
-                    &self.k.cand_pipe,
-                    0,
-                    &[
-                        (0, &self.params_buf),
-                        (1, cells),
-                        (2, &self.starts),
-                        (3, pos),
-                        (4, ids),
-                        (5, &pop.params),
-                        (6, &pop.counters),
-                        (8, &pop.cands),
-                    ],
-                ),
-            ),
-            Kernel::MarkDead => (&self.k.dead_pipe, bind(d, &self.k.dead_pipe, 0, &[(5, &pop.params), (10, &pop.dead), (11, cells)])),
-        };
-        let mut enc = d.create_command_encoder(&Default::default());
+        let sides = Sides { cells: self.cur, ids: self.id_cur };
+        let group = self.k.bind(which, |x| self.res.buffer(x, sides));
+        let mut enc = self.k.ctx.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&pop.counters, 0, None);
         {
             let mut p = enc.begin_compute_pass(&Default::default());
-            p.set_pipeline(pipe);
+            p.set_pipeline(self.k.pipe(which));
             p.set_bind_group(0, &group, &[]);
-            if which == Kernel::Candidates {
+            if which.entry == kernels::CANDIDATES.entry {
                 p.set_bind_group(1, &self.cand_grids, &[]);
             }
             let (x, y) = groups(threads);
@@ -209,7 +107,7 @@ impl GpuStepper {
     }
 
     fn counters(&self, words: usize) -> Result<Vec<u32>, GpuError> {
-        let pop = self.pop.as_ref().expect("population buffers exist");
+        let pop = self.res.pop.as_ref().expect("population buffers exist");
         Ok(bytemuck::pod_collect_to_vec::<u8, u32>(&self.read(&pop.counters, words as u64 * 4)?))
     }
 
@@ -217,10 +115,10 @@ impl GpuStepper {
     /// counted as converged.
     pub fn speed_stats(&mut self, tolerance: f64) -> Result<SpeedStats, GpuError> {
         let n = self.params.n;
-        self.run_pop(Kernel::Stats, PopParams { tolerance: tolerance as f32, ..Default::default() }, n);
+        self.run_pop(&kernels::SPEED_STATS, PopParams { tolerance: tolerance as f32, ..Default::default() }, n);
         let c = self.counters(STAT_HEAD + HIST_BINS)?;
         let (x, y) = groups(n);
-        let pop = self.pop.as_ref().expect("population buffers exist");
+        let pop = self.res.pop.as_ref().expect("population buffers exist");
         let sums = self.read(&pop.partials, x as u64 * y as u64 * 4)?;
         let sum: f64 = bytemuck::pod_collect_to_vec::<u8, f32>(&sums).iter().map(|&v| v as f64).sum();
         let moving = c[0];
@@ -242,7 +140,7 @@ impl GpuStepper {
     /// order (sort by id for the CPU's order).
     pub fn crowded(&mut self, spacing: f64) -> Result<Vec<CrowdRecord>, GpuError> {
         let prm = PopParams { spacing: spacing as f32, ..Default::default() };
-        self.collect(Kernel::Crowding, prm, 0, self.next_id)
+        self.collect(Pop::Crowding, prm, 0, self.next_id)
     }
 
     /// Sparse spots: for every live cell with id >= `from_id`, the lattice
@@ -253,7 +151,7 @@ impl GpuStepper {
     /// field and distance grids.
     pub fn candidates(&mut self, spacing: f64, min_clear: f64, slack: f64, from_id: u32) -> Result<Vec<Candidate>, GpuError> {
         let prm = PopParams { spacing: spacing as f32, min_clear: min_clear as f32, slack: slack as f32, ..Default::default() };
-        self.collect(Kernel::Candidates, prm, from_id, self.next_id)
+        self.collect(Pop::Candidates, prm, from_id, self.next_id)
     }
 
     /// Every record `which` (crowding or candidates) makes for the cells
@@ -262,18 +160,17 @@ impl GpuStepper {
     /// and then the buffer grows to the count (within the adapter's binding
     /// size) and the kernel runs again, or, past that size, the ids are
     /// taken in halves.
-    fn collect<T: Pod>(&mut self, which: Kernel, prm: PopParams, from: u32, to: u32) -> Result<Vec<T>, GpuError> {
+    fn collect<T: Pod>(&mut self, which: Pop, prm: PopParams, from: u32, to: u32) -> Result<Vec<T>, GpuError> {
         let record = std::mem::size_of::<T>() as u64;
-        let lim = &self.k.ctx.limits;
-        let most = (lim.max_storage_buffer_binding_size.min(lim.max_buffer_size) / record).min(u32::MAX as u64) as u32;
+        let most = (self.k.ctx.max_binding() / record).min(u32::MAX as u64) as u32;
         let most = self.record_limit.map_or(most, |l| l.min(most));
         let mut cap = self.record_cap(which).min(most);
         loop {
-            self.run_pop(which, PopParams { from_id: from, to_id: to, cap, ..prm }, self.params.n);
+            self.run_pop(which.kernel(), PopParams { from_id: from, to_id: to, cap, ..prm }, self.params.n);
             let total = self.counters(1)?[0];
             if total <= cap {
-                let pop = self.pop.as_ref().expect("population buffers exist");
-                let buf = if which == Kernel::Crowding { &pop.crowd } else { &pop.cands };
+                let pop = self.res.pop.as_ref().expect("population buffers exist");
+                let buf = if which == Pop::Crowding { &pop.crowd } else { &pop.cands };
                 return Ok(bytemuck::pod_collect_to_vec::<u8, T>(&self.read(buf, total as u64 * record)?));
             }
             if total <= most {
@@ -299,9 +196,9 @@ impl GpuStepper {
     }
 
     /// Records the buffer of `which` holds.
-    fn record_cap(&mut self, which: Kernel) -> u32 {
+    fn record_cap(&mut self, which: Pop) -> u32 {
         let pop = self.pop_buffers();
-        if which == Kernel::Crowding {
+        if which == Pop::Crowding {
             pop.crowd_cap
         } else {
             pop.cand_cap
@@ -309,10 +206,10 @@ impl GpuStepper {
     }
 
     /// Makes the record buffer of `which` hold `cap` records.
-    fn grow_records(&mut self, which: Kernel, cap: u32) {
+    fn grow_records(&mut self, which: Pop, cap: u32) {
         let d = self.k.ctx.device.clone();
-        let pop = self.pop.as_mut().expect("population buffers exist");
-        if which == Kernel::Crowding {
+        let pop = self.res.pop.as_mut().expect("population buffers exist");
+        if which == Pop::Crowding {
             pop.crowd = storage(&d, "crowd", cap as u64 * std::mem::size_of::<CrowdRecord>() as u64);
             pop.crowd_cap = cap;
         } else {
@@ -330,9 +227,9 @@ impl GpuStepper {
             return Err(GpuError::Execution("deletion of a slot past the live cells".into()));
         }
         for chunk in slots.chunks(cap) {
-            let pop = self.pop.as_ref().expect("population buffers exist");
+            let pop = self.res.pop.as_ref().expect("population buffers exist");
             self.k.ctx.queue.write_buffer(&pop.dead, 0, bytemuck::cast_slice(chunk));
-            self.run_pop(Kernel::MarkDead, PopParams { count: chunk.len() as u32, ..Default::default() }, chunk.len() as u32);
+            self.run_pop(&kernels::MARK_DEAD, PopParams { count: chunk.len() as u32, ..Default::default() }, chunk.len() as u32);
         }
         // The sort runs over all slots; the deleted ones land past the
         // live ones, which the count then ends before.
@@ -353,8 +250,8 @@ impl GpuStepper {
         let n = self.params.n as u64;
         let ids: Vec<u32> = (first..first + cells.len() as u32).collect();
         let q = &self.k.ctx.queue;
-        q.write_buffer(&self.bufs.cells[self.cur], n * std::mem::size_of::<GpuCell>() as u64, bytemuck::cast_slice(cells));
-        q.write_buffer(&self.bufs.ids[self.id_cur], n * 4, bytemuck::cast_slice(&ids));
+        q.write_buffer(&self.res.bufs.cells[self.cur], n * std::mem::size_of::<GpuCell>() as u64, bytemuck::cast_slice(cells));
+        q.write_buffer(&self.res.bufs.ids[self.id_cur], n * 4, bytemuck::cast_slice(&ids));
         self.params.n += cells.len() as u32;
         self.next_id += cells.len() as u32;
         self.write_params();
@@ -363,10 +260,18 @@ impl GpuStepper {
     }
 }
 
+/// The population kernels that make records.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Kernel {
-    Stats,
+enum Pop {
     Crowding,
     Candidates,
-    MarkDead,
+}
+
+impl Pop {
+    fn kernel(self) -> &'static Kernel {
+        match self {
+            Pop::Crowding => &kernels::CROWDING,
+            Pop::Candidates => &kernels::CANDIDATES,
+        }
+    }
 }
