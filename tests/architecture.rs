@@ -54,3 +54,17 @@ fn product_shaders_have_no_measurement_switches() {
         }
     }
 }
+
+#[test]
+fn architecture_names_every_source_file() {
+    let doc = std::fs::read_to_string(root().join("ARCHITECTURE.md")).unwrap();
+    let src = root().join("src");
+    let mut rs = Vec::new();
+    files(&src, "rs", &mut rs);
+    let missing: Vec<String> = rs
+        .iter()
+        .map(|p| p.strip_prefix(&src).unwrap().to_string_lossy().replace('\\', "/"))
+        .filter(|rel| !doc.contains(&format!("`{rel}`")))
+        .collect();
+    assert!(missing.is_empty(), "ARCHITECTURE.md does not name {missing:?}");
+}

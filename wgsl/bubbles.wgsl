@@ -59,7 +59,8 @@ fn corner_push(l2: f32, inv_rsum: f32, lim2: f32) -> f32 {
     return select(0.0, g, l2 < lim2 && l2 > 0.0);
 }
 
-// Push, in the pushing cell's own frame, on a main bubble of size d_recv
+// The twin of src/packing/model.rs, sub_push, in the pushing cell's frame:
+// the push, in the pushing cell's own frame, on a main bubble of size d_recv
 // at offset p (in that frame) from the centre of a cell of size d_own, by
 // that cell's 8 sub-bubbles. The offset to the corner with signs s is
 // p - s half, so each axis has two differences, a = p - half (corners on
@@ -75,7 +76,7 @@ fn corner_push(l2: f32, inv_rsum: f32, lim2: f32) -> f32 {
 // are exact (sums rounded the same way, rounding is monotone): a skipped
 // corner is one whose push would be zero. The lanes of a wave run a group
 // of corners when any of them needs it.
-fn sub_push_local(p: vec3<f32>, d_recv: f32, d_own: f32) -> vec3<f32> {
+fn sub_push(p: vec3<f32>, d_recv: f32, d_own: f32) -> vec3<f32> {
     let half = 0.5 * d_own;
     let rsum = 0.5 * d_recv + 0.5 * SUB_DIAMETER * d_own;
     let inv_rsum = 1.0 / rsum;
@@ -165,10 +166,11 @@ fn total(own: Own, acc: Acc) -> vec3<f32> {
     return acc.world + quat_rotate(own.q, acc.local);
 }
 
-// Adds the pair force on `own` from a cell (centre and size op, frame qb)
-// already known to be within reach (dist2 > 0): main bubble f(w) plus the
+// The twin of src/packing/model.rs, pair_force (paper Section 6), added to
+// `acc`: the force on `own` from a cell (centre and size op, frame qb)
+// already known to be within reach (dist2 > 0), main bubble f(w) plus the
 // sub-bubble term of the model.
-fn add_pair(acc: ptr<function, Acc>, rel: vec3<f32>, dist2: f32, own: Own, op: vec4<f32>, qb: vec4<f32>) {
+fn pair_force(acc: ptr<function, Acc>, rel: vec3<f32>, dist2: f32, own: Own, op: vec4<f32>, qb: vec4<f32>) {
     let da = own.pos.w;
     let db = op.w;
     let inv_dist = inverseSqrt(dist2);
@@ -177,7 +179,7 @@ fn add_pair(acc: ptr<function, Acc>, rel: vec3<f32>, dist2: f32, own: Own, op: v
         (*acc).world += main;
         return;
     }
-    let from_b = quat_rotate(qb, sub_push_local(quat_unrotate(qb, rel), da, db));
+    let from_b = quat_rotate(qb, sub_push(quat_unrotate(qb, rel), da, db));
     // The paper's push; and the reciprocal model's between cells of one
     // frame and size, where A's push on B is the opposite of B's on A
     // (src/packing/model.rs, pair_force).
@@ -189,13 +191,13 @@ fn add_pair(acc: ptr<function, Acc>, rel: vec3<f32>, dist2: f32, own: Own, op: v
     // in A's frame (the offset of B from A is -rel).
     let p = -quat_unrotate(own.q, rel);
     (*acc).world += main + 0.5 * from_b;
-    (*acc).local -= 0.5 * sub_push_local(p, db, da);
+    (*acc).local -= 0.5 * sub_push(p, db, da);
 }
 
 // Neighbours listed before their pair forces are summed (a chunk; longer
 // lists are summed chunk by chunk, in the same order). The list is each
 // thread's private array: a workgroup-memory list cut the occupancy the
-// latency-bound walk needs and ran 2x slower (benches/RESULTS.md).
+// latency-bound walk needs and ran slower (benches/RESULTS.md).
 const LIST: u32 = 64u;
 
 // Adds the pair forces on `own` (cell i) from the `count` listed cells, in
@@ -205,7 +207,7 @@ fn add_listed(list: ptr<function, array<u32, LIST>>, count: u32, own: Own, acc: 
         let j = (*list)[k];
         let v = cur_view[j];
         let rel = own.pos.xyz - v.pos.xyz;
-        add_pair(acc, rel, dot(rel, rel), own, v.pos, v.quat);
+        pair_force(acc, rel, dot(rel, rel), own, v.pos, v.quat);
     }
 }
 
@@ -352,7 +354,7 @@ fn add_segment(i: u32, row: u32, h0: u32, h1: u32, own: Own, acc: ptr<function, 
     loop {
         if (within_reach(i, own.pos, e.j, e.v.pos)) {
             let rel = own.pos.xyz - e.v.pos.xyz;
-            add_pair(acc, rel, dot(rel, rel), own, e.v.pos, e.v.quat);
+            pair_force(acc, rel, dot(rel, rel), own, e.v.pos, e.v.quat);
         }
         if (!next_entry(row, &e)) {
             break;

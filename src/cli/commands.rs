@@ -334,7 +334,7 @@ pub fn bench_packing(a: &BenchArgs) -> Result<Exit> {
             extra.push_str(&format!("; {m:.1} MiB"));
         }
         outln!(
-            "{name} {}: {n:>9} cells: {:>9.3} ms/iteration, {:.3e} cell-iterations/s (setup {:.2} s{extra})",
+            "{name}{}: {n:>9} cells: {:>9.3} ms/iteration, {:.3e} cell-iterations/s (setup {:.2} s{extra})",
             t.device,
             t.ms_per_iteration,
             t.cell_iterations_per_second,
@@ -343,10 +343,10 @@ pub fn bench_packing(a: &BenchArgs) -> Result<Exit> {
     };
     for c in &report.cases {
         if let Some(g) = &c.gpu {
-            line("GPU", c.cells, g);
+            line("GPU ", c.cells, g);
         }
         if let Some(t) = &c.cpu {
-            line("CPU", c.cells, t);
+            line("", c.cells, t);
         }
         if let Some(r) = c.ratio {
             outln!("GPU / CPU at {} cells: {r:.1}x", c.cells);

@@ -9,9 +9,9 @@
 //! of the plate under it (v follows the junction circle out to where a box
 //! edge becomes closer), and a polar lattice cannot be regular: every ring
 //! has a different cell count, and the frame jumps by up to 45 degrees at the
-//! medial interface. Measured on the mechanical part: half the interior cells
-//! carry such frames and only 57 % of an ideal polar lattice passes the
-//! 20-degree regularity test.
+//! medial interface: on the mechanical part half the interior cells carry
+//! such frames, and a polar lattice mostly fails the 20-degree regularity
+//! test (benches/RESULTS.md, "Design figures").
 //!
 //! This module keeps the boundary constraints and replaces the interior
 //! interpolation by a smooth cube-frame field, the approach of the frame-field
@@ -31,8 +31,8 @@
 //! - coarse to fine: each level starts from the one below it, the coarsest
 //!   from the cube-average of all boundary frames (the part's dominant
 //!   directions). Started from the zeroth-order field instead, the polar
-//!   zones' winding survives as a local minimum (measured: 74 % regular
-//!   instead of 89 % at 2 000 nodes on the mechanical part).
+//!   zones' winding survives as a local minimum (a less regular packing;
+//!   benches/RESULTS.md, "Design figures").
 //!
 //! A query interpolates the eight surrounding nodes the same way (matched to
 //! the nearest one), then turns the frame onto the exact normal and edge

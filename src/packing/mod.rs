@@ -177,17 +177,11 @@ pub struct PackOptions {
     /// The same for interior cells, seeded and grown along the frame axes.
     /// Below sqrt(3)/2 = 0.866 a lattice step from one cell can land on the
     /// body centre of another lattice's cube, and where lattices grown from
-    /// different boundary cells meet the interior is seeded much denser
-    /// than it settles (mechanical part, 20k nodes: 19 952 interior cells
-    /// seeded for 13 495 kept; population control then deletes the surplus
-    /// for hundreds of iterations at 100k). 0.9 measured better there
-    /// (80 vs 140 iterations at 20k, 160 vs 300 at 100k, hex volume 97.0 %
-    /// at 100k) but is not the default yet: on the coarse torus of
-    /// tests/hexdom.rs it raises the non-conforming gap volume from 7e-4 to
-    /// 5.2e-3 of the volume. (Trying it found two bugs: at 0.87 a split-back
-    /// hex reopened its boundary quad, fixed; at 1.0, where ties at exactly
-    /// d block the growth, the tet front stalled on the nearly empty
-    /// interior; fixed, tests/tetmesh.rs, nearly_empty_interior_meshes_validly.)
+    /// different boundary cells meet the interior is seeded denser than it
+    /// settles, and population control deletes the surplus for many
+    /// iterations. A wider spacing (0.9) converges faster but raises the
+    /// non-conforming gap volume on coarse curved parts, so it is not the
+    /// default (benches/RESULTS.md, "Design figures").
     pub interior_spacing: f64,
     /// Cells closer than this times the mean of their sizes are crowded: one
     /// of them is deleted.

@@ -86,8 +86,8 @@ pub enum ForceModel {
     /// the curve matters (main-main equilibrium is exactly d):
     /// with a field not aligned to the curve, the corner cells' sub-bubbles
     /// project onto the curve as a spurious pull that drags curve cells into
-    /// the corners (measured with the cylindrical field on the mechanical
-    /// part: 24 curve cells ended 0.23 d from a corner).
+    /// the corners (seen with the cylindrical field on the mechanical part;
+    /// benches/RESULTS.md, "Design figures").
     MainOnly,
 }
 

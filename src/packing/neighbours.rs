@@ -24,8 +24,8 @@ pub enum NeighbourSearch {
     /// strongly graded sizes (the paper's finding, Section 11).
     KdTree,
     /// The grid unless the largest cell is more than [`AUTO_KD_RATIO`] times
-    /// the smallest. Measured (benches/RESULTS.md): the grid builds faster at
-    /// a 1:1 and a 1:2 grade (2.9x and 1.2x), the k-d tree at 1:8 (1.3x).
+    /// the smallest: the grid builds faster at mild grades, the k-d tree at
+    /// strong ones (benches/RESULTS.md).
     Auto,
 }
 

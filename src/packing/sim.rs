@@ -40,9 +40,9 @@ const POPULATION_QUIET: f64 = 0.002;
 /// floor. Where the domain's thickness is not a whole number of cells (the
 /// mechanical part's 5.5-unit plate at d = 1/3 holds 16.5 layers) the
 /// lattices grown from opposite walls meet half a layer apart, and cells at
-/// that stacking fault keep doubling up and being deleted, 0.3 % to 0.6 %
-/// of the cells a pass, for as long as population control runs (300
-/// iterations at 95k nodes). The fault stays either way.
+/// that stacking fault keep doubling up and being deleted, a small share of
+/// the cells every pass, for as long as population control runs
+/// (benches/RESULTS.md, "Design figures"). The fault stays either way.
 const POPULATION_FLOOR: f64 = 0.01;
 
 /// Iterations of relaxation after each clean-up deletion.

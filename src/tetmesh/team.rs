@@ -4,11 +4,10 @@
 //!
 //! Why not rayon: between two rounds the caller works alone for 10 to 20
 //! us (it commits the round's tets), long enough for rayon's idle workers
-//! to go to sleep, and waking one costs about what a round of picks does.
-//! Measured on 2 cores, 97 336 nodes in 8 blocks (`BLOCKS=12500 cargo bench
-//! --bench tetmesh -- scale 100000`): the picks took 6.3 s on one thread
-//! and 5.7 to 6.4 s on two. The team's workers stay awake (spinning, then
-//! yielding) for as long as the team lives, which is one front.
+//! to go to sleep, and waking one costs about what a round of picks does
+//! (benches/RESULTS.md, "Design figures"). The team's workers stay awake
+//! (spinning, then yielding) for as long as the team lives, which is one
+//! front.
 //!
 //! Results never depend on the team size: item `i` of a map is `f(i)`,
 //! whichever thread ran it.

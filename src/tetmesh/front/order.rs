@@ -14,10 +14,8 @@ pub const DEFAULT_BLOCK_NODES: usize = 25_000;
 
 /// Default most blocks of the parallel front. Interleaving blocks costs each
 /// thread its cache locality (consecutive picks of one block read the same
-/// buckets and nodes): on 2 cores at 1M nodes of a jittered lattice, 40
-/// blocks made the picks 1.75x dearer each and ate the whole gain, 8 kept
-/// a small one, and at 300k nodes 4 to 12 blocks all gave about a quarter
-/// off the front.
+/// buckets and nodes), so many blocks eat what the parallel picks gain;
+/// eight keep most of it (benches/RESULTS.md, "Design figures").
 pub const DEFAULT_MAX_BLOCKS: usize = 8;
 
 /// How the parallel front cuts the Morton curve: blocks of about `nodes`
@@ -47,8 +45,7 @@ pub(super) fn morton3(x: u64, y: u64, z: u64) -> u64 {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum FrontOrder {
     /// By the Morton code of the face centroid: the front sweeps the domain
-    /// and stays compact in memory (2.5x faster than `SmallestFirst` at
-    /// 100k nodes).
+    /// and stays compact in memory (the fastest order; benches/RESULTS.md).
     #[default]
     Morton,
     /// Smallest face first (the classic advancing-front order).
