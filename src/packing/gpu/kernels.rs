@@ -66,31 +66,80 @@ use Side::{Cur, Next};
 pub const GRIDS: &[Binding<Res>] =
     &[b(0, "grid_nodes", GridNodes), b(1, "grid_info", GridInfo), b(2, "dist_values", DistValues), b(3, "dist_info", DistInfo)];
 
-pub const CELL_KEYS: Kernel = Kernel {
-    module: Module::Sort,
-    entry: "cell_keys",
-    bindings: &[b(0, "prm", Params), b(1, "cells_in", Cells(Cur)), b(2, "keys", Keys), b(3, "counts", Counts)],
-};
-pub const SCATTER_SLOTS: Kernel = Kernel {
-    module: Module::Sort,
-    entry: "scatter_slots",
-    bindings: &[b(0, "prm", Params), b(2, "keys", Keys), b(3, "counts", Counts), b(4, "starts", Starts), b(12, "perm", Perm)],
-};
-pub const BUCKET_ORDER: Kernel =
-    Kernel { module: Module::Sort, entry: "bucket_order", bindings: &[b(0, "prm", Params), b(4, "starts", Starts), b(12, "perm", Perm)] };
+// The bindings of each module: a slot always binds one WGSL variable of
+// its module, so the kernels' tables below list these.
+mod sort {
+    use super::*;
+    pub const PRM: Binding<Res> = b(0, "prm", Params);
+    pub const CELLS_IN: Binding<Res> = b(1, "cells_in", Cells(Cur));
+    pub const KEYS: Binding<Res> = b(2, "keys", Keys);
+    pub const COUNTS: Binding<Res> = b(3, "counts", Counts);
+    pub const STARTS: Binding<Res> = b(4, "starts", Starts);
+    pub const DST: Binding<Res> = b(5, "dst", Cells(Next));
+    pub const SRC_IDS: Binding<Res> = b(6, "src_ids", Ids(Cur));
+    pub const DST_IDS: Binding<Res> = b(7, "dst_ids", Ids(Next));
+    pub const DST_POS: Binding<Res> = b(8, "dst_pos", Pos(Next));
+    pub const DST_VIEW: Binding<Res> = b(9, "dst_view", View(Next));
+    pub const PERM: Binding<Res> = b(12, "perm", Perm);
+}
+
+mod bubbles {
+    use super::*;
+    pub const PRM: Binding<Res> = b(0, "prm", Params);
+    pub const CUR: Binding<Res> = b(1, "cur", Cells(Cur));
+    pub const STARTS: Binding<Res> = b(2, "starts", Starts);
+    pub const NEXT: Binding<Res> = b(3, "next", Cells(Next));
+    pub const FORCE_OUT: Binding<Res> = b(4, "force_out", Forces);
+    pub const CUR_POS: Binding<Res> = b(5, "cur_pos", Pos(Cur));
+    pub const NEXT_POS: Binding<Res> = b(6, "next_pos", Pos(Next));
+    pub const CUR_VIEW: Binding<Res> = b(7, "cur_view", View(Cur));
+    pub const NEXT_VIEW: Binding<Res> = b(8, "next_view", View(Next));
+    pub const NLIST: Binding<Res> = b(9, "nlist", ListEntries);
+    pub const NCOUNT: Binding<Res> = b(10, "ncount", ListCounts);
+    pub const BUILD_POS: Binding<Res> = b(11, "build_pos", BuiltAt);
+    pub const LSTATE: Binding<Res> = b(12, "lstate", ListState);
+    pub const OVERFLOWED: Binding<Res> = b(13, "overflowed", Overflowed);
+}
+
+mod lists {
+    use super::*;
+    pub const PRM: Binding<Res> = b(0, "prm", Params);
+    pub const CUR_POS: Binding<Res> = b(1, "cur_pos", Pos(Cur));
+    pub const STARTS: Binding<Res> = b(2, "starts", Starts);
+    pub const NLIST: Binding<Res> = b(3, "nlist", ListEntries);
+    pub const NCOUNT: Binding<Res> = b(4, "ncount", ListCounts);
+    pub const BUILD_POS: Binding<Res> = b(5, "build_pos", BuiltAt);
+    pub const LSTATE: Binding<Res> = b(6, "lstate", ListState);
+    pub const CUR_CELLS: Binding<Res> = b(7, "cur_cells", Cells(Cur));
+    pub const BUILD_ARGS: Binding<Res> = b(10, "build_args", ListArgs);
+    pub const OVERFLOWED: Binding<Res> = b(11, "overflowed", Overflowed);
+}
+
+mod population {
+    use super::*;
+    pub const PRM: Binding<Res> = b(0, "prm", Params);
+    pub const CELLS: Binding<Res> = b(1, "cells", Cells(Cur));
+    pub const STARTS: Binding<Res> = b(2, "starts", Starts);
+    pub const POS: Binding<Res> = b(3, "pos", Pos(Cur));
+    pub const IDS: Binding<Res> = b(4, "ids", Ids(Cur));
+    pub const POP: Binding<Res> = b(5, "pop", PopParams);
+    pub const COUNTERS: Binding<Res> = b(6, "counters", Counters);
+    pub const CROWD_OUT: Binding<Res> = b(7, "crowd_out", Crowd);
+    pub const CAND_OUT: Binding<Res> = b(8, "cand_out", Candidates);
+    pub const PARTIAL_SUMS: Binding<Res> = b(9, "partial_sums", Partials);
+    pub const DEAD_SLOTS: Binding<Res> = b(10, "dead_slots", Dead);
+    pub const CELLS_RW: Binding<Res> = b(11, "cells_rw", Cells(Cur));
+}
+
+pub const CELL_KEYS: Kernel =
+    Kernel { module: Module::Sort, entry: "cell_keys", bindings: &[sort::PRM, sort::CELLS_IN, sort::KEYS, sort::COUNTS] };
+pub const SCATTER_SLOTS: Kernel =
+    Kernel { module: Module::Sort, entry: "scatter_slots", bindings: &[sort::PRM, sort::KEYS, sort::COUNTS, sort::STARTS, sort::PERM] };
+pub const BUCKET_ORDER: Kernel = Kernel { module: Module::Sort, entry: "bucket_order", bindings: &[sort::PRM, sort::STARTS, sort::PERM] };
 pub const GATHER: Kernel = Kernel {
     module: Module::Sort,
     entry: "gather",
-    bindings: &[
-        b(0, "prm", Params),
-        b(1, "cells_in", Cells(Cur)),
-        b(5, "dst", Cells(Next)),
-        b(6, "src_ids", Ids(Cur)),
-        b(7, "dst_ids", Ids(Next)),
-        b(8, "dst_pos", Pos(Next)),
-        b(9, "dst_view", View(Next)),
-        b(12, "perm", Perm),
-    ],
+    bindings: &[sort::PRM, sort::CELLS_IN, sort::DST, sort::SRC_IDS, sort::DST_IDS, sort::DST_POS, sort::DST_VIEW, sort::PERM],
 };
 pub const SCAN_BLOCKS: Kernel = Kernel {
     module: Module::Scan,
@@ -98,130 +147,55 @@ pub const SCAN_BLOCKS: Kernel = Kernel {
     bindings: &[b(0, "scan_info", ScanInfo), b(1, "data", ScanData), b(2, "sums", ScanSums)],
 };
 pub const ADD_BLOCK_SUMS: Kernel = Kernel { entry: "add_block_sums", ..SCAN_BLOCKS };
-pub const STEP: Kernel = Kernel {
-    module: Module::Bubbles,
-    entry: "step",
-    bindings: &[
-        b(0, "prm", Params),
-        b(1, "cur", Cells(Cur)),
-        b(2, "starts", Starts),
-        b(3, "next", Cells(Next)),
-        b(5, "cur_pos", Pos(Cur)),
-        b(6, "next_pos", Pos(Next)),
-        b(7, "cur_view", View(Cur)),
-        b(8, "next_view", View(Next)),
-    ],
+pub const STEP: Kernel = {
+    use bubbles::*;
+    Kernel { module: Module::Bubbles, entry: "step", bindings: &[PRM, CUR, STARTS, NEXT, CUR_POS, NEXT_POS, CUR_VIEW, NEXT_VIEW] }
 };
-pub const STEP_LISTED: Kernel = Kernel {
-    module: Module::Bubbles,
-    entry: "step_listed",
-    bindings: &[
-        b(0, "prm", Params),
-        b(1, "cur", Cells(Cur)),
-        b(3, "next", Cells(Next)),
-        b(4, "force_out", Forces),
-        b(6, "next_pos", Pos(Next)),
-        b(7, "cur_view", View(Cur)),
-        b(8, "next_view", View(Next)),
-        b(9, "nlist", ListEntries),
-        b(10, "ncount", ListCounts),
-        b(11, "build_pos", BuiltAt),
-        b(12, "lstate", ListState),
-    ],
+pub const STEP_LISTED: Kernel = {
+    use bubbles::*;
+    Kernel {
+        module: Module::Bubbles,
+        entry: "step_listed",
+        bindings: &[PRM, CUR, NEXT, FORCE_OUT, NEXT_POS, CUR_VIEW, NEXT_VIEW, NLIST, NCOUNT, BUILD_POS, LSTATE],
+    }
 };
-pub const FORCES: Kernel = Kernel {
-    module: Module::Bubbles,
-    entry: "forces",
-    bindings: &[
-        b(0, "prm", Params),
-        b(1, "cur", Cells(Cur)),
-        b(2, "starts", Starts),
-        b(4, "force_out", Forces),
-        b(5, "cur_pos", Pos(Cur)),
-        b(7, "cur_view", View(Cur)),
-    ],
+pub const FORCES: Kernel = {
+    use bubbles::*;
+    Kernel { module: Module::Bubbles, entry: "forces", bindings: &[PRM, CUR, STARTS, FORCE_OUT, CUR_POS, CUR_VIEW] }
 };
-pub const OVERFLOW_FORCES: Kernel = Kernel {
-    module: Module::Bubbles,
-    entry: "overflow_forces",
-    bindings: &[
-        b(0, "prm", Params),
-        b(1, "cur", Cells(Cur)),
-        b(2, "starts", Starts),
-        b(4, "force_out", Forces),
-        b(5, "cur_pos", Pos(Cur)),
-        b(7, "cur_view", View(Cur)),
-        b(12, "lstate", ListState),
-        b(13, "overflowed", Overflowed),
-    ],
+pub const OVERFLOW_FORCES: Kernel = {
+    use bubbles::*;
+    Kernel {
+        module: Module::Bubbles,
+        entry: "overflow_forces",
+        bindings: &[PRM, CUR, STARTS, FORCE_OUT, CUR_POS, CUR_VIEW, LSTATE, OVERFLOWED],
+    }
 };
-pub const BUILD_LISTS: Kernel = Kernel {
-    module: Module::Lists,
-    entry: "build_lists",
-    bindings: &[
-        b(0, "prm", Params),
-        b(1, "cur_pos", Pos(Cur)),
-        b(2, "starts", Starts),
-        b(3, "nlist", ListEntries),
-        b(4, "ncount", ListCounts),
-        b(5, "build_pos", BuiltAt),
-        b(6, "lstate", ListState),
-        b(7, "cur_cells", Cells(Cur)),
-        b(11, "overflowed", Overflowed),
-    ],
+pub const BUILD_LISTS: Kernel = {
+    use lists::*;
+    Kernel {
+        module: Module::Lists,
+        entry: "build_lists",
+        bindings: &[PRM, CUR_POS, STARTS, NLIST, NCOUNT, BUILD_POS, LSTATE, CUR_CELLS, OVERFLOWED],
+    }
 };
-pub const DECIDE: Kernel = Kernel {
-    module: Module::Lists,
-    entry: "decide",
-    bindings: &[b(0, "prm", Params), b(6, "lstate", ListState), b(10, "build_args", ListArgs)],
+pub const DECIDE: Kernel = Kernel { module: Module::Lists, entry: "decide", bindings: &[lists::PRM, lists::LSTATE, lists::BUILD_ARGS] };
+pub const INVALIDATE: Kernel = Kernel { module: Module::Lists, entry: "invalidate", bindings: &[lists::LSTATE] };
+pub const OVERFLOW_ARGS: Kernel = Kernel { module: Module::Lists, entry: "overflow_args", bindings: &[lists::LSTATE, lists::BUILD_ARGS] };
+pub const SPEED_STATS: Kernel = {
+    use population::*;
+    Kernel { module: Module::Population, entry: "speed_stats", bindings: &[PRM, CELLS, POP, COUNTERS, PARTIAL_SUMS] }
 };
-pub const INVALIDATE: Kernel = Kernel { module: Module::Lists, entry: "invalidate", bindings: &[b(6, "lstate", ListState)] };
-pub const OVERFLOW_ARGS: Kernel =
-    Kernel { module: Module::Lists, entry: "overflow_args", bindings: &[b(6, "lstate", ListState), b(10, "build_args", ListArgs)] };
-pub const SPEED_STATS: Kernel = Kernel {
-    module: Module::Population,
-    entry: "speed_stats",
-    bindings: &[
-        b(0, "prm", Params),
-        b(1, "cells", Cells(Cur)),
-        b(5, "pop", PopParams),
-        b(6, "counters", Counters),
-        b(9, "partial_sums", Partials),
-    ],
+pub const CROWDING: Kernel = {
+    use population::*;
+    Kernel { module: Module::Population, entry: "crowding", bindings: &[PRM, CELLS, STARTS, POS, IDS, POP, COUNTERS, CROWD_OUT] }
 };
-pub const CROWDING: Kernel = Kernel {
-    module: Module::Population,
-    entry: "crowding",
-    bindings: &[
-        b(0, "prm", Params),
-        b(1, "cells", Cells(Cur)),
-        b(2, "starts", Starts),
-        b(3, "pos", Pos(Cur)),
-        b(4, "ids", Ids(Cur)),
-        b(5, "pop", PopParams),
-        b(6, "counters", Counters),
-        b(7, "crowd_out", Crowd),
-    ],
+pub const CANDIDATES: Kernel = {
+    use population::*;
+    Kernel { module: Module::Population, entry: "candidates", bindings: &[PRM, CELLS, STARTS, POS, IDS, POP, COUNTERS, CAND_OUT] }
 };
-pub const CANDIDATES: Kernel = Kernel {
-    module: Module::Population,
-    entry: "candidates",
-    bindings: &[
-        b(0, "prm", Params),
-        b(1, "cells", Cells(Cur)),
-        b(2, "starts", Starts),
-        b(3, "pos", Pos(Cur)),
-        b(4, "ids", Ids(Cur)),
-        b(5, "pop", PopParams),
-        b(6, "counters", Counters),
-        b(8, "cand_out", Candidates),
-    ],
-};
-pub const MARK_DEAD: Kernel = Kernel {
-    module: Module::Population,
-    entry: "mark_dead",
-    bindings: &[b(5, "pop", PopParams), b(10, "dead_slots", Dead), b(11, "cells_rw", Cells(Cur))],
-};
+pub const MARK_DEAD: Kernel =
+    Kernel { module: Module::Population, entry: "mark_dead", bindings: &[population::POP, population::DEAD_SLOTS, population::CELLS_RW] };
 
 /// Every packing kernel, with the group-1 table of those that sample the
 /// grids.
