@@ -282,38 +282,15 @@ pub fn gpu_info() -> Result<Exit> {
 
 /// `hexpack bench`.
 pub fn bench_packing(a: &BenchArgs) -> Result<Exit> {
-    let gpu = a.backends.iter().any(|b| b == "gpu");
-    let cpu = a.backends.iter().any(|b| b == "cpu");
-    let mut report = bench(&BenchOptions {
-        cells: a.cells.iter().copied().filter(|&c| gpu || c <= a.cpu_max).collect(),
-        gpu,
-        cpu: false,
+    let report = bench(&BenchOptions {
+        cells: a.cells.clone(),
+        gpu: a.backends.iter().any(|b| b == "gpu"),
+        cpu: a.backends.iter().any(|b| b == "cpu"),
+        cpu_max: a.cpu_max,
         iterations: a.iterations,
         warmup: a.warmup,
         allow_software: a.allow_software,
     })?;
-    // The CPU only up to --cpu-max cells, on the same cases.
-    if cpu {
-        let small: Vec<u64> = a.cells.iter().copied().filter(|&c| c <= a.cpu_max).collect();
-        let cpu_report = bench(&BenchOptions {
-            cells: small.clone(),
-            gpu: false,
-            cpu: true,
-            iterations: a.iterations,
-            warmup: a.warmup,
-            allow_software: false,
-        })?;
-        let mut from_cpu = cpu_report.cases.into_iter();
-        for (case, &target) in report.cases.iter_mut().zip(a.cells.iter().filter(|&&c| gpu || c <= a.cpu_max)) {
-            if target <= a.cpu_max {
-                if let Some(c) = from_cpu.next() {
-                    case.ratio =
-                        case.gpu.as_ref().zip(c.cpu.as_ref()).map(|(g, c)| g.cell_iterations_per_second / c.cell_iterations_per_second);
-                    case.cpu = c.cpu;
-                }
-            }
-        }
-    }
     if a.json {
         outln!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(Exit::Ok);

@@ -12,10 +12,10 @@
 //!    way (Sections 8.4-8.5).
 //! 2. [`pyramids`]: each remaining non-conforming quad (a hex or prism quad
 //!    facing two tets) gets a pyramid (`HexDomOptions::conforming`).
-//! 3. [`check`]: exact validity of any hex-dominant mesh (corners, face use,
+//! 3. [`check()`]: exact validity of any hex-dominant mesh (corners, face use,
 //!    allowed non-conforming quads, closed boundary, volume).
 //!
-//! Input: a [`TetMesh`](crate::tetmesh::TetMesh); output: a [`HexDomMesh`]
+//! Input: a [`TetMesh`]; output: a [`HexDomMesh`]
 //! of plain arrays, element nodes in VTK order.
 
 pub mod check;

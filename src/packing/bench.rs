@@ -19,6 +19,8 @@ pub struct BenchOptions {
     pub cells: Vec<u64>,
     pub gpu: bool,
     pub cpu: bool,
+    /// The CPU runs only the cases up to this many cells.
+    pub cpu_max: u64,
     /// Timed iterations a case and backend.
     pub iterations: u32,
     /// Untimed iterations before (the lattice relaxes, lists settle).
@@ -29,7 +31,7 @@ pub struct BenchOptions {
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        Self { cells: vec![100_000, 1_000_000], gpu: true, cpu: true, iterations: 20, warmup: 4, allow_software: false }
+        Self { cells: vec![100_000, 1_000_000], gpu: true, cpu: true, cpu_max: 1_000_000, iterations: 20, warmup: 4, allow_software: false }
     }
 }
 
@@ -88,6 +90,10 @@ pub fn bench(opts: &BenchOptions) -> Result<BenchReport, GpuError> {
     let dynamics = Dynamics::default();
     let mut cases = Vec::new();
     for &target in &opts.cells {
+        let on_cpu = opts.cpu && target <= opts.cpu_max;
+        if kernels.is_none() && !on_cpu {
+            continue;
+        }
         let side = ((target as f64).cbrt().round() as usize).max(3) + 2;
         let cells = CellSet::jittered_lattice(side, 1.0, 0.1, 7);
         let n = cells.len();
@@ -98,7 +104,7 @@ pub fn bench(opts: &BenchOptions) -> Result<BenchReport, GpuError> {
             gpu = Some(timing);
             kernels = Some(k);
         }
-        let cpu = opts.cpu.then(|| time_cpu(&cells, &dynamics, opts.warmup, iterations));
+        let cpu = on_cpu.then(|| time_cpu(&cells, &dynamics, opts.warmup, iterations));
         let ratio = match (&gpu, &cpu) {
             (Some(g), Some(c)) => Some(g.cell_iterations_per_second / c.cell_iterations_per_second),
             _ => None,

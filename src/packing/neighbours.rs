@@ -23,7 +23,7 @@ pub enum NeighbourSearch {
     /// k-d tree with a per-cell query radius, then made symmetric: best for
     /// strongly graded sizes (the paper's finding, Section 11).
     KdTree,
-    /// The grid unless the largest cell is more than [`AUTO_KD_RATIO`] times
+    /// The grid unless the largest cell is more than `AUTO_KD_RATIO` (4) times
     /// the smallest: the grid builds faster at mild grades, the k-d tree at
     /// strong ones (benches/RESULTS.md).
     Auto,
