@@ -8,14 +8,16 @@
 //! `cargo bench --bench tetmesh -- scale [NODES,...]`: tets per second of
 //! the mesher alone on a jittered lattice in a box (nodes generated, not
 //! packed, so the 1M case does not wait on the packing), with the growth
-//! exponent between sizes.
+//! exponent between sizes. `ALGO=front,delaunay` times the advancing front
+//! and the Delaunay kernel (`TetAlgorithm`) on the same nodes (default:
+//! the front alone).
 
 use glam::DVec3;
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
 use hexpack::geometry::{shapes, Geometry, GeometryOptions};
 use hexpack::packing::{pack, PackOptions};
 use hexpack::tetmesh::lattice::lattice_cube;
-use hexpack::tetmesh::{tetrahedralize, validate, MeshNodes, TetOptions};
+use hexpack::tetmesh::{tetrahedralize, validate, MeshNodes, TetAlgorithm, TetOptions};
 use std::time::Instant;
 
 fn main() {
@@ -183,21 +185,24 @@ fn lattice_box(target: u32) -> (Geometry, MeshNodes) {
 
 fn scale(sizes: &[u32]) {
     println!("tet mesher on a jittered lattice in a box (jitter +-0.1 d), {} threads", rayon::current_num_threads());
-    let blocks = block_sizes();
+    let blocks: Vec<(usize, usize, TetAlgorithm)> =
+        algorithms().into_iter().flat_map(|a| block_sizes().into_iter().map(move |(b, m)| (b, m, a))).collect();
     // The previous size's (nodes, seconds), for each block setting.
     let mut prev: Vec<Option<(f64, f64)>> = vec![None; blocks.len()];
     for &n in sizes {
         let (g, nodes) = lattice_box(n);
-        for (&(block, max), prev) in blocks.iter().zip(&mut prev) {
+        for (&(block, max, algorithm), prev) in blocks.iter().zip(&mut prev) {
             let t = Instant::now();
-            let opts = TetOptions { front_block_nodes: block, front_max_blocks: max, ..TetOptions::default() };
+            let opts = TetOptions { algorithm, front_block_nodes: block, front_max_blocks: max, ..TetOptions::default() };
             let m = tetrahedralize(&g, &nodes, &opts).expect("tet mesh");
             let secs = t.elapsed().as_secs_f64();
             let v = validate(&m);
             let nn = nodes.x.len() as f64;
             println!(
-            "{:>9} nodes, blocks of {} (at most {}): {:>9} tets in {:>8.2} s = {:.3e} tets/s (surface {:.2} s, front {:.2} s in {} rounds, {} picks redone, flips {:.2} s), valid {}, ratio > 7 {:.2} %, inserted {}",
+            "{:>9} nodes, {:?}{}, blocks of {} (at most {}): {:>9} tets in {:>8.2} s = {:.3e} tets/s (surface {:.2} s, tets {:.2} s in {} rounds, {} picks redone, flips {:.2} s), valid {}, ratio > 7 {:.2} %, inserted {}",
             nodes.x.len(),
+            opts.algorithm,
+            m.stats.delaunay_fallback.as_ref().map(|f| format!(" (front: {f})")).unwrap_or_default(),
             opts.front_block_nodes,
             opts.front_max_blocks,
             m.tets.len(),
@@ -219,6 +224,21 @@ fn scale(sizes: &[u32]) {
             }
             *prev = Some((nn, secs));
         }
+    }
+}
+
+/// `ALGO=front,delaunay`: the algorithms to compare.
+fn algorithms() -> Vec<TetAlgorithm> {
+    match std::env::var("ALGO") {
+        Ok(v) => v
+            .split(',')
+            .map(|a| match a {
+                "front" => TetAlgorithm::Front,
+                "delaunay" => TetAlgorithm::Delaunay,
+                other => panic!("ALGO: unknown {other} (front, delaunay)"),
+            })
+            .collect(),
+        Err(_) => vec![TetAlgorithm::Front],
     }
 }
 

@@ -327,3 +327,57 @@ fn nearly_empty_interior_meshes_validly() {
     let m = tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
     check("nearly empty interior", &nodes, &m, 1.0);
 }
+
+/// The Delaunay kernel (`TetAlgorithm::Delaunay`) makes the front's tets:
+/// before the flips both meshes hold the same set of tets, on exact and
+/// jittered lattice cubes (co-spherical and co-planar nodes everywhere)
+/// and on packed parts of every kind, curved, concave and with a hole;
+/// where the kernel hands the mesh back to the front it says why.
+#[test]
+fn delaunay_kernel_makes_the_fronts_tets() {
+    use hexpack::tetmesh::TetAlgorithm;
+    let mut cases: Vec<(String, Geometry, MeshNodes)> = Vec::new();
+    for (k, jitter) in [(4, 0.0), (7, 0.0), (6, 0.2), (9, 0.1)] {
+        let (g, n) = lattice_cube(k, jitter);
+        cases.push((format!("lattice {k} jitter {jitter}"), g, n));
+    }
+    let parts = [
+        shapes::MechanicalPart::default().soup(),
+        shapes::l_bracket(),
+        shapes::sphere(DVec3::ZERO, 3.0, 3),
+        shapes::torus(4.0, 1.5, 48, 24),
+        shapes::plate_with_hole(5.0, 2.0, 2.0, 32),
+    ];
+    for soup in &parts {
+        for nodes in [300, 2000] {
+            let (g, n) = packed(soup, DirectionSpec::Boundary, SizeSpec::Auto { nodes });
+            cases.push((format!("{} {nodes}", soup.name), g, n));
+        }
+    }
+    let mut kernel_made = 0;
+    for (name, g, n) in &cases {
+        let key = |m: &TetMesh| {
+            let mut t: Vec<[u32; 4]> = m
+                .tets
+                .iter()
+                .map(|t| {
+                    let mut s = *t;
+                    s.sort_unstable();
+                    s
+                })
+                .collect();
+            t.sort_unstable();
+            t
+        };
+        let front = tetrahedralize(g, n, &TetOptions { flips: false, ..TetOptions::default() }).unwrap();
+        let kernel =
+            tetrahedralize(g, n, &TetOptions { flips: false, algorithm: TetAlgorithm::Delaunay, ..TetOptions::default() }).unwrap();
+        eprintln!("{name}: {} tets, kernel fallback {:?}", front.tets.len(), kernel.stats.delaunay_fallback);
+        assert!(validate(&kernel).ok(), "{name}");
+        if kernel.stats.delaunay_fallback.is_none() {
+            kernel_made += 1;
+            assert!(key(&front) == key(&kernel), "{name}: the kernel's tets differ from the front's");
+        }
+    }
+    assert!(kernel_made * 2 > cases.len(), "the kernel made {kernel_made} of {} meshes", cases.len());
+}

@@ -21,6 +21,7 @@
 
 pub mod check;
 pub mod conform;
+pub mod delaunay;
 pub mod flips;
 pub mod front;
 pub mod lattice;
@@ -128,6 +129,10 @@ pub struct TetStats {
     /// the report beside the stats, not in them).
     #[serde(skip)]
     pub validation: check::Validation,
+    /// With `TetAlgorithm::Delaunay`, why the front made the mesh instead
+    /// (`None`: the kernel made it, or the front was asked for).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub delaunay_fallback: Option<String>,
 }
 
 /// A tetrahedral mesh as plain data.
@@ -193,7 +198,7 @@ pub fn face_of(t: [u32; 4], k: usize) -> [u32; 3] {
     }
 }
 
-fn sorted3(mut f: [u32; 3]) -> [u32; 3] {
+pub(crate) fn sorted3(mut f: [u32; 3]) -> [u32; 3] {
     f.sort_unstable();
     f
 }
@@ -219,9 +224,23 @@ pub fn adjacency(tets: &[[u32; 4]]) -> Vec<[u32; 4]> {
     nb
 }
 
+/// How the tets are made.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TetAlgorithm {
+    /// The advancing front (paper Section 7): Delaunay picks face by face.
+    #[default]
+    Front,
+    /// Bowyer-Watson insertion of every node, restricted to the domain
+    /// ([`delaunay`]); the same tets as the front under the same
+    /// tie-break, or the front where the kernel cannot make them.
+    Delaunay,
+}
+
 /// Options of the tetrahedral mesh stage.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TetOptions {
+    /// The advancing front or the Delaunay kernel.
+    pub algorithm: TetAlgorithm,
     /// Run the local transformations.
     pub flips: bool,
     /// Flip passes at most.
@@ -243,6 +262,7 @@ pub struct TetOptions {
 impl Default for TetOptions {
     fn default() -> Self {
         Self {
+            algorithm: TetAlgorithm::Front,
             flips: true,
             max_flip_passes: 8,
             front_order: front::FrontOrder::default(),
@@ -306,7 +326,17 @@ pub fn tetrahedralize_with_progress(
     let t1 = std::time::Instant::now();
     let conformity = conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &boundary.triangles);
     let blocks = front::Blocks { nodes: opts.front_block_nodes, max: opts.front_max_blocks };
-    let mut mesh = front::advance(nodes, &boundary, opts.front_order, blocks, progress)?;
+    let mut mesh = match opts.algorithm {
+        TetAlgorithm::Front => front::advance(nodes, &boundary, opts.front_order, blocks, progress)?,
+        TetAlgorithm::Delaunay => match delaunay::mesh(nodes, &boundary) {
+            Ok(m) => m,
+            Err(why) => {
+                let mut m = front::advance(nodes, &boundary, opts.front_order, blocks, progress)?;
+                m.stats.delaunay_fallback = Some(format!("{why:?}"));
+                m
+            }
+        },
+    };
     mesh.stats.boundary_not_delaunay = conformity.by_removal + conformity.by_boundary;
     mesh.stats.seconds_surface = seconds_surface;
     mesh.stats.surface_relaxed = boundary.relaxed;
