@@ -23,7 +23,6 @@ use super::spatial::FastMap;
 use super::{face_of, BoundaryFace, BoundaryMesh, MeshNodes, TetMesh, TetStats, NONE};
 use glam::DVec3;
 
-pub use restrict::inside_tets;
 
 /// Why the kernel handed the mesh back to the front.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -39,8 +38,11 @@ pub enum Fallback {
 /// The tet mesh of `nodes` inside `boundary`: the Delaunay mesh of every
 /// node restricted to the domain, or why the front must make it.
 pub fn mesh(nodes: &MeshNodes, boundary: &BoundaryMesh) -> Result<TetMesh, Fallback> {
-    let all = tetrahedralize(&nodes.x)?;
-    let tets = inside_tets(&all, &boundary.triangles)?;
+    let mut k = Kernel::new(&nodes.x);
+    for i in k.insertion_order() {
+        k.insert(i)?;
+    }
+    let tets = k.inside(&boundary.triangles)?;
     Ok(TetMesh {
         nodes: nodes.x.clone(),
         place: nodes.place.clone(),
@@ -80,6 +82,23 @@ struct Kernel {
     last: u32,
     /// Turns the walk's first face, so that it never cycles.
     turn: usize,
+    /// Scratch of one insertion, kept for the next (no allocation a
+    /// node): the cavity's tets, its rim faces (tet inside, corner), the
+    /// new tets, and the new tets' faces by their edge off the rim.
+    cavity: Vec<u32>,
+    rim: Vec<(u32, usize)>,
+    made: Vec<Made>,
+    by_edge: FastMap<(u32, u32), (u32, usize)>,
+}
+
+/// A new tet of an insertion: its slot, corners, the tet across its rim
+/// face and which of that tet's faces it is.
+#[derive(Clone, Copy)]
+struct Made {
+    slot: u32,
+    tet: [u32; 4],
+    out: u32,
+    back: Option<usize>,
 }
 
 impl Kernel {
@@ -108,6 +127,10 @@ impl Kernel {
             epoch: 0,
             last: 0,
             turn: 0,
+            cavity: Vec::new(),
+            rim: Vec::new(),
+            made: Vec::new(),
+            by_edge: FastMap::default(),
         }
     }
 
@@ -185,11 +208,18 @@ impl Kernel {
         }
         self.epoch += 1;
         let epoch = self.epoch;
-        let mut cavity = vec![start];
+        let mut cavity = std::mem::take(&mut self.cavity);
+        let mut rim = std::mem::take(&mut self.rim);
+        let mut made = std::mem::take(&mut self.made);
+        let mut by_edge = std::mem::take(&mut self.by_edge);
+        cavity.clear();
+        rim.clear();
+        made.clear();
+        by_edge.clear();
+        cavity.push(start);
         self.mark[start as usize] = epoch;
         // Boundary faces of the cavity: (tet inside, corner) with the tet
         // across (outside, or none).
-        let mut rim: Vec<(u32, usize)> = Vec::new();
         let mut at = 0;
         while at < cavity.len() {
             let t = cavity[at];
@@ -212,44 +242,46 @@ impl Kernel {
             }
         }
         // Every rim face must see the node on its inner side.
-        for &(t, k) in &rim {
+        let star = rim.iter().all(|&(t, k)| {
             let f = face_of(self.tets[t as usize], k).map(|v| self.x[v as usize]);
-            if orient3d(f[0], f[1], f[2], e.p) <= 0 {
-                return Err(Fallback::NotStarShaped { node: i });
-            }
+            orient3d(f[0], f[1], f[2], e.p) > 0
+        });
+        if !star {
+            return Err(Fallback::NotStarShaped { node: i });
         }
-        let mut slots: Vec<u32> = cavity.clone();
         for &t in &cavity {
             self.dead[t as usize] = true;
         }
         // New tets: rim face f and the node; the face opposite the node
         // keeps its outside neighbour, the other three pair up by edge.
-        let mut by_edge: FastMap<(u32, u32), (u32, usize)> = FastMap::default();
-        let mut made = Vec::with_capacity(rim.len());
+        // The cavity's slots are reused (from its end), then fresh ones.
+        let mut reuse = cavity.len();
         for &(t, k) in &rim {
             let f = face_of(self.tets[t as usize], k);
             let out = self.nb[t as usize][k];
-            let nt = [f[0], f[1], f[2], i];
             // Which of the outside tet's faces this is, found before any
             // slot is reused (a reused slot may take a cavity tet's number).
-            let back =
-                (out != NONE).then(|| (0..4).find(|&j| self.nb[out as usize][j] == t).expect("the outside tet names the cavity tet"));
-            let s = match slots.pop() {
-                Some(s) => s,
-                None => self.fresh(),
+            let back = (out != NONE).then(|| (0..4).find(|&j| self.nb[out as usize][j] == t).expect("the outside tet names the cavity tet"));
+            let slot = if reuse > 0 {
+                reuse -= 1;
+                cavity[reuse]
+            } else {
+                self.fresh()
             };
-            made.push((s, nt, out, back));
+            made.push(Made { slot, tet: [f[0], f[1], f[2], i], out, back });
         }
-        for &(s, nt, out, back) in &made {
-            self.tets[s as usize] = nt;
-            self.dead[s as usize] = false;
-            self.nb[s as usize] = [NONE; 4];
-            self.nb[s as usize][3] = out;
-            if let Some(j) = back {
-                self.nb[out as usize][j] = s;
+        for m in &made {
+            let s = m.slot as usize;
+            self.tets[s] = m.tet;
+            self.dead[s] = false;
+            self.nb[s] = [NONE; 4];
+            self.nb[s][3] = m.out;
+            if let Some(j) = m.back {
+                self.nb[m.out as usize][j] = m.slot;
             }
         }
-        for &(s, nt, _, _) in &made {
+        for m in &made {
+            let nt = m.tet;
             // Face opposite corner c (c < 3) holds the node and the edge of
             // the rim face without corner c.
             for c in 0..3 {
@@ -258,21 +290,24 @@ impl Kernel {
                     1 => (nt[0], nt[2]),
                     _ => (nt[0], nt[1]),
                 };
-                let key = (a.min(b), a.max(b));
-                match by_edge.remove(&key) {
+                match by_edge.remove(&(a.min(b), a.max(b))) {
                     Some((o, oc)) => {
-                        self.nb[s as usize][c] = o;
-                        self.nb[o as usize][oc] = s;
+                        self.nb[m.slot as usize][c] = o;
+                        self.nb[o as usize][oc] = m.slot;
                     }
                     None => {
-                        by_edge.insert(key, (s, c));
+                        by_edge.insert((a.min(b), a.max(b)), (m.slot, c));
                     }
                 }
             }
         }
         debug_assert!(by_edge.is_empty(), "the cavity's rim is closed");
-        self.free.extend(slots);
-        self.last = made[0].0;
+        self.free.extend_from_slice(&cavity[..reuse]);
+        self.last = made[0].slot;
+        self.cavity = cavity;
+        self.rim = rim;
+        self.made = made;
+        self.by_edge = by_edge;
         Ok(())
     }
 
