@@ -10,7 +10,9 @@
 //! packed, so the 1M case does not wait on the packing), with the growth
 //! exponent between sizes. `ALGO=front,delaunay` times the advancing front
 //! and the Delaunay kernel (`TetAlgorithm`) on the same nodes (default:
-//! the front alone).
+//! the front alone). `CGAL=1` also times CGAL's Delaunay_triangulation_3
+//! (PyPI `cgal`, installed into `.venv` when missing) on the same points,
+//! against the kernel's Delaunay mesh of all of them (one thread each).
 
 use glam::DVec3;
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
@@ -224,6 +226,43 @@ fn scale(sizes: &[u32]) {
             }
             *prev = Some((nn, secs));
         }
+        if std::env::var("CGAL").as_deref() == Ok("1") {
+            against_cgal(&nodes.x);
+        }
+    }
+}
+
+/// The kernel's Delaunay mesh of `x` (all of it, the hull filled, one
+/// thread) and CGAL's on the same points, timed in one run.
+fn against_cgal(x: &[DVec3]) {
+    let python = std::env::var("HEXPACK_PYTHON").unwrap_or_else(|_| ".venv/bin/python".into());
+    let has = |py: &str| std::process::Command::new(py).args(["-c", "import CGAL"]).status().is_ok_and(|s| s.success());
+    if !has(&python) {
+        let _ = std::process::Command::new(&python).args(["-m", "pip", "install", "-q", "cgal"]).status();
+        if !has(&python) {
+            println!("cgal: not available for {python} (pip install cgal)");
+            return;
+        }
+    }
+    let path = std::env::temp_dir().join(format!("hexpack-points-{}.f64", std::process::id()));
+    let bytes: Vec<u8> = x.iter().flat_map(|p| [p.x, p.y, p.z]).flat_map(f64::to_le_bytes).collect();
+    std::fs::write(&path, bytes).expect("points file");
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("one thread");
+    let t = Instant::now();
+    let tets = pool.install(|| hexpack::tetmesh::delaunay::tetrahedralize(x));
+    let ours = t.elapsed().as_secs_f64();
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/cgal_delaunay.py");
+    let out = std::process::Command::new(&python).arg(script).arg(&path).output().expect("run cgal_delaunay.py");
+    let _ = std::fs::remove_file(&path);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let cgal = text.split(" in ").nth(1).and_then(|r| r.trim().trim_end_matches(" s").parse::<f64>().ok());
+    match tets {
+        Ok(t) => println!("hexpack kernel: {} points, {} finite tets in {ours:.3} s (one thread)", x.len(), t.len()),
+        Err(f) => println!("hexpack kernel: fell back ({f:?}) after {ours:.3} s"),
+    }
+    print!("{text}");
+    if let Some(c) = cgal {
+        println!("kernel / CGAL time: {:.2}x", ours / c);
     }
 }
 
