@@ -23,7 +23,6 @@ use super::spatial::FastMap;
 use super::{face_of, BoundaryFace, BoundaryMesh, MeshNodes, TetMesh, TetStats, NONE};
 use glam::DVec3;
 
-
 /// Why the kernel handed the mesh back to the front.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Fallback {
@@ -261,7 +260,8 @@ impl Kernel {
             let out = self.nb[t as usize][k];
             // Which of the outside tet's faces this is, found before any
             // slot is reused (a reused slot may take a cavity tet's number).
-            let back = (out != NONE).then(|| (0..4).find(|&j| self.nb[out as usize][j] == t).expect("the outside tet names the cavity tet"));
+            let back =
+                (out != NONE).then(|| (0..4).find(|&j| self.nb[out as usize][j] == t).expect("the outside tet names the cavity tet"));
             let slot = if reuse > 0 {
                 reuse -= 1;
                 cavity[reuse]
