@@ -16,7 +16,7 @@
 //! ```
 
 use crate::field::{DirectionSpec, Field, SizeSpec};
-use crate::geometry::{Geometry, GeometryOptions, SurfaceError, SurfaceSummary, TriangleSoup};
+use crate::geometry::{Aabb, Geometry, GeometryOptions, SurfaceError, SurfaceSummary, TriangleSoup};
 use crate::hexdom::{convert, HexDomMesh, HexDomOptions};
 use crate::packing::metrics::PackingMetrics;
 use crate::packing::{pack, PackError, PackOptions, Packing, Progress};
@@ -142,6 +142,8 @@ pub struct HexDominant {
 /// What a run made, up to where it stopped.
 #[derive(Clone, Debug)]
 pub struct Run {
+    /// The surface's bounding box.
+    pub domain: Aabb,
     pub field: Field,
     pub packing: Packing,
     pub packing_metrics: PackingMetrics,
@@ -237,7 +239,7 @@ fn run_timed(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64, progress: 
     let packing =
         timed(Stage::Packing, &mut times.packing, progress, |progress| pack(g, &field, &pack_opts, &mut |p| progress(Event::Packing(p))))?;
     let packing_metrics = PackingMetrics::measure(&packing, &g.query());
-    let mut run = Run { field, packing, packing_metrics, tets: None, hexdom: None, seconds: times };
+    let mut run = Run { domain: g.surface.bbox(), field, packing, packing_metrics, tets: None, hexdom: None, seconds: times };
     let finish = |mut run: Run| {
         run.seconds.total = geometry_seconds + t0.elapsed().as_secs_f64();
         run

@@ -72,15 +72,13 @@ pub fn mesh(
     if tets_only && !vtu {
         bail!("--tets-only writes VTK .vtu; {} has another extension", output.display());
     }
-    check_output(output, "output", tets_only.then_some(&["vtu"][..]), msh)?;
-    if let Some(r) = report {
-        check_output(r, "report", Some(&["json"]), msh)?;
-    }
+    check_output(output, "output", None, msh)?;
+    check_report(report)?;
     let stop = if tets_only { StopAfter::TetMesh } else { StopAfter::HexDominant };
     let tet = TetOptions { flips: !no_flips, ..TetOptions::default() };
     let opts = Common { backend, field, hexdom: Some(hexdom) }.options(stop, tet, PackOptions::default())?;
     let run = run_file(input, &geometry.options()?, &opts)?;
-    render::run(&run, run_centre(&run), hexdom.conforming);
+    render::run(&run, hexdom.conforming);
     if tets_only {
         let t = run.tets.as_ref().expect("a run to the tet mesh has one");
         write_atomic(output, |w| hexpack::io::vtu::write_tets(&t.tets, true, w))?;
@@ -92,20 +90,6 @@ pub fn mesh(
     }
     write_meshed(&run, output, msh, report)?;
     Ok(Exit::Ok)
-}
-
-/// The bbox centre of the run's cells (where the field line samples M).
-fn run_centre(run: &Run) -> glam::DVec3 {
-    let (mut lo, mut hi) = (glam::DVec3::splat(f64::INFINITY), glam::DVec3::splat(f64::NEG_INFINITY));
-    for c in &run.packing.cells {
-        lo = lo.min(c.x);
-        hi = hi.max(c.x);
-    }
-    if lo.x <= hi.x {
-        0.5 * (lo + hi)
-    } else {
-        glam::DVec3::ZERO
-    }
 }
 
 /// Writes the hex-dominant mesh and, if asked, the report.
@@ -126,6 +110,11 @@ fn write_meshed(run: &Run, output: &Path, msh: MshVersion, report: Option<&Path>
         outln!("wrote the report to {} and its histograms to {}", path.display(), svg.display());
     }
     Ok(())
+}
+
+/// An error unless the `--report` path, if any, is a writable `.json`.
+fn check_report(report: Option<&Path>) -> Result<()> {
+    report.map_or(Ok(()), |r| check_output(r, "report", Some(&["json"]), MshVersion::V41))
 }
 
 fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {
@@ -183,14 +172,12 @@ pub fn pack(
     geometry: &GeometryArgs,
 ) -> Result<Exit> {
     check_output(output, "output", Some(&["vtu"]), MshVersion::V41)?;
-    if let Some(r) = report {
-        check_output(r, "report", Some(&["json"]), MshVersion::V41)?;
-    }
+    check_report(report)?;
     let mut pack = PackOptions { max_iterations, ..PackOptions::default() };
     pack.dynamics.model = if force_model == "paper" { ForceModel::Paper } else { ForceModel::Reciprocal };
     let opts = Common { backend, field, hexdom: None }.options(StopAfter::Packing, TetOptions::default(), pack)?;
     let run = run_file(input, &geometry.options()?, &opts)?;
-    render::run(&run, run_centre(&run), false);
+    render::run(&run, false);
     write_atomic(output, |w| hexpack::io::vtu::write_cells(&run.packing.cells, w))?;
     outln!("wrote {} cells to {}", run.packing.cells.len(), output.display());
     if let Some(path) = report {
@@ -223,9 +210,7 @@ pub fn demo(
             check_output(p, what, Some(&[ext]), msh)?;
         }
     }
-    if let Some(r) = report {
-        check_output(r, "report", Some(&["json"]), msh)?;
-    }
+    check_report(report)?;
     let opts =
         Common { backend, field, hexdom: Some(hexdom) }.options(StopAfter::HexDominant, TetOptions::default(), PackOptions::default())?;
     let part = shapes::MechanicalPart::default();
@@ -245,7 +230,7 @@ pub fn demo(
     let mut progress = Progression::new();
     let run = mesher::mesh_soup(&soup, &GeometryOptions::default(), &opts, &mut |e| progress.event(e))?;
     drop(progress);
-    render::run(&run, run_centre(&run), hexdom.conforming);
+    render::run(&run, hexdom.conforming);
     if let Some(path) = &extra.cells {
         write_atomic(path, |w| hexpack::io::vtu::write_cells(&run.packing.cells, w))?;
         outln!("wrote {} packed cells to {}", run.packing.cells.len(), path.display());

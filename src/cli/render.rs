@@ -186,9 +186,9 @@ pub fn surface(s: &hexpack::geometry::SurfaceSummary, seconds: f64) {
 }
 
 /// The field's line (the edge lengths and the frame at the bbox centre).
-pub fn field(run: &Run, centre: glam::DVec3) {
+pub fn field(run: &Run) {
     let f = &run.field;
-    let m = f.at(centre);
+    let m = f.at(run.domain.centre());
     let v = |v: glam::DVec3| format!("({:.3}, {:.3}, {:.3})", v.x, v.y, v.z);
     infoln!(
         "field: edge length {:.4}..{:.4}; at the bbox centre u {} v {} w {} d {:.4}  [{:.2} s]",
@@ -325,8 +325,8 @@ pub fn hexdom(run: &Run, conforming: bool) {
 }
 
 /// Every stage's figures of a run, in order.
-pub fn run(run: &Run, centre: glam::DVec3, conforming: bool) {
-    field(run, centre);
+pub fn run(run: &Run, conforming: bool) {
+    field(run);
     packing(&run.packing, &run.packing_metrics, run.seconds.packing);
     if let Some(t) = &run.tets {
         tetmesh(&t.tets, &t.figures, run.seconds.tet_mesh);

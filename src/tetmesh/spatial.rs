@@ -97,3 +97,16 @@ impl<K: Copy + PartialEq> BoxHash<K> {
 }
 
 pub use crate::fasthash::{FastMap, FastSet};
+
+/// Interleaves the low 21 bits of three integers (Morton code).
+pub(crate) fn morton3(x: u64, y: u64, z: u64) -> u64 {
+    fn spread(mut v: u64) -> u64 {
+        v &= 0x1f_ffff;
+        v = (v | v << 32) & 0x1f00000000ffff;
+        v = (v | v << 16) & 0x1f0000ff0000ff;
+        v = (v | v << 8) & 0x100f00f00f00f00f;
+        v = (v | v << 4) & 0x10c30c30c30c30c3;
+        (v | v << 2) & 0x1249249249249249
+    }
+    spread(x) | spread(y) << 1 | spread(z) << 2
+}

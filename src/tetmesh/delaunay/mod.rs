@@ -19,8 +19,9 @@
 mod restrict;
 
 use super::predicates::{insphere, orient3d, Ranked};
-use super::spatial::FastMap;
+use super::spatial::{morton3, FastMap};
 use super::{face_of, BoundaryFace, BoundaryMesh, MeshNodes, TetMesh, TetStats, NONE};
+use crate::geometry::Aabb;
 use glam::DVec3;
 
 /// Why the kernel handed the mesh back to the front.
@@ -37,11 +38,7 @@ pub enum Fallback {
 /// The tet mesh of `nodes` inside `boundary`: the Delaunay mesh of every
 /// node restricted to the domain, or why the front must make it.
 pub fn mesh(nodes: &MeshNodes, boundary: &BoundaryMesh) -> Result<TetMesh, Fallback> {
-    let mut k = Kernel::new(&nodes.x);
-    for i in k.insertion_order() {
-        k.insert(i)?;
-    }
-    let tets = k.inside(&boundary.triangles)?;
+    let tets = Kernel::build(&nodes.x)?.inside(&boundary.triangles)?;
     Ok(TetMesh {
         nodes: nodes.x.clone(),
         place: nodes.place.clone(),
@@ -56,17 +53,15 @@ pub fn mesh(nodes: &MeshNodes, boundary: &BoundaryMesh) -> Result<TetMesh, Fallb
 /// The Delaunay tetrahedralization of `x` (every tet positively oriented,
 /// the convex hull filled), or why it could not be made.
 pub fn tetrahedralize(x: &[DVec3]) -> Result<Vec<[u32; 4]>, Fallback> {
-    let mut k = Kernel::new(x);
-    for i in k.insertion_order() {
-        k.insert(i)?;
-    }
-    Ok(k.finite_tets())
+    Ok(Kernel::build(x)?.finite_tets())
 }
 
 /// The mesh under construction.
 struct Kernel {
     /// The nodes, then the four far vertices.
     x: Vec<DVec3>,
+    /// The nodes' bounding box.
+    bbox: Aabb,
     n: u32,
     tets: Vec<[u32; 4]>,
     nb: Vec<[u32; 4]>,
@@ -101,10 +96,19 @@ struct Made {
 }
 
 impl Kernel {
+    /// The Delaunay mesh of `x`: every node inserted in Morton order.
+    fn build(x: &[DVec3]) -> Result<Self, Fallback> {
+        let mut k = Kernel::new(x);
+        for i in k.insertion_order() {
+            k.insert(i)?;
+        }
+        Ok(k)
+    }
+
     fn new(x: &[DVec3]) -> Self {
         let n = x.len() as u32;
-        let (lo, hi) = x.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(l, h), p| (l.min(*p), h.max(*p)));
-        let (c, r) = if x.is_empty() { (DVec3::ZERO, 1.0) } else { (0.5 * (lo + hi), (hi - lo).length().max(1e-300)) };
+        let bbox = Aabb::from_points(x.iter().copied());
+        let (c, r) = if x.is_empty() { (DVec3::ZERO, 1.0) } else { (bbox.centre(), bbox.diagonal().max(1e-300)) };
         let s = 1e3 * r;
         let mut all = x.to_vec();
         // A regular tet around the box: it holds the ball of radius s / 3.
@@ -117,6 +121,7 @@ impl Kernel {
         }
         Self {
             x: all,
+            bbox,
             n,
             tets: vec![t],
             nb: vec![[NONE; 4]],
@@ -136,9 +141,8 @@ impl Kernel {
     /// The nodes in Morton order of their position (ties by id).
     fn insertion_order(&self) -> Vec<u32> {
         let n = self.n as usize;
-        let (lo, hi) =
-            self.x[..n].iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(l, h), p| (l.min(*p), h.max(*p)));
-        let scale = ((1u64 << 21) - 1) as f64 / (hi - lo).max_element().max(1e-300);
+        let lo = self.bbox.min;
+        let scale = ((1u64 << 21) - 1) as f64 / self.bbox.extent().max_element().max(1e-300);
         let mut keyed: Vec<(u64, u32)> = (0..n)
             .map(|i| {
                 let q = ((self.x[i] - lo) * scale).max(DVec3::ZERO);
@@ -327,17 +331,4 @@ impl Kernel {
     fn finite_tets(&self) -> Vec<[u32; 4]> {
         self.tets.iter().zip(&self.dead).filter(|(t, &d)| !d && t.iter().all(|&v| v < self.n)).map(|(t, _)| *t).collect()
     }
-}
-
-/// Interleaves the low 21 bits of three integers (Morton code).
-fn morton3(x: u64, y: u64, z: u64) -> u64 {
-    fn spread(mut v: u64) -> u64 {
-        v &= 0x1f_ffff;
-        v = (v | v << 32) & 0x1f00000000ffff;
-        v = (v | v << 16) & 0x1f0000ff0000ff;
-        v = (v | v << 8) & 0x100f00f00f00f00f;
-        v = (v | v << 4) & 0x10c30c30c30c30c3;
-        (v | v << 2) & 0x1249249249249249
-    }
-    spread(x) | spread(y) << 1 | spread(z) << 2
 }

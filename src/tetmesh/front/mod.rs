@@ -41,7 +41,7 @@ mod pick;
 mod recover;
 
 use super::predicates::{insphere, orient3d, Ranked};
-use super::spatial::{BoxHash, FastMap, NodeIndex};
+use super::spatial::{morton3, BoxHash, FastMap, NodeIndex};
 use super::team::Team;
 use super::{BoundaryFace, BoundaryMesh, MeshNodes, NodePlace, TetError, TetMesh, TetProgress, TetStats};
 use crate::geometry::predicates::{triangles_cross_at_vertex, triangles_intersect};

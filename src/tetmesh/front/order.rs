@@ -26,19 +26,6 @@ pub struct Blocks {
     pub max: usize,
 }
 
-/// Interleaves the low 21 bits of three integers (Morton code).
-pub(super) fn morton3(x: u64, y: u64, z: u64) -> u64 {
-    fn spread(mut v: u64) -> u64 {
-        v &= 0x1f_ffff;
-        v = (v | v << 32) & 0x1f00000000ffff;
-        v = (v | v << 16) & 0x1f0000ff0000ff;
-        v = (v | v << 8) & 0x100f00f00f00f00f;
-        v = (v | v << 4) & 0x10c30c30c30c30c3;
-        (v | v << 2) & 0x1249249249249249
-    }
-    spread(x) | spread(y) << 1 | spread(z) << 2
-}
-
 /// The order in which front faces are advanced. With a Delaunay-conforming
 /// boundary the mesh is the same in any order (up to ties); the order sets
 /// the front's memory locality.
