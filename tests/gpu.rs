@@ -133,14 +133,7 @@ fn list_state_words_reach_the_kernels() {
     }
     for m in Module::ALL {
         for name in ["OVERFLOWS", "WHOLE", "DRIFT"] {
-            let body = match m {
-                Module::Bubbles => shaders::BUBBLES,
-                Module::Lists => shaders::LISTS,
-                Module::Sort => shaders::SORT,
-                Module::Scan => shaders::SCAN,
-                Module::Population => shaders::POPULATION,
-            };
-            assert!(!body.contains(&format!("const {name}")), "{} defines {name} itself", m.file());
+            assert!(!m.body().contains(&format!("const {name}")), "{} defines {name} itself", m.file());
         }
     }
 }

@@ -47,14 +47,26 @@ impl Module {
         }
     }
 
-    /// The source as compiled.
-    pub fn source(self) -> String {
+    /// Its main file's text alone.
+    pub fn body(self) -> &'static str {
         match self {
-            Module::Sort => format!("{CELLS}\n{SORT}"),
-            Module::Scan => SCAN.to_string(),
-            Module::Bubbles => format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{}\n{BUBBLES}", ListState::wgsl()),
-            Module::Lists => format!("{CELLS}\n{BUCKETS}\n{}\n{LISTS}", ListState::wgsl()),
-            Module::Population => format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{POPULATION}"),
+            Module::Sort => SORT,
+            Module::Scan => SCAN,
+            Module::Bubbles => BUBBLES,
+            Module::Lists => LISTS,
+            Module::Population => POPULATION,
+        }
+    }
+
+    /// The source as compiled: the shared parts it uses, then its body.
+    pub fn source(self) -> String {
+        let body = self.body();
+        match self {
+            Module::Sort => format!("{CELLS}\n{body}"),
+            Module::Scan => body.to_string(),
+            Module::Bubbles => format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{}\n{body}", ListState::wgsl()),
+            Module::Lists => format!("{CELLS}\n{BUCKETS}\n{}\n{body}", ListState::wgsl()),
+            Module::Population => format!("{CELLS}\n{BUCKETS}\n{FIELD_GRID}\n{DISTANCE_GRID}\n{body}"),
         }
     }
 }
