@@ -5,11 +5,24 @@
 # `.gl` (the Vulkan loader's packages) and `.bin` (hexpack, built here,
 # and mechanical_part.stl) carried; END=seconds caps it. Writes four files
 # under $OUT (the device tool brings back only so many).
+#
+# MODE=tets runs the tet stage's figures instead (issue 30): the Delaunay
+# kernel on one thread and on every core (`.bin/tetmesh`, the tetmesh
+# bench built here: `cargo bench --bench tetmesh --no-run`, stripped), the
+# tet stage on 1M and 10M lattice nodes, and the 1M-node pipeline of the
+# mechanical part (its report holds the tet stage's seconds).
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 export __GL_SHADER_DISK_CACHE=1 __GL_SHADER_DISK_CACHE_PATH=/tmp/nvc __GL_SHADER_DISK_CACHE_SKIP_CLEANUP=1
 mkdir -p /tmp/nvc
 for f in .gl/*.deb; do dpkg -x "$f" /; done; ldconfig
 H=$PWD/.bin/hexpack
+if [ "${MODE:-}" = tets ]; then
+  nproc > "$OUT/tets.txt"
+  timeout 150 .bin/tetmesh kernel 1000000 >> "$OUT/tets.txt" 2>&1
+  timeout 200 .bin/tetmesh scale 1000000,10000000 >> "$OUT/tets.txt" 2>&1
+  (cd /tmp && timeout 200 $H mesh $OLDPWD/.bin/mechanical_part.stl --nodes 1000000 --backend gpu -o /tmp/m.msh --report $OUT/report.json > $OUT/pipe.txt 2>&1; echo "pipeline rc $? at $SECONDS" >> $OUT/pipe.txt)
+  exit 0
+fi
 { nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.sm --format=csv
   $H gpu-info 2>&1 || { export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json; $H gpu-info 2>&1; }
 } > "$OUT/card.txt"

@@ -31,7 +31,8 @@ fn main() {
         "conform" => conform(&sizes.unwrap_or_else(|| vec![4000, 16000]), args.get(2).map(String::as_str)),
         "worst" => worst(&sizes.unwrap_or_else(|| vec![1000]), args.get(2).map(String::as_str)),
         "scale" => scale(&sizes.unwrap_or_else(|| vec![10_000, 100_000, 1_000_000])),
-        other => panic!("unknown mode {other}: suite | scale"),
+        "kernel" => kernel(&sizes.unwrap_or_else(|| vec![100_000, 1_000_000])),
+        other => panic!("unknown mode {other}: suite | conform | worst | scale | kernel"),
     }
 }
 
@@ -251,18 +252,64 @@ fn against_cgal(x: &[DVec3]) {
     let t = Instant::now();
     let tets = pool.install(|| hexpack::tetmesh::delaunay::tetrahedralize(x));
     let ours = t.elapsed().as_secs_f64();
+    let threads = rayon::current_num_threads();
+    if threads > 1 {
+        let t = Instant::now();
+        let all = hexpack::tetmesh::delaunay::tetrahedralize(x);
+        let secs = t.elapsed().as_secs_f64();
+        if let Ok(a) = all {
+            println!(
+                "hexpack kernel: {} finite tets in {secs:.3} s on {threads} threads ({:.2}x one thread; {:?})",
+                a.tets.len(),
+                ours / secs,
+                a.stats
+            );
+        }
+    }
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/cgal_delaunay.py");
     let out = std::process::Command::new(&python).arg(script).arg(&path).output().expect("run cgal_delaunay.py");
     let _ = std::fs::remove_file(&path);
     let text = String::from_utf8_lossy(&out.stdout);
     let cgal = text.split(" in ").nth(1).and_then(|r| r.trim().trim_end_matches(" s").parse::<f64>().ok());
     match tets {
-        Ok(t) => println!("hexpack kernel: {} points, {} finite tets in {ours:.3} s (one thread)", x.len(), t.len()),
+        Ok(t) => println!("hexpack kernel: {} points, {} finite tets in {ours:.3} s (one thread)", x.len(), t.tets.len()),
         Err(f) => println!("hexpack kernel: fell back ({f:?}) after {ours:.3} s"),
     }
     print!("{text}");
     if let Some(c) = cgal {
         println!("kernel / CGAL time: {:.2}x", ours / c);
+    }
+}
+
+/// `kernel [NODES,...]`: the Delaunay kernel alone on the jittered lattice,
+/// on one thread and on every thread, best of three runs each (the machine
+/// is shared: the best run is the one least disturbed), and the ratio.
+fn kernel(sizes: &[u32]) {
+    let threads = rayon::current_num_threads();
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("one thread");
+    for &n in sizes {
+        let (_, nodes) = lattice_box(n);
+        let best = |run: &dyn Fn() -> hexpack::tetmesh::delaunay::Tetrahedralization| {
+            let mut best = f64::INFINITY;
+            let mut out = None;
+            for _ in 0..3 {
+                let t = Instant::now();
+                let r = run();
+                best = best.min(t.elapsed().as_secs_f64());
+                out = Some(r);
+            }
+            (best, out.expect("three runs"))
+        };
+        let (s1, a) = best(&|| one.install(|| hexpack::tetmesh::delaunay::tetrahedralize(&nodes.x)).expect("kernel"));
+        let (sn, b) = best(&|| hexpack::tetmesh::delaunay::tetrahedralize(&nodes.x).expect("kernel"));
+        println!(
+            "{:>9} nodes: {} tets; one thread {s1:.3} s ({:.3e} tets/s), {threads} threads {sn:.3} s: {:.2}x; {:?}",
+            nodes.x.len(),
+            a.tets.len(),
+            a.tets.len() as f64 / s1,
+            s1 / sn,
+            b.stats
+        );
     }
 }
 
@@ -277,7 +324,7 @@ fn algorithms() -> Vec<TetAlgorithm> {
                 other => panic!("ALGO: unknown {other} (front, delaunay)"),
             })
             .collect(),
-        Err(_) => vec![TetAlgorithm::Front],
+        Err(_) => vec![TetAlgorithm::default()],
     }
 }
 

@@ -113,7 +113,12 @@ fn tet_mesh_is_deterministic() {
 #[test]
 fn blocked_front_is_valid_and_the_same_on_any_thread_count() {
     let (g, n) = packed(&shapes::MechanicalPart::default().soup(), DirectionSpec::Boundary, SizeSpec::Auto { nodes: 4000 });
-    let opts = TetOptions { front_block_nodes: 150, front_max_blocks: 16, ..TetOptions::default() };
+    let opts = TetOptions {
+        algorithm: hexpack::tetmesh::TetAlgorithm::Front,
+        front_block_nodes: 150,
+        front_max_blocks: 16,
+        ..TetOptions::default()
+    };
     let on = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| tetrahedralize(&g, &n, &opts).unwrap())
@@ -328,13 +333,14 @@ fn nearly_empty_interior_meshes_validly() {
     check("nearly empty interior", &nodes, &m, 1.0);
 }
 
-/// The Delaunay kernel (`TetAlgorithm::Delaunay`) makes the front's tets:
-/// before the flips both meshes hold the same set of tets, on exact and
-/// jittered lattice cubes (co-spherical and co-planar nodes everywhere)
-/// and on packed parts of every kind, curved, concave and with a hole;
-/// where the kernel hands the mesh back to the front it says why.
+/// The Delaunay kernel and the advancing front make the same mesh: the
+/// same tets before the flips and, both put in canonical order, the same
+/// mesh after them, bit for bit; on exact and jittered lattice cubes
+/// (co-spherical and co-planar nodes everywhere) and on packed parts of
+/// every kind, curved, concave and with a hole. Where the kernel hands
+/// the mesh back to the front it says why.
 #[test]
-fn delaunay_kernel_makes_the_fronts_tets() {
+fn delaunay_kernel_makes_the_fronts_mesh() {
     use hexpack::tetmesh::TetAlgorithm;
     let mut cases: Vec<(String, Geometry, MeshNodes)> = Vec::new();
     for (k, jitter) in [(4, 0.0), (7, 0.0), (6, 0.2), (9, 0.1)] {
@@ -356,28 +362,43 @@ fn delaunay_kernel_makes_the_fronts_tets() {
     }
     let mut kernel_made = 0;
     for (name, g, n) in &cases {
-        let key = |m: &TetMesh| {
-            let mut t: Vec<[u32; 4]> = m
-                .tets
-                .iter()
-                .map(|t| {
-                    let mut s = *t;
-                    s.sort_unstable();
-                    s
-                })
-                .collect();
-            t.sort_unstable();
-            t
-        };
-        let front = tetrahedralize(g, n, &TetOptions { flips: false, ..TetOptions::default() }).unwrap();
-        let kernel =
-            tetrahedralize(g, n, &TetOptions { flips: false, algorithm: TetAlgorithm::Delaunay, ..TetOptions::default() }).unwrap();
-        eprintln!("{name}: {} tets, kernel fallback {:?}", front.tets.len(), kernel.stats.delaunay_fallback);
-        assert!(validate(&kernel).ok(), "{name}");
-        if kernel.stats.delaunay_fallback.is_none() {
-            kernel_made += 1;
-            assert!(key(&front) == key(&kernel), "{name}: the kernel's tets differ from the front's");
+        for flips in [false, true] {
+            let front = tetrahedralize(g, n, &TetOptions { flips, algorithm: TetAlgorithm::Front, ..TetOptions::default() }).unwrap();
+            let kernel = tetrahedralize(g, n, &TetOptions { flips, algorithm: TetAlgorithm::Delaunay, ..TetOptions::default() }).unwrap();
+            eprintln!("{name}, flips {flips}: {} tets, kernel fallback {:?}", front.tets.len(), kernel.stats.delaunay_fallback);
+            assert!(validate(&kernel).ok(), "{name}");
+            if kernel.stats.delaunay_fallback.is_none() {
+                kernel_made += !flips as usize;
+                assert!(front.tets == kernel.tets, "{name}, flips {flips}: the kernel's tets differ from the front's");
+                assert!(front.neighbours == kernel.neighbours, "{name}, flips {flips}");
+            }
         }
     }
     assert!(kernel_made * 2 > cases.len(), "the kernel made {kernel_made} of {} meshes", cases.len());
+}
+
+/// The kernel's parallel passes make the mesh its sequential insertion
+/// makes (the Delaunay mesh under the perturbation is unique), on an exact
+/// lattice (ties everywhere) and a jittered one, large enough for the
+/// passes to run.
+#[test]
+fn delaunay_kernel_is_the_same_on_any_thread_count() {
+    use hexpack::tetmesh::delaunay;
+    for jitter in [0.0, 0.15] {
+        let (_, n) = lattice_cube(40, jitter);
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut t = pool.install(|| delaunay::tetrahedralize(&n.x)).unwrap();
+            if (2..=3).contains(&threads) {
+                assert!(t.stats.parallel_nodes * 2 > n.x.len(), "{threads} threads: {:?}", t.stats);
+            }
+            hexpack::tetmesh::canonical::canonical(&mut t.tets, &mut Vec::new());
+            t.tets
+        };
+        let one = run(1);
+        assert!(one.len() > 5 * n.x.len(), "{} tets", one.len());
+        for threads in [2, 3, 8] {
+            assert!(run(threads) == one, "jitter {jitter}, {threads} threads");
+        }
+    }
 }

@@ -50,6 +50,11 @@ pub enum Command {
         /// Skip the local transformations (flips) of the tet mesh.
         #[arg(long)]
         no_flips: bool,
+        /// How the tets are made: the parallel Delaunay kernel, or the
+        /// paper's advancing front (the same mesh, slower; the kernel's
+        /// fallback).
+        #[arg(long, value_enum, default_value_t = TetsArg::Delaunay)]
+        tets: TetsArg,
         /// Write the quality report as JSON (Table I, histograms, check,
         /// stage times) and its histograms as SVG beside it.
         #[arg(long)]
@@ -305,4 +310,20 @@ pub fn check_output(path: &Path, what: &str, extensions: Option<&[&str]>, msh: M
     std::fs::File::create(&probe).with_context(|| format!("{what} {}: cannot write in {}", path.display(), dir.display()))?;
     let _ = std::fs::remove_file(&probe);
     Ok(())
+}
+
+/// `--tets`: the tet algorithm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TetsArg {
+    Delaunay,
+    Front,
+}
+
+impl TetsArg {
+    pub fn algorithm(self) -> hexpack::tetmesh::TetAlgorithm {
+        match self {
+            TetsArg::Delaunay => hexpack::tetmesh::TetAlgorithm::Delaunay,
+            TetsArg::Front => hexpack::tetmesh::TetAlgorithm::Front,
+        }
+    }
 }

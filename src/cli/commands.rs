@@ -1,7 +1,7 @@
 //! One function per subcommand: parse the options into the library's,
 //! call `hexpack::mesher` (or the other library entry points), render.
 
-use super::args::{check_output, BackendArgs, BenchArgs, FieldArgs, GeometryArgs, HexDomArgs};
+use super::args::{check_output, BackendArgs, BenchArgs, FieldArgs, GeometryArgs, HexDomArgs, TetsArg};
 use super::render::{self, infoln, outln, Progression};
 use super::Exit;
 use anyhow::{bail, Result};
@@ -61,6 +61,7 @@ pub fn mesh(
     output: &Path,
     tets_only: bool,
     no_flips: bool,
+    tets: TetsArg,
     report: Option<&Path>,
     hexdom: &HexDomArgs,
     backend: &BackendArgs,
@@ -75,7 +76,7 @@ pub fn mesh(
     check_output(output, "output", None, msh)?;
     check_report(report)?;
     let stop = if tets_only { StopAfter::TetMesh } else { StopAfter::HexDominant };
-    let tet = TetOptions { flips: !no_flips, ..TetOptions::default() };
+    let tet = TetOptions { flips: !no_flips, algorithm: tets.algorithm(), ..TetOptions::default() };
     let opts = Common { backend, field, hexdom: Some(hexdom) }.options(stop, tet, PackOptions::default())?;
     let run = run_file(input, &geometry.options()?, &opts)?;
     render::run(&run, hexdom.conforming);

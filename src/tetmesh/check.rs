@@ -111,9 +111,7 @@ pub fn validate(mesh: &TetMesh) -> Validation {
     }
     // Every face of every tet, by its sorted nodes and whether the tet's
     // (outward) orientation is the sorted order's parity.
-    let mut faces: Vec<([u32; 3], bool)> =
-        mesh.tets.par_iter().flat_map_iter(|tet| (0..4).map(move |k| face_of(*tet, k))).map(|f| (sorted(f), even(f))).collect();
-    faces.par_sort_unstable();
+    let faces = face_census(&mesh.tets, mesh.nodes.len());
     let mut boundary: FastMap<[u32; 3], bool> = FastMap::with_capacity_and_hasher(mesh.boundary.len(), Default::default());
     for b in &mesh.boundary {
         boundary.insert(sorted(b.nodes), even(b.nodes));
@@ -154,6 +152,34 @@ pub fn validate(mesh: &TetMesh) -> Validation {
     }
     v.volume_error = if v.enclosed != 0.0 { (v.volume - v.enclosed).abs() / v.enclosed.abs() } else { (v.volume - v.enclosed).abs() };
     v
+}
+
+/// Every face of every tet as (sorted nodes, orientation parity), sorted:
+/// a counting sort on the smallest node, then each node's few faces sorted
+/// in parallel (the order of a full sort, at a fraction of its cost).
+fn face_census(tets: &[[u32; 4]], nodes: usize) -> Vec<([u32; 3], bool)> {
+    use rayon::prelude::*;
+    let mut start = vec![0u32; nodes + 1];
+    for tet in tets {
+        for k in 0..4 {
+            let f = face_of(*tet, k);
+            start[f[0].min(f[1]).min(f[2]) as usize + 1] += 1;
+        }
+    }
+    for v in 0..nodes {
+        start[v + 1] += start[v];
+    }
+    let mut faces = vec![([0u32; 3], false); 4 * tets.len()];
+    for tet in tets {
+        for k in 0..4 {
+            let f = face_of(*tet, k);
+            let s = &mut start[f[0].min(f[1]).min(f[2]) as usize];
+            faces[*s as usize] = (sorted(f), even(f));
+            *s += 1;
+        }
+    }
+    faces.par_chunk_by_mut(|a, b| a.0[0] == b.0[0]).for_each(|run| run.sort_unstable());
+    faces
 }
 
 /// Whether triangles form a closed, consistently oriented 2-manifold: every

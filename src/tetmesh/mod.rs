@@ -19,6 +19,7 @@
 //! cubes split into clean 5- or 6-tet patterns. [`check`] validates a mesh
 //! by exact arithmetic; the result is always a valid mesh or an error.
 
+pub mod canonical;
 pub mod check;
 pub mod conform;
 pub mod delaunay;
@@ -133,6 +134,9 @@ pub struct TetStats {
     /// (`None`: the kernel made it, or the front was asked for).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub delaunay_fallback: Option<String>,
+    /// How the Delaunay kernel's insertions went, when it made the mesh.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kernel: Option<delaunay::KernelStats>,
 }
 
 /// A tetrahedral mesh as plain data.
@@ -227,12 +231,13 @@ pub fn adjacency(tets: &[[u32; 4]]) -> Vec<[u32; 4]> {
 /// How the tets are made.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum TetAlgorithm {
-    /// The advancing front (paper Section 7): Delaunay picks face by face.
-    #[default]
+    /// The advancing front (paper Section 7): Delaunay picks face by face;
+    /// the reference, and the kernel's fallback.
     Front,
     /// Bowyer-Watson insertion of every node, restricted to the domain
-    /// ([`delaunay`]); the same tets as the front under the same
+    /// ([`delaunay`]; parallel): the same tets as the front under the same
     /// tie-break, or the front where the kernel cannot make them.
+    #[default]
     Delaunay,
 }
 
@@ -262,7 +267,7 @@ pub struct TetOptions {
 impl Default for TetOptions {
     fn default() -> Self {
         Self {
-            algorithm: TetAlgorithm::Front,
+            algorithm: TetAlgorithm::Delaunay,
             flips: true,
             max_flip_passes: 8,
             front_order: front::FrontOrder::default(),
@@ -324,25 +329,40 @@ pub fn tetrahedralize_with_progress(
     check::boundary_is_closed(&boundary.triangles).map_err(TetError::OpenBoundary)?;
     let seconds_surface = t0.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
-    let conformity = conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &boundary.triangles);
+    // Boundary triangles that are no Delaunay faces: none where the kernel
+    // made the mesh (it holds every one); the census otherwise.
+    let census = || {
+        let c = conform::encroaching_nodes(&nodes.x, &nodes.place, &nodes.size, &boundary.triangles);
+        c.by_removal + c.by_boundary
+    };
     let blocks = front::Blocks { nodes: opts.front_block_nodes, max: opts.front_max_blocks };
     let mut mesh = match opts.algorithm {
-        TetAlgorithm::Front => front::advance(nodes, &boundary, opts.front_order, blocks, progress)?,
+        TetAlgorithm::Front => {
+            let not_delaunay = census();
+            let mut m = front::advance(nodes, &boundary, opts.front_order, blocks, progress)?;
+            m.stats.boundary_not_delaunay = not_delaunay;
+            m
+        }
         TetAlgorithm::Delaunay => match delaunay::mesh(nodes, &boundary) {
             Ok(m) => m,
             Err(why) => {
+                let not_delaunay = census();
                 let mut m = front::advance(nodes, &boundary, opts.front_order, blocks, progress)?;
+                m.stats.boundary_not_delaunay = not_delaunay;
                 m.stats.delaunay_fallback = Some(format!("{why:?}"));
                 m
             }
         },
     };
-    mesh.stats.boundary_not_delaunay = conformity.by_removal + conformity.by_boundary;
     mesh.stats.seconds_surface = seconds_surface;
     mesh.stats.surface_relaxed = boundary.relaxed;
     mesh.stats.seconds_front = t1.elapsed().as_secs_f64();
     mesh.stats.front_tets = mesh.tets.len();
-    mesh.build_adjacency();
+    canonical::canonical(&mut mesh.tets, &mut mesh.neighbours);
+    if mesh.neighbours.is_empty() {
+        mesh.build_adjacency();
+    }
+    debug_assert!(mesh.neighbours == adjacency(&mesh.tets), "the tet stage's adjacency");
     if opts.flips {
         progress(TetProgress::Flips);
         let t2 = std::time::Instant::now();

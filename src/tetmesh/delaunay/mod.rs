@@ -1,28 +1,46 @@
-//! The Delaunay kernel: Bowyer-Watson insertion of the nodes in Morton
-//! order into one tet mesh, with the front's exact predicates and the
-//! **same** symbolic tie-break ([`super::predicates::insphere`]: the
-//! lifting perturbed by node id), so the result is the regular
-//! triangulation the front builds one pick at a time; then the tets inside
-//! the domain are kept (a flood from the boundary triangles).
+//! The Delaunay kernel: Bowyer-Watson insertion of the nodes into one tet
+//! mesh, with the front's exact predicates and the **same** symbolic
+//! tie-break ([`super::predicates::insphere`]: the lifting perturbed by node
+//! id), so the result is the regular triangulation the front builds one
+//! pick at a time; then the tets inside the domain are kept (a flood from
+//! the boundary triangles).
 //!
-//! Tet storage is compact: four corners and four neighbours a tet (the
-//! neighbour across the face opposite corner k, [`super::face_of`]), no
-//! pointers; a tet is positively oriented (`orient3d > 0`). Four far
-//! vertices (a tet a thousand bounding-box diagonals across) hold every
-//! node inside; the tets on them are dropped at the end.
+//! The nodes are renumbered in Morton order and inserted in BRIO rounds
+//! (biased randomized insertion order, Amenta, Choi and Rote 2003: round r
+//! holds a random half of what is left after the later rounds, each round
+//! in Morton order), so each walk is short and the first round spreads
+//! over the whole part. On several threads the rounds after the first few
+//! thousand nodes are inserted in parallel passes ([`insert`]: each worker
+//! owns a range of Morton ids, a region of space); insertions near a range
+//! boundary wait for the next pass, whose ranges are shifted by half, and
+//! what is left at the end goes in one by one. The Delaunay mesh under the
+//! perturbation is unique, so the tets do not depend on the thread count
+//! (their storage order does; the caller puts them in canonical order).
+//!
+//! Tet storage is compact: four corners, four neighbour words (`4 * tet +
+//! face` across the face opposite each corner, [`super::face_of`]) and a
+//! mark, 36 bytes a slot, no pointers; a tet is positively oriented
+//! (`orient3d > 0`). Four far vertices (a tet a thousand bounding-box
+//! diagonals across) hold every node inside; the tets on them are dropped
+//! at the end.
 //!
 //! Where the boundary is not a set of Delaunay faces (a triangle missing
 //! from the mesh) or a cavity is not star-shaped from its node (a
 //! degeneracy the symbolic rule does not settle), the kernel says so and
 //! the caller meshes with the front instead: never a wrong mesh.
 
+mod insert;
 mod restrict;
 
-use super::predicates::{insphere, orient3d, Ranked};
-use super::spatial::{morton3, FastMap};
-use super::{face_of, BoundaryFace, BoundaryMesh, MeshNodes, TetMesh, TetStats, NONE};
+use super::predicates::orient3d;
+use super::spatial::morton3;
+use super::{BoundaryFace, BoundaryMesh, MeshNodes, TetMesh, TetStats, NONE};
 use crate::geometry::Aabb;
 use glam::DVec3;
+use insert::{Outcome, Range, View, Worker, DEAD};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::sync::atomic::AtomicU32;
 
 /// Why the kernel handed the mesh back to the front.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -35,73 +53,140 @@ pub enum Fallback {
     MissingBoundary { triangles: usize },
 }
 
+/// How the kernel's insertions went.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct KernelStats {
+    /// Nodes inserted in parallel passes.
+    pub parallel_nodes: usize,
+    /// Parallel passes run.
+    pub passes: usize,
+    /// Nodes inserted one by one (the head, small rounds, and what waited
+    /// at the end).
+    pub sequential_nodes: usize,
+}
+
+/// The Delaunay tetrahedralization of a point set.
+#[derive(Clone, Debug, Default)]
+pub struct Tetrahedralization {
+    /// Every tet positively oriented, the convex hull filled.
+    pub tets: Vec<[u32; 4]>,
+    pub stats: KernelStats,
+}
+
 /// The tet mesh of `nodes` inside `boundary`: the Delaunay mesh of every
-/// node restricted to the domain, or why the front must make it.
+/// node restricted to the domain (with its face neighbours), or why the
+/// front must make it.
 pub fn mesh(nodes: &MeshNodes, boundary: &BoundaryMesh) -> Result<TetMesh, Fallback> {
-    let tets = Kernel::build(&nodes.x)?.inside(&boundary.triangles)?;
+    let kernel = Kernel::build(&nodes.x)?;
+    let inside = kernel.inside(&boundary.triangles)?;
     Ok(TetMesh {
         nodes: nodes.x.clone(),
         place: nodes.place.clone(),
         size: nodes.size.clone(),
-        tets,
-        neighbours: Vec::new(),
+        tets: inside.tets,
+        neighbours: inside.neighbours,
         boundary: boundary.triangles.iter().zip(&boundary.patch).map(|(t, p)| BoundaryFace { nodes: *t, patch: *p }).collect(),
-        stats: TetStats { boundary_triangles: boundary.triangles.len(), ..TetStats::default() },
+        stats: TetStats { boundary_triangles: boundary.triangles.len(), kernel: Some(kernel.stats), ..TetStats::default() },
     })
 }
 
 /// The Delaunay tetrahedralization of `x` (every tet positively oriented,
 /// the convex hull filled), or why it could not be made.
-pub fn tetrahedralize(x: &[DVec3]) -> Result<Vec<[u32; 4]>, Fallback> {
-    Ok(Kernel::build(x)?.finite_tets())
+pub fn tetrahedralize(x: &[DVec3]) -> Result<Tetrahedralization, Fallback> {
+    let k = Kernel::build(x)?;
+    Ok(Tetrahedralization { tets: k.finite_tets(), stats: k.stats })
 }
 
-/// The mesh under construction.
+/// Nodes inserted one by one before the parallel passes start, per thread.
+const SEQUENTIAL_HEAD: usize = 4096;
+
+/// Nodes of the first BRIO round, about.
+const FIRST_ROUND: usize = 1024;
+
+/// Passes of one round at most before what is left joins the next round.
+const PASSES_PER_ROUND: usize = 2;
+
+/// The mesh under construction, in the kernel's own numbering (Morton
+/// order; the far vertices last).
 struct Kernel {
-    /// The nodes, then the four far vertices.
+    /// The nodes in Morton order, then the four far vertices.
     x: Vec<DVec3>,
-    /// The nodes' bounding box.
-    bbox: Aabb,
+    /// Each vertex's id in the caller's numbering (the far vertices: `n` to
+    /// `n + 3`), which ranks it in the tie-break.
+    rank: Vec<u32>,
     n: u32,
     tets: Vec<[u32; 4]>,
     nb: Vec<[u32; 4]>,
-    dead: Vec<bool>,
-    /// Dead tets' slots, for reuse.
-    free: Vec<u32>,
-    /// The cavity search's visit marks (`mark[t] == epoch`: seen this
-    /// insertion).
     mark: Vec<u32>,
-    epoch: u32,
-    /// Where the last insertion ended (the walk starts there).
-    last: u32,
-    /// Turns the walk's first face, so that it never cycles.
-    turn: usize,
-    /// Scratch of one insertion, kept for the next (no allocation a
-    /// node): the cavity's tets, its rim faces (tet inside, corner), the
-    /// new tets, and the new tets' faces by their edge off the rim.
-    cavity: Vec<u32>,
-    rim: Vec<(u32, usize)>,
-    made: Vec<Made>,
-    by_edge: FastMap<(u32, u32), (u32, usize)>,
+    /// A live tet on each inserted node ([`View::vtet`]).
+    vtet: Vec<u32>,
+    /// Each node's rank on the shifted Morton curve (made at the first
+    /// shifted pass).
+    shifted: Option<Vec<u32>>,
+    /// Slots handed out (`top..` are fresh).
+    top: u32,
+    /// A live tet (where a sequential walk may start).
+    hint: u32,
+    stats: KernelStats,
 }
 
-/// A new tet of an insertion: its slot, corners, the tet across its rim
-/// face and which of that tet's faces it is.
-#[derive(Clone, Copy)]
-struct Made {
-    slot: u32,
-    tet: [u32; 4],
-    out: u32,
-    back: Option<usize>,
+/// One job of a parallel pass: a range, its nodes, and the owned tet its
+/// walk starts from (none found: the nodes wait).
+struct Job<'a> {
+    range: Range<'a>,
+    nodes: &'a [u32],
+    start: Option<u32>,
+}
+
+/// What a job did.
+#[derive(Default)]
+struct JobResult {
+    waiting: Vec<u32>,
+    full: bool,
+    last: Option<u32>,
 }
 
 impl Kernel {
-    /// The Delaunay mesh of `x`: every node inserted in Morton order.
+    /// The Delaunay mesh of `x`.
     fn build(x: &[DVec3]) -> Result<Self, Fallback> {
         let mut k = Kernel::new(x);
-        for i in k.insertion_order() {
-            k.insert(i)?;
+        let threads = rayon::current_num_threads();
+        let mut workers: Vec<Worker> = vec![Worker::new()];
+        let mut done = 0usize;
+        let mut carried: Vec<u32> = Vec::new();
+        let rounds = k.brio_rounds();
+        let last_round = rounds.len().saturating_sub(1);
+        for (r, round) in rounds.into_iter().enumerate() {
+            let mut pending = round;
+            if !carried.is_empty() {
+                pending.append(&mut carried);
+                pending.sort_unstable();
+            }
+            if threads == 1 || done < SEQUENTIAL_HEAD * threads || pending.len() < SEQUENTIAL_HEAD {
+                done += pending.len();
+                k.sequential(&mut workers[0], &pending)?;
+                continue;
+            }
+            for pass in 0.. {
+                let before = pending.len();
+                pending = k.parallel_pass(&mut workers, threads, pending, pass % 2 == 1)?;
+                let progress = before - pending.len();
+                k.stats.passes += 1;
+                k.stats.parallel_nodes += progress;
+                done += progress;
+                let stuck = progress * 4 < before || pending.len() < SEQUENTIAL_HEAD / 4;
+                if pending.is_empty() || (r < last_round && pass + 1 >= PASSES_PER_ROUND) || stuck {
+                    break;
+                }
+            }
+            if r < last_round {
+                carried = pending;
+            } else {
+                done += pending.len();
+                k.sequential(&mut workers[0], &pending)?;
+            }
         }
+        debug_assert_eq!(done, k.n as usize);
         Ok(k)
     }
 
@@ -109,226 +194,274 @@ impl Kernel {
         let n = x.len() as u32;
         let bbox = Aabb::from_points(x.iter().copied());
         let (c, r) = if x.is_empty() { (DVec3::ZERO, 1.0) } else { (bbox.centre(), bbox.diagonal().max(1e-300)) };
-        let s = 1e3 * r;
-        let mut all = x.to_vec();
+        // The nodes in Morton order of their position (ties by id).
+        let lo = bbox.min;
+        let scale = ((1u64 << 21) - 1) as f64 / bbox.extent().max_element().max(1e-300);
+        let mut keyed: Vec<(u64, u32)> = (0..n as usize)
+            .map(|i| {
+                let q = ((x[i] - lo) * scale).max(DVec3::ZERO);
+                (morton3(q.x as u64, q.y as u64, q.z as u64), i as u32)
+            })
+            .collect();
+        keyed.par_sort_unstable();
+        let mut rank: Vec<u32> = keyed.iter().map(|&(_, i)| i).collect();
+        let mut all: Vec<DVec3> = rank.iter().map(|&i| x[i as usize]).collect();
         // A regular tet around the box: it holds the ball of radius s / 3.
-        for d in [DVec3::new(1.0, 1.0, 1.0), DVec3::new(1.0, -1.0, -1.0), DVec3::new(-1.0, 1.0, -1.0), DVec3::new(-1.0, -1.0, 1.0)] {
+        let s = 1e3 * r;
+        for (j, d) in [DVec3::new(1.0, 1.0, 1.0), DVec3::new(1.0, -1.0, -1.0), DVec3::new(-1.0, 1.0, -1.0), DVec3::new(-1.0, -1.0, 1.0)]
+            .into_iter()
+            .enumerate()
+        {
             all.push(c + s * d);
+            rank.push(n + j as u32);
         }
         let mut t = [n, n + 1, n + 2, n + 3];
         if orient3d(all[t[0] as usize], all[t[1] as usize], all[t[2] as usize], all[t[3] as usize]) < 0 {
             t.swap(0, 1);
         }
-        Self {
+        let cap = 7 * n as usize + 1024;
+        let mut k = Self {
             x: all,
-            bbox,
+            rank,
             n,
-            tets: vec![t],
-            nb: vec![[NONE; 4]],
-            dead: vec![false],
-            free: Vec::new(),
-            mark: vec![0],
-            epoch: 0,
-            last: 0,
-            turn: 0,
-            cavity: Vec::new(),
-            rim: Vec::new(),
-            made: Vec::new(),
-            by_edge: FastMap::default(),
-        }
+            tets: vec![[0; 4]; cap],
+            nb: vec![[NONE; 4]; cap],
+            mark: vec![DEAD; cap],
+            vtet: vec![NONE; n as usize],
+            shifted: None,
+            top: 1,
+            hint: 0,
+            stats: KernelStats::default(),
+        };
+        k.tets[0] = t;
+        k.mark[0] = 0;
+        k
     }
 
-    /// The nodes in Morton order of their position (ties by id).
-    fn insertion_order(&self) -> Vec<u32> {
+    /// The BRIO rounds, first to last, each in Morton order: a node is in
+    /// the last round with probability 1/2, the one before with 1/4, ...,
+    /// the first round taking what is left (about [`FIRST_ROUND`] nodes).
+    fn brio_rounds(&self) -> Vec<Vec<u32>> {
         let n = self.n as usize;
-        let lo = self.bbox.min;
-        let scale = ((1u64 << 21) - 1) as f64 / self.bbox.extent().max_element().max(1e-300);
-        let mut keyed: Vec<(u64, u32)> = (0..n)
-            .map(|i| {
-                let q = ((self.x[i] - lo) * scale).max(DVec3::ZERO);
-                (morton3(q.x as u64, q.y as u64, q.z as u64), i as u32)
-            })
-            .collect();
-        keyed.sort_unstable();
-        keyed.into_iter().map(|(_, i)| i).collect()
+        let levels = ((n / FIRST_ROUND).max(1).ilog2() + 1) as usize;
+        let mut rounds = vec![Vec::new(); levels];
+        for i in 0..self.n {
+            let level = (mix(i as u64).trailing_zeros() as usize).min(levels - 1);
+            rounds[levels - 1 - level].push(i);
+        }
+        rounds
     }
 
-    fn point(&self, i: u32) -> Ranked<DVec3> {
-        Ranked { p: self.x[i as usize], id: i }
+    fn view(&mut self) -> View {
+        View {
+            x: self.x.as_ptr(),
+            rank: self.rank.as_ptr(),
+            tets: self.tets.as_mut_ptr(),
+            nb: self.nb.as_mut_ptr(),
+            mark: self.mark.as_mut_ptr(),
+            vtet: self.vtet.as_mut_ptr(),
+            cap: self.tets.len() as u32,
+        }
     }
 
-    fn corners(&self, t: u32) -> [Ranked<DVec3>; 4] {
-        self.tets[t as usize].map(|v| self.point(v))
+    /// A view for walks alone (nothing is written through it).
+    fn walk_view(&self) -> View {
+        View {
+            x: self.x.as_ptr(),
+            rank: self.rank.as_ptr(),
+            tets: self.tets.as_ptr() as *mut _,
+            nb: self.nb.as_ptr() as *mut _,
+            mark: self.mark.as_ptr() as *mut _,
+            vtet: self.vtet.as_ptr() as *mut _,
+            cap: self.tets.len() as u32,
+        }
     }
 
-    /// The tet holding node `i` (on its closure): a walk from the last
-    /// insertion towards the node, face by face.
-    fn locate(&mut self, i: u32) -> u32 {
-        let p = self.x[i as usize];
-        let mut t = self.last;
-        let mut steps = 0usize;
-        'walk: loop {
-            steps += 1;
-            if steps > 4 * self.tets.len() + 16 {
-                return self.scan(p);
-            }
-            self.turn = (self.turn + 1) % 4;
-            for j in 0..4 {
-                let k = (j + self.turn) % 4;
-                let f = face_of(self.tets[t as usize], k).map(|v| self.x[v as usize]);
-                if orient3d(f[0], f[1], f[2], p) < 0 {
-                    let next = self.nb[t as usize][k];
-                    if next != NONE {
-                        t = next;
-                        continue 'walk;
+    /// Half as many slots again (a job ran out).
+    fn grow(&mut self, workers: &mut [Worker]) {
+        let old = self.tets.len();
+        let cap = old + old / 2 + 1024;
+        assert!(cap < (1 << 30), "the Delaunay kernel holds at most 2^30 tets");
+        self.tets.resize(cap, [0; 4]);
+        self.nb.resize(cap, [NONE; 4]);
+        self.mark.resize(cap, DEAD);
+        // Every block handed out lies below the old end.
+        self.top = self.top.min(old as u32);
+        for w in workers {
+            w.drop_block();
+        }
+    }
+
+    /// Inserts `nodes` one by one.
+    fn sequential(&mut self, w: &mut Worker, nodes: &[u32]) -> Result<(), Fallback> {
+        let all = Range::all(self.n);
+        w.last = self.hint;
+        let mut view = self.view();
+        let mut top = AtomicU32::new(self.top);
+        self.stats.sequential_nodes += nodes.len();
+        for &i in nodes {
+            loop {
+                match w.insert(&view, all, &top, i)? {
+                    Outcome::Inserted => break,
+                    Outcome::Full => {
+                        self.top = *top.get_mut();
+                        self.grow(std::slice::from_mut(w));
+                        view = self.view();
+                        top = AtomicU32::new(self.top);
                     }
-                }
-            }
-            return t;
-        }
-    }
-
-    /// The first live tet whose closure holds `p` (the walk's backstop).
-    fn scan(&self, p: DVec3) -> u32 {
-        (0..self.tets.len() as u32)
-            .find(|&t| {
-                !self.dead[t as usize]
-                    && (0..4).all(|k| {
-                        let f = face_of(self.tets[t as usize], k).map(|v| self.x[v as usize]);
-                        orient3d(f[0], f[1], f[2], p) >= 0
-                    })
-            })
-            .unwrap_or(self.last)
-    }
-
-    /// Inserts node `i`: the tets whose circumsphere holds it (by the
-    /// perturbed test) are replaced by the cone of their boundary to it.
-    fn insert(&mut self, i: u32) -> Result<(), Fallback> {
-        let start = self.locate(i);
-        let e = self.point(i);
-        if self.tets[start as usize].iter().any(|&v| self.x[v as usize] == e.p) {
-            return Err(Fallback::Duplicate { node: i });
-        }
-        self.epoch += 1;
-        let epoch = self.epoch;
-        let mut cavity = std::mem::take(&mut self.cavity);
-        let mut rim = std::mem::take(&mut self.rim);
-        let mut made = std::mem::take(&mut self.made);
-        let mut by_edge = std::mem::take(&mut self.by_edge);
-        cavity.clear();
-        rim.clear();
-        made.clear();
-        by_edge.clear();
-        cavity.push(start);
-        self.mark[start as usize] = epoch;
-        // Boundary faces of the cavity: (tet inside, corner) with the tet
-        // across (outside, or none).
-        let mut at = 0;
-        while at < cavity.len() {
-            let t = cavity[at];
-            at += 1;
-            for k in 0..4 {
-                let o = self.nb[t as usize][k];
-                if o == NONE {
-                    rim.push((t, k));
-                    continue;
-                }
-                if self.mark[o as usize] == epoch {
-                    continue;
-                }
-                if insphere(self.corners(o), e) > 0 {
-                    self.mark[o as usize] = epoch;
-                    cavity.push(o);
-                } else {
-                    rim.push((t, k));
+                    Outcome::Postponed => unreachable!("one range owns every tet"),
                 }
             }
         }
-        // Every rim face must see the node on its inner side.
-        let star = rim.iter().all(|&(t, k)| {
-            let f = face_of(self.tets[t as usize], k).map(|v| self.x[v as usize]);
-            orient3d(f[0], f[1], f[2], e.p) > 0
-        });
-        if !star {
-            return Err(Fallback::NotStarShaped { node: i });
-        }
-        for &t in &cavity {
-            self.dead[t as usize] = true;
-        }
-        // New tets: rim face f and the node; the face opposite the node
-        // keeps its outside neighbour, the other three pair up by edge.
-        // The cavity's slots are reused (from its end), then fresh ones.
-        let mut reuse = cavity.len();
-        for &(t, k) in &rim {
-            let f = face_of(self.tets[t as usize], k);
-            let out = self.nb[t as usize][k];
-            // Which of the outside tet's faces this is, found before any
-            // slot is reused (a reused slot may take a cavity tet's number).
-            let back =
-                (out != NONE).then(|| (0..4).find(|&j| self.nb[out as usize][j] == t).expect("the outside tet names the cavity tet"));
-            let slot = if reuse > 0 {
-                reuse -= 1;
-                cavity[reuse]
-            } else {
-                self.fresh()
-            };
-            made.push(Made { slot, tet: [f[0], f[1], f[2], i], out, back });
-        }
-        for m in &made {
-            let s = m.slot as usize;
-            self.tets[s] = m.tet;
-            self.dead[s] = false;
-            self.nb[s] = [NONE; 4];
-            self.nb[s][3] = m.out;
-            if let Some(j) = m.back {
-                self.nb[m.out as usize][j] = m.slot;
-            }
-        }
-        for m in &made {
-            let nt = m.tet;
-            // Face opposite corner c (c < 3) holds the node and the edge of
-            // the rim face without corner c.
-            for c in 0..3 {
-                let (a, b) = match c {
-                    0 => (nt[1], nt[2]),
-                    1 => (nt[0], nt[2]),
-                    _ => (nt[0], nt[1]),
-                };
-                match by_edge.remove(&(a.min(b), a.max(b))) {
-                    Some((o, oc)) => {
-                        self.nb[m.slot as usize][c] = o;
-                        self.nb[o as usize][oc] = m.slot;
-                    }
-                    None => {
-                        by_edge.insert((a.min(b), a.max(b)), (m.slot, c));
-                    }
-                }
-            }
-        }
-        debug_assert!(by_edge.is_empty(), "the cavity's rim is closed");
-        self.free.extend_from_slice(&cavity[..reuse]);
-        self.last = made[0].slot;
-        self.cavity = cavity;
-        self.rim = rim;
-        self.made = made;
-        self.by_edge = by_edge;
+        self.top = *top.get_mut();
+        self.hint = w.last;
         Ok(())
     }
 
-    /// A new tet slot (a dead one if any).
-    fn fresh(&mut self) -> u32 {
-        if let Some(s) = self.free.pop() {
-            return s;
+    /// One parallel pass: `pending` split into `parts` ranges of equal
+    /// counts along the Morton curve (or, `shifted`, along the curve of the
+    /// coordinates shifted by a third of the box, whose range boundaries
+    /// lie away from the first curve's at every level), each range's nodes
+    /// inserted by its own worker; returns the nodes that must wait, in id
+    /// order.
+    fn parallel_pass(
+        &mut self,
+        workers: &mut Vec<Worker>,
+        parts: usize,
+        mut pending: Vec<u32>,
+        shifted: bool,
+    ) -> Result<Vec<u32>, Fallback> {
+        let n = self.n;
+        let keys = if shifted { Some(self.shifted.take().unwrap_or_else(|| self.shifted_ranks())) } else { None };
+        let key = |i: u32| keys.as_ref().map_or(i, |k| k[i as usize]);
+        if keys.is_some() {
+            pending.sort_unstable_by_key(|&i| key(i));
         }
-        self.tets.push([0; 4]);
-        self.nb.push([NONE; 4]);
-        self.dead.push(true);
-        self.mark.push(0);
-        (self.tets.len() - 1) as u32
+        let cut = |p: usize| {
+            if p == 0 {
+                0
+            } else if p == parts {
+                n
+            } else {
+                key(pending[p * pending.len() / parts])
+            }
+        };
+        let mut jobs: Vec<Job> = Vec::with_capacity(parts);
+        for p in 0..parts {
+            let (a, b) = (p * pending.len() / parts, (p + 1) * pending.len() / parts);
+            let range = Range { lo: cut(p), hi: cut(p + 1), n, key: keys.as_deref() };
+            let nodes = &pending[a..b];
+            let start = (!nodes.is_empty()).then(|| self.owned_start(range, nodes[nodes.len() / 2])).flatten();
+            jobs.push(Job { range, nodes, start });
+        }
+        while workers.len() < jobs.len() {
+            workers.push(Worker::new());
+        }
+        let view = self.view();
+        let top = AtomicU32::new(self.top);
+        let results: Vec<Result<JobResult, Fallback>> = workers[..jobs.len()]
+            .par_iter_mut()
+            .zip(jobs.par_iter())
+            .map(|(w, job)| {
+                let mut out = JobResult::default();
+                let Some(s) = job.start else {
+                    out.waiting = job.nodes.to_vec();
+                    return Ok(out);
+                };
+                w.last = s;
+                for &i in job.nodes {
+                    match w.insert(&view, job.range, &top, i)? {
+                        Outcome::Inserted => out.last = Some(w.last),
+                        Outcome::Postponed => out.waiting.push(i),
+                        Outcome::Full => {
+                            out.full = true;
+                            out.waiting.push(i);
+                        }
+                    }
+                }
+                Ok(out)
+            })
+            .collect();
+        self.top = top.into_inner();
+        let mut waiting = Vec::new();
+        let mut full = false;
+        for r in results {
+            let r = r?;
+            waiting.extend(r.waiting);
+            full |= r.full;
+            if let Some(t) = r.last {
+                self.hint = t;
+            }
+        }
+        drop(jobs);
+        self.shifted = keys;
+        if full {
+            self.grow(workers);
+        }
+        waiting.sort_unstable();
+        Ok(waiting)
     }
 
-    /// The live tets with no far vertex.
-    fn finite_tets(&self) -> Vec<[u32; 4]> {
-        self.tets.iter().zip(&self.dead).filter(|(t, &d)| !d && t.iter().all(|&v| v < self.n)).map(|(t, _)| *t).collect()
+    /// A tet `range` owns near node `i`: a walk to it through any tets
+    /// (no job runs), then the nearest owned tet among a few around it.
+    fn owned_start(&self, range: Range<'_>, i: u32) -> Option<u32> {
+        let all = Range::all(self.n);
+        let mut w = Worker::new();
+        w.last = self.hint;
+        let view = self.walk_view();
+        let t = w.locate(&view, all, self.x[i as usize])?;
+        let mut seen = vec![t];
+        let mut at = 0;
+        while at < seen.len() && seen.len() < 64 {
+            let s = seen[at];
+            at += 1;
+            if range.owns(self.tets[s as usize]) {
+                return Some(s);
+            }
+            for w in self.nb[s as usize] {
+                if w != NONE && !seen.contains(&(w >> 2)) {
+                    seen.push(w >> 2);
+                }
+            }
+        }
+        None
     }
+
+    /// Each node's rank along the Morton curve of its position shifted by a
+    /// third of the box in every axis, cyclically.
+    fn shifted_ranks(&self) -> Vec<u32> {
+        let n = self.n as usize;
+        let b = Aabb::from_points(self.x[..n].iter().copied());
+        let side = b.extent().max_element().max(1e-300);
+        let scale = ((1u64 << 21) - 1) as f64;
+        let mut keyed: Vec<(u64, u32)> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let u = ((self.x[i] - b.min) / side + 1.0 / 3.0).fract().max(DVec3::ZERO) * scale;
+                (morton3(u.x as u64, u.y as u64, u.z as u64), i as u32)
+            })
+            .collect();
+        keyed.par_sort_unstable();
+        let mut rank = vec![0u32; n];
+        for (r, &(_, i)) in keyed.iter().enumerate() {
+            rank[i as usize] = r as u32;
+        }
+        rank
+    }
+
+    /// The live tets with no far vertex, in the caller's numbering.
+    fn finite_tets(&self) -> Vec<[u32; 4]> {
+        (0..self.top as usize)
+            .filter(|&t| self.mark[t] != DEAD && self.tets[t].iter().all(|&v| v < self.n))
+            .map(|t| self.tets[t].map(|v| self.rank[v as usize]))
+            .collect()
+    }
+}
+
+/// A fixed 64-bit mix (splitmix64's finaliser): the BRIO round's coin.
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
 }

@@ -3,31 +3,65 @@
 //! side of the boundary triangles (`orient3d(triangle, apex) > 0`, the
 //! front's convention) across every face that is not a boundary triangle,
 //! along the kernel's own face neighbours, reaches exactly the domain's
-//! tets.
+//! tets. Only faces whose three corners are boundary nodes are looked up
+//! among the triangles.
 
+use super::insert::DEAD;
 use super::{Fallback, Kernel};
 use crate::tetmesh::spatial::FastMap;
 use crate::tetmesh::{face_of, sorted3, NONE};
 
+/// The domain's tets in the caller's numbering, with their face
+/// neighbours (indices into `tets`; [`NONE`] on the boundary).
+pub(super) struct Inside {
+    pub tets: Vec<[u32; 4]>,
+    pub neighbours: Vec<[u32; 4]>,
+}
+
 impl Kernel {
-    /// The live tets inside the surface `boundary` (oriented triangles,
-    /// the domain on their positive side), in slot order.
-    pub(super) fn inside(&self, boundary: &[[u32; 3]]) -> Result<Vec<[u32; 4]>, Fallback> {
-        let walls: FastMap<[u32; 3], u32> = boundary.iter().enumerate().map(|(i, b)| (sorted3(*b), i as u32)).collect();
+    /// The live tets inside the surface `boundary` (oriented triangles in
+    /// the caller's numbering, the domain on their positive side), in slot
+    /// order.
+    pub(super) fn inside(&self, boundary: &[[u32; 3]]) -> Result<Inside, Fallback> {
+        let n = self.n as usize;
+        let mut internal = vec![0u32; n];
+        for (k, &r) in self.rank[..n].iter().enumerate() {
+            internal[r as usize] = k as u32;
+        }
+        let walls_in: Vec<[u32; 3]> = boundary.iter().map(|t| t.map(|v| internal[v as usize])).collect();
+        let mut on_wall = vec![false; n + 4];
+        for t in &walls_in {
+            for &v in t {
+                on_wall[v as usize] = true;
+            }
+        }
+        let walls: FastMap<[u32; 3], u32> = walls_in.iter().enumerate().map(|(i, b)| (sorted3(*b), i as u32)).collect();
+        let wall = |f: [u32; 3]| -> Option<u32> {
+            if f.iter().all(|&v| on_wall[v as usize]) {
+                walls.get(&sorted3(f)).copied()
+            } else {
+                None
+            }
+        };
+        let top = self.top as usize;
         let mut found = vec![false; boundary.len()];
-        let mut inside = vec![false; self.tets.len()];
+        let mut inside = vec![false; top];
         let mut stack = Vec::new();
-        for (t, tet) in self.tets.iter().enumerate() {
-            if self.dead[t] {
+        for t in 0..top {
+            if self.mark[t] == DEAD {
+                continue;
+            }
+            let tet = self.tets[t];
+            if tet.iter().filter(|&&v| on_wall[v as usize]).count() < 3 {
                 continue;
             }
             for k in 0..4 {
-                let f = face_of(*tet, k);
-                if let Some(&w) = walls.get(&sorted3(f)) {
+                let f = face_of(tet, k);
+                if let Some(w) = wall(f) {
                     found[w as usize] = true;
                     // The tet whose own face runs as the triangle does is
                     // on its positive side: the domain's.
-                    if same_cycle(f, boundary[w as usize]) && !inside[t] {
+                    if same_cycle(f, walls_in[w as usize]) && !inside[t] {
                         inside[t] = true;
                         stack.push(t as u32);
                     }
@@ -41,21 +75,41 @@ impl Kernel {
         while let Some(t) = stack.pop() {
             let tet = self.tets[t as usize];
             for k in 0..4 {
-                let o = self.nb[t as usize][k];
-                if o == NONE || inside[o as usize] || walls.contains_key(&sorted3(face_of(tet, k))) {
+                let w = self.nb[t as usize][k];
+                if w == NONE || inside[(w >> 2) as usize] || wall(face_of(tet, k)).is_some() {
                     continue;
                 }
-                inside[o as usize] = true;
-                stack.push(o);
+                inside[(w >> 2) as usize] = true;
+                stack.push(w >> 2);
             }
         }
-        let far = self.tets.iter().zip(&inside).filter(|(t, &i)| i && t.iter().any(|&v| v >= self.n)).count();
-        if far > 0 {
-            // The boundary does not close the domain off from the far
-            // vertices: not a mesh of the domain.
-            return Err(Fallback::MissingBoundary { triangles: 0 });
+        let mut index = vec![NONE; top];
+        let mut tets = Vec::new();
+        for t in (0..top).filter(|&t| inside[t]) {
+            let tet = self.tets[t];
+            if tet.iter().any(|&v| v >= self.n) {
+                // The boundary does not close the domain off from the far
+                // vertices: not a mesh of the domain.
+                return Err(Fallback::MissingBoundary { triangles: 0 });
+            }
+            index[t] = tets.len() as u32;
+            tets.push(tet.map(|v| self.rank[v as usize]));
         }
-        Ok(self.tets.iter().zip(&inside).filter(|(_, &i)| i).map(|(t, _)| *t).collect())
+        let neighbours = (0..top)
+            .filter(|&t| inside[t])
+            .map(|t| {
+                let tet = self.tets[t];
+                std::array::from_fn(|k| {
+                    let w = self.nb[t][k];
+                    if w == NONE || wall(face_of(tet, k)).is_some() {
+                        NONE
+                    } else {
+                        index[(w >> 2) as usize]
+                    }
+                })
+            })
+            .collect();
+        Ok(Inside { tets, neighbours })
     }
 }
 
