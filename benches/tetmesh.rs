@@ -3,16 +3,21 @@
 //! `cargo bench --bench tetmesh -- suite [NODES,...] [PART]`: the validity suite on
 //! the built-in parts (mechanical part, L-bracket, box, sphere, torus,
 //! plate with a through-hole) at three sizes and two directionalities, one
-//! table row per case.
+//! table row per case; each case meshed by the front and by the Delaunay
+//! kernel, whose meshes must be equal.
 //!
 //! `cargo bench --bench tetmesh -- scale [NODES,...]`: tets per second of
 //! the mesher alone on a jittered lattice in a box (nodes generated, not
 //! packed, so the 1M case does not wait on the packing), with the growth
 //! exponent between sizes. `ALGO=front,delaunay` times the advancing front
 //! and the Delaunay kernel (`TetAlgorithm`) on the same nodes (default:
-//! the front alone). `CGAL=1` also times CGAL's Delaunay_triangulation_3
+//! the kernel alone). `CGAL=1` also times CGAL's Delaunay_triangulation_3
 //! (PyPI `cgal`, installed into `.venv` when missing) on the same points,
-//! against the kernel's Delaunay mesh of all of them (one thread each).
+//! against the kernel's Delaunay mesh of all of them (one thread each),
+//! and the kernel on every thread.
+//!
+//! `cargo bench --bench tetmesh -- kernel [NODES,...]`: the Delaunay kernel
+//! alone on the lattice, one thread against every thread, best of three.
 
 use glam::DVec3;
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
@@ -129,9 +134,9 @@ fn worst(sizes: &[u32], only: Option<&str>) {
 
 fn suite(sizes: &[u32], only: Option<&str>) {
     let parts = parts();
-    println!("| part | direction | nodes asked | nodes | tets | valid | volume error | ratio > 7 | max ratio | postponed | wider search | backtracked tets | inserted | flips 3-2 / 4-4 / 5-7 | front s | total s |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    let (mut cases, mut valid) = (0, 0);
+    println!("| part | direction | nodes asked | nodes | tets | valid | volume error | ratio > 7 | max ratio | postponed | wider search | backtracked tets | inserted | flips 3-2 / 4-4 / 5-7 | kernel | same as the front | front: stage s | kernel: stage s |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let (mut cases, mut valid, mut same) = (0, 0, 0);
     for (name, soup) in &parts {
         if only.is_some_and(|o| !name.contains(o)) {
             continue;
@@ -147,15 +152,20 @@ fn suite(sizes: &[u32], only: Option<&str>) {
                 eprintln!("{name} {dname} {n}: field + packing {:.1} s", t0.elapsed().as_secs_f64());
                 let nodes = MeshNodes::from_packing(&p);
                 let t = Instant::now();
-                match tetrahedralize(&g, &nodes, &TetOptions::default()) {
+                let front = tetrahedralize(&g, &nodes, &TetOptions { algorithm: TetAlgorithm::Front, ..TetOptions::default() });
+                let front_secs = t.elapsed().as_secs_f64();
+                let t = Instant::now();
+                match tetrahedralize(&g, &nodes, &TetOptions { algorithm: TetAlgorithm::Delaunay, ..TetOptions::default() }) {
                     Ok(m) => {
                         let secs = t.elapsed().as_secs_f64();
                         let v = validate(&m);
                         valid += v.ok() as usize;
+                        let equal = front.as_ref().is_ok_and(|f| f.tets == m.tets && f.nodes == m.nodes);
+                        same += equal as usize;
                         let h = m.radius_ratios();
                         let s = &m.stats;
                         println!(
-                            "| {name} | {dname} | {n} | {} | {} | {} | {:.1e} | {:.2} % | {:.0} | {} | {} | {} | {} | {} / {} / {} | {:.2} | {:.2} |",
+                            "| {name} | {dname} | {n} | {} | {} | {} | {:.1e} | {:.2} % | {:.0} | {} | {} | {} | {} | {} / {} / {} | {} | {} | {front_secs:.2} | {secs:.2} |",
                             m.nodes.len(),
                             m.tets.len(),
                             if v.ok() { "yes" } else { "NO" },
@@ -169,8 +179,8 @@ fn suite(sizes: &[u32], only: Option<&str>) {
                             s.flips_32,
                             s.flips_44,
                             s.edge_removals,
-                            s.seconds_front,
-                            secs
+                            s.delaunay_fallback.as_deref().map_or("made it".to_string(), |f| format!("front ({f})")),
+                            if equal { "yes" } else { "NO" },
                         );
                     }
                     Err(e) => println!("| {name} | {dname} | {n} | {} | - | ERROR: {e} |", nodes.x.len()),
@@ -178,7 +188,7 @@ fn suite(sizes: &[u32], only: Option<&str>) {
             }
         }
     }
-    println!("\n{valid} of {cases} cases valid");
+    println!("\n{valid} of {cases} cases valid; the kernel's mesh is the front's on {same}");
 }
 
 /// A jittered lattice (+-0.1 d) of about `target` nodes in a box.

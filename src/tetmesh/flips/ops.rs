@@ -144,13 +144,19 @@ impl<'a> Flipper<'a> {
         ids.iter().map(|&i| self.ratio(i)).fold(0.0, f64::max)
     }
 
-    fn worst_new(&self, ts: &[[u32; 4]]) -> Option<f64> {
+    /// The worst ratio of the new tets `ts` when every one is positive and
+    /// better than `limit` (else None: the flip is refused either way).
+    /// Orientation first, the cheaper test.
+    fn worst_new(&self, ts: &[[u32; 4]], limit: f64) -> Option<f64> {
+        if !ts.iter().all(|t| self.positive(*t)) {
+            return None;
+        }
         let mut w: f64 = 0.0;
         for t in ts {
-            if !self.positive(*t) {
+            w = w.max(self.ratio_of(*t));
+            if w >= limit {
                 return None;
             }
-            w = w.max(self.ratio_of(*t));
         }
         Some(w)
     }
@@ -250,8 +256,8 @@ impl<'a> Flipper<'a> {
         // d-e; each keeps one edge of f.
         let new = [[a, b, e, d], [b, c, e, d], [c, a, e, d]];
         let before = self.worst(&[t, u]);
-        match self.worst_new(&new) {
-            Some(after) if after < before - 1e-12 => {
+        match self.worst_new(&new, before - 1e-12) {
+            Some(_) => {
                 if !self.room(new.len()) {
                     return Try::Wait;
                 }
@@ -339,8 +345,7 @@ impl<'a> Flipper<'a> {
                 // (winding number), and no tet outside can share a face
                 // inside it.
                 let tri = [verts[i], verts[j], verts[k]];
-                let w = self.worst_new(&cone(tri))?;
-                (w < before - 1e-12).then_some(w)
+                self.worst_new(&cone(tri), before - 1e-12)
             })
         };
         let mut best: Option<(f64, &[[usize; 3]])> = None;
