@@ -337,8 +337,9 @@ fn nearly_empty_interior_meshes_validly() {
 /// same tets before the flips and, both put in canonical order, the same
 /// mesh after them, bit for bit; on exact and jittered lattice cubes
 /// (co-spherical and co-planar nodes everywhere) and on packed parts of
-/// every kind, curved, concave and with a hole. Where the kernel hands
-/// the mesh back to the front it says why.
+/// every kind, curved, concave and with a hole (the mechanical part at
+/// 2 000 nodes is the demo's). Where the kernel hands the mesh back to the
+/// front it says why.
 #[test]
 fn delaunay_kernel_makes_the_fronts_mesh() {
     use hexpack::tetmesh::TetAlgorithm;

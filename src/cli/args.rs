@@ -54,7 +54,7 @@ pub enum Command {
         /// paper's advancing front (the same mesh, slower; the kernel's
         /// fallback).
         #[arg(long, value_enum, default_value_t = TetsArg::Delaunay)]
-        tets: TetsArg,
+        tet_algorithm: TetsArg,
         /// Write the quality report as JSON (Table I, histograms, check,
         /// stage times) and its histograms as SVG beside it.
         #[arg(long)]
@@ -312,7 +312,7 @@ pub fn check_output(path: &Path, what: &str, extensions: Option<&[&str]>, msh: M
     Ok(())
 }
 
-/// `--tets`: the tet algorithm.
+/// `--tet-algorithm`: how the tets are made.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum TetsArg {
     Delaunay,

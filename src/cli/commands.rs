@@ -61,7 +61,7 @@ pub fn mesh(
     output: &Path,
     tets_only: bool,
     no_flips: bool,
-    tets: TetsArg,
+    tet_algorithm: TetsArg,
     report: Option<&Path>,
     hexdom: &HexDomArgs,
     backend: &BackendArgs,
@@ -76,7 +76,7 @@ pub fn mesh(
     check_output(output, "output", None, msh)?;
     check_report(report)?;
     let stop = if tets_only { StopAfter::TetMesh } else { StopAfter::HexDominant };
-    let tet = TetOptions { flips: !no_flips, algorithm: tets.algorithm(), ..TetOptions::default() };
+    let tet = TetOptions { flips: !no_flips, algorithm: tet_algorithm.algorithm(), ..TetOptions::default() };
     let opts = Common { backend, field, hexdom: Some(hexdom) }.options(stop, tet, PackOptions::default())?;
     let run = run_file(input, &geometry.options()?, &opts)?;
     render::run(&run, hexdom.conforming);

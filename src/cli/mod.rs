@@ -54,8 +54,8 @@ pub fn run() -> ExitCode {
 fn dispatch(cmd: Command) -> anyhow::Result<Exit> {
     match cmd {
         Command::Info { input, json, geometry } => commands::info(&input, json, &geometry),
-        Command::Mesh { input, output, tets_only, no_flips, tets, report, hexdom, backend, field, geometry } => {
-            commands::mesh(&input, &output, tets_only, no_flips, tets, report.as_deref(), &hexdom, &backend, &field, &geometry)
+        Command::Mesh { input, output, tets_only, no_flips, tet_algorithm, report, hexdom, backend, field, geometry } => {
+            commands::mesh(&input, &output, tets_only, no_flips, tet_algorithm, report.as_deref(), &hexdom, &backend, &field, &geometry)
         }
         Command::Check { mesh, json } => commands::check(&mesh, json),
         Command::Pack { input, output, report, max_iterations, force_model, backend, field, geometry } => {

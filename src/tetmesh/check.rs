@@ -111,7 +111,7 @@ pub fn validate(mesh: &TetMesh) -> Validation {
     }
     // Every face of every tet, by its sorted nodes and whether the tet's
     // (outward) orientation is the sorted order's parity.
-    let faces = face_census(&mesh.tets, mesh.nodes.len());
+    let faces = face_census(&mesh.tets, mesh.nodes.len(), rayon::current_num_threads() >= 4);
     let mut boundary: FastMap<[u32; 3], bool> = FastMap::with_capacity_and_hasher(mesh.boundary.len(), Default::default());
     for b in &mesh.boundary {
         boundary.insert(sorted(b.nodes), even(b.nodes));
@@ -154,11 +154,19 @@ pub fn validate(mesh: &TetMesh) -> Validation {
     v
 }
 
-/// Every face of every tet as (sorted nodes, orientation parity), sorted:
-/// a counting sort on the smallest node, then each node's few faces sorted
-/// in parallel (the order of a full sort, at a fraction of its cost).
-fn face_census(tets: &[[u32; 4]], nodes: usize) -> Vec<([u32; 3], bool)> {
+/// Every face of every tet as (sorted nodes, orientation parity), sorted.
+/// On a few threads a counting sort on the smallest node, then each node's
+/// few faces sorted in parallel (the order of a full sort, at a fraction of
+/// its cost on one core, but its counting passes run on one thread); on
+/// many, rayon's parallel sort, which spreads all of it.
+fn face_census(tets: &[[u32; 4]], nodes: usize, by_sort: bool) -> Vec<([u32; 3], bool)> {
     use rayon::prelude::*;
+    if by_sort {
+        let mut faces: Vec<([u32; 3], bool)> =
+            tets.par_iter().flat_map_iter(|tet| (0..4).map(move |k| face_of(*tet, k))).map(|f| (sorted(f), even(f))).collect();
+        faces.par_sort_unstable();
+        return faces;
+    }
     let mut start = vec![0u32; nodes + 1];
     for tet in tets {
         for k in 0..4 {
@@ -214,6 +222,15 @@ pub fn boundary_is_closed(triangles: &[[u32; 3]]) -> Result<(), String> {
 mod tests {
     use super::*;
     use crate::tetmesh::{lattice::lattice_cube, tetrahedralize, TetOptions};
+
+    #[test]
+    fn both_face_censuses_agree() {
+        let (g, n) = lattice_cube(6, 0.2);
+        let m = tetrahedralize(&g, &n, &TetOptions::default()).unwrap();
+        let a = face_census(&m.tets, m.nodes.len(), true);
+        assert_eq!(a.len(), 4 * m.tets.len());
+        assert!(a == face_census(&m.tets, m.nodes.len(), false));
+    }
 
     /// The counts by a plain hash-map census, one tet at a time (the
     /// straightforward form of [`validate`], as a reference).

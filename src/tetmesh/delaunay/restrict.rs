@@ -10,6 +10,8 @@ use super::insert::DEAD;
 use super::{Fallback, Kernel};
 use crate::tetmesh::spatial::FastMap;
 use crate::tetmesh::{face_of, sorted3, NONE};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The domain's tets in the caller's numbering, with their face
 /// neighbours (indices into `tets`; [`NONE`] on the boundary).
@@ -44,45 +46,56 @@ impl Kernel {
             }
         };
         let top = self.top as usize;
-        let mut found = vec![false; boundary.len()];
-        let mut inside = vec![false; top];
-        let mut stack = Vec::new();
-        for t in 0..top {
-            if self.mark[t] == DEAD {
-                continue;
-            }
-            let tet = self.tets[t];
-            if tet.iter().filter(|&&v| on_wall[v as usize]).count() < 3 {
-                continue;
-            }
-            for k in 0..4 {
-                let f = face_of(tet, k);
-                if let Some(w) = wall(f) {
-                    found[w as usize] = true;
-                    // The tet whose own face runs as the triangle does is
-                    // on its positive side: the domain's.
-                    if same_cycle(f, walls_in[w as usize]) && !inside[t] {
-                        inside[t] = true;
-                        stack.push(t as u32);
+        // Seeds: each boundary triangle's inner tet, found by a parallel
+        // scan of the tets with three or more boundary corners.
+        let found: Vec<AtomicBool> = (0..boundary.len()).map(|_| AtomicBool::new(false)).collect();
+        let inside: Vec<AtomicBool> = (0..top).map(|_| AtomicBool::new(false)).collect();
+        let mut frontier: Vec<u32> = (0..top)
+            .into_par_iter()
+            .filter_map(|t| {
+                if self.mark[t] == DEAD {
+                    return None;
+                }
+                let tet = self.tets[t];
+                if tet.iter().filter(|&&v| on_wall[v as usize]).count() < 3 {
+                    return None;
+                }
+                let mut seed = false;
+                for k in 0..4 {
+                    let f = face_of(tet, k);
+                    if let Some(w) = wall(f) {
+                        found[w as usize].store(true, Ordering::Relaxed);
+                        // The tet whose own face runs as the triangle does
+                        // is on its positive side: the domain's.
+                        seed |= same_cycle(f, walls_in[w as usize]);
                     }
                 }
-            }
-        }
-        let missing = found.iter().filter(|&&f| !f).count();
+                (seed && !inside[t].swap(true, Ordering::Relaxed)).then_some(t as u32)
+            })
+            .collect();
+        let missing = found.iter().filter(|f| !f.load(Ordering::Relaxed)).count();
         if missing > 0 {
             return Err(Fallback::MissingBoundary { triangles: missing });
         }
-        while let Some(t) = stack.pop() {
-            let tet = self.tets[t as usize];
-            for k in 0..4 {
-                let w = self.nb[t as usize][k];
-                if w == NONE || inside[(w >> 2) as usize] || wall(face_of(tet, k)).is_some() {
-                    continue;
-                }
-                inside[(w >> 2) as usize] = true;
-                stack.push(w >> 2);
-            }
+        // The flood, a level at a time in parallel (the set it reaches is
+        // the same whatever the order).
+        let (inside_ref, wall_ref) = (&inside, &wall);
+        while !frontier.is_empty() {
+            frontier = frontier
+                .par_iter()
+                .flat_map_iter(|&t| {
+                    let tet = self.tets[t as usize];
+                    (0..4).filter_map(move |k| {
+                        let w = self.nb[t as usize][k];
+                        if w == NONE || inside_ref[(w >> 2) as usize].load(Ordering::Relaxed) || wall_ref(face_of(tet, k)).is_some() {
+                            return None;
+                        }
+                        (!inside_ref[(w >> 2) as usize].swap(true, Ordering::Relaxed)).then_some(w >> 2)
+                    })
+                })
+                .collect();
         }
+        let inside: Vec<bool> = inside.into_iter().map(AtomicBool::into_inner).collect();
         let mut index = vec![NONE; top];
         let mut tets = Vec::new();
         for t in (0..top).filter(|&t| inside[t]) {
