@@ -19,7 +19,7 @@ H=$PWD/.bin/hexpack
 if [ "${MODE:-}" = tets ]; then
   nproc > "$OUT/tets.txt"
   timeout 150 .bin/tetmesh kernel 1000000 >> "$OUT/tets.txt" 2>&1
-  timeout 200 .bin/tetmesh scale 1000000,10000000 >> "$OUT/tets.txt" 2>&1
+  CGAL=0 timeout 200 .bin/tetmesh scale 1000000,10000000 >> "$OUT/tets.txt" 2>&1
   (cd /tmp && timeout 200 $H mesh $OLDPWD/.bin/mechanical_part.stl --nodes 1000000 --backend gpu -o /tmp/m.msh --report $OUT/report.json > $OUT/pipe.txt 2>&1; echo "pipeline rc $? at $SECONDS" >> $OUT/pipe.txt)
   exit 0
 fi

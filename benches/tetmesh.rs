@@ -11,8 +11,8 @@
 //! packed, so the 1M case does not wait on the packing), with the growth
 //! exponent between sizes. `ALGO=front,delaunay` times the advancing front
 //! and the Delaunay kernel (`TetAlgorithm`) on the same nodes (default:
-//! the kernel alone). `CGAL=1` also times CGAL's Delaunay_triangulation_3
-//! (PyPI `cgal`, installed into `.venv` when missing) on the same points,
+//! the kernel alone). It also times CGAL's Delaunay_triangulation_3 (PyPI
+//! `cgal`, installed into `.venv` when missing; `CGAL=0` skips it) on the same points,
 //! against the kernel's Delaunay mesh of all of them (one thread each),
 //! and the kernel on every thread.
 //!
@@ -212,7 +212,7 @@ fn scale(sizes: &[u32]) {
             let v = validate(&m);
             let nn = nodes.x.len() as f64;
             println!(
-            "{:>9} nodes, {:?}{}, blocks of {} (at most {}): {:>9} tets in {:>8.2} s = {:.3e} tets/s (surface {:.2} s, tets {:.2} s in {} rounds, {} picks redone, flips {:.2} s), valid {}, ratio > 7 {:.2} %, inserted {}",
+            "{:>9} nodes, {:?}{}, blocks of {} (at most {}): {:>9} tets in {:>8.2} s = {:.3e} tets/s (surface {:.2} s, tets {:.2} s in {} rounds, {} picks redone, flips {:.2} s: 2-3 {} / 3-2 {} / 4-4 {} / 5-7 {}), valid {}, ratio > 7 {:.2} %, inserted {}",
             nodes.x.len(),
             opts.algorithm,
             m.stats.delaunay_fallback.as_ref().map(|f| format!(" (front: {f})")).unwrap_or_default(),
@@ -226,6 +226,10 @@ fn scale(sizes: &[u32]) {
             m.stats.front_rounds,
             m.stats.repicked,
             m.stats.seconds_flips,
+            m.stats.flips_23,
+            m.stats.flips_32,
+            m.stats.flips_44,
+            m.stats.edge_removals,
             v.ok(),
             100.0 * m.radius_ratios().fraction_above_7(),
             m.stats.inserted_nodes
@@ -237,7 +241,7 @@ fn scale(sizes: &[u32]) {
             }
             *prev = Some((nn, secs));
         }
-        if std::env::var("CGAL").as_deref() == Ok("1") {
+        if std::env::var("CGAL").as_deref() != Ok("0") {
             against_cgal(&nodes.x);
         }
     }
@@ -281,13 +285,18 @@ fn against_cgal(x: &[DVec3]) {
     let _ = std::fs::remove_file(&path);
     let text = String::from_utf8_lossy(&out.stdout);
     let cgal = text.split(" in ").nth(1).and_then(|r| r.trim().trim_end_matches(" s").parse::<f64>().ok());
-    match tets {
-        Ok(t) => println!("hexpack kernel: {} points, {} finite tets in {ours:.3} s (one thread)", x.len(), t.tets.len()),
+    match &tets {
+        Ok(t) => println!(
+            "hexpack kernel: {} points, {} finite tets in {ours:.3} s (one thread): {:.3e} tets/s",
+            x.len(),
+            t.tets.len(),
+            t.tets.len() as f64 / ours
+        ),
         Err(f) => println!("hexpack kernel: fell back ({f:?}) after {ours:.3} s"),
     }
     print!("{text}");
-    if let Some(c) = cgal {
-        println!("kernel / CGAL time: {:.2}x", ours / c);
+    if let (Some(c), Ok(t)) = (cgal, &tets) {
+        println!("cgal: {:.3e} tets/s; kernel / CGAL time: {:.2}x", t.tets.len() as f64 / c, ours / c);
     }
 }
 
