@@ -348,6 +348,21 @@ impl<'a> Flipper<'a> {
                 self.worst_new(&cone(tri), before - 1e-12)
             })
         };
+        // Every triangulation holds, on each side of the polygon, one
+        // triangle with that side: a side with no usable triangle leaves
+        // none (a pure pruning: the choice below is unchanged).
+        for a in 0..n {
+            let b = (a + 1) % n;
+            let (lo, hi) = (a.min(b), a.max(b));
+            let usable = (0..n).filter(|&k| k != lo && k != hi).any(|k| {
+                let mut t = [lo, hi, k];
+                t.sort_unstable();
+                score(t[0], t[1], t[2]).is_some()
+            });
+            if !usable {
+                return Try::No;
+            }
+        }
         let mut best: Option<(f64, &[[usize; 3]])> = None;
         for tris in polygon_triangulations(n).iter() {
             let mut worst: f64 = 0.0;
