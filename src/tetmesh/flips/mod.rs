@@ -99,7 +99,7 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
     let mut todo: Vec<u32> = (0..tets.len() as u32).filter(|&i| ratio[i as usize] > TRY_ABOVE).collect();
     for _ in 0..max_passes {
         todo.retain(|&i| alive[i as usize] && ratio[i as usize] > TRY_ABOVE);
-        todo.sort_by(|&i, &j| ratio[j as usize].total_cmp(&ratio[i as usize]).then(i.cmp(&j)));
+        todo.par_sort_unstable_by(|&i, &j| ratio[j as usize].total_cmp(&ratio[i as usize]).then(i.cmp(&j)));
         todo.dedup();
         if todo.is_empty() {
             break;
@@ -162,7 +162,7 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
                 changed += flipped;
                 rest.extend(waits);
             }
-            rest.sort_by(|&i, &j| ratio[j as usize].total_cmp(&ratio[i as usize]).then(i.cmp(&j)));
+            rest.par_sort_unstable_by(|&i, &j| ratio[j as usize].total_cmp(&ratio[i as usize]).then(i.cmp(&j)));
             wait = rest;
         }
         if changed == 0 {
