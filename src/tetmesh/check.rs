@@ -5,7 +5,7 @@
 
 use super::predicates::orient3d;
 use super::spatial::FastMap;
-use super::{face_of, TetMesh};
+use super::{face_of, sorted3 as sorted, TetMesh};
 use glam::DVec3;
 use serde::Serialize;
 
@@ -52,11 +52,6 @@ impl Validation {
             self.first_problem.as_ref().map(|p| format!("; first: {p}")).unwrap_or_default()
         )
     }
-}
-
-fn sorted(mut f: [u32; 3]) -> [u32; 3] {
-    f.sort_unstable();
-    f
 }
 
 /// Parity of the rotation taking `f` to its sorted order (true = even).

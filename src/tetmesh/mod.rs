@@ -336,23 +336,19 @@ pub fn tetrahedralize_with_progress(
         c.by_removal + c.by_boundary
     };
     let blocks = front::Blocks { nodes: opts.front_block_nodes, max: opts.front_max_blocks };
-    let mut mesh = match opts.algorithm {
-        TetAlgorithm::Front => {
+    let kernel = match opts.algorithm {
+        TetAlgorithm::Front => None,
+        TetAlgorithm::Delaunay => Some(delaunay::mesh(nodes, &boundary)),
+    };
+    let mut mesh = match kernel {
+        Some(Ok(m)) => m,
+        front_made => {
             let not_delaunay = census();
             let mut m = front::advance(nodes, &boundary, opts.front_order, blocks, progress)?;
             m.stats.boundary_not_delaunay = not_delaunay;
+            m.stats.delaunay_fallback = front_made.and_then(Result::err).map(|why| format!("{why:?}"));
             m
         }
-        TetAlgorithm::Delaunay => match delaunay::mesh(nodes, &boundary) {
-            Ok(m) => m,
-            Err(why) => {
-                let not_delaunay = census();
-                let mut m = front::advance(nodes, &boundary, opts.front_order, blocks, progress)?;
-                m.stats.boundary_not_delaunay = not_delaunay;
-                m.stats.delaunay_fallback = Some(format!("{why:?}"));
-                m
-            }
-        },
     };
     mesh.stats.seconds_surface = seconds_surface;
     mesh.stats.surface_relaxed = boundary.relaxed;

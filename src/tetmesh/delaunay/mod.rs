@@ -120,6 +120,8 @@ struct Kernel {
     mark: Vec<u32>,
     /// A live tet on each inserted node ([`View::vtet`]).
     vtet: Vec<u32>,
+    /// The nodes' bounding box.
+    bbox: Aabb,
     /// Each node's rank on the shifted Morton curve (made at the first
     /// shifted pass).
     shifted: Option<Vec<u32>>,
@@ -195,16 +197,7 @@ impl Kernel {
         let bbox = Aabb::from_points(x.iter().copied());
         let (c, r) = if x.is_empty() { (DVec3::ZERO, 1.0) } else { (bbox.centre(), bbox.diagonal().max(1e-300)) };
         // The nodes in Morton order of their position (ties by id).
-        let lo = bbox.min;
-        let scale = ((1u64 << 21) - 1) as f64 / bbox.extent().max_element().max(1e-300);
-        let mut keyed: Vec<(u64, u32)> = (0..n as usize)
-            .map(|i| {
-                let q = ((x[i] - lo) * scale).max(DVec3::ZERO);
-                (morton3(q.x as u64, q.y as u64, q.z as u64), i as u32)
-            })
-            .collect();
-        keyed.par_sort_unstable();
-        let mut rank: Vec<u32> = keyed.iter().map(|&(_, i)| i).collect();
+        let mut rank = morton_order(x, &bbox, None);
         let mut all: Vec<DVec3> = rank.iter().map(|&i| x[i as usize]).collect();
         // A regular tet around the box: it holds the ball of radius s / 3.
         let s = 1e3 * r;
@@ -228,6 +221,7 @@ impl Kernel {
             nb: vec![[NONE; 4]; cap],
             mark: vec![DEAD; cap],
             vtet: vec![NONE; n as usize],
+            bbox,
             shifted: None,
             top: 1,
             hint: 0,
@@ -431,19 +425,8 @@ impl Kernel {
     /// third of the box in every axis, cyclically.
     fn shifted_ranks(&self) -> Vec<u32> {
         let n = self.n as usize;
-        let b = Aabb::from_points(self.x[..n].iter().copied());
-        let side = b.extent().max_element().max(1e-300);
-        let scale = ((1u64 << 21) - 1) as f64;
-        let mut keyed: Vec<(u64, u32)> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let u = ((self.x[i] - b.min) / side + 1.0 / 3.0).fract().max(DVec3::ZERO) * scale;
-                (morton3(u.x as u64, u.y as u64, u.z as u64), i as u32)
-            })
-            .collect();
-        keyed.par_sort_unstable();
         let mut rank = vec![0u32; n];
-        for (r, &(_, i)) in keyed.iter().enumerate() {
+        for (r, i) in morton_order(&self.x[..n], &self.bbox, Some(1.0 / 3.0)).into_iter().enumerate() {
             rank[i as usize] = r as u32;
         }
         rank
@@ -456,6 +439,28 @@ impl Kernel {
             .map(|t| self.tets[t].map(|v| self.rank[v as usize]))
             .collect()
     }
+}
+
+/// The ids of `x` in Morton order of their position in the cube of side
+/// the longest extent of `b` (ties by id); with `shift`, of the position in
+/// that cube's units moved by `shift` in every axis, cyclically.
+fn morton_order(x: &[DVec3], b: &Aabb, shift: Option<f64>) -> Vec<u32> {
+    let side = b.extent().max_element().max(1e-300);
+    let top = ((1u64 << 21) - 1) as f64;
+    let mut keyed: Vec<(u64, u32)> = x
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let q = match shift {
+                None => (*p - b.min) * (top / side),
+                Some(s) => ((*p - b.min) / side + s).fract() * top,
+            }
+            .max(DVec3::ZERO);
+            (morton3(q.x as u64, q.y as u64, q.z as u64), i as u32)
+        })
+        .collect();
+    keyed.par_sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
 }
 
 /// A fixed 64-bit mix (splitmix64's finaliser): the BRIO round's coin.

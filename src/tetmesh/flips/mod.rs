@@ -44,11 +44,6 @@ const CELL_SPACINGS: f64 = 16.0;
 /// ... and at most about this many cells over the part.
 const CELLS: f64 = 64.0;
 
-fn sorted(mut f: [u32; 3]) -> [u32; 3] {
-    f.sort_unstable();
-    f
-}
-
 /// Largest ring of tets around an edge that edge removal tries (42
 /// triangulations of the heptagon).
 pub const MAX_RING: usize = 7;
@@ -278,7 +273,7 @@ mod tests {
         for t in &tets {
             for k in 0..4 {
                 let f = face_of(*t, k);
-                count.entry(sorted(f)).or_insert((f, 0)).1 += 1;
+                count.entry(crate::tetmesh::sorted3(f)).or_insert((f, 0)).1 += 1;
             }
         }
         let mut boundary: Vec<BoundaryFace> =

@@ -9,8 +9,8 @@
 
 use super::super::predicates::orient3d;
 use super::super::quality::radius_ratio;
-use super::super::{face_of, NONE};
-use super::{polygon_triangulations, sorted, MAX_RING};
+use super::super::{face_of, sorted3, NONE};
+use super::{polygon_triangulations, MAX_RING};
 use glam::DVec3;
 
 /// The arrays of the flip state (raw pointers: the ownership rule keeps
@@ -201,7 +201,7 @@ impl<'a> Flipper<'a> {
                     continue;
                 }
                 let slot = if n == NONE { 0 } else { (0..4).position(|j| self.nbr(n, j) == o).expect("symmetric adjacency") as u8 };
-                self.outer.push(OuterFace { key: sorted(face_of(tet, k)), outside: n, slot });
+                self.outer.push(OuterFace { key: sorted3(face_of(tet, k)), outside: n, slot });
             }
             // SAFETY: o is owned.
             unsafe { *self.v.alive.add(o as usize) = false };
@@ -218,7 +218,7 @@ impl<'a> Flipper<'a> {
                 *self.v.ratio.add(id as usize) = self.ratio_of(t);
             }
             for k in 0..4 {
-                let key = sorted(face_of(t, k));
+                let key = sorted3(face_of(t, k));
                 if let Some(i) = self.open.iter().position(|f| f.0 == key) {
                     let (_, u, j) = self.open.swap_remove(i);
                     self.set_nbr(id, k, u);
