@@ -179,7 +179,11 @@ fn suite(sizes: &[u32], only: Option<&str>) {
                             s.flips_32,
                             s.flips_44,
                             s.edge_removals,
-                            s.delaunay_fallback.as_deref().map_or("made it".to_string(), |f| format!("front ({f})")),
+                            match (&s.delaunay_fallback, s.boundary_not_delaunay) {
+                                (Some(f), _) => format!("front ({f})"),
+                                (None, 0) => "made it".to_string(),
+                                (None, k) => format!("made it; {k} triangles missing: {} tets cut, the front made {}", s.cavity_cut, s.cavity_tets),
+                            },
                             if equal { "yes" } else { "NO" },
                         );
                     }

@@ -338,8 +338,10 @@ fn nearly_empty_interior_meshes_validly() {
 /// mesh after them, bit for bit; on exact and jittered lattice cubes
 /// (co-spherical and co-planar nodes everywhere) and on packed parts of
 /// every kind, curved, concave and with a hole (the mechanical part at
-/// 2 000 nodes is the demo's). Where the kernel hands the mesh back to the
-/// front it says why.
+/// 2 000 nodes is the demo's). The kernel makes every one of them; where
+/// boundary triangles are missing from the Delaunay mesh (the sphere and
+/// the torus at 300 nodes) the front fills the cavities, and the mesh is
+/// still the whole-part front's.
 #[test]
 fn delaunay_kernel_makes_the_fronts_mesh() {
     use hexpack::tetmesh::TetAlgorithm;
@@ -361,21 +363,32 @@ fn delaunay_kernel_makes_the_fronts_mesh() {
             cases.push((format!("{} {nodes}", soup.name), g, n));
         }
     }
-    let mut kernel_made = 0;
+    let (mut kernel_made, mut with_cavities) = (0, 0);
     for (name, g, n) in &cases {
         for flips in [false, true] {
             let front = tetrahedralize(g, n, &TetOptions { flips, algorithm: TetAlgorithm::Front, ..TetOptions::default() }).unwrap();
             let kernel = tetrahedralize(g, n, &TetOptions { flips, algorithm: TetAlgorithm::Delaunay, ..TetOptions::default() }).unwrap();
-            eprintln!("{name}, flips {flips}: {} tets, kernel fallback {:?}", front.tets.len(), kernel.stats.delaunay_fallback);
+            eprintln!(
+                "{name}, flips {flips}: {} tets, kernel fallback {:?}, cavities: {} missing, {} cut, {} tets",
+                front.tets.len(),
+                kernel.stats.delaunay_fallback,
+                kernel.stats.boundary_not_delaunay,
+                kernel.stats.cavity_cut,
+                kernel.stats.cavity_tets
+            );
             assert!(validate(&kernel).ok(), "{name}");
             if kernel.stats.delaunay_fallback.is_none() {
                 kernel_made += !flips as usize;
+                with_cavities += (!flips && kernel.stats.cavity_tets > 0) as usize;
                 assert!(front.tets == kernel.tets, "{name}, flips {flips}: the kernel's tets differ from the front's");
                 assert!(front.neighbours == kernel.neighbours, "{name}, flips {flips}");
             }
         }
     }
-    assert!(kernel_made * 2 > cases.len(), "the kernel made {kernel_made} of {} meshes", cases.len());
+    // Every case, those with boundary triangles missing from the Delaunay
+    // mesh too (the front fills their cavities).
+    assert_eq!(kernel_made, cases.len(), "the kernel made {kernel_made} of {} meshes", cases.len());
+    assert!(with_cavities > 0, "no case had cavities for the front");
 }
 
 /// The kernel's parallel passes make the mesh its sequential insertion

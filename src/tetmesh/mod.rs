@@ -20,6 +20,7 @@
 //! by exact arithmetic; the result is always a valid mesh or an error.
 
 pub mod canonical;
+mod cavities;
 pub mod check;
 pub mod conform;
 pub mod delaunay;
@@ -111,6 +112,12 @@ pub struct TetStats {
     pub repicked: usize,
     /// Front faces closed only with the wider search.
     pub relaxed: usize,
+    /// With the Delaunay kernel, where boundary triangles are missing from
+    /// its mesh: the tets it cut out around them, the nodes of the
+    /// cavities left, and the tets the front made there.
+    pub cavity_cut: usize,
+    pub cavity_nodes: usize,
+    pub cavity_tets: usize,
     /// Nodes inserted by the last-resort recovery.
     pub inserted_nodes: usize,
     /// Tets taken out again by backtracking (stall recovery).
@@ -340,13 +347,17 @@ pub fn tetrahedralize_with_progress(
         TetAlgorithm::Front => None,
         TetAlgorithm::Delaunay => Some(delaunay::mesh(nodes, &boundary)),
     };
-    let mut mesh = match kernel {
+    // The kernel's mesh with its cavities (if any) filled by the front, or
+    // why the front must mesh the whole part.
+    let made =
+        kernel.map(|k| k.map_err(|why| format!("{why:?}")).and_then(|m| cavities::fill(m, nodes, opts.front_order, blocks, progress)));
+    let mut mesh = match made {
         Some(Ok(m)) => m,
         front_made => {
             let not_delaunay = census();
             let mut m = front::advance(nodes, &boundary, opts.front_order, blocks, progress)?;
             m.stats.boundary_not_delaunay = not_delaunay;
-            m.stats.delaunay_fallback = front_made.and_then(Result::err).map(|why| format!("{why:?}"));
+            m.stats.delaunay_fallback = front_made.and_then(Result::err);
             m
         }
     };

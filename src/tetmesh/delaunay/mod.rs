@@ -25,10 +25,14 @@
 //! at the end.
 //!
 //! Where the boundary is not a set of Delaunay faces (a triangle missing
-//! from the mesh) or a cavity is not star-shaped from its node (a
-//! degeneracy the symbolic rule does not settle), the kernel says so and
-//! the caller meshes with the front instead: never a wrong mesh.
+//! from the mesh), the tets that meet the missing triangles are cut out
+//! and the kernel returns the rest with the cavities' surface ([`Holes`])
+//! for the front to fill. Where a cavity is not star-shaped from its node
+//! (a degeneracy the symbolic rule does not settle), or the cavities
+//! cannot be told apart from the rest, the kernel says so and the caller
+//! meshes the whole part with the front: never a wrong mesh.
 
+mod cavity;
 mod insert;
 mod restrict;
 
@@ -65,6 +69,36 @@ pub struct KernelStats {
     pub sequential_nodes: usize,
 }
 
+/// What the kernel leaves for the front where boundary triangles are
+/// missing from the Delaunay mesh: the cavities of the domain that its
+/// kept tets do not fill.
+#[derive(Clone, Debug, Default)]
+pub struct Holes {
+    /// The cavities' surface in the caller's numbering, oriented with the
+    /// cavity on the positive side (the front's convention): kept tets'
+    /// faces turned over, and the boundary triangles no kept tet holds.
+    pub faces: Vec<[u32; 3]>,
+    /// For each face, the kept tet's word `4 * tet + corner` (the face
+    /// opposite that corner), or [`NONE`] for a boundary triangle.
+    pub owner: Vec<u32>,
+    /// The nodes a cavity may use (sorted): the corners of the faces and
+    /// of the tets cut out.
+    pub nodes: Vec<u32>,
+    /// Boundary triangles missing from the Delaunay mesh.
+    pub missing: usize,
+    /// Tets cut out of the Delaunay mesh (every tet meeting a missing
+    /// triangle, inside the domain or not).
+    pub cut: usize,
+}
+
+/// The kernel's mesh of the domain: its tets inside (with their face
+/// neighbours), and the cavities left for the front, if any.
+#[derive(Clone, Debug, Default)]
+pub struct KernelMesh {
+    pub mesh: TetMesh,
+    pub holes: Option<Holes>,
+}
+
 /// The Delaunay tetrahedralization of a point set.
 #[derive(Clone, Debug, Default)]
 pub struct Tetrahedralization {
@@ -74,12 +108,13 @@ pub struct Tetrahedralization {
 }
 
 /// The tet mesh of `nodes` inside `boundary`: the Delaunay mesh of every
-/// node restricted to the domain (with its face neighbours), or why the
-/// front must make it.
-pub fn mesh(nodes: &MeshNodes, boundary: &BoundaryMesh) -> Result<TetMesh, Fallback> {
+/// node restricted to the domain (with its face neighbours), less the
+/// cavities around missing boundary triangles; or why the front must make
+/// it all.
+pub fn mesh(nodes: &MeshNodes, boundary: &BoundaryMesh) -> Result<KernelMesh, Fallback> {
     let kernel = Kernel::build(&nodes.x)?;
     let inside = kernel.inside(&boundary.triangles)?;
-    Ok(TetMesh {
+    let mesh = TetMesh {
         nodes: nodes.x.clone(),
         place: nodes.place.clone(),
         size: nodes.size.clone(),
@@ -87,7 +122,8 @@ pub fn mesh(nodes: &MeshNodes, boundary: &BoundaryMesh) -> Result<TetMesh, Fallb
         neighbours: inside.neighbours,
         boundary: boundary.triangles.iter().zip(&boundary.patch).map(|(t, p)| BoundaryFace { nodes: *t, patch: *p }).collect(),
         stats: TetStats { boundary_triangles: boundary.triangles.len(), kernel: Some(kernel.stats), ..TetStats::default() },
-    })
+    };
+    Ok(KernelMesh { mesh, holes: inside.holes })
 }
 
 /// The Delaunay tetrahedralization of `x` (every tet positively oriented,

@@ -1,23 +1,36 @@
-//! The tets of the Delaunay mesh inside the domain: every boundary
-//! triangle must be a face of the mesh; a flood from the tets on the inner
-//! side of the boundary triangles (`orient3d(triangle, apex) > 0`, the
-//! front's convention) across every face that is not a boundary triangle,
-//! along the kernel's own face neighbours, reaches exactly the domain's
-//! tets. Only faces whose three corners are boundary nodes are looked up
-//! among the triangles.
+//! The tets of the Delaunay mesh inside the domain: a flood from the tets
+//! on the inner side of the boundary triangles (`orient3d(triangle, apex)
+//! > 0`, the front's convention) across every face that is not a boundary
+//! triangle, along the kernel's own face neighbours, reaches exactly the
+//! domain's tets when every boundary triangle is a face of the mesh. Only
+//! faces whose three corners are boundary nodes are looked up among the
+//! triangles.
+//!
+//! Where some triangles are missing, the tets that meet them
+//! ([`super::cavity`]) are cut out and the flood does not enter them: what
+//! it reaches is kept, and the rest of the domain (the cavities) is
+//! described by its surface for the front to fill ([`Holes`]). Every kept
+//! tet is a tet of the constrained Delaunay tetrahedralization of the
+//! boundary (its circumsphere is empty and it crosses no triangle), which
+//! is unique under the tie-break, so a front that builds that
+//! tetrahedralization gives in the cavities what it gives for the whole
+//! part.
 
 use super::insert::DEAD;
-use super::{Fallback, Kernel};
+use super::{Fallback, Holes, Kernel};
 use crate::tetmesh::spatial::FastMap;
 use crate::tetmesh::{face_of, sorted3, NONE};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The domain's tets in the caller's numbering, with their face
-/// neighbours (indices into `tets`; [`NONE`] on the boundary).
+/// neighbours (indices into `tets`; [`NONE`] on the boundary and on the
+/// cavities' surface), and the cavities left where boundary triangles are
+/// missing (none: the tets fill the domain).
 pub(super) struct Inside {
     pub tets: Vec<[u32; 4]>,
     pub neighbours: Vec<[u32; 4]>,
+    pub holes: Option<Holes>,
 }
 
 impl Kernel {
@@ -73,10 +86,20 @@ impl Kernel {
                 (seed && !inside[t].swap(true, Ordering::Relaxed)).then_some(t as u32)
             })
             .collect();
-        let missing = found.iter().filter(|f| !f.load(Ordering::Relaxed)).count();
-        if missing > 0 {
-            return Err(Fallback::MissingBoundary { triangles: missing });
-        }
+        let missing: Vec<[u32; 3]> = found.iter().zip(&walls_in).filter(|(f, _)| !f.load(Ordering::Relaxed)).map(|(_, t)| *t).collect();
+        // The tets that meet a missing triangle: cut out, and the flood
+        // stays out of them.
+        let cut: Vec<bool> = if missing.is_empty() {
+            Vec::new()
+        } else {
+            let mut cut = vec![false; top];
+            for t in self.meeting(&missing)? {
+                cut[t as usize] = true;
+            }
+            frontier.retain(|&t| !cut[t as usize]);
+            cut
+        };
+        let is_cut = |t: usize| !cut.is_empty() && cut[t];
         // The flood, a level at a time in parallel (the set it reaches is
         // the same whatever the order).
         let (inside_ref, wall_ref) = (&inside, &wall);
@@ -87,7 +110,11 @@ impl Kernel {
                     let tet = self.tets[t as usize];
                     (0..4).filter_map(move |k| {
                         let w = self.nb[t as usize][k];
-                        if w == NONE || inside_ref[(w >> 2) as usize].load(Ordering::Relaxed) || wall_ref(face_of(tet, k)).is_some() {
+                        if w == NONE
+                            || inside_ref[(w >> 2) as usize].load(Ordering::Relaxed)
+                            || is_cut((w >> 2) as usize)
+                            || wall_ref(face_of(tet, k)).is_some()
+                        {
                             return None;
                         }
                         (!inside_ref[(w >> 2) as usize].swap(true, Ordering::Relaxed)).then_some(w >> 2)
@@ -95,7 +122,15 @@ impl Kernel {
                 })
                 .collect();
         }
-        let inside: Vec<bool> = inside.into_iter().map(AtomicBool::into_inner).collect();
+        let mut inside: Vec<bool> = inside.into_iter().enumerate().map(|(t, a)| a.into_inner() && !is_cut(t)).collect();
+        let mut cut = cut;
+        // The cavities' surface (kernel ids), made a manifold.
+        let cavities = if cut.is_empty() {
+            None
+        } else {
+            let missing_ids: Vec<u32> = (0..walls_in.len() as u32).filter(|&w| !found[w as usize].load(Ordering::Relaxed)).collect();
+            Some(self.manifold_cavities(&mut inside, &mut cut, &wall, &walls_in, &missing_ids)?)
+        };
         let mut index = vec![NONE; top];
         let mut tets = Vec::new();
         for t in (0..top).filter(|&t| inside[t]) {
@@ -122,9 +157,124 @@ impl Kernel {
                 })
             })
             .collect();
-        Ok(Inside { tets, neighbours })
+        let holes = match cavities {
+            None => None,
+            Some(faces) => Some(self.holes(&faces, &tets, &index, &cut, missing.len())?),
+        };
+        Ok(Inside { tets, neighbours, holes })
+    }
+
+    /// The cavities' surface around the cut slots (`cut_list`), in kernel
+    /// ids, with the unmeshed side positive: each kept tet's face onto a
+    /// cut tet turned over, with the kept tet's word `4 * slot + corner`,
+    /// and each boundary triangle whose inner tet is cut or missing (with
+    /// [`NONE`]).
+    fn cavity_faces(
+        &self,
+        kept: &[bool],
+        cut_list: &[u32],
+        wall: &dyn Fn([u32; 3]) -> Option<u32>,
+        walls: &[[u32; 3]],
+        missing: &[u32],
+    ) -> Vec<([u32; 3], u32)> {
+        let mut faces: Vec<([u32; 3], u32)> = missing.iter().map(|&w| (walls[w as usize], NONE)).collect();
+        for &c in cut_list {
+            let tet = self.tets[c as usize];
+            for k in 0..4 {
+                let f = face_of(tet, k);
+                if let Some(w) = wall(f) {
+                    if same_cycle(f, walls[w as usize]) {
+                        faces.push((walls[w as usize], NONE));
+                    }
+                    continue;
+                }
+                let o = self.nb[c as usize][k];
+                if o != NONE && kept[(o >> 2) as usize] {
+                    let g = face_of(self.tets[(o >> 2) as usize], (o & 3) as usize);
+                    faces.push(([g[0], g[2], g[1]], o));
+                }
+            }
+        }
+        faces
+    }
+
+    /// The cavities' surface ([`Kernel::cavity_faces`]), first made a
+    /// manifold: where the cavities meet along an edge (its directed uses
+    /// are not one each way) the kept tets on that edge are cut too, until
+    /// none is left (a few rounds at most; else the front meshes the part).
+    fn manifold_cavities(
+        &self,
+        kept: &mut [bool],
+        cut: &mut [bool],
+        wall: &dyn Fn([u32; 3]) -> Option<u32>,
+        walls: &[[u32; 3]],
+        missing: &[u32],
+    ) -> Result<Vec<([u32; 3], u32)>, Fallback> {
+        let mut cut_list: Vec<u32> = (0..cut.len() as u32).filter(|&t| cut[t as usize]).collect();
+        for _ in 0..MANIFOLD_ROUNDS {
+            let faces = self.cavity_faces(kept, &cut_list, wall, walls, missing);
+            let mut uses: FastMap<(u32, u32), u32> = FastMap::default();
+            for (f, _) in &faces {
+                for k in 0..3 {
+                    *uses.entry((f[k], f[(k + 1) % 3])).or_insert(0) += 1;
+                }
+            }
+            let mut bad: Vec<(u32, u32)> = uses
+                .iter()
+                .filter(|(&(a, b), &n)| n != 1 || uses.get(&(b, a)).copied() != Some(1))
+                .map(|(&(a, b), _)| (a.min(b), a.max(b)))
+                .collect();
+            if bad.is_empty() {
+                return Ok(faces);
+            }
+            bad.sort_unstable();
+            bad.dedup();
+            for (a, b) in bad {
+                for t in self.star(a) {
+                    if kept[t as usize] && self.tets[t as usize].contains(&b) {
+                        kept[t as usize] = false;
+                        cut[t as usize] = true;
+                        cut_list.push(t);
+                    }
+                }
+            }
+        }
+        Err(Fallback::MissingBoundary { triangles: missing.len() })
+    }
+
+    /// The holes in the caller's numbering: the cavities' `faces` with the
+    /// kept tets' words renumbered by `index` (a kept slot's place in
+    /// `kept`), and the nodes the front may use, the corners of the faces
+    /// and of the `cut` tets. A node on none of these and on no kept tet
+    /// (a pocket the flood did not reach) sends the part to the front.
+    fn holes(&self, faces: &[([u32; 3], u32)], kept: &[[u32; 4]], index: &[u32], cut: &[bool], missing: usize) -> Result<Holes, Fallback> {
+        let n = self.n as usize;
+        let rank = |v: u32| self.rank[v as usize];
+        let mut nodes: Vec<u32> = faces.iter().flat_map(|(f, _)| f.map(rank)).collect();
+        for (t, _) in cut.iter().enumerate().filter(|(_, c)| **c) {
+            nodes.extend(self.tets[t].iter().filter(|&&v| v < self.n).map(|&v| rank(v)));
+        }
+        nodes.sort_unstable();
+        nodes.dedup();
+        let mut used = vec![false; n];
+        for &v in kept.iter().flatten().chain(&nodes) {
+            used[v as usize] = true;
+        }
+        if used.iter().any(|u| !u) {
+            return Err(Fallback::MissingBoundary { triangles: missing });
+        }
+        Ok(Holes {
+            faces: faces.iter().map(|(f, _)| f.map(rank)).collect(),
+            owner: faces.iter().map(|&(_, o)| if o == NONE { NONE } else { 4 * index[(o >> 2) as usize] + (o & 3) }).collect(),
+            nodes,
+            missing,
+            cut: cut.iter().filter(|c| **c).count(),
+        })
     }
 }
+
+/// Rounds of [`Kernel::manifold_cavities`] at most.
+const MANIFOLD_ROUNDS: usize = 8;
 
 /// Whether `a` and `b` are the same triangle with the same orientation.
 fn same_cycle(a: [u32; 3], b: [u32; 3]) -> bool {
