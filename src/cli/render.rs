@@ -256,7 +256,28 @@ pub fn tetmesh(mesh: &TetMesh, figures: &TetFigures, seconds: f64) {
         s.surface_relaxed,
         s.seconds_surface
     );
-    infoln!(
+    if let Some(k) = &s.kernel {
+        let cavities = if s.boundary_not_delaunay == 0 {
+            String::new()
+        } else {
+            format!(
+                "; {} boundary triangles no Delaunay faces: {} tets cut out around them, the front made {} in their cavities ({} nodes)",
+                s.boundary_not_delaunay, s.cavity_cut, s.cavity_tets, s.cavity_nodes
+            )
+        };
+        infoln!(
+            "tet mesh: Delaunay kernel {} tets ({} nodes in {} parallel passes, {} one by one){cavities}  [{:.2} s]",
+            s.front_tets,
+            k.parallel_nodes,
+            k.passes,
+            k.sequential_nodes,
+            s.seconds_front
+        );
+    } else {
+        if let Some(why) = &s.delaunay_fallback {
+            infoln!("tet mesh: the Delaunay kernel handed the part to the front: {why}");
+        }
+        infoln!(
         "tet mesh: front {} tets in {} rounds ({} picks redone), {} postponed, {} by wider search, {} taken out by backtracking, {} inserted nodes  [{:.2} s]",
         s.front_tets,
         s.front_rounds,
@@ -267,6 +288,7 @@ pub fn tetmesh(mesh: &TetMesh, figures: &TetFigures, seconds: f64) {
         s.inserted_nodes,
         s.seconds_front
     );
+    }
     infoln!(
         "tet mesh: flips 2-3 {}, 3-2 {}, 4-4 {}, edge removal (5-7) {}  [{:.2} s]",
         s.flips_23,

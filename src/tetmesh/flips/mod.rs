@@ -17,7 +17,10 @@
 //!
 //! Passes visit the tets worse than [`TRY_ABOVE`] from worst to best (ties
 //! by index); after the first, only the bad tets a flip made or touched,
-//! until a pass changes nothing. A pass runs in three sub-passes, so that
+//! until a pass changes nothing. A try on a face or an edge whose tets have
+//! not changed since the tet's last visit came to nothing is skipped (it
+//! would fail again: [`ops::Stamp`]); slots are never reused within the
+//! passes, so a slot's birth time says whether its tet changed. A pass runs in three sub-passes, so that
 //! the flips run in parallel and the result never depends on the thread
 //! count: the tets with all four corners in one cell of a coarse grid over
 //! the nodes, each cell on its own worker ([`ops`]); then those left (on a
@@ -33,7 +36,7 @@ use super::quality::radius_ratio;
 use super::{TetMesh, NONE};
 use crate::geometry::Aabb;
 use glam::DVec3;
-use ops::{Counts, Flipper, Owner, Try, View};
+use ops::{Counts, Flipper, Owner, Stamp, Try, View};
 use rayon::prelude::*;
 
 /// Tets with a radius ratio above this are tried.
@@ -86,12 +89,15 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
     let mut nbr = std::mem::take(&mut mesh.neighbours);
     let mut alive = vec![true; tets.len()];
     let mut ratio: Vec<f64> = tets.par_iter().map(|t| radius_ratio(t.map(|i| x[i as usize]))).collect();
+    let mut born = vec![0u32; tets.len()];
+    let mut failed = vec![0u32; tets.len()];
+    let mut sub_passes = 0u32;
     let grids = [Grid::new(x, 0.0), Grid::new(x, 0.5)];
     let mut total = Counts::default();
     // Tets to try: the bad ones at first, then only bad tets made or
     // touched by a flip in the previous pass (a bad tet whose neighbourhood
     // did not change would fail the same way again).
-    let mut todo: Vec<u32> = (0..tets.len() as u32).filter(|&i| ratio[i as usize] > TRY_ABOVE).collect();
+    let mut todo: Vec<u32> = (0..tets.len() as u32).into_par_iter().filter(|&i| ratio[i as usize] > TRY_ABOVE).collect();
     for _ in 0..max_passes {
         todo.retain(|&i| alive[i as usize] && ratio[i as usize] > TRY_ABOVE);
         todo.par_sort_unstable_by(|&i, &j| ratio[j as usize].total_cmp(&ratio[i as usize]).then(i.cmp(&j)));
@@ -125,18 +131,24 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
             nbr.resize(end as usize, [NONE; 4]);
             alive.resize(end as usize, false);
             ratio.resize(end as usize, 0.0);
+            born.resize(end as usize, 0);
+            failed.resize(end as usize, 0);
+            let base = Stamp::base(sub_passes);
+            sub_passes += 1;
             let view = View {
                 x: x.as_ptr(),
                 tets: tets.as_mut_ptr(),
                 nbr: nbr.as_mut_ptr(),
                 alive: alive.as_mut_ptr(),
                 ratio: ratio.as_mut_ptr(),
+                born: born.as_mut_ptr(),
+                failed: failed.as_mut_ptr(),
             };
             let done: Vec<(Counts, usize, Vec<u32>)> = jobs
                 .into_par_iter()
                 .zip(arenas)
                 .map(|((owner, job), arena)| {
-                    let mut f = Flipper::new(view, owner, arena);
+                    let mut f = Flipper::new(view, owner, arena, base);
                     let mut waits = Vec::new();
                     let mut flipped = 0;
                     for t in job {
@@ -163,24 +175,15 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
         if changed == 0 {
             break;
         }
-        // Next pass: the new tets and their neighbours; then the dead tets
-        // and unused arena slots dropped (the arenas hold four slots a
-        // visit, a few times what the flips use).
-        for t in first_new as u32..tets.len() as u32 {
-            if !alive[t as usize] {
-                continue;
-            }
-            todo.push(t);
-            for o in nbr[t as usize] {
-                if o != NONE {
-                    todo.push(o);
-                }
-            }
-        }
-        let id = compact(&mut tets, &mut nbr, &mut alive, &mut ratio);
-        for t in &mut todo {
-            *t = id[*t as usize];
-        }
+        // Next pass: the new tets and their neighbours. The dead tets and
+        // unused arena slots stay until the end (dropping them keeps the
+        // live slots in order, so the order of the passes' lists, ties by
+        // slot, is the same either way).
+        todo = (first_new as u32..tets.len() as u32)
+            .into_par_iter()
+            .filter(|&t| alive[t as usize])
+            .flat_map_iter(|t| std::iter::once(t).chain(nbr[t as usize].into_iter().filter(|&o| o != NONE)))
+            .collect();
     }
     compact(&mut tets, &mut nbr, &mut alive, &mut ratio);
     mesh.tets = tets;
@@ -193,8 +196,8 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
 }
 
 /// Drops the dead slots, keeping the live ones in order, and renumbers the
-/// neighbours; returns each old slot's new number ([`NONE`]: dropped).
-fn compact(tets: &mut Vec<[u32; 4]>, nbr: &mut Vec<[u32; 4]>, alive: &mut Vec<bool>, ratio: &mut Vec<f64>) -> Vec<u32> {
+/// neighbours.
+fn compact(tets: &mut Vec<[u32; 4]>, nbr: &mut Vec<[u32; 4]>, alive: &mut Vec<bool>, ratio: &mut Vec<f64>) {
     let mut id = vec![NONE; tets.len()];
     let mut next = 0u32;
     for (t, &a) in alive.iter().enumerate() {
@@ -217,7 +220,6 @@ fn compact(tets: &mut Vec<[u32; 4]>, nbr: &mut Vec<[u32; 4]>, alive: &mut Vec<bo
     ratio.truncate(at);
     alive.clear();
     alive.resize(at, true);
-    id
 }
 
 /// A grid of cubic cells over the nodes: each node's cell.
@@ -247,17 +249,26 @@ impl Grid {
     /// `todo`'s tets by the cell holding all four corners (cells in
     /// order, each keeping `todo`'s order), and those on no one cell.
     fn split(&self, tets: &[[u32; 4]], todo: &[u32]) -> (Vec<(Owner<'_>, Vec<u32>)>, Vec<u32>) {
-        let mut by_cell: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
+        // (cell or none, place in todo), sorted: stable by construction.
+        let mut keyed: Vec<(u32, u32)> = todo
+            .par_iter()
+            .enumerate()
+            .map(|(at, &t)| {
+                let c = tets[t as usize].map(|v| self.cell[v as usize]);
+                (if c.iter().all(|&k| k == c[0]) { c[0] } else { u32::MAX }, at as u32)
+            })
+            .collect();
+        keyed.par_sort_unstable();
+        let mut jobs = Vec::new();
         let mut rest = Vec::new();
-        for &t in todo {
-            let c = tets[t as usize].map(|v| self.cell[v as usize]);
-            if c.iter().all(|&k| k == c[0]) {
-                by_cell.entry(c[0]).or_default().push(t);
+        for run in keyed.chunk_by(|a, b| a.0 == b.0) {
+            let job: Vec<u32> = run.iter().map(|&(_, at)| todo[at as usize]).collect();
+            if run[0].0 == u32::MAX {
+                rest = job;
             } else {
-                rest.push(t);
+                jobs.push((Owner::Cell { cell: &self.cell, id: run[0].0 }, job));
             }
         }
-        let jobs = by_cell.into_iter().map(|(id, job)| (Owner::Cell { cell: &self.cell, id }, job)).collect();
         (jobs, rest)
     }
 }

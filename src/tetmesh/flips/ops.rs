@@ -22,6 +22,28 @@ pub(super) struct View {
     pub nbr: *mut [u32; 4],
     pub alive: *mut bool,
     pub ratio: *mut f64,
+    /// When each slot's tet was made ([`Stamp`]; 0: before the flips).
+    pub born: *mut u32,
+    /// When each slot's tet last came to nothing ([`Stamp`]; 0: never).
+    pub failed: *mut u32,
+}
+
+/// Times in the flips, for [`Flipper::visit`] to skip the tries that
+/// failed before on tets that have not changed since: the sub-pass
+/// (counted over all passes, from 1) in the top bits, then the visit
+/// within the worker (saturating, which only skips less). A worker owns
+/// every tet its failed visit read, so any later change to them is made
+/// by that worker later in its sub-pass or in a later sub-pass: a later
+/// time.
+pub(super) struct Stamp;
+
+impl Stamp {
+    const VISIT_BITS: u32 = 26;
+
+    /// The time of visit 0 of sub-pass `sub` (counted from 0).
+    pub fn base(sub: u32) -> u32 {
+        (sub + 1).min((1 << (32 - Self::VISIT_BITS)) - 1) << Self::VISIT_BITS
+    }
 }
 
 // SAFETY: dereferenced only under the ownership rule of the module doc.
@@ -44,6 +66,16 @@ impl Owner<'_> {
             Owner::Cell { cell, id } => t.iter().all(|&v| cell[v as usize] == *id),
         }
     }
+}
+
+/// Triangles `i < j < k` of a ring's corners (`k < MAX_RING`): C(7, 3).
+const RING_TRIANGLES: usize = MAX_RING * (MAX_RING - 1) * (MAX_RING - 2) / 6;
+
+/// The place of triangle `i < j < k` among [`RING_TRIANGLES`]: those with
+/// a smaller largest corner first (the combinatorial number system).
+fn triangle_index(i: usize, j: usize, k: usize) -> usize {
+    debug_assert!(i < j && j < k && k < MAX_RING);
+    k * (k - 1) * (k - 2) / 6 + j * (j - 1) / 2 + i
 }
 
 /// The flips done, by kind.
@@ -87,14 +119,18 @@ pub(super) struct Flipper<'a> {
     next: u32,
     end: u32,
     pub counts: Counts,
+    /// The time of the visit under way ([`Stamp`]).
+    now: u32,
     outer: Vec<OuterFace>,
     open: Vec<([u32; 3], u32, usize)>,
 }
 
 impl<'a> Flipper<'a> {
     /// A worker with the fresh slots `arena`.
-    pub fn new(v: View, owner: Owner<'a>, arena: std::ops::Range<u32>) -> Self {
-        Self { v, owner, next: arena.start, end: arena.end, counts: Counts::default(), outer: Vec::new(), open: Vec::new() }
+    /// A worker with the fresh slots `arena`, in the sub-pass starting
+    /// at time `base` ([`Stamp::base`]).
+    pub fn new(v: View, owner: Owner<'a>, arena: std::ops::Range<u32>, base: u32) -> Self {
+        Self { v, owner, next: arena.start, end: arena.end, counts: Counts::default(), now: base, outer: Vec::new(), open: Vec::new() }
     }
 
     fn x(&self, i: u32) -> DVec3 {
@@ -121,6 +157,21 @@ impl<'a> Flipper<'a> {
     fn ratio(&self, t: u32) -> f64 {
         // SAFETY: read for owned tets only.
         unsafe { *self.v.ratio.add(t as usize) }
+    }
+    fn born(&self, t: u32) -> u32 {
+        // SAFETY: read for owned tets only.
+        unsafe { *self.v.born.add(t as usize) }
+    }
+    fn failed(&self, t: u32) -> u32 {
+        // SAFETY: read for owned tets only.
+        unsafe { *self.v.failed.add(t as usize) }
+    }
+
+    /// Whether every tet of `ids` is as it was when the owned tet `t`'s
+    /// last visit came to nothing: then a try on them fails again.
+    fn unchanged(&self, t: u32, ids: &[u32]) -> bool {
+        let f = self.failed(t);
+        f != 0 && ids.iter().all(|&u| self.born(u) < f)
     }
 
     fn ratio_of(&self, t: [u32; 4]) -> f64 {
@@ -171,6 +222,9 @@ impl<'a> Flipper<'a> {
         if !self.alive(t) {
             return Try::No;
         }
+        if self.now & ((1 << Stamp::VISIT_BITS) - 1) != (1 << Stamp::VISIT_BITS) - 1 {
+            self.now += 1;
+        }
         for k in 0..4 {
             match self.try_23(t, k) {
                 Try::No => {}
@@ -185,6 +239,8 @@ impl<'a> Flipper<'a> {
                 }
             }
         }
+        // SAFETY: t is owned.
+        unsafe { *self.v.failed.add(t as usize) = self.now };
         Try::No
     }
 
@@ -216,6 +272,8 @@ impl<'a> Flipper<'a> {
                 *self.v.nbr.add(id as usize) = [NONE; 4];
                 *self.v.alive.add(id as usize) = true;
                 *self.v.ratio.add(id as usize) = self.ratio_of(t);
+                *self.v.born.add(id as usize) = self.now;
+                *self.v.failed.add(id as usize) = 0;
             }
             for k in 0..4 {
                 let key = sorted3(face_of(t, k));
@@ -248,6 +306,9 @@ impl<'a> Flipper<'a> {
         let ut = self.tet(u);
         if !self.owner.owns(ut) {
             return Try::Wait;
+        }
+        if self.unchanged(t, &[u]) {
+            return Try::No;
         }
         let d = tet[k];
         let e = *ut.iter().find(|v| !f.contains(v)).unwrap_or(&d);
@@ -320,6 +381,9 @@ impl<'a> Flipper<'a> {
             Err(w) => return w,
         };
         let (ring, verts) = (&r.tets[..r.len], &r.verts[..r.len]);
+        if self.unchanged(t, ring) {
+            return Try::No;
+        }
         let sigma = orient3d(self.x(a), self.x(b), self.x(verts[0]), self.x(verts[1]));
         if sigma == 0 {
             return Try::No;
@@ -335,18 +399,21 @@ impl<'a> Flipper<'a> {
         let before = self.worst(ring);
         // Each triangle of the ring appears in many triangulations: score
         // its two cone tets once (None: not valid, or not better than now).
+        // (NaN: not scored yet; infinity: not usable.)
         let n = verts.len();
-        let mut memo = [None::<Option<f64>>; MAX_RING * MAX_RING * MAX_RING];
+        let mut memo = [f64::NAN; RING_TRIANGLES];
         let mut score = |i: usize, j: usize, k: usize| -> Option<f64> {
-            *memo[(i * MAX_RING + j) * MAX_RING + k].get_or_insert_with(|| {
+            let m = &mut memo[triangle_index(i, j, k)];
+            if m.is_nan() {
                 // No check that the triangle is not a face elsewhere: the
                 // new tets have the ring's outer faces, so when all are
                 // positive they tile the ring's region exactly once
                 // (winding number), and no tet outside can share a face
                 // inside it.
                 let tri = [verts[i], verts[j], verts[k]];
-                self.worst_new(&cone(tri), before - 1e-12)
-            })
+                *m = self.worst_new(&cone(tri), before - 1e-12).unwrap_or(f64::INFINITY);
+            }
+            (*m < f64::INFINITY).then_some(*m)
         };
         // Every triangulation holds, on each side of the polygon, one
         // triangle with that side: a side with no usable triangle leaves
@@ -393,5 +460,25 @@ impl<'a> Flipper<'a> {
             _ => self.counts.removals += 1,
         }
         Try::Flipped
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ring_triangles_have_distinct_places() {
+        let mut seen = [false; RING_TRIANGLES];
+        for k in 2..MAX_RING {
+            for j in 1..k {
+                for i in 0..j {
+                    let at = triangle_index(i, j, k);
+                    assert!(!seen[at], "{i} {j} {k}");
+                    seen[at] = true;
+                }
+            }
+        }
+        assert!(seen.iter().all(|s| *s));
     }
 }
