@@ -403,8 +403,12 @@ fn delaunay_kernel_is_the_same_on_any_thread_count() {
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let mut t = pool.install(|| delaunay::tetrahedralize(&n.x)).unwrap();
-            if (2..=3).contains(&threads) {
-                assert!(t.stats.parallel_nodes * 2 > n.x.len(), "{threads} threads: {:?}", t.stats);
+            eprintln!("jitter {jitter}, {threads} threads: {:?}", t.stats);
+            // Most nodes in parallel passes on 2 or 3 threads; a third on
+            // 8 (small ranges on 64 000 nodes wait more at their boundaries).
+            let share = if threads > 3 { 3 } else { 2 };
+            if threads > 1 {
+                assert!(t.stats.parallel_nodes * share > n.x.len(), "{threads} threads: {:?}", t.stats);
             }
             hexpack::tetmesh::canonical::canonical(&mut t.tets, &mut Vec::new());
             t.tets

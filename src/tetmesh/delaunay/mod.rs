@@ -133,8 +133,13 @@ pub fn tetrahedralize(x: &[DVec3]) -> Result<Tetrahedralization, Fallback> {
     Ok(Tetrahedralization { tets: k.finite_tets(), stats: k.stats })
 }
 
-/// Nodes inserted one by one before the parallel passes start, per thread.
+/// Nodes inserted one by one before the parallel passes start, per thread
+/// (up to [`HEAD_THREADS`]).
 const SEQUENTIAL_HEAD: usize = 4096;
+
+/// ... for at most this many threads: beyond, the head stays (16 384
+/// nodes), so that many threads do not wait on a long serial start.
+const HEAD_THREADS: usize = 4;
 
 /// Nodes of the first BRIO round, about.
 const FIRST_ROUND: usize = 1024;
@@ -200,21 +205,31 @@ impl Kernel {
                 pending.append(&mut carried);
                 pending.sort_unstable();
             }
-            if threads == 1 || done < SEQUENTIAL_HEAD * threads || pending.len() < SEQUENTIAL_HEAD {
+            if threads == 1 || done < SEQUENTIAL_HEAD * threads.min(HEAD_THREADS) || pending.len() < SEQUENTIAL_HEAD {
                 done += pending.len();
                 k.sequential(&mut workers[0], &pending)?;
                 continue;
             }
+            let mut parts = threads;
             for pass in 0.. {
                 let before = pending.len();
-                pending = k.parallel_pass(&mut workers, threads, pending, pass % 2 == 1)?;
+                pending = k.parallel_pass(&mut workers, parts, pending, pass % 2 == 1)?;
                 let progress = before - pending.len();
                 k.stats.passes += 1;
                 k.stats.parallel_nodes += progress;
                 done += progress;
-                let stuck = progress * 4 < before || pending.len() < SEQUENTIAL_HEAD / 4;
-                if pending.is_empty() || (r < last_round && pass + 1 >= PASSES_PER_ROUND) || stuck {
+                if pending.is_empty() || (r < last_round && pass + 1 >= PASSES_PER_ROUND) || pending.len() < SEQUENTIAL_HEAD / 4 {
                     break;
+                }
+                if progress * 4 < before {
+                    // Stuck at the range boundaries: in the last round, half
+                    // as many ranges (half the boundaries gone) before what
+                    // is left goes in one by one.
+                    if r == last_round && parts > 2 {
+                        parts /= 2;
+                    } else {
+                        break;
+                    }
                 }
             }
             if r < last_round {
