@@ -39,7 +39,6 @@ pub fn fill(
         patch: vec![0; holes.faces.len()],
         relaxed: 0,
     };
-    check::boundary_is_closed(&surface.triangles).map_err(|e| format!("the cavities' surface: {e}"))?;
     let filled = front::advance(&sub, &surface, order, blocks, progress).map_err(|e| format!("the cavities' front: {e}"))?;
     let v = check::validate(&filled);
     if !v.ok() {
@@ -58,9 +57,7 @@ pub fn fill(
     // onto the kept tets that own its faces.
     let onto: FastMap<[u32; 3], u32> = holes.faces.iter().zip(&holes.owner).map(|(f, &o)| (sorted3(*f), o)).collect();
     let inner = adjacency(&filled.tets);
-    if mesh.neighbours.len() != mesh.tets.len() {
-        return Err("the kernel's mesh came without its neighbours".into());
-    }
+    debug_assert_eq!(mesh.neighbours.len(), mesh.tets.len(), "the kernel's mesh comes with its neighbours");
     for (j, (t, nb)) in made.iter().zip(&inner).enumerate() {
         let id = first + j as u32;
         let mut row = [NONE; 4];

@@ -47,9 +47,7 @@ impl Kernel {
         out.dedup();
         Ok(out)
     }
-}
 
-impl Kernel {
     /// The live tets on kernel vertex `v` (a search across faces from
     /// [`Kernel::vtet`]'s tet).
     pub(super) fn star(&self, v: u32) -> Vec<u32> {

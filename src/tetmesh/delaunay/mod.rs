@@ -76,7 +76,9 @@ pub struct KernelStats {
 pub struct Holes {
     /// The cavities' surface in the caller's numbering, oriented with the
     /// cavity on the positive side (the front's convention): kept tets'
-    /// faces turned over, and the boundary triangles no kept tet holds.
+    /// faces turned over, and the boundary triangles no kept tet holds. A
+    /// closed 2-manifold: every directed edge used once, and its reverse
+    /// once.
     pub faces: Vec<[u32; 3]>,
     /// For each face, the kept tet's word `4 * tet + corner` (the face
     /// opposite that corner), or [`NONE`] for a boundary triangle.

@@ -1,10 +1,10 @@
 //! The tets of the Delaunay mesh inside the domain: a flood from the tets
-//! on the inner side of the boundary triangles (`orient3d(triangle, apex)
-//! > 0`, the front's convention) across every face that is not a boundary
-//! triangle, along the kernel's own face neighbours, reaches exactly the
-//! domain's tets when every boundary triangle is a face of the mesh. Only
-//! faces whose three corners are boundary nodes are looked up among the
-//! triangles.
+//! on the inner side of the boundary triangles (where `orient3d(triangle,
+//! apex) > 0`, the front's convention) across every face that is not a
+//! boundary triangle, along the kernel's own face neighbours, reaches
+//! exactly the domain's tets when every boundary triangle is a face of the
+//! mesh. Only faces whose three corners are boundary nodes are looked up
+//! among the triangles.
 //!
 //! Where some triangles are missing, the tets that meet them
 //! ([`super::cavity`]) are cut out and the flood does not enter them: what
@@ -86,14 +86,15 @@ impl Kernel {
                 (seed && !inside[t].swap(true, Ordering::Relaxed)).then_some(t as u32)
             })
             .collect();
-        let missing: Vec<[u32; 3]> = found.iter().zip(&walls_in).filter(|(f, _)| !f.load(Ordering::Relaxed)).map(|(_, t)| *t).collect();
+        let missing: Vec<u32> = (0..walls_in.len() as u32).filter(|&w| !found[w as usize].load(Ordering::Relaxed)).collect();
         // The tets that meet a missing triangle: cut out, and the flood
         // stays out of them.
-        let cut: Vec<bool> = if missing.is_empty() {
+        let mut cut: Vec<bool> = if missing.is_empty() {
             Vec::new()
         } else {
             let mut cut = vec![false; top];
-            for t in self.meeting(&missing)? {
+            let triangles: Vec<[u32; 3]> = missing.iter().map(|&w| walls_in[w as usize]).collect();
+            for t in self.meeting(&triangles)? {
                 cut[t as usize] = true;
             }
             frontier.retain(|&t| !cut[t as usize]);
@@ -123,14 +124,9 @@ impl Kernel {
                 .collect();
         }
         let mut inside: Vec<bool> = inside.into_iter().enumerate().map(|(t, a)| a.into_inner() && !is_cut(t)).collect();
-        let mut cut = cut;
         // The cavities' surface (kernel ids), made a manifold.
-        let cavities = if cut.is_empty() {
-            None
-        } else {
-            let missing_ids: Vec<u32> = (0..walls_in.len() as u32).filter(|&w| !found[w as usize].load(Ordering::Relaxed)).collect();
-            Some(self.manifold_cavities(&mut inside, &mut cut, &wall, &walls_in, &missing_ids)?)
-        };
+        let cavities =
+            if cut.is_empty() { None } else { Some(self.manifold_cavities(&mut inside, &mut cut, &wall, &walls_in, &missing)?) };
         let mut index = vec![NONE; top];
         let mut tets = Vec::new();
         for t in (0..top).filter(|&t| inside[t]) {

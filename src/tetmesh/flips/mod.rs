@@ -20,10 +20,10 @@
 //! until a pass changes nothing. A try on a face or an edge whose tets have
 //! not changed since the tet's last visit came to nothing is skipped (it
 //! would fail again: [`ops::Stamp`]); slots are never reused within the
-//! passes, so a slot's birth time says whether its tet changed. A pass runs in three sub-passes, so that
-//! the flips run in parallel and the result never depends on the thread
-//! count: the tets with all four corners in one cell of a coarse grid over
-//! the nodes, each cell on its own worker ([`ops`]); then those left (on a
+//! passes, so a slot's birth time says whether its tet changed. A pass
+//! runs in three sub-passes, so that the flips run in parallel and the
+//! result never depends on the thread count: the tets with all four
+//! corners in one cell of a coarse grid over the nodes, each cell on its own worker ([`ops`]); then those left (on a
 //! cell boundary, or whose flip reached out of the cell) on a grid shifted
 //! by half a cell; then the rest one by one. Each cell takes its tets in
 //! the pass's order and its new tets go to slots fixed before the

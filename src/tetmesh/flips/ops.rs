@@ -44,6 +44,17 @@ impl Stamp {
     pub fn base(sub: u32) -> u32 {
         (sub + 1).min((1 << (32 - Self::VISIT_BITS)) - 1) << Self::VISIT_BITS
     }
+
+    /// The time after `now` in the same sub-pass (`now` itself once the
+    /// visit count is full).
+    fn next(now: u32) -> u32 {
+        let visit = (1 << Self::VISIT_BITS) - 1;
+        if now & visit == visit {
+            now
+        } else {
+            now + 1
+        }
+    }
 }
 
 // SAFETY: dereferenced only under the ownership rule of the module doc.
@@ -126,7 +137,6 @@ pub(super) struct Flipper<'a> {
 }
 
 impl<'a> Flipper<'a> {
-    /// A worker with the fresh slots `arena`.
     /// A worker with the fresh slots `arena`, in the sub-pass starting
     /// at time `base` ([`Stamp::base`]).
     pub fn new(v: View, owner: Owner<'a>, arena: std::ops::Range<u32>, base: u32) -> Self {
@@ -222,9 +232,7 @@ impl<'a> Flipper<'a> {
         if !self.alive(t) {
             return Try::No;
         }
-        if self.now & ((1 << Stamp::VISIT_BITS) - 1) != (1 << Stamp::VISIT_BITS) - 1 {
-            self.now += 1;
-        }
+        self.now = Stamp::next(self.now);
         for k in 0..4 {
             match self.try_23(t, k) {
                 Try::No => {}
