@@ -196,8 +196,23 @@ fn suite(sizes: &[u32], only: Option<&str>) {
 }
 
 /// A jittered lattice (+-0.1 d) of about `target` nodes in a box.
+/// The lattice's nodes in lattice order, or with `SHUFFLE=1` in a fixed
+/// random order (node ids that say nothing about where a node is, as a
+/// packing's may be).
 fn lattice_box(target: u32) -> (Geometry, MeshNodes) {
-    lattice_cube((target as f64).cbrt().round().max(3.0) as usize, 0.1)
+    let (g, nodes) = lattice_cube((target as f64).cbrt().round().max(3.0) as usize, 0.1);
+    if std::env::var("SHUFFLE").as_deref() != Ok("1") {
+        return (g, nodes);
+    }
+    // A fixed permutation: sort by a hash of the id.
+    let mut order: Vec<usize> = (0..nodes.x.len()).collect();
+    order.sort_by_key(|&i| (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(29).wrapping_mul(0xBF58_476D_1CE4_E5B9));
+    let nodes = MeshNodes {
+        x: order.iter().map(|&i| nodes.x[i]).collect(),
+        place: order.iter().map(|&i| nodes.place[i]).collect(),
+        size: order.iter().map(|&i| nodes.size[i]).collect(),
+    };
+    (g, nodes)
 }
 
 fn scale(sizes: &[u32]) {

@@ -410,7 +410,7 @@ fn delaunay_kernel_is_the_same_on_any_thread_count() {
             if threads > 1 {
                 assert!(t.stats.parallel_nodes * share > n.x.len(), "{threads} threads: {:?}", t.stats);
             }
-            hexpack::tetmesh::canonical::canonical(&mut t.tets, &mut Vec::new());
+            hexpack::tetmesh::canonical::canonical(&mut t.tets, &mut Vec::new(), &n.x);
             t.tets
         };
         let one = run(1);

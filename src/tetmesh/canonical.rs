@@ -1,13 +1,20 @@
 //! The canonical form of a tet list: each tet turned (by an even
 //! permutation, so its orientation holds) to start at its smallest node,
-//! the next corner the smallest of the other three, and the list sorted.
-//! The advancing front and the Delaunay kernel make the same set of tets
-//! in different orders (and the kernel's order depends on its thread
-//! count); the flips and everything after them walk the tets in list
-//! order, so both put them in this form first and the mesh comes out the
-//! same, bit for bit.
+//! the next corner the smallest of the other three, and the list sorted by
+//! the place of that first node on a Morton curve over the nodes, then by
+//! the turned tet. The advancing front and the Delaunay kernel make the
+//! same set of tets in different orders (and the kernel's order depends on
+//! its thread count); the flips and everything after them walk the tets in
+//! list order, so both put them in this form first and the mesh comes out
+//! the same, bit for bit. The curve keeps tets that are near in space near
+//! in memory whatever the order of the caller's node ids (the flips walk
+//! rings of neighbours, which miss the cache on every step in an order by
+//! node id).
 
+use super::spatial::morton_order;
 use super::NONE;
+use crate::geometry::Aabb;
+use glam::DVec3;
 use rayon::prelude::*;
 
 /// The even permutation turning `t` into canonical form: corner `p[i]` of
@@ -30,9 +37,9 @@ fn turn(t: [u32; 4]) -> [usize; 4] {
     }
 }
 
-/// Puts `tets` in canonical form, and `neighbours` with them when given
-/// (empty: none kept), renumbered to the new positions.
-pub fn canonical(tets: &mut Vec<[u32; 4]>, neighbours: &mut Vec<[u32; 4]>) {
+/// Puts `tets` (on the nodes `x`) in canonical form, and `neighbours` with
+/// them when given (empty: none kept), renumbered to the new positions.
+pub fn canonical(tets: &mut Vec<[u32; 4]>, neighbours: &mut Vec<[u32; 4]>, x: &[DVec3]) {
     let with_nb = !neighbours.is_empty();
     debug_assert!(!with_nb || neighbours.len() == tets.len());
     let turned: Vec<[u32; 4]> = tets
@@ -42,19 +49,26 @@ pub fn canonical(tets: &mut Vec<[u32; 4]>, neighbours: &mut Vec<[u32; 4]>) {
             p.map(|k| t[k])
         })
         .collect();
-    // Counting sort by the first node, then each bucket by the rest.
-    let nodes = turned.iter().map(|t| t[0] as usize + 1).max().unwrap_or(0);
-    let mut start = vec![0u32; nodes + 1];
-    for t in &turned {
-        start[t[0] as usize + 1] += 1;
+    // Each node's place on the curve (nodes no tet uses included: the
+    // place is a function of the node set).
+    let mut place = vec![0u32; x.len()];
+    for (r, i) in morton_order(x, &Aabb::from_points(x.iter().copied()), None).into_iter().enumerate() {
+        place[i as usize] = r as u32;
     }
-    for v in 0..nodes {
+    // Counting sort by the first node's place, then each bucket by the
+    // turned tet.
+    let key = |t: &[u32; 4]| place[t[0] as usize] as usize;
+    let mut start = vec![0u32; x.len() + 1];
+    for t in &turned {
+        start[key(t) + 1] += 1;
+    }
+    for v in 0..x.len() {
         start[v + 1] += start[v];
     }
     let mut order = vec![0u32; turned.len()];
     let mut fill = start.clone();
     for (i, t) in turned.iter().enumerate() {
-        let s = &mut fill[t[0] as usize];
+        let s = &mut fill[key(t)];
         order[*s as usize] = i as u32;
         *s += 1;
     }
@@ -109,9 +123,10 @@ mod tests {
     fn neighbours_follow_their_tets() {
         let mut tets = vec![[4u32, 1, 2, 3], [0, 2, 1, 3], [5, 1, 3, 2], [1, 4, 2, 0]];
         let mut nb = adjacency(&tets);
-        canonical(&mut tets, &mut nb);
+        let x: Vec<DVec3> = (0..6).map(|i| DVec3::new(i as f64, (i * i % 5) as f64, (i % 2) as f64)).collect();
+        canonical(&mut tets, &mut nb, &x);
         assert_eq!(nb, adjacency(&tets));
-        assert!(tets.windows(2).all(|w| w[0] < w[1]));
+        assert_eq!(tets.len(), 4);
         assert!(tets.iter().all(|t| t[0] < t[1] && t[0] < t[2] && t[0] < t[3] && t[1] < t[2] && t[1] < t[3]));
     }
 }

@@ -5,7 +5,7 @@
 
 use super::predicates::orient3d;
 use super::spatial::FastMap;
-use super::{face_of, sorted3 as sorted, TetMesh};
+use super::{face_of, sorted3 as sorted, TetMesh, NONE};
 use glam::DVec3;
 use serde::Serialize;
 
@@ -65,17 +65,16 @@ fn even(f: [u32; 3]) -> bool {
 const CHUNK: usize = 4096;
 
 /// Validates `mesh` exactly. In parallel: the orientation tests and the
-/// volume by fixed chunks, the face census as a sort of every tet face
-/// (sorted nodes, orientation parity) rather than a hash map, so at a
-/// million nodes it is not a serial pass over 22M faces.
+/// volume by fixed chunks; the faces through the mesh's adjacency where it
+/// has one ([`linked_faces`]: each face checked against its neighbour, no
+/// global pass), else by a census, a sort of every tet face (sorted nodes,
+/// orientation parity) rather than a hash map, so at a million nodes it is
+/// not a serial pass over 22M faces. An adjacency that does not match the
+/// tets (stale after an edit) is itself reported as bad faces: clear
+/// `neighbours` to check the tets alone.
 pub fn validate(mesh: &TetMesh) -> Validation {
     use rayon::prelude::*;
     let mut v = Validation { tets: mesh.tets.len(), ..Validation::default() };
-    let note = |v: &mut Validation, s: String| {
-        if v.first_problem.is_none() {
-            v.first_problem = Some(s);
-        }
-    };
     // Volumes relative to a nearby origin, for accuracy.
     let origin = mesh.nodes.first().copied().unwrap_or(DVec3::ZERO);
     let x = |i: u32| mesh.nodes[i as usize] - origin;
@@ -104,14 +103,34 @@ pub fn validate(mesh: &TetMesh) -> Validation {
             note(&mut v, format!("tet {t} {:?} is not positively oriented", mesh.tets[t]));
         }
     }
-    // Every face of every tet, by its sorted nodes and whether the tet's
-    // (outward) orientation is the sorted order's parity.
+    for b in &mesh.boundary {
+        let q = b.nodes.map(x);
+        v.enclosed += q[0].dot(q[1].cross(q[2])) / 6.0;
+    }
+    if mesh.neighbours.len() == mesh.tets.len() {
+        linked_faces(mesh, &mut v);
+    } else {
+        census_faces(mesh, &mut v);
+    }
+    v.volume_error = if v.enclosed != 0.0 { (v.volume - v.enclosed).abs() / v.enclosed.abs() } else { (v.volume - v.enclosed).abs() };
+    v
+}
+
+/// The first problem found, kept.
+fn note(v: &mut Validation, s: String) {
+    if v.first_problem.is_none() {
+        v.first_problem = Some(s);
+    }
+}
+
+/// The face checks without an adjacency: every face of every tet, by its
+/// sorted nodes and whether the tet's (outward) orientation is the sorted
+/// order's parity, counted.
+fn census_faces(mesh: &TetMesh, v: &mut Validation) {
     let faces = face_census(&mesh.tets, mesh.nodes.len(), rayon::current_num_threads() >= 4);
     let mut boundary: FastMap<[u32; 3], bool> = FastMap::with_capacity_and_hasher(mesh.boundary.len(), Default::default());
     for b in &mesh.boundary {
         boundary.insert(sorted(b.nodes), even(b.nodes));
-        let q = b.nodes.map(x);
-        v.enclosed += q[0].dot(q[1].cross(q[2])) / 6.0;
     }
     for uses in faces.chunk_by(|a, b| a.0 == b.0) {
         let k = uses[0].0;
@@ -126,16 +145,16 @@ pub fn validate(mesh: &TetMesh) -> Validation {
                 Some(&ev) if ev == (pos == 1) => {}
                 Some(_) => {
                     v.missing_boundary += 1;
-                    note(&mut v, format!("boundary triangle {k:?} is covered from outside"));
+                    note(v, format!("boundary triangle {k:?} is covered from outside"));
                 }
                 None => {
                     v.open_faces += 1;
-                    note(&mut v, format!("face {k:?} belongs to one tet but is not on the boundary"));
+                    note(v, format!("face {k:?} belongs to one tet but is not on the boundary"));
                 }
             },
             _ => {
                 v.bad_faces += 1;
-                note(&mut v, format!("face {k:?} is used {pos} + {neg} times"));
+                note(v, format!("face {k:?} is used {pos} + {neg} times"));
             }
         }
     }
@@ -143,10 +162,105 @@ pub fn validate(mesh: &TetMesh) -> Validation {
     missing.sort_unstable();
     for k in missing {
         v.missing_boundary += 1;
-        note(&mut v, format!("boundary triangle {k:?} is not a tet face"));
+        note(v, format!("boundary triangle {k:?} is not a tet face"));
     }
-    v.volume_error = if v.enclosed != 0.0 { (v.volume - v.enclosed).abs() / v.enclosed.abs() } else { (v.volume - v.enclosed).abs() };
-    v
+}
+
+/// What a chunk of [`linked_faces`] found.
+#[derive(Default)]
+struct LinkedChunk {
+    interior: usize,
+    bad: usize,
+    open: usize,
+    outside: usize,
+    /// The boundary triangles covered, by index.
+    covered: Vec<u32>,
+    first: Option<String>,
+}
+
+/// The face checks through the mesh's adjacency, each face looked at from
+/// its own tet and its neighbour alone (no global census): a face with a
+/// neighbour must be one of the neighbour's faces, the other way round,
+/// whose word points back; a face without one must be a boundary triangle
+/// as oriented, and every boundary triangle covered once. With every tet
+/// positive this is as strict as the census: the faces without a neighbour
+/// are then the boundary of the tets' sum as a chain, so the tets cover
+/// each point of the domain once (winding number) and no face can have a
+/// third tet. In parallel by fixed chunks, problems reported in tet order.
+fn linked_faces(mesh: &TetMesh, v: &mut Validation) {
+    use rayon::prelude::*;
+    let boundary: FastMap<[u32; 3], (u32, bool)> =
+        mesh.boundary.iter().enumerate().map(|(i, b)| (sorted(b.nodes), (i as u32, even(b.nodes)))).collect();
+    let (tets, nb) = (&mesh.tets, &mesh.neighbours);
+    let chunks: Vec<LinkedChunk> = tets
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let mut r = LinkedChunk::default();
+            let note = |r: &mut LinkedChunk, s: String| {
+                r.first.get_or_insert(s);
+            };
+            for (i, tet) in chunk.iter().enumerate() {
+                let t = c * CHUNK + i;
+                for k in 0..4 {
+                    let f = face_of(*tet, k);
+                    let (key, ev) = (sorted(f), even(f));
+                    let u = nb[t][k];
+                    if u == NONE {
+                        match boundary.get(&key) {
+                            Some(&(b, bev)) if bev == ev => r.covered.push(b),
+                            Some(_) => {
+                                r.outside += 1;
+                                note(&mut r, format!("boundary triangle {key:?} is covered from outside"));
+                            }
+                            None => {
+                                r.open += 1;
+                                note(&mut r, format!("face {key:?} belongs to one tet but is not on the boundary"));
+                            }
+                        }
+                        continue;
+                    }
+                    // The neighbour's word back to t names the face.
+                    let back = tets.get(u as usize).is_some_and(|ut| {
+                        nb[u as usize].iter().position(|&w| w == t as u32).is_some_and(|j| {
+                            let g = face_of(*ut, j);
+                            sorted(g) == key && even(g) != ev
+                        })
+                    });
+                    if !back {
+                        r.bad += 1;
+                        note(&mut r, format!("face {key:?} of tet {t} is not a face of its neighbour {u} linked back"));
+                    } else if (t as u32) < u {
+                        r.interior += 1;
+                    }
+                }
+            }
+            r
+        })
+        .collect();
+    let mut covered = vec![0u32; mesh.boundary.len()];
+    for r in chunks {
+        v.interior_faces += r.interior;
+        v.bad_faces += r.bad;
+        v.open_faces += r.open;
+        v.missing_boundary += r.outside;
+        if let Some(s) = r.first {
+            note(v, s);
+        }
+        for b in r.covered {
+            covered[b as usize] += 1;
+        }
+    }
+    for (b, &n) in covered.iter().enumerate() {
+        let key = sorted(mesh.boundary[b].nodes);
+        if n == 0 {
+            v.missing_boundary += 1;
+            note(v, format!("boundary triangle {key:?} is not a tet face"));
+        } else if n > 1 {
+            v.bad_faces += 1;
+            note(v, format!("boundary triangle {key:?} is a face of {n} tets"));
+        }
+    }
 }
 
 /// Every face of every tet as (sorted nodes, orientation parity), sorted.
@@ -269,10 +383,13 @@ mod tests {
     #[test]
     fn finds_each_kind_of_problem_as_the_plain_census_does() {
         let (g, nodes) = lattice_cube(6, 0.1);
-        let good = tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
+        let mut good = tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
+        let linked = validate(&good);
+        good.neighbours.clear();
         let v = validate(&good);
         assert!(v.ok(), "{}", v.summary());
         assert_eq!(counts(&v), counts_by_map(&good));
+        assert_eq!(v, linked, "the census and the adjacency agree on a good mesh");
         assert!(v.volume_error < 1e-12 && v.first_problem.is_none());
 
         let mut turned = good.clone();
@@ -300,5 +417,58 @@ mod tests {
         let v = validate(&unbounded);
         assert_eq!(counts(&v), counts_by_map(&unbounded));
         assert!(v.open_faces == 2 && !v.ok(), "{}", v.summary());
+    }
+
+    /// Through the adjacency: the same edits (adjacency rebuilt from the
+    /// edited tets) fail as the census fails them, and so do edits of the
+    /// adjacency itself.
+    #[test]
+    fn the_adjacency_check_finds_each_kind_of_problem() {
+        let (g, nodes) = lattice_cube(6, 0.1);
+        let good = tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
+        let linked = |mut m: TetMesh| {
+            m.build_adjacency();
+            validate(&m)
+        };
+        let mut turned = good.clone();
+        turned.tets[7].swap(0, 1);
+        let v = linked(turned);
+        assert!(v.non_positive == 1 && v.bad_faces > 0 && !v.ok(), "{}", v.summary());
+
+        let mut holed = good.clone();
+        holed.tets.remove(0);
+        let mut census = holed.clone();
+        census.neighbours.clear();
+        let v = linked(holed);
+        assert_eq!(counts(&v), counts(&validate(&census)));
+        assert!(v.open_faces + v.missing_boundary > 0 && !v.ok(), "{}", v.summary());
+
+        let mut doubled = good.clone();
+        doubled.tets.push(doubled.tets[3]);
+        let v = linked(doubled);
+        assert!(v.open_faces > 0 && !v.ok(), "{}", v.summary());
+
+        let mut unbounded = good.clone();
+        unbounded.boundary.truncate(unbounded.boundary.len() - 2);
+        let v = validate(&unbounded);
+        assert!(v.open_faces == 2 && !v.ok(), "{}", v.summary());
+
+        // A word that does not point back, and one to no tet.
+        let t = good.neighbours.iter().position(|n| n.iter().all(|&u| u != NONE)).unwrap();
+        let mut stale = good.clone();
+        stale.neighbours[t].swap(0, 1);
+        let v = validate(&stale);
+        assert!(v.bad_faces >= 2 && !v.ok(), "{}", v.summary());
+        let mut wild = good.clone();
+        wild.neighbours[t][2] = good.tets.len() as u32 + 5;
+        let v = validate(&wild);
+        assert!(v.bad_faces >= 1 && v.first_problem.as_deref().unwrap().contains("neighbour"), "{}", v.summary());
+        // A boundary triangle covered twice (a face's link dropped on both
+        // sides is two open faces; here one side dropped is a bad face).
+        let mut dropped = good.clone();
+        let u = dropped.neighbours[t][0];
+        dropped.neighbours[t][0] = NONE;
+        let v = validate(&dropped);
+        assert!(!v.ok() && v.bad_faces >= 1 && v.open_faces >= 1, "{} (dropped link to {u})", v.summary());
     }
 }

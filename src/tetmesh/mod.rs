@@ -365,7 +365,7 @@ pub fn tetrahedralize_with_progress(
     mesh.stats.surface_relaxed = boundary.relaxed;
     mesh.stats.seconds_front = t1.elapsed().as_secs_f64();
     mesh.stats.front_tets = mesh.tets.len();
-    canonical::canonical(&mut mesh.tets, &mut mesh.neighbours);
+    canonical::canonical(&mut mesh.tets, &mut mesh.neighbours, &mesh.nodes);
     if mesh.neighbours.is_empty() {
         mesh.build_adjacency();
     }

@@ -1,8 +1,10 @@
 //! Spatial lookups for the tetrahedral mesher: a k-d tree over the packed
 //! nodes (kiddo, as the paper) and a bucket hash for the moving front.
 
+use crate::geometry::Aabb;
 use glam::DVec3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rayon::prelude::*;
 
 /// Nodes within a radius: the packed nodes in a k-d tree, plus nodes added
 /// later (stall recovery; rare) scanned linearly.
@@ -97,6 +99,28 @@ impl<K: Copy + PartialEq> BoxHash<K> {
 }
 
 pub use crate::fasthash::{FastMap, FastSet};
+
+/// The ids of `x` in Morton order of their position in the cube of side
+/// the longest extent of `b` (ties by id); with `shift`, of the position in
+/// that cube's units moved by `shift` in every axis, cyclically.
+pub(crate) fn morton_order(x: &[DVec3], b: &Aabb, shift: Option<f64>) -> Vec<u32> {
+    let side = b.extent().max_element().max(1e-300);
+    let top = ((1u64 << 21) - 1) as f64;
+    let mut keyed: Vec<(u64, u32)> = x
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let q = match shift {
+                None => (*p - b.min) * (top / side),
+                Some(s) => ((*p - b.min) / side + s).fract() * top,
+            }
+            .max(DVec3::ZERO);
+            (morton3(q.x as u64, q.y as u64, q.z as u64), i as u32)
+        })
+        .collect();
+    keyed.par_sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
 
 /// Interleaves the low 21 bits of three integers (Morton code).
 pub(crate) fn morton3(x: u64, y: u64, z: u64) -> u64 {

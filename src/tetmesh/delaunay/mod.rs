@@ -37,7 +37,7 @@ mod insert;
 mod restrict;
 
 use super::predicates::orient3d;
-use super::spatial::morton3;
+use super::spatial::morton_order;
 use super::{BoundaryFace, BoundaryMesh, MeshNodes, TetMesh, TetStats, NONE};
 use crate::geometry::Aabb;
 use glam::DVec3;
@@ -492,28 +492,6 @@ impl Kernel {
             .map(|t| self.tets[t].map(|v| self.rank[v as usize]))
             .collect()
     }
-}
-
-/// The ids of `x` in Morton order of their position in the cube of side
-/// the longest extent of `b` (ties by id); with `shift`, of the position in
-/// that cube's units moved by `shift` in every axis, cyclically.
-fn morton_order(x: &[DVec3], b: &Aabb, shift: Option<f64>) -> Vec<u32> {
-    let side = b.extent().max_element().max(1e-300);
-    let top = ((1u64 << 21) - 1) as f64;
-    let mut keyed: Vec<(u64, u32)> = x
-        .par_iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let q = match shift {
-                None => (*p - b.min) * (top / side),
-                Some(s) => ((*p - b.min) / side + s).fract() * top,
-            }
-            .max(DVec3::ZERO);
-            (morton3(q.x as u64, q.y as u64, q.z as u64), i as u32)
-        })
-        .collect();
-    keyed.par_sort_unstable();
-    keyed.into_iter().map(|(_, i)| i).collect()
 }
 
 /// A fixed 64-bit mix (splitmix64's finaliser): the BRIO round's coin.

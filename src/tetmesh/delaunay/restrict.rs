@@ -4,7 +4,9 @@
 //! boundary triangle, along the kernel's own face neighbours, reaches
 //! exactly the domain's tets when every boundary triangle is a face of the
 //! mesh. Only faces whose three corners are boundary nodes are looked up
-//! among the triangles.
+//! among the triangles. The flood is made as the connected components of
+//! the tets across such faces ([`Components`], a concurrent union-find in
+//! slot order), the seeds' components kept.
 //!
 //! Where some triangles are missing, the tets that meet them
 //! ([`super::cavity`]) are cut out and the flood does not enter them: what
@@ -21,7 +23,7 @@ use super::{Fallback, Holes, Kernel};
 use crate::tetmesh::spatial::FastMap;
 use crate::tetmesh::{face_of, sorted3, NONE};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 
 /// The domain's tets in the caller's numbering, with their face
 /// neighbours (indices into `tets`; [`NONE`] on the boundary and on the
@@ -59,31 +61,33 @@ impl Kernel {
             }
         };
         let top = self.top as usize;
-        // Seeds: each boundary triangle's inner tet, found by a parallel
-        // scan of the tets with three or more boundary corners.
+        // One parallel scan of the tets with three or more boundary
+        // corners: which of their faces are boundary triangles (bit k for
+        // face k) and whether they are seeds, on a triangle's inner side
+        // (bit 4); which triangles are faces at all.
         let found: Vec<AtomicBool> = (0..boundary.len()).map(|_| AtomicBool::new(false)).collect();
-        let inside: Vec<AtomicBool> = (0..top).map(|_| AtomicBool::new(false)).collect();
-        let mut frontier: Vec<u32> = (0..top)
+        let walls_of: Vec<u8> = (0..top)
             .into_par_iter()
-            .filter_map(|t| {
-                if self.mark[t] == DEAD {
-                    return None;
-                }
+            .with_min_len(CHUNK)
+            .map(|t| {
                 let tet = self.tets[t];
-                if tet.iter().filter(|&&v| on_wall[v as usize]).count() < 3 {
-                    return None;
+                if self.mark[t] == DEAD || tet.iter().filter(|&&v| on_wall[v as usize]).count() < 3 {
+                    return 0;
                 }
-                let mut seed = false;
+                let mut bits = 0u8;
                 for k in 0..4 {
                     let f = face_of(tet, k);
                     if let Some(w) = wall(f) {
                         found[w as usize].store(true, Ordering::Relaxed);
+                        bits |= 1 << k;
                         // The tet whose own face runs as the triangle does
                         // is on its positive side: the domain's.
-                        seed |= same_cycle(f, walls_in[w as usize]);
+                        if same_cycle(f, walls_in[w as usize]) {
+                            bits |= SEED;
+                        }
                     }
                 }
-                (seed && !inside[t].swap(true, Ordering::Relaxed)).then_some(t as u32)
+                bits
             })
             .collect();
         let missing: Vec<u32> = (0..walls_in.len() as u32).filter(|&w| !found[w as usize].load(Ordering::Relaxed)).collect();
@@ -97,33 +101,42 @@ impl Kernel {
             for t in self.meeting(&triangles)? {
                 cut[t as usize] = true;
             }
-            frontier.retain(|&t| !cut[t as usize]);
             cut
         };
         let is_cut = |t: usize| !cut.is_empty() && cut[t];
-        // The flood, a level at a time in parallel (the set it reaches is
-        // the same whatever the order).
-        let (inside_ref, wall_ref) = (&inside, &wall);
-        while !frontier.is_empty() {
-            frontier = frontier
-                .par_iter()
-                .flat_map_iter(|&t| {
-                    let tet = self.tets[t as usize];
-                    (0..4).filter_map(move |k| {
-                        let w = self.nb[t as usize][k];
-                        if w == NONE
-                            || inside_ref[(w >> 2) as usize].load(Ordering::Relaxed)
-                            || is_cut((w >> 2) as usize)
-                            || wall_ref(face_of(tet, k)).is_some()
-                        {
-                            return None;
-                        }
-                        (!inside_ref[(w >> 2) as usize].swap(true, Ordering::Relaxed)).then_some(w >> 2)
-                    })
-                })
-                .collect();
-        }
-        let mut inside: Vec<bool> = inside.into_iter().enumerate().map(|(t, a)| a.into_inner() && !is_cut(t)).collect();
+        // The flood: the tets joined to a seed across faces that are no
+        // boundary triangles and avoiding the cut tets, as the components
+        // of a union-find over the slots (one pass in slot order, where a
+        // breadth-first flood misses the cache at every step). The
+        // components are a function of the mesh alone, whatever the order
+        // of the unions.
+        let sets = Components::new(top);
+        (0..top).into_par_iter().with_min_len(CHUNK).for_each(|t| {
+            if self.mark[t] == DEAD || is_cut(t) {
+                return;
+            }
+            for k in 0..4 {
+                let w = self.nb[t][k];
+                if w == NONE || walls_of[t] & (1 << k) != 0 {
+                    continue;
+                }
+                let u = (w >> 2) as usize;
+                if u > t && !is_cut(u) {
+                    sets.union(t as u32, u as u32);
+                }
+            }
+        });
+        let seeded: Vec<AtomicBool> = (0..top).map(|_| AtomicBool::new(false)).collect();
+        (0..top).into_par_iter().with_min_len(CHUNK).for_each(|t| {
+            if walls_of[t] & SEED != 0 && !is_cut(t) {
+                seeded[sets.find(t as u32) as usize].store(true, Ordering::Relaxed);
+            }
+        });
+        let mut inside: Vec<bool> = (0..top)
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|t| self.mark[t] != DEAD && !is_cut(t) && seeded[sets.find(t as u32) as usize].load(Ordering::Relaxed))
+            .collect();
         // The cavities' surface (kernel ids), made a manifold.
         let cavities =
             if cut.is_empty() { None } else { Some(self.manifold_cavities(&mut inside, &mut cut, &wall, &walls_in, &missing)?) };
@@ -142,10 +155,9 @@ impl Kernel {
         let neighbours = (0..top)
             .filter(|&t| inside[t])
             .map(|t| {
-                let tet = self.tets[t];
                 std::array::from_fn(|k| {
                     let w = self.nb[t][k];
-                    if w == NONE || wall(face_of(tet, k)).is_some() {
+                    if w == NONE || walls_of[t] & (1 << k) != 0 {
                         NONE
                     } else {
                         index[(w >> 2) as usize]
@@ -266,6 +278,57 @@ impl Kernel {
             missing,
             cut: cut.iter().filter(|c| **c).count(),
         })
+    }
+}
+
+/// Slots a parallel job of the flood's passes at least.
+const CHUNK: usize = 4096;
+
+/// The seed bit of a tet's wall bits (the faces' bits are 0 to 3).
+const SEED: u8 = 1 << 4;
+
+/// Disjoint sets of slots, joined concurrently: a root is linked under the
+/// smaller root by compare-and-swap (the union retries when another thread
+/// moved a root first), and finds halve their paths. Each set's root is
+/// its smallest slot, so the result does not depend on the order of the
+/// unions.
+struct Components {
+    parent: Vec<AtomicU32>,
+}
+
+impl Components {
+    fn new(n: usize) -> Self {
+        Self { parent: (0..n as u32).into_par_iter().map(AtomicU32::new).collect() }
+    }
+
+    fn find(&self, mut x: u32) -> u32 {
+        loop {
+            let p = self.parent[x as usize].load(Ordering::Relaxed);
+            if p == x {
+                return x;
+            }
+            let g = self.parent[p as usize].load(Ordering::Relaxed);
+            if g != p {
+                // Path halving; losing the race only skips a shortcut.
+                let _ = self.parent[x as usize].compare_exchange_weak(p, g, Ordering::Relaxed, Ordering::Relaxed);
+            }
+            x = g;
+        }
+    }
+
+    fn union(&self, a: u32, b: u32) {
+        let (mut a, mut b) = (a, b);
+        loop {
+            a = self.find(a);
+            b = self.find(b);
+            if a == b {
+                return;
+            }
+            let (hi, lo) = if a > b { (a, b) } else { (b, a) };
+            if self.parent[hi as usize].compare_exchange(hi, lo, Ordering::AcqRel, Ordering::Relaxed).is_ok() {
+                return;
+            }
+        }
     }
 }
 
