@@ -140,21 +140,39 @@ impl Kernel {
         // The cavities' surface (kernel ids), made a manifold.
         let cavities =
             if cut.is_empty() { None } else { Some(self.manifold_cavities(&mut inside, &mut cut, &wall, &walls_in, &missing)?) };
+        // The kept slots in order, numbered by a prefix sum over fixed
+        // chunks of slots (in parallel; the numbers are the same on any
+        // thread count).
+        let counts: Vec<u32> = inside.par_chunks(CHUNK).map(|c| c.iter().filter(|&&i| i).count() as u32).collect();
+        let firsts: Vec<u32> = counts
+            .iter()
+            .scan(0u32, |sum, &c| {
+                let first = *sum;
+                *sum += c;
+                Some(first)
+            })
+            .collect();
         let mut index = vec![NONE; top];
-        let mut tets = Vec::new();
-        for t in (0..top).filter(|&t| inside[t]) {
-            let tet = self.tets[t];
-            if tet.iter().any(|&v| v >= self.n) {
-                // The boundary does not close the domain off from the far
-                // vertices: not a mesh of the domain.
-                return Err(Fallback::MissingBoundary { triangles: 0 });
+        index.par_chunks_mut(CHUNK).zip(inside.par_chunks(CHUNK)).zip(&firsts).for_each(|((index, inside), &first)| {
+            let mut next = first;
+            for (i, &kept) in index.iter_mut().zip(inside) {
+                if kept {
+                    *i = next;
+                    next += 1;
+                }
             }
-            index[t] = tets.len() as u32;
-            tets.push(tet.map(|v| self.rank[v as usize]));
+        });
+        let kept: Vec<u32> = (0..top as u32).into_par_iter().filter(|&t| inside[t as usize]).collect();
+        if kept.par_iter().any(|&t| self.tets[t as usize].iter().any(|&v| v >= self.n)) {
+            // The boundary does not close the domain off from the far
+            // vertices: not a mesh of the domain.
+            return Err(Fallback::MissingBoundary { triangles: 0 });
         }
-        let neighbours = (0..top)
-            .filter(|&t| inside[t])
-            .map(|t| {
+        let tets: Vec<[u32; 4]> = kept.par_iter().map(|&t| self.tets[t as usize].map(|v| self.rank[v as usize])).collect();
+        let neighbours = kept
+            .par_iter()
+            .map(|&t| {
+                let t = t as usize;
                 std::array::from_fn(|k| {
                     let w = self.nb[t][k];
                     if w == NONE || walls_of[t] & (1 << k) != 0 {
