@@ -205,7 +205,7 @@ impl Kernel {
             let mut pending = round;
             if !carried.is_empty() {
                 pending.append(&mut carried);
-                pending.sort_unstable();
+                pending.par_sort_unstable();
             }
             if threads == 1 || done < SEQUENTIAL_HEAD * threads.min(HEAD_THREADS) || pending.len() < SEQUENTIAL_HEAD {
                 done += pending.len();
@@ -365,12 +365,15 @@ impl Kernel {
         Ok(())
     }
 
-    /// One parallel pass: `pending` split into `parts` ranges of equal
-    /// counts along the Morton curve (or, `shifted`, along the curve of the
-    /// coordinates shifted by a third of the box, whose range boundaries
-    /// lie away from the first curve's at every level), each range's nodes
-    /// inserted by its own worker; returns the nodes that must wait, in id
-    /// order.
+    /// One parallel pass: the Morton curve (or, `shifted`, the curve of
+    /// the coordinates shifted by a third of the box, whose range
+    /// boundaries lie away from the first curve's at every level) split
+    /// into `parts` ranges holding equal counts of all the nodes, each
+    /// range's `pending` nodes inserted by its own worker; returns the
+    /// nodes that must wait, in id order. The ranges are cut by all the
+    /// nodes, not by those pending: nodes left waiting by a pass lie along
+    /// its range boundaries, and ranges of equal counts of those would be
+    /// slivers across the same sheets.
     fn parallel_pass(
         &mut self,
         workers: &mut Vec<Worker>,
@@ -382,20 +385,12 @@ impl Kernel {
         let keys = if shifted { Some(self.shifted.take().unwrap_or_else(|| self.shifted_ranks())) } else { None };
         let key = |i: u32| keys.as_ref().map_or(i, |k| k[i as usize]);
         if keys.is_some() {
-            pending.sort_unstable_by_key(|&i| key(i));
+            pending.par_sort_unstable_by_key(|&i| key(i));
         }
-        let cut = |p: usize| {
-            if p == 0 {
-                0
-            } else if p == parts {
-                n
-            } else {
-                key(pending[p * pending.len() / parts])
-            }
-        };
+        let cut = |p: usize| (p as u64 * n as u64 / parts as u64) as u32;
         let mut jobs: Vec<Job> = Vec::with_capacity(parts);
         for p in 0..parts {
-            let (a, b) = (p * pending.len() / parts, (p + 1) * pending.len() / parts);
+            let (a, b) = (pending.partition_point(|&i| key(i) < cut(p)), pending.partition_point(|&i| key(i) < cut(p + 1)));
             let range = Range { lo: cut(p), hi: cut(p + 1), n, key: keys.as_deref() };
             let nodes = &pending[a..b];
             let start = (!nodes.is_empty()).then(|| self.owned_start(range, nodes[nodes.len() / 2])).flatten();
@@ -441,11 +436,14 @@ impl Kernel {
             }
         }
         drop(jobs);
-        self.shifted = keys;
+        if keys.is_some() {
+            // Kept for the next shifted pass.
+            self.shifted = keys;
+        }
         if full {
             self.grow(workers);
         }
-        waiting.sort_unstable();
+        waiting.par_sort_unstable();
         Ok(waiting)
     }
 
