@@ -12,8 +12,9 @@
 //! over the whole part. On several threads the rounds after the first few
 //! thousand nodes are inserted in parallel passes ([`insert`]: each worker
 //! owns a range of Morton ids, a region of space); insertions near a range
-//! boundary wait for the next pass, whose ranges are shifted by half, and
-//! what is left at the end goes in one by one. The Delaunay mesh under the
+//! boundary wait for the next pass, whose ranges lie along a curve of the
+//! positions shifted by a third of the box (then two thirds, then none
+//! again), and what is left at the end goes in one by one. The Delaunay mesh under the
 //! perturbation is unique, so the tets do not depend on the thread count
 //! (their storage order does; the caller puts them in canonical order).
 //!
@@ -165,9 +166,9 @@ struct Kernel {
     vtet: Vec<u32>,
     /// The nodes' bounding box.
     bbox: Aabb,
-    /// Each node's rank on the shifted Morton curve (made at the first
-    /// shifted pass).
-    shifted: Option<Vec<u32>>,
+    /// Each node's rank on the Morton curves shifted by one and two thirds
+    /// of the box (each made at its first pass).
+    shifted: [Option<Vec<u32>>; 2],
     /// Slots handed out (`top..` are fresh).
     top: u32,
     /// A live tet (where a sequential walk may start).
@@ -215,7 +216,7 @@ impl Kernel {
             let mut parts = threads;
             for pass in 0.. {
                 let before = pending.len();
-                pending = k.parallel_pass(&mut workers, parts, pending, pass % 2 == 1)?;
+                pending = k.parallel_pass(&mut workers, parts, pending, pass % 3)?;
                 let progress = before - pending.len();
                 k.stats.passes += 1;
                 k.stats.parallel_nodes += progress;
@@ -275,7 +276,7 @@ impl Kernel {
             mark: vec![DEAD; cap],
             vtet: vec![NONE; n as usize],
             bbox,
-            shifted: None,
+            shifted: [None, None],
             top: 1,
             hint: 0,
             stats: KernelStats::default(),
@@ -365,9 +366,9 @@ impl Kernel {
         Ok(())
     }
 
-    /// One parallel pass: the Morton curve (or, `shifted`, the curve of
-    /// the coordinates shifted by a third of the box, whose range
-    /// boundaries lie away from the first curve's at every level) split
+    /// One parallel pass: the Morton curve (or, `curve` 1 or 2, the curve
+    /// of the coordinates shifted by one or two thirds of the box, whose
+    /// range boundaries lie away from the others' at every level) split
     /// into `parts` ranges holding equal counts of all the nodes, each
     /// range's `pending` nodes inserted by its own worker; returns the
     /// nodes that must wait, in id order. The ranges are cut by all the
@@ -379,10 +380,13 @@ impl Kernel {
         workers: &mut Vec<Worker>,
         parts: usize,
         mut pending: Vec<u32>,
-        shifted: bool,
+        curve: usize,
     ) -> Result<Vec<u32>, Fallback> {
         let n = self.n;
-        let keys = if shifted { Some(self.shifted.take().unwrap_or_else(|| self.shifted_ranks())) } else { None };
+        let keys = match curve {
+            0 => None,
+            c => Some(self.shifted[c - 1].take().unwrap_or_else(|| self.shifted_ranks(c as f64 / 3.0))),
+        };
         let key = |i: u32| keys.as_ref().map_or(i, |k| k[i as usize]);
         if keys.is_some() {
             pending.par_sort_unstable_by_key(|&i| key(i));
@@ -437,8 +441,8 @@ impl Kernel {
         }
         drop(jobs);
         if keys.is_some() {
-            // Kept for the next shifted pass.
-            self.shifted = keys;
+            // Kept for the curve's next pass.
+            self.shifted[curve - 1] = keys;
         }
         if full {
             self.grow(workers);
@@ -472,12 +476,12 @@ impl Kernel {
         None
     }
 
-    /// Each node's rank along the Morton curve of its position shifted by a
-    /// third of the box in every axis, cyclically.
-    fn shifted_ranks(&self) -> Vec<u32> {
+    /// Each node's rank along the Morton curve of its position shifted by
+    /// `shift` of the box in every axis, cyclically.
+    fn shifted_ranks(&self, shift: f64) -> Vec<u32> {
         let n = self.n as usize;
         let mut rank = vec![0u32; n];
-        for (r, i) in morton_order(&self.x[..n], &self.bbox, Some(1.0 / 3.0)).into_iter().enumerate() {
+        for (r, i) in morton_order(&self.x[..n], &self.bbox, Some(shift)).into_iter().enumerate() {
             rank[i as usize] = r as u32;
         }
         rank
