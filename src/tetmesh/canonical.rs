@@ -11,7 +11,7 @@
 //! rings of neighbours, which miss the cache on every step in an order by
 //! node id).
 
-use super::spatial::morton_order;
+use super::spatial::morton_ranks;
 use super::NONE;
 use crate::geometry::Aabb;
 use glam::DVec3;
@@ -51,10 +51,7 @@ pub fn canonical(tets: &mut Vec<[u32; 4]>, neighbours: &mut Vec<[u32; 4]>, x: &[
         .collect();
     // Each node's place on the curve (nodes no tet uses included: the
     // place is a function of the node set).
-    let mut place = vec![0u32; x.len()];
-    for (r, i) in morton_order(x, &Aabb::from_points(x.iter().copied()), None).into_iter().enumerate() {
-        place[i as usize] = r as u32;
-    }
+    let place = morton_ranks(x, &Aabb::from_points(x.iter().copied()), None);
     // Counting sort by the first node's place, then each bucket by the
     // turned tet.
     let key = |t: &[u32; 4]| place[t[0] as usize] as usize;
@@ -127,6 +124,9 @@ mod tests {
         canonical(&mut tets, &mut nb, &x);
         assert_eq!(nb, adjacency(&tets));
         assert_eq!(tets.len(), 4);
+        // Sorted by the first node's place on the curve, then by the tet.
+        let place = morton_ranks(&x, &Aabb::from_points(x.iter().copied()), None);
+        assert!(tets.windows(2).all(|w| (place[w[0][0] as usize], w[0]) < (place[w[1][0] as usize], w[1])), "{tets:?}");
         assert!(tets.iter().all(|t| t[0] < t[1] && t[0] < t[2] && t[0] < t[3] && t[1] < t[2] && t[1] < t[3]));
     }
 }

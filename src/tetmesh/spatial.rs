@@ -122,6 +122,15 @@ pub(crate) fn morton_order(x: &[DVec3], b: &Aabb, shift: Option<f64>) -> Vec<u32
     keyed.into_iter().map(|(_, i)| i).collect()
 }
 
+/// Each node's place in [`morton_order`] (the inverse permutation).
+pub(crate) fn morton_ranks(x: &[DVec3], b: &Aabb, shift: Option<f64>) -> Vec<u32> {
+    let mut rank = vec![0u32; x.len()];
+    for (r, i) in morton_order(x, b, shift).into_iter().enumerate() {
+        rank[i as usize] = r as u32;
+    }
+    rank
+}
+
 /// Interleaves the low 21 bits of three integers (Morton code).
 pub(crate) fn morton3(x: u64, y: u64, z: u64) -> u64 {
     fn spread(mut v: u64) -> u64 {

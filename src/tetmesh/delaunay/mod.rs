@@ -14,9 +14,10 @@
 //! owns a range of Morton ids, a region of space); insertions near a range
 //! boundary wait for the next pass, whose ranges lie along a curve of the
 //! positions shifted by a third of the box (then two thirds, then none
-//! again), and what is left at the end goes in one by one. The Delaunay mesh under the
-//! perturbation is unique, so the tets do not depend on the thread count
-//! (their storage order does; the caller puts them in canonical order).
+//! again), and what is left at the end goes in one by one. The Delaunay
+//! mesh under the perturbation is unique, so the tets do not depend on the
+//! thread count (their storage order does; the caller puts them in
+//! canonical order).
 //!
 //! Tet storage is compact: four corners, four neighbour words (`4 * tet +
 //! face` across the face opposite each corner, [`super::face_of`]) and a
@@ -38,7 +39,7 @@ mod insert;
 mod restrict;
 
 use super::predicates::orient3d;
-use super::spatial::morton_order;
+use super::spatial::{morton_order, morton_ranks};
 use super::{BoundaryFace, BoundaryMesh, MeshNodes, TetMesh, TetStats, NONE};
 use crate::geometry::Aabb;
 use glam::DVec3;
@@ -479,12 +480,7 @@ impl Kernel {
     /// Each node's rank along the Morton curve of its position shifted by
     /// `shift` of the box in every axis, cyclically.
     fn shifted_ranks(&self, shift: f64) -> Vec<u32> {
-        let n = self.n as usize;
-        let mut rank = vec![0u32; n];
-        for (r, i) in morton_order(&self.x[..n], &self.bbox, Some(shift)).into_iter().enumerate() {
-            rank[i as usize] = r as u32;
-        }
-        rank
+        morton_ranks(&self.x[..self.n as usize], &self.bbox, Some(shift))
     }
 
     /// The live tets with no far vertex, in the caller's numbering.

@@ -334,8 +334,7 @@ impl Components {
         }
     }
 
-    fn union(&self, a: u32, b: u32) {
-        let (mut a, mut b) = (a, b);
+    fn union(&self, mut a: u32, mut b: u32) {
         loop {
             a = self.find(a);
             b = self.find(b);
