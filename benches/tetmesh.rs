@@ -18,6 +18,9 @@
 //!
 //! `cargo bench --bench tetmesh -- kernel [NODES,...]`: the Delaunay kernel
 //! alone on the lattice, one thread against every thread, best of three.
+//!
+//! `cargo bench --bench tetmesh -- flips [NODES,...]`: the flips alone on
+//! the kernel's mesh of the lattice, five runs.
 
 use glam::DVec3;
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
@@ -37,6 +40,7 @@ fn main() {
         "worst" => worst(&sizes.unwrap_or_else(|| vec![1000]), args.get(2).map(String::as_str)),
         "scale" => scale(&sizes.unwrap_or_else(|| vec![10_000, 100_000, 1_000_000])),
         "kernel" => kernel(&sizes.unwrap_or_else(|| vec![100_000, 1_000_000])),
+        "flips" => flips(&sizes.unwrap_or_else(|| vec![1_000_000])),
         other => panic!("unknown mode {other}: suite | conform | worst | scale | kernel"),
     }
 }
@@ -347,6 +351,42 @@ fn kernel(sizes: &[u32]) {
             a.tets.len() as f64 / s1,
             s1 / sn,
             b.stats
+        );
+    }
+}
+
+/// `flips [NODES,...]`: the flips alone on the kernel's mesh of the
+/// jittered lattice (made once, without flips), five runs on copies of it;
+/// every run's seconds (the machine is shared), the best, and the flips.
+fn flips(sizes: &[u32]) {
+    for &n in sizes {
+        let (g, nodes) = lattice_box(n);
+        let opts = TetOptions { flips: false, ..TetOptions::default() };
+        let mesh = tetrahedralize(&g, &nodes, &opts).expect("tet mesh");
+        let mut secs = Vec::new();
+        let mut out = None;
+        for _ in 0..5 {
+            let mut m = mesh.clone();
+            let t = Instant::now();
+            hexpack::tetmesh::flips::improve(&mut m, TetOptions::default().max_flip_passes);
+            secs.push(t.elapsed().as_secs_f64());
+            out = Some(m);
+        }
+        let m = out.expect("five runs");
+        let s = &m.stats;
+        println!(
+            "{:>9} nodes, {} tets -> {}, {} threads: flips {:.2?} s, best {:.3} s (2-3 {} / 3-2 {} / 4-4 {} / 5-7 {}), valid {}",
+            nodes.x.len(),
+            mesh.tets.len(),
+            m.tets.len(),
+            rayon::current_num_threads(),
+            secs,
+            secs.iter().copied().fold(f64::INFINITY, f64::min),
+            s.flips_23,
+            s.flips_32,
+            s.flips_44,
+            s.edge_removals,
+            validate(&m).ok()
         );
     }
 }

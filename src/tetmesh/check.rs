@@ -170,6 +170,8 @@ fn census_faces(mesh: &TetMesh, v: &mut Validation) {
 #[derive(Default)]
 struct LinkedChunk {
     interior: usize,
+    /// Words that point to a tet of a smaller index.
+    back: usize,
     bad: usize,
     open: usize,
     outside: usize,
@@ -187,11 +189,34 @@ struct LinkedChunk {
 /// are then the boundary of the tets' sum as a chain, so the tets cover
 /// each point of the domain once (winding number) and no face can have a
 /// third tet. In parallel by fixed chunks, problems reported in tet order.
+///
+/// A shared face is checked from its tet of smaller index only, and the
+/// words pointing to a smaller index are counted: when they are as many
+/// as the faces that checked, every one of them is the word back of a
+/// checked face (two faces of one tet checked against the same word would
+/// be the same face, as no tet repeats a corner: orient3d > 0), so the
+/// other side holds too. Only when the counts differ is that side checked
+/// word by word, to name the problem.
 fn linked_faces(mesh: &TetMesh, v: &mut Validation) {
     use rayon::prelude::*;
     let boundary: FastMap<[u32; 3], (u32, bool)> =
         mesh.boundary.iter().enumerate().map(|(i, b)| (sorted(b.nodes), (i as u32, even(b.nodes)))).collect();
     let (tets, nb) = (&mesh.tets, &mesh.neighbours);
+    // Whether face k of tet t is a face of its neighbour u the other way
+    // round, u's word for it pointing back to t.
+    let linked = |t: usize, k: usize, u: u32| {
+        let f = face_of(tets[t], k);
+        let (key, ev) = (sorted(f), even(f));
+        tets.get(u as usize).is_some_and(|ut| {
+            nb[u as usize].iter().position(|&w| w == t as u32).is_some_and(|j| {
+                let g = face_of(*ut, j);
+                sorted(g) == key && even(g) != ev
+            })
+        })
+    };
+    let bad_link = |t: usize, k: usize, u: u32| {
+        format!("face {:?} of tet {t} is not a face of its neighbour {u} linked back", sorted(face_of(tets[t], k)))
+    };
     let chunks: Vec<LinkedChunk> = tets
         .par_chunks(CHUNK)
         .enumerate()
@@ -202,11 +227,10 @@ fn linked_faces(mesh: &TetMesh, v: &mut Validation) {
             };
             for (i, tet) in chunk.iter().enumerate() {
                 let t = c * CHUNK + i;
-                for k in 0..4 {
-                    let f = face_of(*tet, k);
-                    let (key, ev) = (sorted(f), even(f));
-                    let u = nb[t][k];
+                for (k, &u) in nb[t].iter().enumerate() {
                     if u == NONE {
+                        let f = face_of(*tet, k);
+                        let (key, ev) = (sorted(f), even(f));
                         match boundary.get(&key) {
                             Some(&(b, bev)) if bev == ev => r.covered.push(b),
                             Some(_) => {
@@ -218,20 +242,13 @@ fn linked_faces(mesh: &TetMesh, v: &mut Validation) {
                                 note(&mut r, format!("face {key:?} belongs to one tet but is not on the boundary"));
                             }
                         }
-                        continue;
-                    }
-                    // The neighbour's word back to t names the face.
-                    let back = tets.get(u as usize).is_some_and(|ut| {
-                        nb[u as usize].iter().position(|&w| w == t as u32).is_some_and(|j| {
-                            let g = face_of(*ut, j);
-                            sorted(g) == key && even(g) != ev
-                        })
-                    });
-                    if !back {
-                        r.bad += 1;
-                        note(&mut r, format!("face {key:?} of tet {t} is not a face of its neighbour {u} linked back"));
-                    } else if (t as u32) < u {
+                    } else if (u as usize) < t {
+                        r.back += 1;
+                    } else if linked(t, k, u) {
                         r.interior += 1;
+                    } else {
+                        r.bad += 1;
+                        note(&mut r, bad_link(t, k, u));
                     }
                 }
             }
@@ -239,8 +256,10 @@ fn linked_faces(mesh: &TetMesh, v: &mut Validation) {
         })
         .collect();
     let mut covered = vec![0u32; mesh.boundary.len()];
+    let mut back = 0;
     for r in chunks {
         v.interior_faces += r.interior;
+        back += r.back;
         v.bad_faces += r.bad;
         v.open_faces += r.open;
         v.missing_boundary += r.outside;
@@ -249,6 +268,30 @@ fn linked_faces(mesh: &TetMesh, v: &mut Validation) {
         }
         for b in r.covered {
             covered[b as usize] += 1;
+        }
+    }
+    if back != v.interior_faces {
+        let (bad, first) = nb
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(c, chunk)| {
+                let mut bad = 0usize;
+                let mut first = None;
+                for (i, words) in chunk.iter().enumerate() {
+                    let t = c * CHUNK + i;
+                    for (k, &u) in words.iter().enumerate() {
+                        if u != NONE && (u as usize) < t && !linked(t, k, u) {
+                            bad += 1;
+                            first.get_or_insert_with(|| bad_link(t, k, u));
+                        }
+                    }
+                }
+                (bad, first)
+            })
+            .reduce(|| (0, None), |a, b| (a.0 + b.0, a.1.or(b.1)));
+        v.bad_faces += bad;
+        if let Some(s) = first {
+            note(v, s);
         }
     }
     for (b, &n) in covered.iter().enumerate() {

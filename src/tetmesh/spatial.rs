@@ -6,6 +6,21 @@ use glam::DVec3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 
+/// A hint to the cache to load the line holding `p` (no read in the
+/// program's sense: `p` may point anywhere). For loops whose next
+/// addresses are known a few steps ahead (the flips' worst-first visits,
+/// the kernel's cavity search).
+#[inline(always)]
+pub fn prefetch<T>(p: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults and changes no memory.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast::<i8>())
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 /// Nodes within a radius: the packed nodes in a k-d tree, plus nodes added
 /// later (stall recovery; rare) scanned linearly.
 pub struct NodeIndex {

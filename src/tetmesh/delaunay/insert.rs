@@ -21,6 +21,7 @@
 //! in a later pass with moved ranges or in the sequential tail.
 
 use super::super::predicates::{insphere, orient3d, Ranked};
+use super::super::spatial::prefetch;
 use super::super::{face_of, NONE};
 use super::Fallback;
 use glam::DVec3;
@@ -97,6 +98,13 @@ impl View {
         // SAFETY: written for the corners of the worker's new tets, which
         // are in its range (far vertices have no entry).
         unsafe { *self.vtet.add(v as usize) = t }
+    }
+    /// Asks the cache for tet `t`'s corners, neighbours and mark.
+    fn prefetch_tet(&self, t: u32) {
+        let t = t as usize;
+        prefetch(self.tets.wrapping_add(t));
+        prefetch(self.nb.wrapping_add(t));
+        prefetch(self.mark.wrapping_add(t));
     }
     fn set_tet(&self, t: u32, c: [u32; 4], w3: u32) {
         // SAFETY: t is a slot this worker holds (reused cavity tet, its
@@ -234,6 +242,13 @@ impl Worker {
         while at < self.cavity.len() {
             let t = self.cavity[at];
             at += 1;
+            // The four neighbours' rows at once, before the first is read.
+            for k in 0..4 {
+                let o = v.nb(t, k);
+                if o != NONE {
+                    v.prefetch_tet(o >> 2);
+                }
+            }
             for k in 0..4 {
                 let w = v.nb(t, k);
                 if w == NONE {

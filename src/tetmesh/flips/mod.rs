@@ -47,6 +47,13 @@ const CELL_SPACINGS: f64 = 16.0;
 /// ... and at most about this many cells over the part.
 const CELLS: f64 = 64.0;
 
+/// How many visits ahead a job's rows are asked of the cache, its
+/// neighbours' rows, and its corners and its neighbours' neighbours' rows
+/// (each read from the rows asked for at the step before).
+const FAR: usize = 24;
+const MID: usize = 16;
+const NEAR: usize = 8;
+
 /// Largest ring of tets around an edge that edge removal tries (42
 /// triangulations of the heptagon).
 pub const MAX_RING: usize = 7;
@@ -100,7 +107,7 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
     let mut todo: Vec<u32> = (0..tets.len() as u32).into_par_iter().filter(|&i| ratio[i as usize] > TRY_ABOVE).collect();
     for _ in 0..max_passes {
         todo.retain(|&i| alive[i as usize] && ratio[i as usize] > TRY_ABOVE);
-        todo.par_sort_unstable_by(|&i, &j| ratio[j as usize].total_cmp(&ratio[i as usize]).then(i.cmp(&j)));
+        worst_first(&mut todo, &ratio);
         todo.dedup();
         if todo.is_empty() {
             break;
@@ -151,7 +158,16 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
                     let mut f = Flipper::new(view, owner, arena, base);
                     let mut waits = Vec::new();
                     let mut flipped = 0;
-                    for t in job {
+                    for (i, &t) in job.iter().enumerate() {
+                        if let Some(&s) = job.get(i + FAR) {
+                            f.prefetch_rows(s);
+                        }
+                        if let Some(&s) = job.get(i + MID) {
+                            f.prefetch_neighbours(s);
+                        }
+                        if let Some(&s) = job.get(i + NEAR) {
+                            f.prefetch_around(s);
+                        }
                         match f.visit(t) {
                             Try::Flipped => flipped += 1,
                             Try::No => {}
@@ -169,7 +185,7 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
                 changed += flipped;
                 rest.extend(waits);
             }
-            rest.par_sort_unstable_by(|&i, &j| ratio[j as usize].total_cmp(&ratio[i as usize]).then(i.cmp(&j)));
+            worst_first(&mut rest, &ratio);
             wait = rest;
         }
         if changed == 0 {
@@ -193,6 +209,24 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
     mesh.stats.flips_44 += total.n44;
     mesh.stats.edge_removals += total.removals;
     debug_assert!(mesh.neighbours == super::adjacency(&mesh.tets), "flips broke the adjacency");
+}
+
+/// Sorts `list` worst first (by radius ratio, falling; ties by slot).
+/// The ratios are read once into the sort keys: a comparison that read
+/// them would miss the cache at every step (the list is in no order of
+/// slots). A ratio is never negative, so its bits order as its value.
+fn worst_first(list: &mut Vec<u32>, ratio: &[f64]) {
+    let mut keyed: Vec<(u64, u32)> = list
+        .par_iter()
+        .map(|&t| {
+            let r = ratio[t as usize];
+            debug_assert!(r.is_sign_positive(), "a negative ratio {r}");
+            (!r.to_bits(), t)
+        })
+        .collect();
+    keyed.par_sort_unstable();
+    list.clear();
+    list.par_extend(keyed.par_iter().map(|&(_, t)| t));
 }
 
 /// Drops the dead slots, keeping the live ones in order, and renumbers the

@@ -9,6 +9,7 @@
 
 use super::super::predicates::orient3d;
 use super::super::quality::radius_ratio;
+use super::super::spatial::prefetch;
 use super::super::{face_of, sorted3, NONE};
 use super::{polygon_triangulations, MAX_RING};
 use glam::DVec3;
@@ -177,6 +178,52 @@ impl<'a> Flipper<'a> {
         unsafe { *self.v.failed.add(t as usize) }
     }
 
+    /// Asks the cache for the rows of tet `t` of this worker's job, a few
+    /// visits ahead: the job's order (worst first) jumps about the arrays.
+    pub fn prefetch_rows(&self, t: u32) {
+        let t = t as usize;
+        prefetch(self.v.tets.wrapping_add(t));
+        prefetch(self.v.nbr.wrapping_add(t));
+        prefetch(self.v.ratio.wrapping_add(t));
+        prefetch(self.v.born.wrapping_add(t));
+        prefetch(self.v.failed.wrapping_add(t));
+    }
+
+    /// Asks the cache for the rows of `t`'s neighbours, read from `t`'s
+    /// rows (asked for earlier). Reads `t`'s own rows, which only this
+    /// worker writes (a job's tet has its four corners in the worker's
+    /// cell, a neighbour three: no other worker writes either).
+    pub fn prefetch_neighbours(&self, t: u32) {
+        for k in 0..4 {
+            let u = self.nbr(t, k);
+            if u != NONE {
+                self.prefetch_rows(u);
+            }
+        }
+    }
+
+    /// Asks the cache for what the rings around `t`'s edges read next: its
+    /// corners' positions and its neighbours' neighbours' rows (read from
+    /// the neighbours' rows, asked for earlier: they have three corners in
+    /// the worker's cell, so no other worker writes them).
+    pub fn prefetch_around(&self, t: u32) {
+        for v in self.tet(t) {
+            prefetch(self.v.x.wrapping_add(v as usize));
+        }
+        for k in 0..4 {
+            let u = self.nbr(t, k);
+            if u != NONE {
+                for j in 0..4 {
+                    let w = self.nbr(u, j);
+                    if w != NONE && w != t {
+                        prefetch(self.v.tets.wrapping_add(w as usize));
+                        prefetch(self.v.nbr.wrapping_add(w as usize));
+                    }
+                }
+            }
+        }
+    }
+
     /// Whether every tet of `ids` is as it was when the owned tet `t`'s
     /// last visit came to nothing: then a try on them fails again.
     fn unchanged(&self, t: u32, ids: &[u32]) -> bool {
@@ -205,21 +252,21 @@ impl<'a> Flipper<'a> {
         ids.iter().map(|&i| self.ratio(i)).fold(0.0, f64::max)
     }
 
-    /// The worst ratio of the new tets `ts` when every one is positive and
+    /// The ratios of the new tets `ts` when every one is positive and
     /// better than `limit` (else None: the flip is refused either way).
     /// Orientation first, the cheaper test.
-    fn worst_new(&self, ts: &[[u32; 4]], limit: f64) -> Option<f64> {
+    fn ratios_new<const N: usize>(&self, ts: &[[u32; 4]; N], limit: f64) -> Option<[f64; N]> {
         if !ts.iter().all(|t| self.positive(*t)) {
             return None;
         }
-        let mut w: f64 = 0.0;
-        for t in ts {
-            w = w.max(self.ratio_of(*t));
-            if w >= limit {
+        let mut r = [0.0; N];
+        for (t, r) in ts.iter().zip(&mut r) {
+            *r = self.ratio_of(*t);
+            if *r >= limit {
                 return None;
             }
         }
-        Some(w)
+        Some(r)
     }
 
     /// Tries the flips on tet `t`: a 2-3 on each face, then edge removal on
@@ -254,8 +301,9 @@ impl<'a> Flipper<'a> {
 
     /// Replaces the owned cavity `old` by `new` (the same region with the
     /// same outer faces) in fresh slots, and links the new tets to each
-    /// other and to the tets outside.
-    fn replace(&mut self, old: &[u32], new: &[[u32; 4]]) {
+    /// other and to the tets outside. `ratios`: the new tets' radius
+    /// ratios, computed when the flip was judged.
+    fn replace(&mut self, old: &[u32], new: &[[u32; 4]], ratios: &[f64]) {
         self.outer.clear();
         for &o in old {
             let tet = self.tet(o);
@@ -271,7 +319,7 @@ impl<'a> Flipper<'a> {
             unsafe { *self.v.alive.add(o as usize) = false };
         }
         self.open.clear();
-        for &t in new {
+        for (&t, &ratio) in new.iter().zip(ratios) {
             let id = self.next;
             self.next += 1;
             // SAFETY: id is a slot of this worker's arena.
@@ -279,7 +327,7 @@ impl<'a> Flipper<'a> {
                 *self.v.tets.add(id as usize) = t;
                 *self.v.nbr.add(id as usize) = [NONE; 4];
                 *self.v.alive.add(id as usize) = true;
-                *self.v.ratio.add(id as usize) = self.ratio_of(t);
+                *self.v.ratio.add(id as usize) = ratio;
                 *self.v.born.add(id as usize) = self.now;
                 *self.v.failed.add(id as usize) = 0;
             }
@@ -325,12 +373,12 @@ impl<'a> Flipper<'a> {
         // d-e; each keeps one edge of f.
         let new = [[a, b, e, d], [b, c, e, d], [c, a, e, d]];
         let before = self.worst(&[t, u]);
-        match self.worst_new(&new, before - 1e-12) {
-            Some(_) => {
+        match self.ratios_new(&new, before - 1e-12) {
+            Some(ratios) => {
                 if !self.room(new.len()) {
                     return Try::Wait;
                 }
-                self.replace(&[t, u], &new);
+                self.replace(&[t, u], &new, &ratios);
                 self.counts.n23 += 1;
                 Try::Flipped
             }
@@ -409,19 +457,20 @@ impl<'a> Flipper<'a> {
         // its two cone tets once (None: not valid, or not better than now).
         // (NaN: not scored yet; infinity: not usable.)
         let n = verts.len();
-        let mut memo = [f64::NAN; RING_TRIANGLES];
+        let mut memo = [[f64::NAN; 2]; RING_TRIANGLES];
         let mut score = |i: usize, j: usize, k: usize| -> Option<f64> {
             let m = &mut memo[triangle_index(i, j, k)];
-            if m.is_nan() {
+            if m[0].is_nan() {
                 // No check that the triangle is not a face elsewhere: the
                 // new tets have the ring's outer faces, so when all are
                 // positive they tile the ring's region exactly once
                 // (winding number), and no tet outside can share a face
                 // inside it.
                 let tri = [verts[i], verts[j], verts[k]];
-                *m = self.worst_new(&cone(tri), before - 1e-12).unwrap_or(f64::INFINITY);
+                *m = self.ratios_new(&cone(tri), before - 1e-12).unwrap_or([f64::INFINITY; 2]);
             }
-            (*m < f64::INFINITY).then_some(*m)
+            let w = m[0].max(m[1]);
+            (w < f64::INFINITY).then_some(w)
         };
         // Every triangulation holds, on each side of the polygon, one
         // triangle with that side: a side with no usable triangle leaves
@@ -460,8 +509,9 @@ impl<'a> Flipper<'a> {
         if !self.room(new.len()) {
             return Try::Wait;
         }
+        let ratios: Vec<f64> = tris.iter().flat_map(|&[i, j, k]| memo[triangle_index(i, j, k)]).collect();
         let ring = ring.to_vec();
-        self.replace(&ring, &new);
+        self.replace(&ring, &new, &ratios);
         match new.len() {
             2 => self.counts.n32 += 1,
             4 => self.counts.n44 += 1,
