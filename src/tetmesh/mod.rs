@@ -214,6 +214,46 @@ pub(crate) fn sorted3(mut f: [u32; 3]) -> [u32; 3] {
     f
 }
 
+/// Slots of a chunk in [`kept_slots`]: fixed, so the numbering is the same
+/// on any thread count.
+const KEEP_CHUNK: usize = 4096;
+
+/// The slots a compaction keeps, in order, and each slot's new number.
+pub(crate) struct Kept {
+    /// Each slot's number among the kept ones ([`NONE`]: dropped).
+    pub index: Vec<u32>,
+    /// The kept slots, in order.
+    pub slots: Vec<u32>,
+}
+
+/// Numbers the slots with `keep` set, in order: prefix sums over fixed
+/// chunks, in parallel (a serial pass over the tens of millions of slots
+/// of a large mesh would hold up every other thread).
+pub(crate) fn kept_slots(keep: &[bool]) -> Kept {
+    use rayon::prelude::*;
+    let counts: Vec<u32> = keep.par_chunks(KEEP_CHUNK).map(|c| c.iter().filter(|&&k| k).count() as u32).collect();
+    let firsts: Vec<u32> = counts
+        .iter()
+        .scan(0u32, |sum, &c| {
+            let first = *sum;
+            *sum += c;
+            Some(first)
+        })
+        .collect();
+    let mut index = vec![NONE; keep.len()];
+    index.par_chunks_mut(KEEP_CHUNK).zip(keep.par_chunks(KEEP_CHUNK)).zip(&firsts).for_each(|((index, keep), &first)| {
+        let mut next = first;
+        for (i, &k) in index.iter_mut().zip(keep) {
+            if k {
+                *i = next;
+                next += 1;
+            }
+        }
+    });
+    let slots = (0..keep.len() as u32).into_par_iter().filter(|&t| keep[t as usize]).collect();
+    Kept { index, slots }
+}
+
 /// Face-adjacency of a tet list (sort-based, deterministic).
 pub fn adjacency(tets: &[[u32; 4]]) -> Vec<[u32; 4]> {
     use rayon::prelude::*;

@@ -21,7 +21,7 @@
 use super::insert::DEAD;
 use super::{Fallback, Holes, Kernel};
 use crate::tetmesh::spatial::FastMap;
-use crate::tetmesh::{face_of, sorted3, NONE};
+use crate::tetmesh::{face_of, kept_slots, sorted3, Kept, NONE};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 
@@ -140,29 +140,8 @@ impl Kernel {
         // The cavities' surface (kernel ids), made a manifold.
         let cavities =
             if cut.is_empty() { None } else { Some(self.manifold_cavities(&mut inside, &mut cut, &wall, &walls_in, &missing)?) };
-        // The kept slots in order, numbered by a prefix sum over fixed
-        // chunks of slots (in parallel; the numbers are the same on any
-        // thread count).
-        let counts: Vec<u32> = inside.par_chunks(CHUNK).map(|c| c.iter().filter(|&&i| i).count() as u32).collect();
-        let firsts: Vec<u32> = counts
-            .iter()
-            .scan(0u32, |sum, &c| {
-                let first = *sum;
-                *sum += c;
-                Some(first)
-            })
-            .collect();
-        let mut index = vec![NONE; top];
-        index.par_chunks_mut(CHUNK).zip(inside.par_chunks(CHUNK)).zip(&firsts).for_each(|((index, inside), &first)| {
-            let mut next = first;
-            for (i, &kept) in index.iter_mut().zip(inside) {
-                if kept {
-                    *i = next;
-                    next += 1;
-                }
-            }
-        });
-        let kept: Vec<u32> = (0..top as u32).into_par_iter().filter(|&t| inside[t as usize]).collect();
+        // The kept slots in order, numbered in parallel.
+        let Kept { index, slots: kept } = kept_slots(&inside);
         if kept.par_iter().any(|&t| self.tets[t as usize].iter().any(|&v| v >= self.n)) {
             // The boundary does not close the domain off from the far
             // vertices: not a mesh of the domain.

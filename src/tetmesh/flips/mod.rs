@@ -33,7 +33,7 @@
 mod ops;
 
 use super::quality::radius_ratio;
-use super::{TetMesh, NONE};
+use super::{kept_slots, Kept, TetMesh, NONE};
 use crate::geometry::Aabb;
 use glam::DVec3;
 use ops::{Counts, Flipper, Owner, Stamp, Try, View};
@@ -134,12 +134,13 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
                 end += (per_visit * job.len() + 16) as u32;
                 arenas.push(start..end);
             }
-            tets.resize(end as usize, [0; 4]);
-            nbr.resize(end as usize, [NONE; 4]);
-            alive.resize(end as usize, false);
-            ratio.resize(end as usize, 0.0);
-            born.resize(end as usize, 0);
-            failed.resize(end as usize, 0);
+            let end = end as usize;
+            grow(&mut tets, end, [0; 4]);
+            grow(&mut nbr, end, [NONE; 4]);
+            grow(&mut alive, end, false);
+            grow(&mut ratio, end, 0.0);
+            grow(&mut born, end, 0);
+            grow(&mut failed, end, 0);
             let base = Stamp::base(sub_passes);
             sub_passes += 1;
             let view = View {
@@ -201,9 +202,11 @@ pub fn improve(mesh: &mut TetMesh, max_passes: u32) {
             .flat_map_iter(|t| std::iter::once(t).chain(nbr[t as usize].into_iter().filter(|&o| o != NONE)))
             .collect();
     }
-    compact(&mut tets, &mut nbr, &mut alive, &mut ratio);
-    mesh.tets = tets;
-    mesh.neighbours = nbr;
+    // What the flips kept alongside the tets goes before the compaction
+    // allocates (the peak of the stage's memory).
+    drop((ratio, born, failed));
+    (mesh.tets, mesh.neighbours) = compact(&tets, &nbr, &alive);
+    drop((tets, nbr, alive));
     mesh.stats.flips_23 += total.n23;
     mesh.stats.flips_32 += total.n32;
     mesh.stats.flips_44 += total.n44;
@@ -229,31 +232,22 @@ fn worst_first(list: &mut Vec<u32>, ratio: &[f64]) {
     list.par_extend(keyed.par_iter().map(|&(_, t)| t));
 }
 
-/// Drops the dead slots, keeping the live ones in order, and renumbers the
-/// neighbours.
-fn compact(tets: &mut Vec<[u32; 4]>, nbr: &mut Vec<[u32; 4]>, alive: &mut Vec<bool>, ratio: &mut Vec<f64>) {
-    let mut id = vec![NONE; tets.len()];
-    let mut next = 0u32;
-    for (t, &a) in alive.iter().enumerate() {
-        if a {
-            id[t] = next;
-            next += 1;
-        }
+/// The live slots' tets, in order, and their neighbours renumbered (in
+/// parallel: [`kept_slots`]).
+fn compact(tets: &[[u32; 4]], nbr: &[[u32; 4]], alive: &[bool]) -> (Vec<[u32; 4]>, Vec<[u32; 4]>) {
+    let Kept { index, slots } = kept_slots(alive);
+    let tets = slots.par_iter().map(|&t| tets[t as usize]).collect();
+    let nbr = slots.par_iter().map(|&t| nbr[t as usize].map(|n| if n == NONE { NONE } else { index[n as usize] })).collect();
+    (tets, nbr)
+}
+
+/// Grows `v` to `len` slots of `value`, written in parallel (a pass adds
+/// up to four slots a visit: millions at a million nodes).
+fn grow<T: Copy + Send + Sync>(v: &mut Vec<T>, len: usize, value: T) {
+    if len > v.len() {
+        let extra = len - v.len();
+        v.par_extend(rayon::iter::repeat_n(value, extra));
     }
-    let mut at = 0;
-    for t in 0..tets.len() {
-        if alive[t] {
-            tets[at] = tets[t];
-            nbr[at] = nbr[t].map(|n| if n == NONE { NONE } else { id[n as usize] });
-            ratio[at] = ratio[t];
-            at += 1;
-        }
-    }
-    tets.truncate(at);
-    nbr.truncate(at);
-    ratio.truncate(at);
-    alive.clear();
-    alive.resize(at, true);
 }
 
 /// A grid of cubic cells over the nodes: each node's cell.
@@ -293,17 +287,13 @@ impl Grid {
             })
             .collect();
         keyed.par_sort_unstable();
-        let mut jobs = Vec::new();
-        let mut rest = Vec::new();
-        for run in keyed.chunk_by(|a, b| a.0 == b.0) {
-            let job: Vec<u32> = run.iter().map(|&(_, at)| todo[at as usize]).collect();
-            if run[0].0 == u32::MAX {
-                rest = job;
-            } else {
-                jobs.push((Owner::Cell { cell: &self.cell, id: run[0].0 }, job));
-            }
-        }
-        (jobs, rest)
+        let mut runs: Vec<(u32, Vec<u32>)> =
+            keyed.par_chunk_by(|a, b| a.0 == b.0).map(|run| (run[0].0, run.iter().map(|&(_, at)| todo[at as usize]).collect())).collect();
+        let rest = match runs.last() {
+            Some(&(u32::MAX, _)) => runs.pop().map(|(_, job)| job).unwrap_or_default(),
+            _ => Vec::new(),
+        };
+        (runs.into_iter().map(|(id, job)| (Owner::Cell { cell: &self.cell, id }, job)).collect(), rest)
     }
 }
 
