@@ -16,6 +16,7 @@ use super::NONE;
 use crate::geometry::Aabb;
 use glam::DVec3;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU32, Ordering};
 
 /// The even permutation turning `t` into canonical form: corner `p[i]` of
 /// `t` goes to position `i`.
@@ -52,31 +53,20 @@ pub fn canonical(tets: &mut Vec<[u32; 4]>, neighbours: &mut Vec<[u32; 4]>, x: &[
     // Each node's place on the curve (nodes no tet uses included: the
     // place is a function of the node set).
     let place = morton_ranks(x, &Aabb::from_points(x.iter().copied()), None);
-    // Counting sort by the first node's place, then each bucket by the
+    // Sorted by the first node's place (with the list position, a plain
+    // integer sort, in parallel), then each run of one first node by the
     // turned tet.
-    let key = |t: &[u32; 4]| place[t[0] as usize] as usize;
-    let mut start = vec![0u32; x.len() + 1];
-    for t in &turned {
-        start[key(t) + 1] += 1;
-    }
-    for v in 0..x.len() {
-        start[v + 1] += start[v];
-    }
-    let mut order = vec![0u32; turned.len()];
-    let mut fill = start.clone();
-    for (i, t) in turned.iter().enumerate() {
-        let s = &mut fill[key(t)];
-        order[*s as usize] = i as u32;
-        *s += 1;
-    }
+    let mut keyed: Vec<u64> = turned.par_iter().enumerate().map(|(i, t)| (place[t[0] as usize] as u64) << 32 | i as u64).collect();
+    keyed.par_sort_unstable();
+    let mut order: Vec<u32> = keyed.into_par_iter().map(|k| k as u32).collect();
     order.par_chunk_by_mut(|&a, &b| turned[a as usize][0] == turned[b as usize][0]).for_each(|bucket| {
         bucket.sort_unstable_by_key(|&i| turned[i as usize]);
     });
     if with_nb {
-        let mut index = vec![0u32; tets.len()];
-        for (new, &old) in order.iter().enumerate() {
-            index[old as usize] = new as u32;
-        }
+        // Each tet's new position: `order` is a permutation, so each word
+        // is written once (atomics only to share the array safely).
+        let index: Vec<AtomicU32> = (0..tets.len()).into_par_iter().map(|_| AtomicU32::new(0)).collect();
+        order.par_iter().enumerate().for_each(|(new, &old)| index[old as usize].store(new as u32, Ordering::Relaxed));
         *neighbours = order
             .par_iter()
             .map(|&old| {
@@ -86,7 +76,7 @@ pub fn canonical(tets: &mut Vec<[u32; 4]>, neighbours: &mut Vec<[u32; 4]>, x: &[
                     if o == NONE {
                         NONE
                     } else {
-                        index[o as usize]
+                        index[o as usize].load(Ordering::Relaxed)
                     }
                 })
             })

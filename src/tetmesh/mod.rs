@@ -214,6 +214,26 @@ pub(crate) fn sorted3(mut f: [u32; 3]) -> [u32; 3] {
     f
 }
 
+/// Grows `v` to `len` items of `value`, written in parallel: the stage's
+/// arrays grow by millions of slots at a time (a million nodes make 7M
+/// tets), and a fill of a value that is not zero is a serial pass over
+/// fresh memory otherwise (page faults included) that holds up every
+/// other thread.
+pub(crate) fn grow<T: Copy + Send + Sync>(v: &mut Vec<T>, len: usize, value: T) {
+    use rayon::prelude::*;
+    if len > v.len() {
+        let extra = len - v.len();
+        v.par_extend(rayon::iter::repeat_n(value, extra));
+    }
+}
+
+/// `len` items of `value`, written in parallel ([`grow`]).
+pub(crate) fn filled<T: Copy + Send + Sync>(len: usize, value: T) -> Vec<T> {
+    let mut v = Vec::new();
+    grow(&mut v, len, value);
+    v
+}
+
 /// Slots of a chunk in [`kept_slots`]: fixed, so the numbering is the same
 /// on any thread count.
 const KEEP_CHUNK: usize = 4096;
@@ -240,7 +260,7 @@ pub(crate) fn kept_slots(keep: &[bool]) -> Kept {
             Some(first)
         })
         .collect();
-    let mut index = vec![NONE; keep.len()];
+    let mut index = filled(keep.len(), NONE);
     index.par_chunks_mut(KEEP_CHUNK).zip(keep.par_chunks(KEEP_CHUNK)).zip(&firsts).for_each(|((index, keep), &first)| {
         let mut next = first;
         for (i, &k) in index.iter_mut().zip(keep) {

@@ -40,7 +40,7 @@ mod restrict;
 
 use super::predicates::orient3d;
 use super::spatial::{morton_order, morton_ranks};
-use super::{BoundaryFace, BoundaryMesh, MeshNodes, TetMesh, TetStats, NONE};
+use super::{filled, grow, BoundaryFace, BoundaryMesh, MeshNodes, TetMesh, TetStats, NONE};
 use crate::geometry::Aabb;
 use glam::DVec3;
 use insert::{Outcome, Range, View, Worker, DEAD};
@@ -273,9 +273,9 @@ impl Kernel {
             rank,
             n,
             tets: vec![[0; 4]; cap],
-            nb: vec![[NONE; 4]; cap],
-            mark: vec![DEAD; cap],
-            vtet: vec![NONE; n as usize],
+            nb: filled(cap, [NONE; 4]),
+            mark: filled(cap, DEAD),
+            vtet: filled(n as usize, NONE),
             bbox,
             shifted: [None, None],
             top: 1,
@@ -331,9 +331,9 @@ impl Kernel {
         let old = self.tets.len();
         let cap = old + old / 2 + 1024;
         assert!(cap < (1 << 30), "the Delaunay kernel holds at most 2^30 tets");
-        self.tets.resize(cap, [0; 4]);
-        self.nb.resize(cap, [NONE; 4]);
-        self.mark.resize(cap, DEAD);
+        grow(&mut self.tets, cap, [0; 4]);
+        grow(&mut self.nb, cap, [NONE; 4]);
+        grow(&mut self.mark, cap, DEAD);
         // Every block handed out lies below the old end.
         self.top = self.top.min(old as u32);
         for w in workers {

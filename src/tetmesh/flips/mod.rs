@@ -33,7 +33,7 @@
 mod ops;
 
 use super::quality::radius_ratio;
-use super::{kept_slots, Kept, TetMesh, NONE};
+use super::{grow, kept_slots, Kept, TetMesh, NONE};
 use crate::geometry::Aabb;
 use glam::DVec3;
 use ops::{Counts, Flipper, Owner, Stamp, Try, View};
@@ -239,15 +239,6 @@ fn compact(tets: &[[u32; 4]], nbr: &[[u32; 4]], alive: &[bool]) -> (Vec<[u32; 4]
     let tets = slots.par_iter().map(|&t| tets[t as usize]).collect();
     let nbr = slots.par_iter().map(|&t| nbr[t as usize].map(|n| if n == NONE { NONE } else { index[n as usize] })).collect();
     (tets, nbr)
-}
-
-/// Grows `v` to `len` slots of `value`, written in parallel (a pass adds
-/// up to four slots a visit: millions at a million nodes).
-fn grow<T: Copy + Send + Sync>(v: &mut Vec<T>, len: usize, value: T) {
-    if len > v.len() {
-        let extra = len - v.len();
-        v.par_extend(rayon::iter::repeat_n(value, extra));
-    }
 }
 
 /// A grid of cubic cells over the nodes: each node's cell.
