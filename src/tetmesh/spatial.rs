@@ -116,8 +116,12 @@ impl<K: Copy + PartialEq> BoxHash<K> {
 pub use crate::fasthash::{FastMap, FastSet};
 
 /// The ids of `x` in Morton order of their position in the cube of side
-/// the longest extent of `b` (ties by id); with `shift`, of the position in
-/// that cube's units moved by `shift` in every axis, cyclically.
+/// the longest extent of `b` (ties by id); with `shift` (in `0..1`), in a
+/// cube of twice that side holding the first one moved by `shift` of its
+/// side in every axis. The shifted curve's cell walls then lie away from
+/// the unshifted one's at every level, and a range of it is as compact as
+/// a range of the unshifted one (a cyclic shift would wrap a range around
+/// the box, into up to eight small pieces).
 pub(crate) fn morton_order(x: &[DVec3], b: &Aabb, shift: Option<f64>) -> Vec<u32> {
     let side = b.extent().max_element().max(1e-300);
     let top = ((1u64 << 21) - 1) as f64;
@@ -127,7 +131,7 @@ pub(crate) fn morton_order(x: &[DVec3], b: &Aabb, shift: Option<f64>) -> Vec<u32
         .map(|(i, p)| {
             let q = match shift {
                 None => (*p - b.min) * (top / side),
-                Some(s) => ((*p - b.min) / side + s).fract() * top,
+                Some(s) => ((*p - b.min) / side + s) * (0.5 * top),
             }
             .max(DVec3::ZERO);
             (morton3(q.x as u64, q.y as u64, q.z as u64), i as u32)

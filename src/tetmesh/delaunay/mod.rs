@@ -14,7 +14,11 @@
 //! owns a range of Morton ids, a region of space); insertions near a range
 //! boundary wait for the next pass, whose ranges lie along a curve of the
 //! positions shifted by a third of the box (then two thirds, then none
-//! again), and what is left at the end goes in one by one. The Delaunay
+//! again), and what is left at the end goes in one by one. Each round
+//! starts on the curve after the one the last round started on: the
+//! nodes a round leaves for the next lie on its curves' range boundaries,
+//! and would wait again on the same curve (and the gaps they leave in the
+//! mesh would stack up on the same sheets round after round). The Delaunay
 //! mesh under the perturbation is unique, so the tets do not depend on the
 //! thread count (their storage order does; the caller puts them in
 //! canonical order).
@@ -217,7 +221,7 @@ impl Kernel {
             let mut parts = threads;
             for pass in 0.. {
                 let before = pending.len();
-                pending = k.parallel_pass(&mut workers, parts, pending, pass % 3)?;
+                pending = k.parallel_pass(&mut workers, parts, pending, (r + pass) % 3)?;
                 let progress = before - pending.len();
                 k.stats.passes += 1;
                 k.stats.parallel_nodes += progress;
@@ -478,7 +482,7 @@ impl Kernel {
     }
 
     /// Each node's rank along the Morton curve of its position shifted by
-    /// `shift` of the box in every axis, cyclically.
+    /// `shift` of the box in every axis ([`morton_ranks`]).
     fn shifted_ranks(&self, shift: f64) -> Vec<u32> {
         morton_ranks(&self.x[..self.n as usize], &self.bbox, Some(shift))
     }
