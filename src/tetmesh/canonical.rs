@@ -11,12 +11,11 @@
 //! rings of neighbours, which miss the cache on every step in an order by
 //! node id).
 
-use super::spatial::morton_ranks;
+use super::spatial::{inverse_permutation, morton_ranks};
 use super::NONE;
 use crate::geometry::Aabb;
 use glam::DVec3;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU32, Ordering};
 
 /// The even permutation turning `t` into canonical form: corner `p[i]` of
 /// `t` goes to position `i`.
@@ -63,10 +62,8 @@ pub fn canonical(tets: &mut Vec<[u32; 4]>, neighbours: &mut Vec<[u32; 4]>, x: &[
         bucket.sort_unstable_by_key(|&i| turned[i as usize]);
     });
     if with_nb {
-        // Each tet's new position: `order` is a permutation, so each word
-        // is written once (atomics only to share the array safely).
-        let index: Vec<AtomicU32> = (0..tets.len()).into_par_iter().map(|_| AtomicU32::new(0)).collect();
-        order.par_iter().enumerate().for_each(|(new, &old)| index[old as usize].store(new as u32, Ordering::Relaxed));
+        // Each tet's new position.
+        let index = inverse_permutation(&order);
         *neighbours = order
             .par_iter()
             .map(|&old| {
@@ -76,7 +73,7 @@ pub fn canonical(tets: &mut Vec<[u32; 4]>, neighbours: &mut Vec<[u32; 4]>, x: &[
                     if o == NONE {
                         NONE
                     } else {
-                        index[o as usize].load(Ordering::Relaxed)
+                        index[o as usize]
                     }
                 })
             })

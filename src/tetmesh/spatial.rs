@@ -143,11 +143,17 @@ pub(crate) fn morton_order(x: &[DVec3], b: &Aabb, shift: Option<f64>) -> Vec<u32
 
 /// Each node's place in [`morton_order`] (the inverse permutation).
 pub(crate) fn morton_ranks(x: &[DVec3], b: &Aabb, shift: Option<f64>) -> Vec<u32> {
-    let mut rank = vec![0u32; x.len()];
-    for (r, i) in morton_order(x, b, shift).into_iter().enumerate() {
-        rank[i as usize] = r as u32;
-    }
-    rank
+    inverse_permutation(&morton_order(x, b, shift))
+}
+
+/// The inverse of the permutation `order` (`order[new] = old` gives
+/// `inverse[old] = new`), in parallel: each word is written once, so the
+/// atomics only share the array safely.
+pub(crate) fn inverse_permutation(order: &[u32]) -> Vec<u32> {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    let inverse: Vec<AtomicU32> = (0..order.len()).into_par_iter().map(|_| AtomicU32::new(0)).collect();
+    order.par_iter().enumerate().for_each(|(new, &old)| inverse[old as usize].store(new as u32, Ordering::Relaxed));
+    inverse.into_par_iter().map(AtomicU32::into_inner).collect()
 }
 
 /// Interleaves the low 21 bits of three integers (Morton code).
