@@ -1,0 +1,138 @@
+"""hexpack against Gmsh on one part, back to back (issue 31).
+
+    .venv/bin/python benches/vs_gmsh.py [PART.stl] [NODES,...] [--hexdom]
+
+For each node count: hexpack's whole `mesh --backend cpu` (file written),
+then Gmsh 4's HXT tet mesh (`Mesh.Algorithm3D = 10`, two threads) of the
+same STL at a size giving about as many nodes, and with `--hexdom` Gmsh's
+hex-dominant mode (`Mesh.Algorithm3D = 9`, its packing of
+parallelepipeds, recombined into hexes: `Mesh.Recombine3DAll = 1`).
+Every tool runs in its own process, timed from start to file written
+(Gmsh's time includes reading the STL and rebuilding surfaces from it:
+`classifySurfaces` + `createGeometry`, as a user meshing an STL must).
+
+Gmsh's element size is calibrated before the timed runs (two untimed
+HXT runs, scaling the size by the cube root of the node-count ratio).
+The ratio printed is hexpack's time over Gmsh's, from the same run.
+"""
+
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+
+
+def gmsh_child(stl, h, algo, hexdom, out):
+    """Runs in a child process: one Gmsh mesh, prints JSON {nodes, seconds}."""
+    t0 = time.perf_counter()
+    import gmsh
+
+    gmsh.initialize(["gmsh", "-nopopup"])
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.option.setNumber("General.NumThreads", 2)
+    gmsh.merge(stl)
+    # Surfaces from the STL triangles split at sharp edges (40 degrees),
+    # reparametrised so Gmsh can remesh them at the asked size.
+    gmsh.model.mesh.classifySurfaces(40 * 3.14159265 / 180, True, True, 3.14159265)
+    gmsh.model.mesh.createGeometry()
+    surfaces = [s[1] for s in gmsh.model.getEntities(2)]
+    loop = gmsh.model.geo.addSurfaceLoop(surfaces)
+    gmsh.model.geo.addVolume([loop])
+    gmsh.model.geo.synchronize()
+    gmsh.option.setNumber("Mesh.MeshSizeMin", h)
+    gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+    gmsh.option.setNumber("Mesh.Algorithm3D", algo)
+    if hexdom:
+        gmsh.option.setNumber("Mesh.Recombine3DAll", 1)
+    gmsh.model.mesh.generate(3)
+    gmsh.write(out)
+    if hexdom:
+        kinds, tags, _ = gmsh.model.mesh.getElements(3)
+        hexes = sum(len(t) for k, t in zip(kinds, tags) if k == 5)
+        if hexes == 0:
+            raise SystemExit("Gmsh's hex-dominant mode made no hexes")
+    nodes = len(gmsh.model.mesh.getNodes()[0])
+    gmsh.finalize()
+    print(json.dumps({"nodes": nodes, "seconds": time.perf_counter() - t0}))
+
+
+def run_gmsh(stl, h, algo=10, hexdom=False):
+    """One Gmsh run in a child process. Its packing mode (9) now and then
+    crashes for a given size; then again at sizes 2 % apart (None: it
+    crashed at all six)."""
+    for attempt in range(6):
+        with tempfile.TemporaryDirectory() as d:
+            out = os.path.join(d, "g.msh")
+            cmd = [sys.executable, __file__, "--child", stl, repr(h * (1 + 0.02 * (attempt // 2 + 1) * (-1) ** attempt) if attempt else h), str(algo), str(int(hexdom)), out]
+            r = subprocess.run(cmd, capture_output=True, text=True)
+            if r.returncode == 0:
+                return json.loads(r.stdout.strip().splitlines()[-1])
+    print(f"Gmsh crashed six times near size {h}: {r.stderr[-300:]}", file=sys.stderr)
+    return None
+
+
+def run_hexpack(exe, stl, nodes):
+    with tempfile.TemporaryDirectory() as d:
+        out = os.path.join(d, "h.msh")
+        t0 = time.perf_counter()
+        r = subprocess.run([exe, "mesh", stl, "--nodes", str(nodes), "--backend", "cpu", "-o", out], capture_output=True, text=True, check=True)
+        seconds = time.perf_counter() - t0
+        log = r.stdout + r.stderr
+    got = int(re.search(r"^mesh: (\d+) nodes", log, re.M).group(1))
+    stages = re.search(r"^seconds: (.*)$", log, re.M).group(1)
+    hexvol = re.search(r"^  hex +\d+ \( *[\d.]+ %\) +[\d.]+ \( *([\d.]+) %\)", log, re.M).group(1)
+    volume = float(re.search(r"\(input ([\d.]+),", log).group(1))
+    return {"nodes": got, "seconds": seconds, "stages": stages, "hex_volume": hexvol, "volume": volume}
+
+
+def calibrate(stl, nodes, volume, algo=10, hexdom=False, tries=2):
+    """An element size giving about `nodes` nodes in that Gmsh mesh."""
+    # A tet mesh of edge h has about 0.7 h^3 of volume a node.
+    h = (volume / nodes / 0.7) ** (1 / 3)
+    for _ in range(tries):
+        got = run_gmsh(stl, h, algo, hexdom)
+        if got is None:
+            return None
+        h *= (got["nodes"] / nodes) ** (1 / 3)
+    return h
+
+
+def main():
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    hexdom = "--hexdom" in sys.argv
+    stl = os.path.abspath(args[0]) if args else os.path.join(ROOT, "..", "shared", "geometry", "mechanical_part.stl")
+    counts = [int(n) for n in args[1].split(",")] if len(args) > 1 else [20000]
+    exe = os.path.join(ROOT, "target", "release", "hexpack")
+    if not os.path.exists(exe):
+        subprocess.run(["cargo", "build", "--release", "--quiet"], cwd=ROOT, check=True)
+    # The part's volume, from hexpack's own report of the input.
+    volume = run_hexpack(exe, stl, 1000)["volume"]
+    print(f"part {stl} (volume {volume}); hexpack --backend cpu vs Gmsh {'HXT and hex-dominant' if hexdom else 'HXT'}, {os.cpu_count()} cores")
+    for n in counts:
+        h = calibrate(stl, n, volume)
+        hp = run_hexpack(exe, stl, n)
+        g = run_gmsh(stl, h)
+        line = (f"{n:>8} asked: hexpack {hp['nodes']} nodes {hp['seconds']:.2f} s (hex volume {hp['hex_volume']} %; {hp['stages']}) | "
+                f"Gmsh HXT {g['nodes']} nodes {g['seconds']:.2f} s | hexpack / HXT {hp['seconds'] / g['seconds']:.2f}")
+        if hexdom:
+            hh = calibrate(stl, n, volume, algo=9, hexdom=True, tries=1)
+            gh = hh and run_gmsh(stl, hh, algo=9, hexdom=True)
+            if gh is None:
+                print(line + " | Gmsh hex-dominant crashed", flush=True)
+                continue
+            line += f" | Gmsh hex-dominant {gh['nodes']} nodes {gh['seconds']:.2f} s | hexpack / hex-dominant {hp['seconds'] / gh['seconds']:.2f}"
+        print(line, flush=True)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+        s, h, algo, hexdom, out = sys.argv[2:7]
+        gmsh_child(s, float(h), int(algo), hexdom == "1", out)
+    else:
+        main()
