@@ -69,8 +69,10 @@ def run_gmsh(stl, h, algo=10, hexdom=False):
     for attempt in range(6):
         with tempfile.TemporaryDirectory() as d:
             out = os.path.join(d, "g.msh")
-            cmd = [sys.executable, __file__, "--child", stl, repr(h * (1 + 0.02 * (attempt // 2 + 1) * (-1) ** attempt) if attempt else h), str(algo), str(int(hexdom)), out]
-            r = subprocess.run(cmd, capture_output=True, text=True)
+            cmd = [sys.executable, os.path.abspath(__file__), "--child", stl, repr(h * (1 + 0.02 * (attempt // 2 + 1) * (-1) ** attempt) if attempt else h), str(algo), str(int(hexdom)), out]
+            # In the temporary folder: the packing mode writes a debug file
+            # (new_points.pos) into the working directory.
+            r = subprocess.run(cmd, capture_output=True, text=True, cwd=d)
             if r.returncode == 0:
                 return json.loads(r.stdout.strip().splitlines()[-1])
     print(f"Gmsh crashed six times near size {h}: {r.stderr[-300:]}", file=sys.stderr)
