@@ -10,10 +10,18 @@
 //! columns), default 2k, 8k, 30k, 100k nodes, with growth exponents.
 //!
 //! `cargo bench --bench hexdom -- one PART NODES [DIRECTION]`: one case.
+//!
+//! `cargo bench --bench hexdom -- sweep [GEOMETRY_DIR]`: both parts at
+//! many node counts (boundary-aligned; the mechanical part cylindrical
+//! too), one line a case with its hex volume, worst hex and times, then
+//! the means. The packing is chaotic (a change of rounding moves a case's
+//! hex volume by tenths of a point either way), so a change to the field
+//! or the packing is judged on this spread of cases, not on Table I's
+//! four alone.
 
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
 use hexpack::geometry::{shapes, Geometry, GeometryOptions};
-use hexpack::hexdom::{check, convert, element_volume, HexDomMesh, HexDomOptions};
+use hexpack::hexdom::{check, convert, element_volume, min_scaled_jacobian, HexDomMesh, HexDomOptions};
 use hexpack::packing::{pack, PackOptions};
 use hexpack::tetmesh::{tetrahedralize, MeshNodes, TetOptions};
 use std::path::Path;
@@ -37,7 +45,8 @@ fn main() {
             let g = load(part, "../shared/geometry");
             let _ = run_case(part, &g, dir, SizeSpec::Auto { nodes });
         }
-        other => panic!("unknown mode {other}: table1 | one"),
+        "sweep" => sweep(args.get(1).map(String::as_str).unwrap_or("../shared/geometry")),
+        other => panic!("unknown mode {other}: table1 | timing | one | sweep"),
     }
 }
 
@@ -158,6 +167,43 @@ fn timing(dir: &str, sizes: &[u32]) {
     }
 }
 
+/// The sweep's cases: (part, direction, node counts).
+const SWEEP: [(&str, &str, &[u32]); 3] = [
+    ("mechanical", "boundary", &[1500, 2200, 3500, 5000, 8000, 12000, 20000]),
+    ("mechanical", "cylindrical", &[2000, 6000]),
+    ("l-bracket", "boundary", &[1500, 2300, 3500, 5000, 8000, 12000]),
+];
+
+fn sweep(dir: &str) {
+    println!("| part | direction | nodes asked | nodes | hex volume % | worst hex SJ | field + packing s | total s |");
+    println!("|---|---|---|---|---|---|---|---|");
+    let (mut sum_hex, mut sum_pack, mut sum_total, mut cases) = (0.0, 0.0, 0.0, 0usize);
+    for (part, direction, counts) in SWEEP {
+        let g = load(part, dir);
+        let spec: DirectionSpec = direction.parse().expect("direction");
+        for &n in counts {
+            let t0 = Instant::now();
+            let field = Field::from_specs(&g, &spec, &SizeSpec::Auto { nodes: n });
+            let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).expect("packing");
+            let t1 = Instant::now();
+            let tm = tetrahedralize(&g, &MeshNodes::from_packing(&p), &TetOptions::default()).expect("tet mesh");
+            let m = convert(&tm, &HexDomOptions::default());
+            let t2 = Instant::now();
+            let c = check(&m);
+            assert!(c.ok(), "{part} {direction} {n}: {}", c.summary());
+            let kind = hexpack::hexdom::ElementKind::Hex;
+            let hv: f64 = m.hexes.iter().map(|h| element_volume(kind, &m.points(h))).sum();
+            let worst = m.hexes.iter().map(|h| min_scaled_jacobian(kind, &m.points(h))).fold(f64::INFINITY, f64::min);
+            let (pack_s, total_s) = ((t1 - t0).as_secs_f64(), (t2 - t0).as_secs_f64());
+            let hex = 100.0 * hv / c.volume;
+            println!("| {part} | {direction} | {n} | {} | {hex:.2} | {worst:.3} | {pack_s:.2} | {total_s:.2} |", m.nodes.len());
+            (sum_hex, sum_pack, sum_total, cases) = (sum_hex + hex, sum_pack + pack_s, sum_total + total_s, cases + 1);
+        }
+    }
+    let k = cases.max(1) as f64;
+    println!("{cases} cases: mean hex volume {:.2} %, field + packing {sum_pack:.2} s, total {sum_total:.2} s", sum_hex / k);
+}
+
 fn run_case(name: &str, g: &Geometry, dir: DirectionSpec, size: SizeSpec) -> (HexDomMesh, String) {
     let t0 = Instant::now();
     let field = Field::from_specs(g, &dir, &size);
@@ -228,8 +274,7 @@ fn run_case(name: &str, g: &Geometry, dir: DirectionSpec, size: SizeSpec) -> (He
         if cnt[2] > 0 { format!(" pyramids {} ({:.1} vol, {:.1}%); {} with a new apex, {} elements split back |", cnt[2], vol[2], 100.0 * vol[2] / total, m.stats.pyramids_new_apex, m.stats.reverted_elements) } else { String::new() },
     );
     println!("{row}");
-    let sj: Vec<f64> =
-        m.hexes.iter().map(|h| hexpack::hexdom::min_scaled_jacobian(hexpack::hexdom::ElementKind::Hex, &m.points(h))).collect();
+    let sj: Vec<f64> = m.hexes.iter().map(|h| min_scaled_jacobian(hexpack::hexdom::ElementKind::Hex, &m.points(h))).collect();
     let below = |t: f64| sj.iter().filter(|&&v| v < t).count();
     eprintln!(
         "hex SJ < 0.1: {}, < 0.2: {}, < 0.3: {}, < 0.5: {}, mean {:.3}; check {:?}",

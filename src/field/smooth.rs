@@ -126,7 +126,7 @@ impl FrameGrid {
         let mut previous: Option<FrameGrid> = None;
         let mut iterations = Vec::new();
         for &h in spacings.iter().rev() {
-            let mut level = Level::new(surface, edges, bbox, h, previous.as_ref(), &dominant);
+            let mut level = Level::new(surface, bbox, h, previous.as_ref(), &dominant);
             iterations.push(level.smooth());
             previous = Some(level.into_grid(iterations.clone()));
         }
@@ -190,7 +190,7 @@ struct Level {
 }
 
 impl Level {
-    fn new(surface: &SurfaceQuery, edges: &SegmentIndex, bbox: Aabb, h: f64, coarser: Option<&FrameGrid>, dominant: &DMat3) -> Level {
+    fn new(surface: &SurfaceQuery, bbox: Aabb, h: f64, coarser: Option<&FrameGrid>, dominant: &DMat3) -> Level {
         let bounds = bbox.expanded(h);
         let ext = bounds.extent();
         let dims = [(ext.x / h).ceil() as usize + 1, (ext.y / h).ceil() as usize + 1, (ext.z / h).ceil() as usize + 1];
@@ -204,7 +204,7 @@ impl Level {
                 let z = i / (dims[0] * dims[1]);
                 let p = origin + DVec3::new(x as f64, y as f64, z as f64) * h;
                 // One closest-point query serves the constraint and the
-                // inside test; rule 2's edge only for inactive nodes.
+                // inside test.
                 let sp = surface.closest(p);
                 let normal = surface.normal(&sp);
                 let c = if sp.distance <= h {
@@ -215,7 +215,9 @@ impl Level {
                     Constraint::Inactive
                 };
                 let start = match (c, coarser) {
-                    (Constraint::Inactive, _) => frame_from_edge(normal, qualifying_edge(edges, p, normal)).rotation(),
+                    // Never read: neither the smoothing nor a query uses
+                    // an inactive node's frame.
+                    (Constraint::Inactive, _) => DMat3::IDENTITY,
                     (_, Some(g)) => g.at(p).unwrap_or(*dominant),
                     (_, None) => *dominant,
                 };
@@ -230,21 +232,23 @@ impl Level {
     }
 
     /// Jacobi iterations to convergence or the cap; returns the count.
+    /// Only the movable nodes are visited; the convergence test compares
+    /// the cosine form of each turn (`turn_cos`) with cos(TOLERANCE), as
+    /// acos is decreasing.
     fn smooth(&mut self) -> usize {
         let dims = self.dims;
-        let total = self.frames.len();
         let strides = [1isize, dims[0] as isize, (dims[0] * dims[1]) as isize];
+        let movable: Vec<u32> = (0..self.frames.len() as u32).filter(|&i| self.constraint[i as usize] != Constraint::Inactive).collect();
+        let cos_tolerance = TOLERANCE.cos();
+        let mut updated: Vec<(DMat3, f64)> = Vec::with_capacity(movable.len());
         for it in 0..MAX_ITERATIONS {
             let frames = &self.frames;
             let constraint = &self.constraint;
-            let updated: Vec<(DMat3, f64)> = (0..total)
-                .into_par_iter()
-                .map(|i| {
+            movable
+                .par_iter()
+                .map(|&i| {
+                    let i = i as usize;
                     let r = frames[i];
-                    let c = constraint[i];
-                    if c == Constraint::Inactive {
-                        return (r, 0.0);
-                    }
                     let coords = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
                     let mut sum = r;
                     for axis in 0..3 {
@@ -260,19 +264,18 @@ impl Level {
                         }
                     }
                     let mut next = project(&sum, &r);
-                    if let Constraint::Normal(n) = c {
+                    if let Constraint::Normal(n) = constraint[i] {
                         next = snap_to_normal(&next, n, 1.0);
                     }
-                    let turn = rotation_angle(&r, &next);
-                    (next, turn)
+                    (next, turn_cos(&r, &next))
                 })
-                .collect();
-            let mut worst = 0.0f64;
-            for (slot, (m, turn)) in self.frames.iter_mut().zip(updated) {
-                *slot = m;
-                worst = worst.max(turn);
+                .collect_into_vec(&mut updated);
+            let mut least = 1.0f64;
+            for (&i, &(m, c)) in movable.iter().zip(&updated) {
+                self.frames[i as usize] = m;
+                least = least.min(c);
             }
-            if worst < TOLERANCE {
+            if least > cos_tolerance {
                 return it + 1;
             }
         }
@@ -370,7 +373,7 @@ pub(super) fn align(r: &DMat3, q: &DMat3) -> DMat3 {
 pub(super) fn project(sum: &DMat3, fallback: &DMat3) -> DMat3 {
     let det = sum.determinant();
     let scale = (sum.x_axis.length_squared() + sum.y_axis.length_squared() + sum.z_axis.length_squared()) / 3.0;
-    if det.is_nan() || det <= 1e-6 * scale.powf(1.5) {
+    if det.is_nan() || det <= 1e-6 * scale * scale.sqrt() {
         return *fallback;
     }
     let mut x = *sum;
@@ -417,9 +420,14 @@ pub(super) fn snap_about(m: &DMat3, n: DVec3, t: DVec3, amount: f64) -> DMat3 {
 
 /// Angle of the rotation taking `a` to `b` (radians).
 fn rotation_angle(a: &DMat3, b: &DMat3) -> f64 {
+    turn_cos(a, b).acos()
+}
+
+/// Cosine of that angle, (trace(a^T b) - 1) / 2, clamped to [-1, 1].
+fn turn_cos(a: &DMat3, b: &DMat3) -> f64 {
     let r = a.transpose() * *b;
     let tr = r.x_axis.x + r.y_axis.y + r.z_axis.z;
-    ((tr - 1.0) * 0.5).clamp(-1.0, 1.0).acos()
+    ((tr - 1.0) * 0.5).clamp(-1.0, 1.0)
 }
 
 /// A frame whose u is the column of `m` most aligned with `n` (signed to
