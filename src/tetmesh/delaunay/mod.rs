@@ -219,9 +219,14 @@ impl Kernel {
                 continue;
             }
             let mut parts = threads;
+            let mut tried: Vec<(usize, usize, bool)> = Vec::new();
             for pass in 0.. {
                 let before = pending.len();
-                pending = k.parallel_pass(&mut workers, parts, pending, (r + pass) % 3)?;
+                let curve = (r + pass) % 3;
+                // A curve and count already cut this round: the cuts move.
+                let stagger = tried.contains(&(curve, parts, false));
+                tried.push((curve, parts, stagger));
+                pending = k.parallel_pass(&mut workers, parts, pending, curve, stagger)?;
                 let progress = before - pending.len();
                 k.stats.passes += 1;
                 k.stats.parallel_nodes += progress;
@@ -379,13 +384,17 @@ impl Kernel {
     /// nodes that must wait, in id order. The ranges are cut by all the
     /// nodes, not by those pending: nodes left waiting by a pass lie along
     /// its range boundaries, and ranges of equal counts of those would be
-    /// slivers across the same sheets.
+    /// slivers across the same sheets. With `stagger` the cuts move by
+    /// half a range (`parts + 1` ranges, the end ones half as long), for a
+    /// pass on a curve and count its round has cut before: the nodes left
+    /// waiting on those boundaries would wait again.
     fn parallel_pass(
         &mut self,
         workers: &mut Vec<Worker>,
         parts: usize,
         mut pending: Vec<u32>,
         curve: usize,
+        stagger: bool,
     ) -> Result<Vec<u32>, Fallback> {
         let n = self.n;
         let keys = match curve {
@@ -396,9 +405,17 @@ impl Kernel {
         if keys.is_some() {
             pending.par_sort_unstable_by_key(|&i| key(i));
         }
-        let cut = |p: usize| (p as u64 * n as u64 / parts as u64) as u32;
-        let mut jobs: Vec<Job> = Vec::with_capacity(parts);
-        for p in 0..parts {
+        let cuts: Vec<u32> = if stagger {
+            std::iter::once(0)
+                .chain((0..parts as u64).map(|p| ((2 * p + 1) * n as u64 / (2 * parts as u64)) as u32))
+                .chain(std::iter::once(n))
+                .collect()
+        } else {
+            (0..=parts as u64).map(|p| (p * n as u64 / parts as u64) as u32).collect()
+        };
+        let cut = |p: usize| cuts[p];
+        let mut jobs: Vec<Job> = Vec::with_capacity(cuts.len() - 1);
+        for p in 0..cuts.len() - 1 {
             let (a, b) = (pending.partition_point(|&i| key(i) < cut(p)), pending.partition_point(|&i| key(i) < cut(p + 1)));
             let range = Range { lo: cut(p), hi: cut(p + 1), n, key: keys.as_deref() };
             let nodes = &pending[a..b];
