@@ -17,6 +17,7 @@ The ratio printed is hexpack's time over Gmsh's, from the same run.
 """
 
 import json
+import math
 import os
 import re
 import subprocess
@@ -39,7 +40,7 @@ def gmsh_child(stl, h, algo, hexdom, out):
     gmsh.merge(stl)
     # Surfaces from the STL triangles split at sharp edges (40 degrees),
     # reparametrised so Gmsh can remesh them at the asked size.
-    gmsh.model.mesh.classifySurfaces(40 * 3.14159265 / 180, True, True, 3.14159265)
+    gmsh.model.mesh.classifySurfaces(math.radians(40), True, True, math.pi)
     gmsh.model.mesh.createGeometry()
     surfaces = [s[1] for s in gmsh.model.getEntities(2)]
     loop = gmsh.model.geo.addSurfaceLoop(surfaces)
@@ -64,17 +65,20 @@ def gmsh_child(stl, h, algo, hexdom, out):
 
 def run_gmsh(stl, h, algo=10, hexdom=False):
     """One Gmsh run in a child process. Its packing mode (9) now and then
-    crashes for a given size; then again at sizes 2 % apart (None: it
+    crashes for a given size; then again at sizes a few % apart (None: it
     crashed at all six)."""
-    for attempt in range(6):
+    for factor in (1.0, 0.98, 1.04, 0.96, 1.06, 0.94):
         with tempfile.TemporaryDirectory() as d:
             out = os.path.join(d, "g.msh")
-            cmd = [sys.executable, os.path.abspath(__file__), "--child", stl, repr(h * (1 + 0.02 * (attempt // 2 + 1) * (-1) ** attempt) if attempt else h), str(algo), str(int(hexdom)), out]
+            cmd = [sys.executable, os.path.abspath(__file__), "--child", stl, repr(h * factor), str(algo), str(int(hexdom)), out]
             # In the temporary folder: the packing mode writes a debug file
             # (new_points.pos) into the working directory.
             r = subprocess.run(cmd, capture_output=True, text=True, cwd=d)
-            if r.returncode == 0:
-                return json.loads(r.stdout.strip().splitlines()[-1])
+            # Gmsh may print to stdout itself: the report is the last line
+            # that is a JSON object.
+            report = next((line for line in reversed(r.stdout.splitlines()) if line.startswith("{")), None)
+            if r.returncode == 0 and report is not None:
+                return json.loads(report)
     print(f"Gmsh crashed six times near size {h}: {r.stderr[-300:]}", file=sys.stderr)
     return None
 
