@@ -21,7 +21,7 @@
 
 use hexpack::field::{DirectionSpec, Field, SizeSpec};
 use hexpack::geometry::{shapes, Geometry, GeometryOptions};
-use hexpack::hexdom::{check, convert, element_volume, min_scaled_jacobian, HexDomMesh, HexDomOptions};
+use hexpack::hexdom::{check, convert, element_volume, min_scaled_jacobian, ElementKind, HexDomMesh, HexDomOptions};
 use hexpack::packing::{pack, PackOptions};
 use hexpack::tetmesh::{tetrahedralize, MeshNodes, TetOptions};
 use std::path::Path;
@@ -131,28 +131,11 @@ fn timing(dir: &str, sizes: &[u32]) {
     let mut prev: Option<(f64, f64)> = None;
     let mut out = Vec::new();
     for &n in sizes {
-        let t0 = Instant::now();
-        let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Auto { nodes: n });
-        let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).expect("packing");
-        let t1 = Instant::now();
-        let tm = tetrahedralize(&g, &MeshNodes::from_packing(&p), &TetOptions::default()).expect("tet mesh");
-        let t2 = Instant::now();
-        let m = convert(&tm, &HexDomOptions::default());
-        let t3 = Instant::now();
-        let c = check(&m);
-        assert!(c.ok(), "{}", c.summary());
-        let hv: f64 = m.hexes.iter().map(|h| element_volume(hexpack::hexdom::ElementKind::Hex, &m.points(h))).sum();
-        let total = (t3 - t0).as_secs_f64();
-        let nn = m.nodes.len() as f64;
-        println!(
-            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1}% |",
-            m.nodes.len(),
-            (t1 - t0).as_secs_f64(),
-            (t2 - t1).as_secs_f64(),
-            (t3 - t2).as_secs_f64(),
-            total,
-            100.0 * hv / c.volume
-        );
+        let run = pipeline(&g, DirectionSpec::Boundary, n);
+        let [pack_s, tets_s, convert_s] = run.seconds;
+        let total = pack_s + tets_s + convert_s;
+        let nn = run.mesh.nodes.len() as f64;
+        println!("| {} | {pack_s:.2} | {tets_s:.2} | {convert_s:.2} | {total:.2} | {:.1}% |", run.mesh.nodes.len(), run.hex_percent);
         if let Some((pn, pt)) = prev {
             out.push(format!(
                 "{pn:.0} -> {nn:.0}: total time ~ n^{:.2} (n log n: n^{:.2})",
@@ -165,6 +148,30 @@ fn timing(dir: &str, sizes: &[u32]) {
     for l in out {
         println!("{l}");
     }
+}
+
+/// One uniform-size case, checked: the mesh, its hex volume (percent of
+/// the mesh's), and the seconds of field + packing, tet mesh, conversion.
+struct Pipeline {
+    mesh: HexDomMesh,
+    hex_percent: f64,
+    seconds: [f64; 3],
+}
+
+fn pipeline(g: &Geometry, dir: DirectionSpec, nodes: u32) -> Pipeline {
+    let t0 = Instant::now();
+    let field = Field::from_specs(g, &dir, &SizeSpec::Auto { nodes });
+    let p = pack(g, &field, &PackOptions::default(), &mut |_| {}).expect("packing");
+    let t1 = Instant::now();
+    let tm = tetrahedralize(g, &MeshNodes::from_packing(&p), &TetOptions::default()).expect("tet mesh");
+    let t2 = Instant::now();
+    let mesh = convert(&tm, &HexDomOptions::default());
+    let t3 = Instant::now();
+    let c = check(&mesh);
+    assert!(c.ok(), "{dir:?} {nodes}: {}", c.summary());
+    let hv: f64 = mesh.hexes.iter().map(|h| element_volume(ElementKind::Hex, &mesh.points(h))).sum();
+    let seconds = [(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()];
+    Pipeline { hex_percent: 100.0 * hv / c.volume, mesh, seconds }
 }
 
 /// The sweep's cases: (part, direction, node counts).
@@ -182,20 +189,11 @@ fn sweep(dir: &str) {
         let g = load(part, dir);
         let spec: DirectionSpec = direction.parse().expect("direction");
         for &n in counts {
-            let t0 = Instant::now();
-            let field = Field::from_specs(&g, &spec, &SizeSpec::Auto { nodes: n });
-            let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).expect("packing");
-            let t1 = Instant::now();
-            let tm = tetrahedralize(&g, &MeshNodes::from_packing(&p), &TetOptions::default()).expect("tet mesh");
-            let m = convert(&tm, &HexDomOptions::default());
-            let t2 = Instant::now();
-            let c = check(&m);
-            assert!(c.ok(), "{part} {direction} {n}: {}", c.summary());
-            let kind = hexpack::hexdom::ElementKind::Hex;
-            let hv: f64 = m.hexes.iter().map(|h| element_volume(kind, &m.points(h))).sum();
-            let worst = m.hexes.iter().map(|h| min_scaled_jacobian(kind, &m.points(h))).fold(f64::INFINITY, f64::min);
-            let (pack_s, total_s) = ((t1 - t0).as_secs_f64(), (t2 - t0).as_secs_f64());
-            let hex = 100.0 * hv / c.volume;
+            let run = pipeline(&g, spec, n);
+            let m = &run.mesh;
+            let worst = m.hexes.iter().map(|h| min_scaled_jacobian(ElementKind::Hex, &m.points(h))).fold(f64::INFINITY, f64::min);
+            let (pack_s, total_s) = (run.seconds[0], run.seconds.iter().sum::<f64>());
+            let hex = run.hex_percent;
             println!("| {part} | {direction} | {n} | {} | {hex:.2} | {worst:.3} | {pack_s:.2} | {total_s:.2} |", m.nodes.len());
             (sum_hex, sum_pack, sum_total, cases) = (sum_hex + hex, sum_pack + pack_s, sum_total + total_s, cases + 1);
         }
@@ -230,7 +228,7 @@ fn run_case(name: &str, g: &Geometry, dir: DirectionSpec, size: SizeSpec) -> (He
     let q = g.query();
     let mut regions = [0.0f64; 6];
     for (k, e) in m.elements() {
-        if k == hexpack::hexdom::ElementKind::Hex {
+        if k == ElementKind::Hex {
             continue;
         }
         let p = m.points(e);
@@ -274,7 +272,7 @@ fn run_case(name: &str, g: &Geometry, dir: DirectionSpec, size: SizeSpec) -> (He
         if cnt[2] > 0 { format!(" pyramids {} ({:.1} vol, {:.1}%); {} with a new apex, {} elements split back |", cnt[2], vol[2], 100.0 * vol[2] / total, m.stats.pyramids_new_apex, m.stats.reverted_elements) } else { String::new() },
     );
     println!("{row}");
-    let sj: Vec<f64> = m.hexes.iter().map(|h| min_scaled_jacobian(hexpack::hexdom::ElementKind::Hex, &m.points(h))).collect();
+    let sj: Vec<f64> = m.hexes.iter().map(|h| min_scaled_jacobian(ElementKind::Hex, &m.points(h))).collect();
     let below = |t: f64| sj.iter().filter(|&&v| v < t).count();
     eprintln!(
         "hex SJ < 0.1: {}, < 0.2: {}, < 0.3: {}, < 0.5: {}, mean {:.3}; check {:?}",

@@ -219,13 +219,13 @@ impl Kernel {
                 continue;
             }
             let mut parts = threads;
-            let mut tried: Vec<(usize, usize, bool)> = Vec::new();
+            let mut tried: Vec<(usize, usize)> = Vec::new();
             for pass in 0.. {
                 let before = pending.len();
                 let curve = (r + pass) % 3;
                 // A curve and count already cut this round: the cuts move.
-                let stagger = tried.contains(&(curve, parts, false));
-                tried.push((curve, parts, stagger));
+                let stagger = tried.contains(&(curve, parts));
+                tried.push((curve, parts));
                 pending = k.parallel_pass(&mut workers, parts, pending, curve, stagger)?;
                 let progress = before - pending.len();
                 k.stats.passes += 1;
@@ -413,11 +413,11 @@ impl Kernel {
         } else {
             (0..=parts as u64).map(|p| (p * n as u64 / parts as u64) as u32).collect()
         };
-        let cut = |p: usize| cuts[p];
         let mut jobs: Vec<Job> = Vec::with_capacity(cuts.len() - 1);
-        for p in 0..cuts.len() - 1 {
-            let (a, b) = (pending.partition_point(|&i| key(i) < cut(p)), pending.partition_point(|&i| key(i) < cut(p + 1)));
-            let range = Range { lo: cut(p), hi: cut(p + 1), n, key: keys.as_deref() };
+        for w in cuts.windows(2) {
+            let (lo, hi) = (w[0], w[1]);
+            let (a, b) = (pending.partition_point(|&i| key(i) < lo), pending.partition_point(|&i| key(i) < hi));
+            let range = Range { lo, hi, n, key: keys.as_deref() };
             let nodes = &pending[a..b];
             let start = (!nodes.is_empty()).then(|| self.owned_start(range, nodes[nodes.len() / 2])).flatten();
             jobs.push(Job { range, nodes, start });
