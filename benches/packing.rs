@@ -13,11 +13,12 @@ use std::time::Instant;
 /// Times the neighbour-list build with both searches; returns k-d / grid.
 fn compare_searches(label: &str, x: &[glam::DVec3], d: &[f64], reps: usize) -> f64 {
     let mut times = Vec::new();
+    let active = vec![true; x.len()];
     for search in [NeighbourSearch::Grid, NeighbourSearch::KdTree] {
         let t = Instant::now();
         let mut pairs = 0;
         for _ in 0..reps {
-            pairs = NeighbourLists::build(x, d, search, 0.6).pairs();
+            pairs = NeighbourLists::build(x, d, &active, search, 0.6).pairs();
         }
         let ms = t.elapsed().as_secs_f64() * 1e3 / reps as f64;
         times.push(ms);

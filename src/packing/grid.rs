@@ -86,6 +86,40 @@ impl UniformGrid {
             }
         }
     }
+
+    /// Calls `visit(j)` for every bucketed cell in the buckets that meet
+    /// the cube of half-side `r` around `p` (a superset of the cells within
+    /// `r` of `p`), in a fixed order. With buckets of half the reach this
+    /// visits about 0.58 of the candidates of [`Self::for_each_candidate`]
+    /// at that reach (125 buckets of side r / 2 against 27 of side r).
+    pub fn for_each_candidate_within(&self, p: DVec3, r: f64, mut visit: impl FnMut(u32)) {
+        if self.items.is_empty() {
+            return;
+        }
+        let lo = ((p - DVec3::splat(r) - self.origin) / self.h).floor();
+        let hi = ((p + DVec3::splat(r) - self.origin) / self.h).floor();
+        let clamp = |v: f64, k: usize| (v.max(-1.0) as i64).clamp(0, self.dims[k] - 1);
+        let (x0, y0, z0) = (clamp(lo.x, 0), clamp(lo.y, 1), clamp(lo.z, 2));
+        let (x1, y1, z1) = (clamp(hi.x, 0), clamp(hi.y, 1), clamp(hi.z, 2));
+        if hi.x < 0.0
+            || hi.y < 0.0
+            || hi.z < 0.0
+            || lo.x >= self.dims[0] as f64
+            || lo.y >= self.dims[1] as f64
+            || lo.z >= self.dims[2] as f64
+        {
+            return;
+        }
+        for z in z0..=z1 {
+            for y in y0..=y1 {
+                let row = self.dims[0] * (y + self.dims[1] * z);
+                let (b0, b1) = ((row + x0) as usize, (row + x1) as usize);
+                for &j in &self.items[self.start[b0] as usize..self.start[b1 + 1] as usize] {
+                    visit(j);
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -114,6 +148,18 @@ mod tests {
             sorted.dedup();
             assert_eq!(sorted.len(), got.len(), "no duplicates");
         }
+        // The cube walk at a radius over a finer grid finds the same.
+        let fine = UniformGrid::build(&pts, 0.5 * h);
+        for p in pts.iter().step_by(5).chain([DVec3::splat(-5.4), DVec3::splat(5.3)].iter()) {
+            let mut got = Vec::new();
+            fine.for_each_candidate_within(*p, h, |j| got.push(j));
+            for j in (0..pts.len() as u32).filter(|&j| pts[j as usize].distance(*p) < h) {
+                assert!(got.contains(&j));
+            }
+        }
+        let mut far = 0;
+        fine.for_each_candidate_within(DVec3::splat(100.0), h, |_| far += 1);
+        assert_eq!(far, 0);
         // Points outside the bucketed box see the border buckets only.
         let mut n = 0;
         grid.for_each_candidate(DVec3::splat(100.0), |_| n += 1);

@@ -1,10 +1,10 @@
 //! The interior packing kernel as plain data: cells moving under the bubble
 //! forces with no geometric constraint. This is the computation the GPU
 //! backend implements and benchmarks against, and what the Warp reference
-//! kernels check; the staged CPU packing calls the same [`gather_force`].
+//! kernels check; the staged CPU packing calls the same [`pair_forces`].
 
 use super::model::{pair_force, Dynamics, ForceModel};
-use super::neighbours::{NeighbourLists, NeighbourSearch};
+use super::neighbours::{NeighbourLists, NeighbourSearch, PairScratch};
 use crate::field::Frame;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -61,27 +61,29 @@ impl CellSet {
     }
 }
 
-/// Force (divided by k) on cell `i` from its listed neighbours `j` with
-/// `accept(j)`, summed in ascending neighbour order.
-#[inline]
-pub fn gather_force(
+/// Forces (divided by k) on `cells` from the pairs of `lists` that
+/// `accept(i, j)`: each pair's [`pair_force`] evaluated once where `model`
+/// is antisymmetric, summed in a fixed order (reproducible).
+#[allow(clippy::too_many_arguments)]
+pub fn pair_forces(
     lists: &NeighbourLists,
-    i: usize,
+    cells: &[u32],
     x: &[DVec3],
     size: &[f64],
     frame: &[Frame],
     model: ForceModel,
-    accept: impl Fn(usize) -> bool,
-) -> DVec3 {
-    let (xi, di, fi) = (x[i], size[i], frame[i]);
-    let mut f = DVec3::ZERO;
-    for &j in lists.of(i) {
-        let j = j as usize;
-        if accept(j) {
-            f += pair_force(model, xi, di, &fi, x[j], size[j], &frame[j]);
+    accept: impl Fn(usize, usize) -> bool + Sync,
+    scratch: &mut PairScratch,
+    out: &mut Vec<DVec3>,
+) {
+    let pair = |i: usize, j: usize| {
+        if accept(i, j) {
+            pair_force(model, x[i], size[i], &frame[i], x[j], size[j], &frame[j])
+        } else {
+            DVec3::ZERO
         }
-    }
-    f
+    };
+    lists.pair_forces(cells, model.antisymmetric(), pair, scratch, out);
 }
 
 /// Steps a [`CellSet`] on the CPU, keeping Verlet neighbour lists.
@@ -90,6 +92,7 @@ pub struct CpuStepper {
     pub search: NeighbourSearch,
     pub skin: f64,
     lists: Option<NeighbourLists>,
+    scratch: PairScratch,
     /// Number of list builds so far.
     pub builds: u32,
 }
@@ -97,13 +100,13 @@ pub struct CpuStepper {
 impl CpuStepper {
     /// A stepper with the given neighbour search and skin (units of d).
     pub fn new(search: NeighbourSearch, skin: f64) -> Self {
-        Self { search, skin, lists: None, builds: 0 }
+        Self { search, skin, lists: None, scratch: PairScratch::default(), builds: 0 }
     }
 
     fn refresh(&mut self, cells: &CellSet) {
         let fresh = matches!(&self.lists, Some(l) if !l.stale(&cells.x, &cells.size));
         if !fresh {
-            self.lists = Some(NeighbourLists::build(&cells.x, &cells.size, self.search, self.skin));
+            self.lists = Some(NeighbourLists::build(&cells.x, &cells.size, &cells.mobile, self.search, self.skin));
             self.builds += 1;
         }
     }
@@ -112,18 +115,14 @@ impl CpuStepper {
     pub fn forces(&mut self, cells: &CellSet, model: ForceModel) -> Vec<DVec3> {
         self.refresh(cells);
         let lists = self.lists.as_ref().expect("built");
-        (0..cells.len())
-            .into_par_iter()
-            .map(
-                |i| {
-                    if cells.mobile[i] {
-                        gather_force(lists, i, &cells.x, &cells.size, &cells.frame, model, |_| true)
-                    } else {
-                        DVec3::ZERO
-                    }
-                },
-            )
-            .collect()
+        let moving: Vec<u32> = (0..cells.len() as u32).filter(|&i| cells.mobile[i as usize]).collect();
+        let mut f = Vec::new();
+        pair_forces(lists, &moving, &cells.x, &cells.size, &cells.frame, model, |_, _| true, &mut self.scratch, &mut f);
+        let mut all = vec![DVec3::ZERO; cells.len()];
+        for (&i, f) in moving.iter().zip(f) {
+            all[i as usize] = f;
+        }
+        all
     }
 
     /// One step of m x'' = F - c x' for the mobile cells. Returns the mean

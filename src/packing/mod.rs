@@ -29,7 +29,7 @@ mod sim;
 pub use curves::CurvePath;
 pub use grid::UniformGrid;
 pub use model::{bubble_force, pair_force, Dynamics, ForceModel, REACH, SUB_DIAMETER};
-pub use neighbours::{NeighbourLists, NeighbourSearch};
+pub use neighbours::{NeighbourLists, NeighbourSearch, PairScratch};
 pub use sim::pack;
 
 use crate::field::Frame;

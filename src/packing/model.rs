@@ -91,6 +91,14 @@ pub enum ForceModel {
     MainOnly,
 }
 
+impl ForceModel {
+    /// True when the pair force on A from B is minus that on B from A, so
+    /// one evaluation serves both cells: the reciprocal and main-only forms.
+    pub fn antisymmetric(self) -> bool {
+        !matches!(self, ForceModel::Paper)
+    }
+}
+
 /// Push (divided by k) on a main bubble of size `d_recv` at offset `rel`
 /// from the centre of a cell of size `d_own` and frame `f_own`, by that
 /// cell's eight sub-bubbles. In the frame the offset to corner `s` is

@@ -49,34 +49,55 @@ impl NeighbourSearch {
     }
 }
 
-/// Per-cell neighbour lists.
+/// Verlet pair lists in which every pair is stored once, at one of its
+/// moving ("active") cells: at the lower-indexed one when both move, at the
+/// moving one otherwise; pairs of two fixed cells are not stored. The pair
+/// force is antisymmetric in the reciprocal model (Newton's third law), so
+/// one evaluation serves both cells: half the arithmetic of per-cell lists.
+/// Each cell also has the positions of the pairs stored at other cells
+/// (`incoming`), so its force is gathered without shared accumulators.
 #[derive(Clone, Debug)]
 pub struct NeighbourLists {
+    /// `start[i]..start[i + 1]` indexes `items`: cell i's stored partners,
+    /// ascending (empty for a fixed cell).
     start: Vec<u32>,
     items: Vec<u32>,
+    /// `in_start[i]..in_start[i + 1]` indexes `in_pos`: the positions in
+    /// `items` of the pairs stored at another (lower, moving) cell with i as
+    /// partner, ascending.
+    in_start: Vec<u32>,
+    in_pos: Vec<u32>,
     /// Positions at build time, for staleness.
     anchor: Vec<DVec3>,
     skin: f64,
 }
 
 impl NeighbourLists {
-    /// Builds the lists of every cell: all j with
-    /// |xi - xj| < (REACH + skin) max(di, dj).
-    pub fn build(x: &[DVec3], size: &[f64], search: NeighbourSearch, skin: f64) -> Self {
+    /// Builds the pairs with |xi - xj| < (REACH + skin) max(di, dj) and at
+    /// least one cell `active`.
+    pub fn build(x: &[DVec3], size: &[f64], active: &[bool], search: NeighbourSearch, skin: f64) -> Self {
         let n = x.len();
+        debug_assert_eq!(active.len(), n);
         let factor = REACH + skin;
         let within = |i: usize, j: usize| x[i].distance_squared(x[j]) < (factor * size[i].max(size[j])).powi(2);
+        // Where the pair (i, j) is stored: at i when i moves and j is fixed
+        // or higher.
+        let stored_at_i = |i: usize, j: usize| active[i] && (!active[j] || j > i);
         let mut lists: Vec<Vec<u32>> = match search.resolve(size) {
             NeighbourSearch::Grid => {
                 let dmax = size.iter().copied().fold(0.0, f64::max);
-                let grid = UniformGrid::build(x, factor * dmax);
+                // Buckets of half the reach: fewer candidates than 27 of the reach.
+                let grid = UniformGrid::build(x, 0.5 * factor * dmax);
                 (0..n)
                     .into_par_iter()
                     .map(|i| {
-                        let mut l = Vec::with_capacity(64);
-                        grid.for_each_candidate(x[i], |j| {
+                        if !active[i] {
+                            return Vec::new();
+                        }
+                        let mut l = Vec::with_capacity(48);
+                        grid.for_each_candidate_within(x[i], factor * dmax, |j| {
                             let j = j as usize;
-                            if j != i && within(i, j) {
+                            if j != i && stored_at_i(i, j) && within(i, j) {
                                 l.push(j as u32);
                             }
                         });
@@ -88,8 +109,8 @@ impl NeighbourLists {
             NeighbourSearch::KdTree | NeighbourSearch::Auto => {
                 let pts: Vec<[f64; 3]> = x.iter().map(|p| p.to_array()).collect();
                 let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&pts).expect("finite cell positions");
-                // Each cell finds the cells within its own reach; pairs where
-                // the other cell is the larger are found from that side.
+                // Each cell finds the cells within its own reach; a pair
+                // where the other cell is the larger is found from that side.
                 let found: Vec<Vec<u32>> = (0..n)
                     .into_par_iter()
                     .map(|i| {
@@ -98,11 +119,15 @@ impl NeighbourLists {
                         hits.into_iter().map(|h| h.item).filter(|&j| j as usize != i && within(i, j as usize)).collect()
                     })
                     .collect();
-                let mut lists = found.clone();
+                let mut lists: Vec<Vec<u32>> = vec![Vec::new(); n];
                 for (i, l) in found.iter().enumerate() {
                     for &j in l {
-                        if size[j as usize] < size[i] {
-                            lists[j as usize].push(i as u32);
+                        let j = j as usize;
+                        if stored_at_i(i, j) {
+                            lists[i].push(j as u32);
+                        }
+                        if stored_at_i(j, i) && size[j] < size[i] {
+                            lists[j].push(i as u32);
                         }
                     }
                 }
@@ -120,12 +145,48 @@ impl NeighbourLists {
             items.append(l);
             start.push(items.len() as u32);
         }
-        NeighbourLists { start, items, anchor: x.to_vec(), skin }
+        // The transpose, by a counting sort over the stored pairs in order:
+        // each cell's incoming pairs come out ascending.
+        let mut in_start = vec![0u32; n + 1];
+        for &j in &items {
+            if active[j as usize] {
+                in_start[j as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            in_start[i + 1] += in_start[i];
+        }
+        let mut fill = in_start.clone();
+        let mut in_pos = vec![0u32; in_start[n] as usize];
+        for (k, &j) in items.iter().enumerate() {
+            let j = j as usize;
+            if active[j] {
+                in_pos[fill[j] as usize] = k as u32;
+                fill[j] += 1;
+            }
+        }
+        NeighbourLists { start, items, in_start, in_pos, anchor: x.to_vec(), skin }
     }
 
-    /// Neighbours of cell `i`, ascending.
+    /// The partners of the pairs stored at cell `i`, ascending.
     pub fn of(&self, i: usize) -> &[u32] {
         &self.items[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+
+    /// Every cell paired with `i` (stored at `i` or at the partner),
+    /// ascending: the per-cell list of a full-list formulation.
+    pub fn neighbours(&self, i: usize) -> Vec<u32> {
+        let stored = &self.start;
+        let owner_of = |k: u32| stored.partition_point(|&s| s <= k) as u32 - 1;
+        let mut all: Vec<u32> = self.incoming(i).iter().map(|&k| owner_of(k)).chain(self.of(i).iter().copied()).collect();
+        all.sort_unstable();
+        all
+    }
+
+    /// Positions (into the stored pairs, see [`Self::pair_forces`]) of the
+    /// pairs stored at other cells with partner `i`, ascending.
+    fn incoming(&self, i: usize) -> &[u32] {
+        &self.in_pos[self.in_start[i] as usize..self.in_start[i + 1] as usize]
     }
 
     /// Number of cells the lists were built for.
@@ -146,10 +207,83 @@ impl NeighbourLists {
         x.par_iter().zip(&self.anchor).zip(size).any(|((p, a), d)| p.distance_squared(*a) >= (0.5 * self.skin * d).powi(2))
     }
 
-    /// Total number of list entries.
+    /// Number of stored pairs.
     pub fn pairs(&self) -> usize {
         self.items.len()
     }
+
+    /// Evaluates `pair(i, j)`, the force on i from j, once for every stored
+    /// pair, in parallel, then gathers the total force on each cell of
+    /// `cells` into `out`: its own pairs in ascending partner order, then
+    /// the pairs stored at other cells, ascending. With `antisymmetric`
+    /// (Newton's third law: pair(j, i) = -pair(i, j)) the other side is the
+    /// negated evaluation; without, `pair(j, i)` is evaluated too. The
+    /// order is fixed, so the result does not depend on the threads.
+    pub fn pair_forces(
+        &self,
+        cells: &[u32],
+        antisymmetric: bool,
+        pair: impl Fn(usize, usize) -> DVec3 + Sync,
+        scratch: &mut PairScratch,
+        out: &mut Vec<DVec3>,
+    ) {
+        /// Cells per parallel work item of the evaluation.
+        const BLOCK: usize = 256;
+        let n = self.anchor.len();
+        let pairs = self.items.len();
+        let back_len = if antisymmetric { 0 } else { pairs };
+        for (buf, len) in [(&mut scratch.forward, pairs), (&mut scratch.back, back_len)] {
+            buf.clear();
+            buf.resize(len, DVec3::ZERO);
+        }
+        let mut blocks: Vec<(usize, &mut [DVec3], &mut [DVec3])> = Vec::with_capacity(n.div_ceil(BLOCK));
+        let (mut rest, mut rest_back): (&mut [DVec3], &mut [DVec3]) = (&mut scratch.forward, &mut scratch.back);
+        for b in (0..n).step_by(BLOCK) {
+            let len = (self.start[(b + BLOCK).min(n)] - self.start[b]) as usize;
+            let (head, tail) = rest.split_at_mut(len);
+            let (head_back, tail_back) = rest_back.split_at_mut(if antisymmetric { 0 } else { len });
+            blocks.push((b, head, head_back));
+            (rest, rest_back) = (tail, tail_back);
+        }
+        blocks.into_par_iter().for_each(|(b, forward, back)| {
+            let base = self.start[b] as usize;
+            for i in b..(b + BLOCK).min(n) {
+                let lo = self.start[i] as usize - base;
+                for (k, &j) in self.of(i).iter().enumerate() {
+                    forward[lo + k] = pair(i, j as usize);
+                    if !antisymmetric {
+                        back[lo + k] = pair(j as usize, i);
+                    }
+                }
+            }
+        });
+        let (forward, back) = (&scratch.forward, &scratch.back);
+        cells
+            .par_iter()
+            .map(|&i| {
+                let i = i as usize;
+                let mut f = DVec3::ZERO;
+                for &p in &forward[self.start[i] as usize..self.start[i + 1] as usize] {
+                    f += p;
+                }
+                for &k in self.incoming(i) {
+                    if antisymmetric {
+                        f -= forward[k as usize];
+                    } else {
+                        f += back[k as usize];
+                    }
+                }
+                f
+            })
+            .collect_into_vec(out);
+    }
+}
+
+/// Buffers of [`NeighbourLists::pair_forces`], kept between calls.
+#[derive(Clone, Debug, Default)]
+pub struct PairScratch {
+    forward: Vec<DVec3>,
+    back: Vec<DVec3>,
 }
 
 #[cfg(test)]
@@ -157,27 +291,62 @@ mod tests {
     use super::*;
 
     #[test]
-    fn grid_and_kd_tree_give_the_same_lists_as_brute_force() {
+    fn grid_and_kd_tree_give_the_same_pairs_as_brute_force() {
         let mut s = 11u64;
         let mut rnd = || {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         let x: Vec<DVec3> = (0..1500).map(|_| DVec3::new(rnd(), rnd(), rnd()) * 12.0).collect();
-        // Strongly graded sizes: 0.4 .. 1.6 along x.
+        // Strongly graded sizes: 0.4 .. 1.6 along x; a third of the cells fixed.
         let size: Vec<f64> = x.iter().map(|p| 0.4 + 0.1 * p.x).collect();
+        let active: Vec<bool> = (0..x.len()).map(|i| i % 3 != 1).collect();
         let skin = 0.3;
-        let g = NeighbourLists::build(&x, &size, NeighbourSearch::Grid, skin);
-        let k = NeighbourLists::build(&x, &size, NeighbourSearch::KdTree, skin);
+        let g = NeighbourLists::build(&x, &size, &active, NeighbourSearch::Grid, skin);
+        let k = NeighbourLists::build(&x, &size, &active, NeighbourSearch::KdTree, skin);
+        let mut stored = 0;
         for i in 0..x.len() {
             let brute: Vec<u32> =
                 (0..x.len()).filter(|&j| j != i && x[i].distance(x[j]) < (REACH + skin) * size[i].max(size[j])).map(|j| j as u32).collect();
-            assert_eq!(g.of(i), &brute[..], "grid, cell {i}");
-            assert_eq!(k.of(i), &brute[..], "kd-tree, cell {i}");
+            if active[i] {
+                assert_eq!(g.neighbours(i), brute, "grid, cell {i}");
+                assert_eq!(k.neighbours(i), brute, "kd-tree, cell {i}");
+                stored += brute.iter().filter(|&&j| !active[j as usize] || j as usize > i).count();
+            } else {
+                assert!(g.of(i).is_empty() && k.of(i).is_empty());
+            }
+            assert_eq!(g.of(i), k.of(i));
         }
+        assert_eq!(g.pairs(), stored, "every pair with a moving cell once");
         assert!(!g.stale(&x, &size));
         let mut moved = x.clone();
         moved[7].x += 0.2 * size[7];
         assert!(g.stale(&moved, &size));
+    }
+
+    #[test]
+    fn pair_forces_gather_both_sides_of_each_pair() {
+        let x: Vec<DVec3> = (0..200).map(|i| DVec3::new((i % 7) as f64, ((i / 7) % 6) as f64, (i / 42) as f64) * 0.9).collect();
+        let size = vec![1.0; x.len()];
+        let active: Vec<bool> = (0..x.len()).map(|i| i % 5 != 0).collect();
+        let lists = NeighbourLists::build(&x, &size, &active, NeighbourSearch::Grid, 0.4);
+        // An antisymmetric test force: f(i, j) = x_i - x_j, scaled by the pair's index sum.
+        let pair = |i: usize, j: usize| (x[i] - x[j]) * (1.0 + (i + j) as f64);
+        let cells: Vec<u32> = (0..x.len() as u32).filter(|&i| active[i as usize]).collect();
+        let (mut scratch, mut out) = (PairScratch::default(), Vec::new());
+        lists.pair_forces(&cells, true, pair, &mut scratch, &mut out);
+        for (&i, f) in cells.iter().zip(&out) {
+            let i = i as usize;
+            let want: DVec3 = lists.neighbours(i).iter().map(|&j| pair(i, j as usize)).sum();
+            assert!((*f - want).length() < 1e-9 * (1.0 + want.length()), "cell {i}: {f} against {want}");
+        }
+        // Not antisymmetric: both sides evaluated.
+        let skew = |i: usize, j: usize| x[j] * (1.0 + i as f64) - x[i];
+        lists.pair_forces(&cells, false, skew, &mut scratch, &mut out);
+        for (&i, f) in cells.iter().zip(&out) {
+            let i = i as usize;
+            let want: DVec3 = lists.neighbours(i).iter().map(|&j| skew(i, j as usize)).sum();
+            assert!((*f - want).length() < 1e-9 * (1.0 + want.length()), "cell {i}: {f} against {want}");
+        }
     }
 }

@@ -3,9 +3,9 @@
 
 use super::curves::CurvePath;
 use super::grid::UniformGrid;
-use super::kernel::gather_force;
+use super::kernel::pair_forces;
 use super::model::{ForceModel, REACH};
-use super::neighbours::NeighbourLists;
+use super::neighbours::{NeighbourLists, PairScratch};
 use super::{Cell, CellKind, InteriorField, IterationStat, PackError, PackOptions, PackStage, Packing, Progress, StageReport};
 use crate::field::{lattice_nodes, Field, FieldGrid, Frame, Metric};
 use crate::geometry::{Geometry, SurfaceQuery};
@@ -74,6 +74,10 @@ pub(super) struct Sim<'a> {
     pub(super) corner_patches: HashMap<u32, Vec<u32>>,
     /// Neighbour lists, rebuilt when stale or when cells are added/removed.
     pub(super) lists: Option<NeighbourLists>,
+    /// The stage whose moving cells the lists were built for, and the
+    /// pair-force buffers.
+    lists_stage: Option<PackStage>,
+    scratch: PairScratch,
     pub(super) history: Vec<IterationStat>,
     reports: Vec<StageReport>,
     pub(super) iteration: u32,
@@ -116,6 +120,8 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
         travel: Vec::new(),
         corner_patches: corner_patches(geometry),
         lists: None,
+        lists_stage: None,
+        scratch: PairScratch::default(),
         history: Vec::new(),
         reports: Vec::new(),
         iteration: 0,
@@ -211,11 +217,15 @@ impl<'a> Sim<'a> {
         UniformGrid::build(&self.x, REACH * dmax)
     }
 
-    /// Current neighbour lists, rebuilt if cells moved too far.
-    fn refresh_lists(&mut self) {
-        let fresh = matches!(&self.lists, Some(l) if !l.stale(&self.x, &self.size));
+    /// Current pair lists of the stage's moving cells, rebuilt if cells
+    /// moved too far (or were added or removed, or the stage changed).
+    fn refresh_lists(&mut self, stage: PackStage) {
+        let fresh = self.lists_stage == Some(stage) && matches!(&self.lists, Some(l) if !l.stale(&self.x, &self.size));
         if !fresh {
-            self.lists = Some(NeighbourLists::build(&self.x, &self.size, self.opts.neighbours, self.opts.skin));
+            let kind = stage.kind();
+            let active: Vec<bool> = self.kind.iter().map(|&k| k == kind).collect();
+            self.lists = Some(NeighbourLists::build(&self.x, &self.size, &active, self.opts.neighbours, self.opts.skin));
+            self.lists_stage = Some(stage);
         }
     }
 
@@ -310,7 +320,7 @@ impl<'a> Sim<'a> {
     /// constrain, re-sample M. Returns the median relative speed.
     fn iterate(&mut self, stage: PackStage, it: u32, mobile: &[u32], progress: &mut dyn FnMut(Progress)) -> f64 {
         let dt = self.opts.dynamics.dt;
-        self.refresh_lists();
+        self.refresh_lists(stage);
         let lists = self.lists.as_ref().expect("lists were just built");
         // Spacing along a curve is a 1-D problem: a curve cell feels the main
         // bubbles of its own curve's cells and end corners only. Cells of other
@@ -318,13 +328,11 @@ impl<'a> Sim<'a> {
         // off the even spacing.
         let edges = stage == PackStage::Edges;
         let model = if edges { ForceModel::MainOnly } else { self.opts.dynamics.model };
-        let forces: Vec<DVec3> = mobile
-            .par_iter()
-            .map(|&i| {
-                let i = i as usize;
-                gather_force(lists, i, &self.x, &self.size, &self.frame, model, |j| !edges || self.competes(i, j))
-            })
-            .collect();
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let mut forces = Vec::with_capacity(mobile.len());
+        let accept = |i: usize, j: usize| !edges || self.competes(i, j);
+        pair_forces(lists, mobile, &self.x, &self.size, &self.frame, model, accept, &mut scratch, &mut forces);
+        self.scratch = scratch;
         let next: Vec<_> = mobile
             .par_iter()
             .zip(&forces)
