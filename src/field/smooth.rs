@@ -123,14 +123,15 @@ impl FrameGrid {
             let h = spacings[spacings.len() - 1] * 2.0;
             spacings.push(h);
         }
-        let mut previous: Option<FrameGrid> = None;
+        let mut previous: Option<(FrameGrid, Vec<Side>)> = None;
         let mut iterations = Vec::new();
         for &h in spacings.iter().rev() {
-            let mut level = Level::new(surface, bbox, h, previous.as_ref(), &dominant);
+            let coarser = previous.as_ref().map(|(grid, side)| Coarser { grid, side });
+            let mut level = Level::new(surface, bbox, h, coarser.as_ref(), &dominant);
             iterations.push(level.smooth());
             previous = Some(level.into_grid(iterations.clone()));
         }
-        previous.expect("at least one level")
+        previous.expect("at least one level").0
     }
 
     fn node(&self, x: usize, y: usize, z: usize) -> usize {
@@ -187,48 +188,104 @@ struct Level {
     dims: [usize; 3],
     constraint: Vec<Constraint>,
     frames: Vec<DMat3>,
+    /// Per node, a lower bound on the distance to the surface (exact where
+    /// the node was queried) and whether it is inside: what lets the next
+    /// level skip the query of a node far from the surface.
+    side: Vec<Side>,
+}
+
+/// A grid node's distance bound and side of the surface.
+#[derive(Clone, Copy, Debug)]
+struct Side {
+    distance: f64,
+    inside: bool,
+}
+
+/// The coarser level a level starts from: its field and its nodes' sides.
+struct Coarser<'a> {
+    grid: &'a FrameGrid,
+    side: &'a [Side],
+}
+
+impl Coarser<'_> {
+    /// The side of `p` where the nearest coarse node proves it: a coarse
+    /// node c at least D from the surface, and |p - c| < D - `band`, put p
+    /// on c's side (the segment from c to p is within D of c, so it meets no
+    /// surface) and more than `band` from the surface (the distance is
+    /// 1-Lipschitz), with D - |p - c| as p's bound.
+    fn side_of(&self, p: DVec3, band: f64) -> Option<Side> {
+        let g = self.grid;
+        let c = ((p - g.origin) / g.spacing).round();
+        let clamp = |v: f64, n: usize| (v.max(0.0) as usize).min(n - 1);
+        let (x, y, z) = (clamp(c.x, g.dims[0]), clamp(c.y, g.dims[1]), clamp(c.z, g.dims[2]));
+        let node = g.node(x, y, z);
+        let at = g.origin + DVec3::new(x as f64, y as f64, z as f64) * g.spacing;
+        let s = self.side[node];
+        let distance = s.distance - p.distance(at);
+        (distance > band).then_some(Side { distance, inside: s.inside })
+    }
 }
 
 impl Level {
-    fn new(surface: &SurfaceQuery, bbox: Aabb, h: f64, coarser: Option<&FrameGrid>, dominant: &DMat3) -> Level {
+    fn new(surface: &SurfaceQuery, bbox: Aabb, h: f64, coarser: Option<&Coarser>, dominant: &DMat3) -> Level {
         let bounds = bbox.expanded(h);
         let ext = bounds.extent();
         let dims = [(ext.x / h).ceil() as usize + 1, (ext.y / h).ceil() as usize + 1, (ext.z / h).ceil() as usize + 1];
         let origin = bounds.min;
         let total = dims[0] * dims[1] * dims[2];
-        let (constraint, frames): (Vec<Constraint>, Vec<DMat3>) = (0..total)
+        let nodes: Vec<(Constraint, DMat3, Side)> = (0..total)
             .into_par_iter()
             .map(|i| {
                 let x = i % dims[0];
                 let y = (i / dims[0]) % dims[1];
                 let z = i / (dims[0] * dims[1]);
                 let p = origin + DVec3::new(x as f64, y as f64, z as f64) * h;
-                // One closest-point query serves the constraint and the
-                // inside test.
-                let sp = surface.closest(p);
-                let normal = surface.normal(&sp);
-                let c = if sp.distance <= h {
-                    Constraint::Normal(normal)
-                } else if surface.is_inside_from(p, &sp) {
-                    Constraint::Free
-                } else {
-                    Constraint::Inactive
+                // Far from the surface the coarser level tells the side;
+                // elsewhere one closest-point query serves the constraint
+                // and the inside test. Either way the same constraint.
+                let (c, side) = match coarser.and_then(|g| g.side_of(p, h)) {
+                    Some(side) => (if side.inside { Constraint::Free } else { Constraint::Inactive }, side),
+                    None => {
+                        let sp = surface.closest(p);
+                        let inside = surface.is_inside_from(p, &sp);
+                        let c = if sp.distance <= h {
+                            Constraint::Normal(surface.normal(&sp))
+                        } else if inside {
+                            Constraint::Free
+                        } else {
+                            Constraint::Inactive
+                        };
+                        (c, Side { distance: sp.distance, inside })
+                    }
                 };
                 let start = match (c, coarser) {
                     // Never read: neither the smoothing nor a query uses
                     // an inactive node's frame.
                     (Constraint::Inactive, _) => DMat3::IDENTITY,
-                    (_, Some(g)) => g.at(p).unwrap_or(*dominant),
+                    (_, Some(g)) => g.grid.at(p).unwrap_or(*dominant),
                     (_, None) => *dominant,
                 };
                 let start = match c {
                     Constraint::Normal(n) => snap_to_normal(&start, n, 1.0),
                     _ => start,
                 };
-                (c, start)
+                (c, start, side)
             })
-            .unzip();
-        Level { origin, spacing: h, dims, constraint, frames }
+            .collect();
+        let mut level = Level {
+            origin,
+            spacing: h,
+            dims,
+            constraint: Vec::with_capacity(total),
+            frames: Vec::with_capacity(total),
+            side: Vec::with_capacity(total),
+        };
+        for (c, f, s) in nodes {
+            level.constraint.push(c);
+            level.frames.push(f);
+            level.side.push(s);
+        }
+        level
     }
 
     /// Jacobi iterations to convergence or the cap; returns the count.
@@ -282,15 +339,16 @@ impl Level {
         MAX_ITERATIONS
     }
 
-    fn into_grid(self, iterations: Vec<usize>) -> FrameGrid {
-        FrameGrid {
+    fn into_grid(self, iterations: Vec<usize>) -> (FrameGrid, Vec<Side>) {
+        let grid = FrameGrid {
             origin: self.origin,
             spacing: self.spacing,
             dims: self.dims,
             active: self.constraint.iter().map(|c| *c != Constraint::Inactive).collect(),
             frames: self.frames,
             iterations,
-        }
+        };
+        (grid, self.side)
     }
 }
 
