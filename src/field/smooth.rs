@@ -27,7 +27,13 @@
 //! - Jacobi iterations replace each movable frame by the average of itself
 //!   and its six neighbours, each first turned to its closest equivalent under
 //!   the 24 rotations of the cube (a cell is a cube: order and sign of the
-//!   axes do not matter), projected back to a rotation and to its constraint;
+//!   axes do not matter), then turned onto its constraint. Frames are unit
+//!   quaternions: the closest equivalent is found from the relative turn's
+//!   components in closed form, and the average is the normalised sum (the
+//!   rotation minimising the summed squared chordal distances), a few
+//!   dozen operations where a polar decomposition of summed matrices took
+//!   Newton iterations (the field's time halved, the sweep's mean hex volume
+//!   unchanged: benches/RESULTS.md);
 //! - coarse to fine: each level starts from the one below it, the coarsest
 //!   from the cube-average of all boundary frames (the part's dominant
 //!   directions). Started from the zeroth-order field instead, the polar
@@ -42,7 +48,7 @@
 
 use super::{least_aligned_axis, Frame};
 use crate::geometry::{Aabb, SegmentHit, SegmentIndex, SurfaceQuery};
-use glam::{DMat3, DQuat, DVec3};
+use glam::{DMat3, DQuat, DVec3, DVec4};
 use rayon::prelude::*;
 
 /// cos(45 degrees): the 45-135 degree rule of Section 5.
@@ -97,7 +103,8 @@ pub struct FrameGrid {
     spacing: f64,
     dims: [usize; 3],
     active: Vec<bool>,
-    frames: Vec<DMat3>,
+    /// Unit quaternions: a frame averages as a 4-vector (see [`align`]).
+    frames: Vec<DQuat>,
     /// Jacobi iterations run, per level, coarsest first.
     pub iterations: Vec<usize>,
 }
@@ -127,7 +134,7 @@ impl FrameGrid {
         let mut iterations = Vec::new();
         for &h in spacings.iter().rev() {
             let coarser = previous.as_ref().map(|(grid, side)| Coarser { grid, side });
-            let mut level = Level::new(surface, bbox, h, coarser.as_ref(), &dominant);
+            let mut level = Level::new(surface, bbox, h, coarser.as_ref(), dominant);
             iterations.push(level.smooth());
             previous = Some(level.into_grid(iterations.clone()));
         }
@@ -146,6 +153,12 @@ impl FrameGrid {
     /// The interpolated frame at `p` (matched to the nearest active node),
     /// or `None` where no surrounding node is active.
     pub fn at(&self, p: DVec3) -> Option<DMat3> {
+        self.at_quat(p).map(DMat3::from_quat)
+    }
+
+    /// [`Self::at`] as a unit quaternion: the trilinear weights applied to
+    /// the corner frames aligned to the heaviest active corner's.
+    fn at_quat(&self, p: DVec3) -> Option<DQuat> {
         let max = DVec3::new((self.dims[0] - 1) as f64, (self.dims[1] - 1) as f64, (self.dims[2] - 1) as f64);
         let c = ((p - self.origin) / self.spacing).clamp(DVec3::ZERO, max);
         let base = c.floor().min((max - DVec3::ONE).max(DVec3::ZERO));
@@ -171,13 +184,13 @@ impl FrameGrid {
             })?
             .0;
         let r = self.frames[reference];
-        let mut sum = DMat3::ZERO;
+        let mut sum = DVec4::ZERO;
         for &(i, w) in &corners {
             if self.active[i] && w > 0.0 {
-                sum += align(&r, &self.frames[i]) * w;
+                sum += DVec4::from(align(r, self.frames[i])) * w;
             }
         }
-        Some(project(&sum, &r))
+        Some(mean(sum, r))
     }
 }
 
@@ -187,7 +200,7 @@ struct Level {
     spacing: f64,
     dims: [usize; 3],
     constraint: Vec<Constraint>,
-    frames: Vec<DMat3>,
+    frames: Vec<DQuat>,
     /// Per node, a lower bound on the distance to the surface (exact where
     /// the node was queried) and whether it is inside: what lets the next
     /// level skip the query of a node far from the surface.
@@ -227,13 +240,13 @@ impl Coarser<'_> {
 }
 
 impl Level {
-    fn new(surface: &SurfaceQuery, bbox: Aabb, h: f64, coarser: Option<&Coarser>, dominant: &DMat3) -> Level {
+    fn new(surface: &SurfaceQuery, bbox: Aabb, h: f64, coarser: Option<&Coarser>, dominant: DQuat) -> Level {
         let bounds = bbox.expanded(h);
         let ext = bounds.extent();
         let dims = [(ext.x / h).ceil() as usize + 1, (ext.y / h).ceil() as usize + 1, (ext.z / h).ceil() as usize + 1];
         let origin = bounds.min;
         let total = dims[0] * dims[1] * dims[2];
-        let nodes: Vec<(Constraint, DMat3, Side)> = (0..total)
+        let nodes: Vec<(Constraint, DQuat, Side)> = (0..total)
             .into_par_iter()
             .map(|i| {
                 let x = i % dims[0];
@@ -261,12 +274,12 @@ impl Level {
                 let start = match (c, coarser) {
                     // Never read: neither the smoothing nor a query uses
                     // an inactive node's frame.
-                    (Constraint::Inactive, _) => DMat3::IDENTITY,
-                    (_, Some(g)) => g.grid.at(p).unwrap_or(*dominant),
-                    (_, None) => *dominant,
+                    (Constraint::Inactive, _) => DQuat::IDENTITY,
+                    (_, Some(g)) => g.grid.at_quat(p).unwrap_or(dominant),
+                    (_, None) => dominant,
                 };
                 let start = match c {
-                    Constraint::Normal(n) => snap_to_normal(&start, n, 1.0),
+                    Constraint::Normal(n) => snap_quat(start, n),
                     _ => start,
                 };
                 (c, start, side)
@@ -297,7 +310,7 @@ impl Level {
         let strides = [1isize, dims[0] as isize, (dims[0] * dims[1]) as isize];
         let movable: Vec<u32> = (0..self.frames.len() as u32).filter(|&i| self.constraint[i as usize] != Constraint::Inactive).collect();
         let cos_tolerance = TOLERANCE.cos();
-        let mut updated: Vec<(DMat3, f64)> = Vec::with_capacity(movable.len());
+        let mut updated: Vec<(DQuat, f64)> = Vec::with_capacity(movable.len());
         for it in 0..MAX_ITERATIONS {
             let frames = &self.frames;
             let constraint = &self.constraint;
@@ -307,7 +320,7 @@ impl Level {
                     let i = i as usize;
                     let r = frames[i];
                     let coords = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
-                    let mut sum = r;
+                    let mut sum = DVec4::from(r);
                     for axis in 0..3 {
                         for dir in [-1isize, 1] {
                             let c2 = coords[axis] as isize + dir;
@@ -316,15 +329,15 @@ impl Level {
                             }
                             let j = (i as isize + dir * strides[axis]) as usize;
                             if constraint[j] != Constraint::Inactive {
-                                sum += align(&r, &frames[j]);
+                                sum += DVec4::from(align(r, frames[j]));
                             }
                         }
                     }
-                    let mut next = project(&sum, &r);
+                    let mut next = mean(sum, r);
                     if let Constraint::Normal(n) = constraint[i] {
-                        next = snap_to_normal(&next, n, 1.0);
+                        next = snap_quat(next, n);
                     }
-                    (next, turn_cos(&r, &next))
+                    (next, turn_cos(r, next))
                 })
                 .collect_into_vec(&mut updated);
             let mut least = 1.0f64;
@@ -355,22 +368,24 @@ impl Level {
 /// The weighted cube-average of the boundary frames at `samples`: start
 /// from the heaviest sample's frame, then repeatedly average the samples'
 /// frames matched to the current estimate (sequential sums: deterministic).
-fn dominant_frame(surface: &SurfaceQuery, edges: &SegmentIndex, samples: &[(DVec3, f64)]) -> DMat3 {
-    let frames: Vec<(DMat3, f64)> = samples.par_iter().map(|&(p, w)| (zeroth_order(surface, edges, p).rotation(), w)).collect();
-    let Some(start) = frames.iter().fold(None, |best: Option<&(DMat3, f64)>, f| match best {
+fn dominant_frame(surface: &SurfaceQuery, edges: &SegmentIndex, samples: &[(DVec3, f64)]) -> DQuat {
+    let frames: Vec<(DQuat, f64)> =
+        samples.par_iter().map(|&(p, w)| (DQuat::from_mat3(&zeroth_order(surface, edges, p).rotation()), w)).collect();
+    let Some(start) = frames.iter().fold(None, |best: Option<&(DQuat, f64)>, f| match best {
         Some(b) if b.1 >= f.1 => best,
         _ => Some(f),
     }) else {
-        return DMat3::IDENTITY;
+        return DQuat::IDENTITY;
     };
     let mut r = start.0;
     for _ in 0..20 {
-        let mut sum = DMat3::ZERO;
+        let mut sum = DVec4::ZERO;
         for (f, w) in &frames {
-            sum += align(&r, f) * *w;
+            sum += DVec4::from(align(r, *f)) * *w;
         }
-        let next = project(&sum, &r);
-        let done = rotation_angle(&r, &next) < 1e-9;
+        let next = mean(sum, r);
+        // A turn below 1e-7 rad: 1 - cos(turn / 2) < turn^2 / 8.
+        let done = 1.0 - r.dot(next).abs() < 1.25e-15;
         r = next;
         if done {
             break;
@@ -379,71 +394,80 @@ fn dominant_frame(surface: &SurfaceQuery, edges: &SegmentIndex, samples: &[(DVec
     r
 }
 
-/// `q` turned to the closest of its 24 cube-equivalent rotations to `r`:
-/// q P with P a signed permutation of determinant +1 maximising
-/// trace(r^T q P), found by trying the six permutations.
-pub(super) fn align(r: &DMat3, q: &DMat3) -> DMat3 {
-    let rc = [r.x_axis, r.y_axis, r.z_axis];
-    let qc = [q.x_axis, q.y_axis, q.z_axis];
-    let mut c = [[0.0f64; 3]; 3];
-    for (i, a) in rc.iter().enumerate() {
-        for (j, b) in qc.iter().enumerate() {
-            c[i][j] = a.dot(*b);
+/// The 24 rotations of a cube onto itself, as unit quaternions (w, x, y, z)
+/// up to sign, fall in three kinds: the identity and the half turns about
+/// the axes (one component 1), the third turns about the body diagonals
+/// (all four components 1/2), and the quarter turns about the axes and half
+/// turns about the face diagonals (two components 1/sqrt 2). Of these,
+/// the one t maximising |rel . t| has the largest component for the first
+/// kind, the signs of all four for the second, the two largest for the
+/// third; returned signed so that rel . t >= 0.
+fn closest_symmetry(rel: DQuat) -> DQuat {
+    let c = [rel.w, rel.x, rel.y, rel.z];
+    let a = c.map(f64::abs);
+    let sign = |k: usize| if c[k] < 0.0 { -1.0 } else { 1.0 };
+    // The two largest components, the first index winning ties.
+    let (mut k1, mut k2) = (0usize, 1usize);
+    if a[1] > a[0] {
+        (k1, k2) = (1, 0);
+    }
+    for k in 2..4 {
+        if a[k] > a[k1] {
+            (k1, k2) = (k, k1);
+        } else if a[k] > a[k2] {
+            k2 = k;
         }
     }
-    // Fast path, same result: where every diagonal entry of r^T q exceeds
-    // 0.75, each row's off-diagonal entries are below sqrt(1 - 0.75^2) =
-    // 0.66 (the rows are unit vectors), so every other permutation scores
-    // strictly less than the identity with all signs positive.
-    if (0..3).all(|i| c[i][i] > 0.75) {
-        return *q;
+    let one = a[k1];
+    let four = 0.5 * (a[0] + a[1] + a[2] + a[3]);
+    let two = (a[k1] + a[k2]) * std::f64::consts::FRAC_1_SQRT_2;
+    let mut t = [0.0f64; 4];
+    if one >= four && one >= two {
+        t[k1] = sign(k1);
+    } else if four >= two {
+        for (k, tk) in t.iter_mut().enumerate() {
+            *tk = 0.5 * sign(k);
+        }
+    } else {
+        t[k1] = sign(k1) * std::f64::consts::FRAC_1_SQRT_2;
+        t[k2] = sign(k2) * std::f64::consts::FRAC_1_SQRT_2;
     }
-    const PERMS: [([usize; 3], f64); 6] =
-        [([0, 1, 2], 1.0), ([1, 2, 0], 1.0), ([2, 0, 1], 1.0), ([0, 2, 1], -1.0), ([2, 1, 0], -1.0), ([1, 0, 2], -1.0)];
-    let mut best = (f64::NEG_INFINITY, [0usize; 3], [1.0f64; 3]);
-    for (perm, parity) in PERMS {
-        let mut signs = [1.0f64; 3];
-        let mut score = 0.0;
-        let mut product = parity;
-        for i in 0..3 {
-            let v = c[i][perm[i]];
-            signs[i] = if v < 0.0 { -1.0 } else { 1.0 };
-            score += v.abs();
-            product *= signs[i];
-        }
-        if product < 0.0 {
-            // Improper: flip the weakest axis.
-            let weakest = (0..3).min_by(|&a, &b| c[a][perm[a]].abs().total_cmp(&c[b][perm[b]].abs())).unwrap_or(0);
-            signs[weakest] = -signs[weakest];
-            score -= 2.0 * c[weakest][perm[weakest]].abs();
-        }
-        if score > best.0 {
-            best = (score, perm, signs);
-        }
-    }
-    let (_, perm, signs) = best;
-    DMat3::from_cols(qc[perm[0]] * signs[0], qc[perm[1]] * signs[1], qc[perm[2]] * signs[2])
+    DQuat::from_xyzw(t[1], t[2], t[3], t[0])
 }
 
-/// The rotation closest to a weighted sum of aligned rotations (polar
-/// decomposition by Newton iteration); `fallback` where the sum is
-/// degenerate (frames cancelling at a singularity).
-pub(super) fn project(sum: &DMat3, fallback: &DMat3) -> DMat3 {
-    let det = sum.determinant();
-    let scale = (sum.x_axis.length_squared() + sum.y_axis.length_squared() + sum.z_axis.length_squared()) / 3.0;
-    if det.is_nan() || det <= 1e-6 * scale * scale.sqrt() {
-        return *fallback;
+/// `q` turned to the closest of its 24 cube-equivalent rotations to `r`
+/// (a cell is a cube: order and sign of the axes do not matter), signed to
+/// lie in `r`'s hemisphere, so that aligned frames average as 4-vectors:
+/// q conj(t) with t the symmetry closest to conj(r) q.
+pub(super) fn align(r: DQuat, q: DQuat) -> DQuat {
+    q * closest_symmetry(r.conjugate() * q).conjugate()
+}
+
+/// The rotation a weighted sum of aligned unit quaternions stands for
+/// (their normalised sum, the average that minimises the summed squared
+/// chordal distances); `fallback` where the sum vanishes.
+fn mean(sum: DVec4, fallback: DQuat) -> DQuat {
+    let len = sum.length();
+    if len.is_nan() || len < 1e-12 {
+        return fallback;
     }
-    let mut x = *sum;
-    for _ in 0..30 {
-        let next = (x + x.inverse().transpose()) * 0.5;
-        let change = (next - x).x_axis.length() + (next - x).y_axis.length() + (next - x).z_axis.length();
-        x = next;
-        if change < 1e-13 {
-            break;
-        }
-    }
-    x
+    DQuat::from_vec4(sum / len)
+}
+
+/// `q` turned by the smallest rotation that puts its axis most aligned
+/// with `n` on `n`.
+fn snap_quat(q: DQuat, n: DVec3) -> DQuat {
+    let m = DMat3::from_quat(q);
+    let cols = [m.x_axis, m.y_axis, m.z_axis];
+    let k = (0..3).max_by(|&a, &b| cols[a].dot(n).abs().total_cmp(&cols[b].dot(n).abs())).unwrap_or(0);
+    let from = cols[k] * cols[k].dot(n).signum();
+    (DQuat::from_rotation_arc(from, n) * q).normalize()
+}
+
+/// Cosine of the angle of the rotation taking `a` to `b`: 2 (a . b)^2 - 1.
+fn turn_cos(a: DQuat, b: DQuat) -> f64 {
+    let d = a.dot(b);
+    (2.0 * d * d - 1.0).clamp(-1.0, 1.0)
 }
 
 /// `m` turned (by `amount` of the smallest rotation) so that its axis most
@@ -476,18 +500,6 @@ pub(super) fn snap_about(m: &DMat3, n: DVec3, t: DVec3, amount: f64) -> DMat3 {
     DMat3::from_quat(q) * *m
 }
 
-/// Angle of the rotation taking `a` to `b` (radians).
-fn rotation_angle(a: &DMat3, b: &DMat3) -> f64 {
-    turn_cos(a, b).acos()
-}
-
-/// Cosine of that angle, (trace(a^T b) - 1) / 2, clamped to [-1, 1].
-fn turn_cos(a: &DMat3, b: &DMat3) -> f64 {
-    let r = a.transpose() * *b;
-    let tr = r.x_axis.x + r.y_axis.y + r.z_axis.z;
-    ((tr - 1.0) * 0.5).clamp(-1.0, 1.0)
-}
-
 /// A frame whose u is the column of `m` most aligned with `n` (signed to
 /// match it), v and w the other two in right-handed order.
 pub(super) fn frame_with_u_along(m: &DMat3, n: DVec3) -> Frame {
@@ -507,15 +519,27 @@ mod tests {
         DMat3::from_quat(DQuat::from_axis_angle(axis.normalize(), deg.to_radians()))
     }
 
+    fn angle(a: DQuat, b: DQuat) -> f64 {
+        2.0 * a.dot(b).abs().min(1.0).acos()
+    }
+
     #[test]
     fn align_finds_the_cube_equivalent() {
         let r = rot(DVec3::new(1.0, 2.0, 3.0), 17.0);
         // q = r times a cube symmetry, slightly perturbed.
         let sym = DMat3::from_cols(DVec3::Y, -DVec3::X, DVec3::Z) * DMat3::from_cols(DVec3::X, DVec3::Z, -DVec3::Y);
         let q = rot(DVec3::Z, 3.0) * r * sym;
-        let a = align(&r, &q);
-        assert!(rotation_angle(&r, &a) < 3.0001f64.to_radians());
-        assert!((a.determinant() - 1.0).abs() < 1e-12);
+        let (rq, qq) = (DQuat::from_mat3(&r), DQuat::from_mat3(&q));
+        let a = align(rq, qq);
+        assert!(angle(rq, a) < 3.0001f64.to_radians());
+        assert!(rq.dot(a) > 0.0, "in r's hemisphere");
+        // The same frame up to the cube's symmetry: the columns of a are
+        // those of q, permuted and signed.
+        let am = DMat3::from_quat(a);
+        for col in [am.x_axis, am.y_axis, am.z_axis] {
+            let best = [q.x_axis, q.y_axis, q.z_axis].iter().map(|c| c.dot(col).abs()).fold(0.0, f64::max);
+            assert!((best - 1.0).abs() < 1e-12);
+        }
     }
 
     #[test]
@@ -540,25 +564,37 @@ mod tests {
             }
             best.1
         };
-        // Small turns (the fast path) and large ones (the search), about
-        // assorted axes.
-        for k in 0..200 {
+        // Small turns and large ones, about assorted axes.
+        for k in 0..300 {
             let a = DVec3::new((k as f64 * 0.37).sin(), (k as f64 * 0.91).cos(), 0.3 + (k as f64 * 1.3).sin());
             let r = rot(DVec3::new(1.0, -0.4, 0.7 + k as f64 * 0.01), k as f64 * 1.7);
             let q = rot(a, (k as f64 * 7.3) % 180.0) * r;
-            let got = align(&r, &q);
+            let got = DMat3::from_quat(align(DQuat::from_mat3(&r), DQuat::from_mat3(&q)));
             let want = best_of_24(&r, &q);
             let d = got - want;
             let off = d.x_axis.length() + d.y_axis.length() + d.z_axis.length();
-            assert!(off < 1e-12, "turn {k}: {got:?} against {want:?}");
+            assert!(off < 1e-9, "turn {k}: {got:?} against {want:?}");
         }
     }
 
     #[test]
-    fn projection_of_equal_frames_is_that_frame() {
-        let r = rot(DVec3::new(-1.0, 0.5, 2.0), 33.0);
-        let p = project(&(r * 7.0), &DMat3::IDENTITY);
-        assert!(rotation_angle(&r, &p) < 1e-9);
+    fn the_mean_of_equal_frames_is_that_frame() {
+        let r = DQuat::from_mat3(&rot(DVec3::new(-1.0, 0.5, 2.0), 33.0));
+        let m = mean(DVec4::from(r) * 7.0, DQuat::IDENTITY);
+        assert!((DVec4::from(m) - DVec4::from(r)).length() < 1e-12);
+        // Two frames a small turn apart average half way.
+        let s = DQuat::from_axis_angle(DVec3::Z, 0.02) * r;
+        let m = mean(DVec4::from(r) + DVec4::from(align(r, s)), DQuat::IDENTITY);
+        assert!((angle(r, m) - 0.01).abs() < 1e-9);
+    }
+
+    #[test]
+    fn snapping_a_quaternion_puts_an_axis_on_the_normal() {
+        let q = DQuat::from_mat3(&rot(DVec3::new(1.0, 1.0, 0.3), 20.0));
+        let n = DVec3::new(0.1, 0.2, 1.0).normalize();
+        let m = DMat3::from_quat(snap_quat(q, n));
+        let best = [m.x_axis, m.y_axis, m.z_axis].iter().map(|c| c.dot(n).abs()).fold(0.0, f64::max);
+        assert!((best - 1.0).abs() < 1e-12);
     }
 
     #[test]
