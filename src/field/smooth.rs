@@ -440,6 +440,15 @@ fn closest_symmetry(rel: DQuat) -> DQuat {
 /// lie in `r`'s hemisphere, so that aligned frames average as 4-vectors:
 /// q conj(t) with t the symmetry closest to conj(r) q.
 pub(super) fn align(r: DQuat, q: DQuat) -> DQuat {
+    // The relative turn's real part is r . q. Above cos 22.5 degrees (a
+    // turn under 45 degrees) the identity is the closest symmetry:
+    // |w| > (|w| + max(|x|, |y|, |z|)) / sqrt 2 and > (|w| + |x| + |y| + |z|) / 2
+    // there. So q, signed, is what the search returns (neighbouring frames
+    // nearly always take this path).
+    let d = r.dot(q);
+    if d.abs() > 0.9239 {
+        return if d < 0.0 { -q } else { q };
+    }
     q * closest_symmetry(r.conjugate() * q).conjugate()
 }
 
@@ -564,11 +573,13 @@ mod tests {
             }
             best.1
         };
-        // Small turns and large ones, about assorted axes.
-        for k in 0..300 {
+        // Small turns and large ones, about assorted axes, and turns on
+        // either side of the identity's 45-degree fast path.
+        for k in 0..400 {
             let a = DVec3::new((k as f64 * 0.37).sin(), (k as f64 * 0.91).cos(), 0.3 + (k as f64 * 1.3).sin());
             let r = rot(DVec3::new(1.0, -0.4, 0.7 + k as f64 * 0.01), k as f64 * 1.7);
-            let q = rot(a, (k as f64 * 7.3) % 180.0) * r;
+            let turn = if k < 300 { (k as f64 * 7.3) % 180.0 } else { 44.0 + (k - 300) as f64 * 0.02 };
+            let q = rot(a, turn) * r;
             let got = DMat3::from_quat(align(DQuat::from_mat3(&r), DQuat::from_mat3(&q)));
             let want = best_of_24(&r, &q);
             let d = got - want;
