@@ -65,9 +65,12 @@ def gmsh_child(stl, h, algo, hexdom, out):
 
 def run_gmsh(stl, h, algo=10, hexdom=False):
     """One Gmsh run in a child process. Its packing mode (9) now and then
-    crashes for a given size; then again at sizes a few % apart (None: it
-    crashed at all six)."""
-    for factor in (1.0, 0.98, 1.04, 0.96, 1.06, 0.94):
+    crashes for a given size, and near 8k nodes of the mechanical part at
+    every size within 6 %; then again at sizes 2 % apart, out to 12 %
+    (None: it crashed at all of them). The node count it reports shows
+    how far the size that ran is from the one asked."""
+    factors = (1.0, 0.98, 1.02, 0.96, 1.04, 0.94, 1.06, 0.92, 1.08, 0.90, 1.10, 0.88, 1.12)
+    for factor in factors:
         with tempfile.TemporaryDirectory() as d:
             out = os.path.join(d, "g.msh")
             cmd = [sys.executable, os.path.abspath(__file__), "--child", stl, repr(h * factor), str(algo), str(int(hexdom)), out]
@@ -79,7 +82,7 @@ def run_gmsh(stl, h, algo=10, hexdom=False):
             report = next((line for line in reversed(r.stdout.splitlines()) if line.startswith("{")), None)
             if r.returncode == 0 and report is not None:
                 return json.loads(report)
-    print(f"Gmsh crashed six times near size {h}: {r.stderr[-300:]}", file=sys.stderr)
+    print(f"Gmsh crashed {len(factors)} times near size {h}: {r.stderr[-300:]}", file=sys.stderr)
     return None
 
 
@@ -132,7 +135,11 @@ def main():
             if gh is None:
                 print(line + " | Gmsh hex-dominant crashed", flush=True)
                 continue
-            line += f" | Gmsh hex-dominant {gh['nodes']} nodes {gh['seconds']:.2f} s | hexpack / hex-dominant {hp['seconds'] / gh['seconds']:.2f}"
+            ratio = hp['seconds'] / gh['seconds']
+            # Where a crash moved Gmsh's size, the per-node ratio compares
+            # like with like (both times grow about linearly in the nodes).
+            per_node = ratio * gh['nodes'] / hp['nodes']
+            line += f" | Gmsh hex-dominant {gh['nodes']} nodes {gh['seconds']:.2f} s | hexpack / hex-dominant {ratio:.2f} (per node {per_node:.2f})"
         print(line, flush=True)
 
 
