@@ -466,11 +466,7 @@ fn mean(sum: DVec4, fallback: DQuat) -> DQuat {
 /// `q` turned by the smallest rotation that puts its axis most aligned
 /// with `n` on `n`.
 fn snap_quat(q: DQuat, n: DVec3) -> DQuat {
-    let m = DMat3::from_quat(q);
-    let cols = [m.x_axis, m.y_axis, m.z_axis];
-    let k = (0..3).max_by(|&a, &b| cols[a].dot(n).abs().total_cmp(&cols[b].dot(n).abs())).unwrap_or(0);
-    let from = cols[k] * cols[k].dot(n).signum();
-    (DQuat::from_rotation_arc(from, n) * q).normalize()
+    (arc_to_normal(&DMat3::from_quat(q), n) * q).normalize()
 }
 
 /// Cosine of the angle of the rotation taking `a` to `b`: 2 (a . b)^2 - 1.
@@ -482,11 +478,17 @@ fn turn_cos(a: DQuat, b: DQuat) -> f64 {
 /// `m` turned (by `amount` of the smallest rotation) so that its axis most
 /// aligned with `n` lies on `n`.
 pub(super) fn snap_to_normal(m: &DMat3, n: DVec3, amount: f64) -> DMat3 {
+    let q = DQuat::IDENTITY.slerp(arc_to_normal(m, n), amount.clamp(0.0, 1.0));
+    DMat3::from_quat(q) * *m
+}
+
+/// The smallest rotation that puts the axis of `m` most aligned with `n`
+/// (signed to match it) on `n`: what both snaps turn by.
+fn arc_to_normal(m: &DMat3, n: DVec3) -> DQuat {
     let cols = [m.x_axis, m.y_axis, m.z_axis];
     let k = (0..3).max_by(|&a, &b| cols[a].dot(n).abs().total_cmp(&cols[b].dot(n).abs())).unwrap_or(0);
     let from = cols[k] * cols[k].dot(n).signum();
-    let q = DQuat::IDENTITY.slerp(DQuat::from_rotation_arc(from, n), amount.clamp(0.0, 1.0));
-    DMat3::from_quat(q) * *m
+    DQuat::from_rotation_arc(from, n)
 }
 
 /// `m` turned about `n` (one of its axes) so that its in-plane axis most

@@ -174,8 +174,10 @@ impl NeighbourLists {
     }
 
     /// Every cell paired with `i` (stored at `i` or at the partner),
-    /// ascending: the per-cell list of a full-list formulation.
-    pub fn neighbours(&self, i: usize) -> Vec<u32> {
+    /// ascending: the per-cell list of a full-list formulation (what the
+    /// tests compare against brute force).
+    #[cfg(test)]
+    fn neighbours(&self, i: usize) -> Vec<u32> {
         let stored = &self.start;
         let owner_of = |k: u32| stored.partition_point(|&s| s <= k) as u32 - 1;
         let mut all: Vec<u32> = self.incoming(i).iter().map(|&k| owner_of(k)).chain(self.of(i).iter().copied()).collect();
