@@ -1,8 +1,9 @@
 //! hexpack's packing model against independent reference kernels written in
 //! NVIDIA Warp (`tests/warp_reference.py`, PyPI warp-lang, Warp's CPU device,
 //! all pairs, float64): forces on a fixed configuration and one integration
-//! step, for the CPU backend (float64, to 1e-10) and the GPU backend
-//! (float32 on lavapipe in CI, to 1e-5 relative).
+//! step, for the CPU backend (float64 but for the sub-bubble corner sums,
+//! which are float32 lanes: to 1e-6 relative) and the GPU backend (float32
+//! on lavapipe in CI, to 1e-5 relative).
 //!
 //! Needs HEXPACK_PYTHON with warp (ci/test.sh installs it); skipped without
 //! it unless HEXPACK_REQUIRE_PYTHON=1.
@@ -119,7 +120,9 @@ fn cpu_backend_matches_the_warp_reference() {
         let ev = worst(&stepped.v, r.iter().map(|x| x[2]));
         eprintln!("{model:?}: max |F| {scale:.3}; CPU - Warp: force {ef:.2e}, position {ex:.2e}, velocity {ev:.2e}");
         assert!(scale > 0.5);
-        assert!(ef <= 1e-10 * scale && ex <= 1e-12 && ev <= 1e-10, "{model:?}: {ef:e} {ex:e} {ev:e}");
+        // The corner sums' f32 rounding (about 1e-7 of a push) bounds the
+        // agreement; a model difference shows at 1e-3 and above.
+        assert!(ef <= 1e-6 * scale && ex <= 1e-7 && ev <= 1e-6, "{model:?}: {ef:e} {ex:e} {ev:e}");
     }
 }
 

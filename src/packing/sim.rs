@@ -35,6 +35,12 @@ pub(super) enum Constraint {
 /// moving cells ends population control for the stage.
 const POPULATION_QUIET: f64 = 0.002;
 
+/// ...or at most this many cells: on a stage of a few hundred cells (a
+/// 2 000-node part's faces) passes of one or two cells would otherwise
+/// each buy 20 more iterations of the whole stage (benches/RESULTS.md,
+/// "Speed, third step").
+const POPULATION_QUIET_CELLS: f64 = 4.0;
+
 /// A pass that changes at most this fraction, and no fewer cells than the
 /// pass before it, ends population control too: the churn has reached its
 /// floor. Where the domain's thickness is not a whole number of cells (the
@@ -47,6 +53,12 @@ const POPULATION_FLOOR: f64 = 0.01;
 
 /// Iterations of relaxation after each clean-up deletion.
 const CLEANUP_RELAX: u32 = 30;
+
+/// A face cell re-samples M (the exact field: a closest-point and a
+/// closest-edge query) once it has moved this fraction of d since the last
+/// sample; the frame turns by a small fraction of a degree over such a
+/// step. The stage ends with an exact sample of every face cell.
+const FACE_RESAMPLE: f64 = 0.02;
 
 /// Interior cells are kept at least this fraction of d inside the surface.
 pub(super) const WALL_MARGIN: f64 = 0.1;
@@ -70,6 +82,9 @@ pub(super) struct Sim<'a> {
     /// needed while `travel < clearance - margin`).
     pub(super) clearance: Vec<f64>,
     pub(super) travel: Vec<f64>,
+    /// Where each cell's M was last sampled (face cells re-sample the
+    /// exact field only after moving [`FACE_RESAMPLE`] d from there).
+    pub(super) sampled: Vec<DVec3>,
     /// Patches around each corner vertex.
     pub(super) corner_patches: HashMap<u32, Vec<u32>>,
     /// Neighbour lists, rebuilt when stale or when cells are added/removed.
@@ -118,6 +133,7 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
         owner: Vec::new(),
         clearance: Vec::new(),
         travel: Vec::new(),
+        sampled: Vec::new(),
         corner_patches: corner_patches(geometry),
         lists: None,
         lists_stage: None,
@@ -203,6 +219,7 @@ impl<'a> Sim<'a> {
         self.owner.push(owner);
         self.clearance.push(0.0);
         self.travel.push(f64::INFINITY);
+        self.sampled.push(x);
         self.lists = None;
         self.x.len() as u32 - 1
     }
@@ -282,6 +299,16 @@ impl<'a> Sim<'a> {
         }
     }
 
+    /// Samples M exactly at `cells` where it was last sampled elsewhere.
+    fn resample(&mut self, cells: &[u32]) {
+        let stale: Vec<u32> = cells.iter().copied().filter(|&i| self.sampled[i as usize] != self.x[i as usize]).collect();
+        let metrics: Vec<Metric> = stale.par_iter().map(|&i| self.metric(self.x[i as usize], self.kind[i as usize])).collect();
+        for (&i, m) in stale.iter().zip(metrics) {
+            let i = i as usize;
+            (self.frame[i], self.size[i], self.sampled[i]) = (m.frame, m.size, self.x[i]);
+        }
+    }
+
     /// Records `steps` iterations ending at stage iteration `it` with the
     /// moving cells' relative speeds (history, progress); returns the
     /// median speed.
@@ -338,8 +365,10 @@ impl<'a> Sim<'a> {
             .zip(&forces)
             .map(|(&i, &f)| {
                 let (x, v, c, clear, travel) = self.advance(i, f);
-                let m = self.metric(x, self.kind[i as usize]);
-                (x, v, c, clear, travel, m)
+                let iu = i as usize;
+                let kind = self.kind[iu];
+                let stay = kind == CellKind::Face && x.distance_squared(self.sampled[iu]) < (FACE_RESAMPLE * self.size[iu]).powi(2);
+                (x, v, c, clear, travel, (!stay).then(|| self.metric(x, kind)))
             })
             .collect();
         let mut speeds = Vec::with_capacity(mobile.len());
@@ -350,9 +379,12 @@ impl<'a> Sim<'a> {
             self.con[i] = c;
             self.clearance[i] = clear;
             self.travel[i] = travel;
-            self.frame[i] = m.frame;
-            self.size[i] = m.size;
-            let rel = v.length() * dt / m.size;
+            if let Some(m) = m {
+                self.frame[i] = m.frame;
+                self.size[i] = m.size;
+                self.sampled[i] = x;
+            }
+            let rel = v.length() * dt / self.size[i];
             speeds.push(rel);
         }
         self.record(stage, it, 1, &mut speeds, progress)
@@ -384,6 +416,9 @@ impl<'a> Sim<'a> {
         if !done {
             self.run_stage_cpu(stage, &mut report, progress);
         }
+        if stage == PackStage::Faces {
+            self.resample(&self.mobile(stage));
+        }
         report.cells = self.mobile(stage).len();
         report.seconds = t0.elapsed().as_secs_f64();
         self.reports.push(report);
@@ -409,7 +444,7 @@ impl<'a> Sim<'a> {
     /// population control.
     pub(super) fn population_quiet(changed: usize, before: Option<usize>, mobile: usize) -> bool {
         let fraction = changed as f64 / (mobile as f64).max(1.0);
-        changed as f64 <= (POPULATION_QUIET * mobile as f64).max(1.0)
+        changed as f64 <= (POPULATION_QUIET * mobile as f64).max(POPULATION_QUIET_CELLS)
             || (fraction <= POPULATION_FLOOR && before.is_some_and(|b| changed >= b))
     }
 
@@ -571,7 +606,7 @@ impl<'a> Sim<'a> {
                 self.$f.retain(|_| *k.next().unwrap());
             )*};
         }
-        keep!(x, v, frame, size, kind, con, owner, clearance, travel);
+        keep!(x, v, frame, size, kind, con, owner, clearance, travel, sampled);
         self.lists = None;
     }
 
@@ -607,7 +642,8 @@ mod tests {
         assert!(!Sim::population_quiet(250, Some(294), 81_000));
         // Still shrinking, or above 1 %: population control goes on.
         assert!(!Sim::population_quiet(1_200, Some(1_000), 100_000));
-        // One cell is always quiet (tiny stages).
-        assert!(Sim::population_quiet(1, None, 10));
+        // A handful of cells is always quiet (small stages).
+        assert!(Sim::population_quiet(4, None, 800));
+        assert!(!Sim::population_quiet(5, None, 800));
     }
 }
