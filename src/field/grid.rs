@@ -31,6 +31,10 @@ pub struct FieldGrid {
     pub dims: [u32; 3],
     /// Nodes, x fastest, then y, then z.
     pub nodes: Vec<GridNode>,
+    /// The size of every node when all are equal (a uniform size field):
+    /// the trilinear blend of equal values is that value exactly, so
+    /// [`FieldGrid::size_at`] returns it without reading eight nodes.
+    uniform_size: Option<f64>,
 }
 
 impl FieldGrid {
@@ -55,7 +59,9 @@ impl FieldGrid {
         };
         let skip = |c: DVec3, r: f64| unread(c, r).then(|| node(c));
         let (h, dims, nodes) = bounds.sample_grid_culled(spacing, max_nodes, skip, node);
-        FieldGrid { origin: bounds.min, spacing: h, dims, nodes }
+        let first = nodes.first().map(|n| n.u[3]);
+        let uniform_size = first.filter(|&d| nodes.iter().all(|n| n.u[3] == d)).map(f64::from);
+        FieldGrid { origin: bounds.min, spacing: h, dims, nodes, uniform_size }
     }
 
     fn index(&self, x: u32, y: u32, z: u32) -> usize {
@@ -85,6 +91,9 @@ impl FieldGrid {
 
     /// Trilinearly interpolated edge length at `p`.
     pub fn size_at(&self, p: DVec3) -> f64 {
+        if let Some(d) = self.uniform_size {
+            return d;
+        }
         let c = self.coords(p);
         let base = c.floor();
         let f = c - base;
