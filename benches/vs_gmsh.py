@@ -63,6 +63,11 @@ def gmsh_child(stl, h, algo, hexdom, out):
     print(json.dumps({"nodes": nodes, "seconds": time.perf_counter() - t0}))
 
 
+# Seconds after which a Gmsh child is given up (a hex-dominant run of 20k
+# nodes takes 10-35 s on this 2-core machine).
+GMSH_TIMEOUT = 150
+
+
 def run_gmsh(stl, h, algo=10, hexdom=False):
     """One Gmsh run in a child process. Its packing mode (9) now and then
     crashes for a given size, and near 8k nodes of the mechanical part at
@@ -76,13 +81,19 @@ def run_gmsh(stl, h, algo=10, hexdom=False):
             cmd = [sys.executable, os.path.abspath(__file__), "--child", stl, repr(h * factor), str(algo), str(int(hexdom)), out]
             # In the temporary folder: the packing mode writes a debug file
             # (new_points.pos) into the working directory.
-            r = subprocess.run(cmd, capture_output=True, text=True, cwd=d)
+            try:
+                r = subprocess.run(cmd, capture_output=True, text=True, cwd=d, timeout=GMSH_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                # It hangs as well as crashes (near 8k nodes of the
+                # mechanical part, 2026-12-24): treated alike.
+                print(f"Gmsh ran past {GMSH_TIMEOUT} s at size {h * factor}; trying another size", file=sys.stderr)
+                continue
             # Gmsh may print to stdout itself: the report is the last line
             # that is a JSON object.
             report = next((line for line in reversed(r.stdout.splitlines()) if line.startswith("{")), None)
             if r.returncode == 0 and report is not None:
                 return json.loads(report)
-    print(f"Gmsh crashed {len(factors)} times near size {h}: {r.stderr[-300:]}", file=sys.stderr)
+    print(f"Gmsh failed {len(factors)} times near size {h}", file=sys.stderr)
     return None
 
 
