@@ -48,18 +48,6 @@ pub fn bubble_force(w: f64) -> f64 {
     }
 }
 
-/// The corners of the unit cube (+-1, +-1, +-1), in a fixed order.
-pub const CORNERS: [DVec3; 8] = [
-    DVec3::new(-1.0, -1.0, -1.0),
-    DVec3::new(1.0, -1.0, -1.0),
-    DVec3::new(-1.0, 1.0, -1.0),
-    DVec3::new(1.0, 1.0, -1.0),
-    DVec3::new(-1.0, -1.0, 1.0),
-    DVec3::new(1.0, -1.0, 1.0),
-    DVec3::new(-1.0, 1.0, 1.0),
-    DVec3::new(1.0, 1.0, 1.0),
-];
-
 /// How the sub-bubble interaction between two cells is applied.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub enum ForceModel {
@@ -299,6 +287,19 @@ mod tests {
         assert!(bubble_force(1.25) < 0.0);
         assert!(bubble_force(0.5) > 0.0);
     }
+
+    /// The corners of the unit cube (+-1, +-1, +-1): the reference corner
+    /// set the lanes are checked against.
+    const CORNERS: [DVec3; 8] = [
+        DVec3::new(-1.0, -1.0, -1.0),
+        DVec3::new(1.0, -1.0, -1.0),
+        DVec3::new(-1.0, 1.0, -1.0),
+        DVec3::new(1.0, 1.0, -1.0),
+        DVec3::new(-1.0, -1.0, 1.0),
+        DVec3::new(1.0, -1.0, 1.0),
+        DVec3::new(-1.0, 1.0, 1.0),
+        DVec3::new(1.0, 1.0, 1.0),
+    ];
 
     /// The SSE form of the corner push and the plain lanes give the same
     /// bits (so the CPU packing is the same on every target), and both
