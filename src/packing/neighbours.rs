@@ -67,6 +67,8 @@ pub struct NeighbourLists {
     /// partner, ascending.
     in_start: Vec<u32>,
     in_pos: Vec<u32>,
+    /// The cell each incoming pair is stored at, beside `in_pos`.
+    in_from: Vec<u32>,
     /// Positions at build time, for staleness.
     anchor: Vec<DVec3>,
     skin: f64,
@@ -158,14 +160,19 @@ impl NeighbourLists {
         }
         let mut fill = in_start.clone();
         let mut in_pos = vec![0u32; in_start[n] as usize];
-        for (k, &j) in items.iter().enumerate() {
-            let j = j as usize;
-            if active[j] {
-                in_pos[fill[j] as usize] = k as u32;
-                fill[j] += 1;
+        let mut in_from = vec![0u32; in_start[n] as usize];
+        for i in 0..n {
+            let (lo, hi) = (start[i] as usize, start[i + 1] as usize);
+            for (k, &j) in items[lo..hi].iter().enumerate().map(|(k, j)| (lo + k, j)) {
+                let j = j as usize;
+                if active[j] {
+                    in_pos[fill[j] as usize] = k as u32;
+                    in_from[fill[j] as usize] = i as u32;
+                    fill[j] += 1;
+                }
             }
         }
-        NeighbourLists { start, items, in_start, in_pos, anchor: x.to_vec(), skin }
+        NeighbourLists { start, items, in_start, in_pos, in_from, anchor: x.to_vec(), skin }
     }
 
     /// The partners of the pairs stored at cell `i`, ascending.
@@ -180,7 +187,9 @@ impl NeighbourLists {
     fn neighbours(&self, i: usize) -> Vec<u32> {
         let stored = &self.start;
         let owner_of = |k: u32| stored.partition_point(|&s| s <= k) as u32 - 1;
-        let mut all: Vec<u32> = self.incoming(i).iter().map(|&k| owner_of(k)).chain(self.of(i).iter().copied()).collect();
+        let from = &self.in_from[self.in_start[i] as usize..self.in_start[i + 1] as usize];
+        assert!(self.incoming(i).iter().map(|&k| owner_of(k)).eq(from.iter().copied()));
+        let mut all: Vec<u32> = from.iter().copied().chain(self.of(i).iter().copied()).collect();
         all.sort_unstable();
         all
     }
@@ -232,6 +241,31 @@ impl NeighbourLists {
         /// Cells per parallel work item of the evaluation.
         const BLOCK: usize = 256;
         let n = self.anchor.len();
+        if 2 * cells.len() < n {
+            // A few cells (a local relaxation): their pairs evaluated where
+            // they are summed, without the all-pairs pass. The same terms in
+            // the same order as below, so the same bits.
+            cells
+                .par_iter()
+                .map(|&i| {
+                    let i = i as usize;
+                    let mut f = DVec3::ZERO;
+                    for &j in self.of(i) {
+                        f += pair(i, j as usize);
+                    }
+                    let (lo, hi) = (self.in_start[i] as usize, self.in_start[i + 1] as usize);
+                    for &o in &self.in_from[lo..hi] {
+                        if antisymmetric {
+                            f -= pair(o as usize, i);
+                        } else {
+                            f += pair(i, o as usize);
+                        }
+                    }
+                    f
+                })
+                .collect_into_vec(out);
+            return;
+        }
         let pairs = self.items.len();
         let back_len = if antisymmetric { 0 } else { pairs };
         for (buf, len) in [(&mut scratch.forward, pairs), (&mut scratch.back, back_len)] {
@@ -349,6 +383,17 @@ mod tests {
             let i = i as usize;
             let want: DVec3 = lists.neighbours(i).iter().map(|&j| skew(i, j as usize)).sum();
             assert!((*f - want).length() < 1e-9 * (1.0 + want.length()), "cell {i}: {f} against {want}");
+        }
+        // A few cells (the direct gather) get the same bits as all of them.
+        let few: Vec<u32> = cells.iter().copied().filter(|&i| i % 7 == 3).collect();
+        for (antisymmetric, f) in [(true, &pair as &(dyn Fn(usize, usize) -> DVec3 + Sync)), (false, &skew)] {
+            lists.pair_forces(&cells, antisymmetric, f, &mut scratch, &mut out);
+            let all = out.clone();
+            lists.pair_forces(&few, antisymmetric, f, &mut scratch, &mut out);
+            for (&i, got) in few.iter().zip(&out) {
+                let want = all[cells.iter().position(|&c| c == i).unwrap()];
+                assert_eq!(got.to_array().map(f64::to_bits), want.to_array().map(f64::to_bits), "cell {i}");
+            }
         }
     }
 }

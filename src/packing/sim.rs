@@ -51,6 +51,12 @@ const POPULATION_QUIET_CELLS: f64 = 4.0;
 /// (benches/RESULTS.md, "Design figures"). The fault stays either way.
 const POPULATION_FLOOR: f64 = 0.01;
 
+/// Once a stage's bulk has settled, a population pass relaxes only the
+/// cells this many d (the largest size) from a cell it added or deleted:
+/// two interaction reaches, the cells the change pushes and the cells
+/// those push (benches/RESULTS.md, "Speed, fourth step").
+const LOCAL_REACH: f64 = 2.0 * REACH;
+
 /// Iterations of relaxation after each clean-up deletion.
 const CLEANUP_RELAX: u32 = 30;
 
@@ -452,7 +458,11 @@ impl<'a> Sim<'a> {
     /// quiet, convergence on the median speed, then the crowding clean-up.
     fn run_stage_cpu(&mut self, stage: PackStage, report: &mut StageReport, progress: &mut dyn FnMut(Progress)) {
         let opts = self.opts;
-        let mut mobile = self.mobile(stage);
+        let mut all = self.mobile(stage);
+        // The cells that move: all of the stage's, or, once the bulk has
+        // settled (`local`), those near the last population pass's changes.
+        let mut moving = all.clone();
+        let mut local = false;
         let population_until = (opts.population_until * opts.max_iterations as f64) as u32;
         // Population control runs until a pass changes (almost) nothing.
         let mut population_settled = stage == PackStage::Edges;
@@ -460,18 +470,21 @@ impl<'a> Sim<'a> {
         let mut it = 0;
         let mut next_population = opts.population_interval;
         let mut last_changed = None;
-        while it < main_cap && !mobile.is_empty() {
-            let median_speed = self.iterate(stage, it + 1, &mobile, progress);
+        while it < main_cap && !moving.is_empty() {
+            let median_speed = self.iterate(stage, it + 1, &moving, progress);
             it += 1;
             if !population_settled && it >= next_population {
                 next_population = it + opts.population_interval;
-                let (added, removed) = self.population(stage);
+                local |= it >= opts.min_iterations && median_speed < opts.tolerance;
+                let mut changed = Vec::new();
+                let (added, removed) = self.population(stage, &mut changed);
                 report.added += added;
                 report.removed += removed;
                 if added + removed > 0 {
-                    mobile = self.mobile(stage);
+                    all = self.mobile(stage);
                 }
-                population_settled = Self::population_quiet(added + removed, last_changed, mobile.len()) || it >= population_until;
+                moving = if local { self.near(&all, &changed) } else { all.clone() };
+                population_settled = Self::population_quiet(added + removed, last_changed, all.len()) || it >= population_until;
                 last_changed = Some(added + removed);
             }
             if it >= opts.min_iterations && population_settled && median_speed < opts.tolerance {
@@ -479,28 +492,58 @@ impl<'a> Sim<'a> {
                 break;
             }
         }
+        // A local relaxation with nothing left to move has converged.
+        report.converged |= local && moving.is_empty();
         // Clean-up: no two cells closer than `crowd_spacing`; relax briefly
         // after each deletion so the neighbours close the gap.
         for _ in 0..3 {
-            let removed = self.remove_crowded(stage.kind());
+            let mut gone = Vec::new();
+            let removed = self.remove_crowded(stage.kind(), &mut gone);
             report.removed += removed;
             if removed == 0 {
                 break;
             }
-            mobile = self.mobile(stage);
+            all = self.mobile(stage);
+            moving = if local { self.near(&all, &gone) } else { all.clone() };
             for _ in 0..self.cleanup_relax() {
+                if moving.is_empty() {
+                    break;
+                }
                 it += 1;
-                self.iterate(stage, it, &mobile, progress);
+                self.iterate(stage, it, &moving, progress);
             }
         }
-        report.removed += self.remove_crowded(stage.kind());
+        report.removed += self.remove_crowded(stage.kind(), &mut Vec::new());
         report.iterations = it;
+    }
+
+    /// The cells of `cells` within [`LOCAL_REACH`] times the largest size
+    /// of a point of `changed`; the others are held still (velocity zero)
+    /// until a later call takes them in again. Once the bulk of a stage has
+    /// settled, a population pass disturbs the packing only around what it
+    /// added and deleted, and only there does it need relaxing.
+    fn near(&mut self, cells: &[u32], changed: &[DVec3]) -> Vec<u32> {
+        let dmax = cells.iter().map(|&i| self.size[i as usize]).fold(0.0, f64::max);
+        let reach = LOCAL_REACH * dmax;
+        let grid = UniformGrid::build(changed, reach);
+        let mut near = Vec::new();
+        for &i in cells {
+            let xi = self.x[i as usize];
+            let mut hit = false;
+            grid.for_each_candidate(xi, |k| hit |= changed[k as usize].distance_squared(xi) < reach * reach);
+            if hit {
+                near.push(i);
+            } else {
+                self.v[i as usize] = DVec3::ZERO;
+            }
+        }
+        near
     }
 
     /// Deletes cells of `kind` that are closer than `crowd_spacing` times
     /// the mean size to an older cell or to a cell of an earlier stage.
     /// Returns how many were deleted.
-    fn remove_crowded(&mut self, kind: CellKind) -> usize {
+    fn remove_crowded(&mut self, kind: CellKind, gone: &mut Vec<DVec3>) -> usize {
         let grid = self.neighbour_grid();
         let n = self.x.len();
         let mut alive = vec![true; n];
@@ -525,6 +568,7 @@ impl<'a> Sim<'a> {
             if crowded {
                 alive[i] = false;
                 removed += 1;
+                gone.push(xi);
             }
         }
         if removed > 0 {
@@ -583,9 +627,10 @@ impl<'a> Sim<'a> {
     }
 
     /// Deletes crowded cells of the stage's kind, then grows new ones where
-    /// the packing is sparse. Returns (added, removed).
-    fn population(&mut self, stage: PackStage) -> (usize, usize) {
-        let removed = self.remove_crowded(stage.kind());
+    /// the packing is sparse. Returns (added, removed), and pushes where
+    /// cells went and came onto `changed`.
+    fn population(&mut self, stage: PackStage, changed: &mut Vec<DVec3>) -> (usize, usize) {
+        let removed = self.remove_crowded(stage.kind(), changed);
         let before = self.x.len();
         match stage {
             PackStage::Faces => {
@@ -596,6 +641,7 @@ impl<'a> Sim<'a> {
             }
             PackStage::Edges => {}
         }
+        changed.extend_from_slice(&self.x[before..]);
         (self.x.len() - before, removed)
     }
 
