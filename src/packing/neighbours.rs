@@ -72,6 +72,9 @@ pub struct NeighbourLists {
     /// Positions at build time, for staleness.
     anchor: Vec<DVec3>,
     skin: f64,
+    /// Built for these cells only ([`Self::build_for`]), or for every
+    /// active cell.
+    only: Option<Vec<u32>>,
 }
 
 impl NeighbourLists {
@@ -172,7 +175,61 @@ impl NeighbourLists {
                 }
             }
         }
-        NeighbourLists { start, items, in_start, in_pos, in_from, anchor: x.to_vec(), skin }
+        NeighbourLists { start, items, in_start, in_pos, in_from, anchor: x.to_vec(), skin, only: None }
+    }
+
+    /// The lists [`Self::build`] gives, as far as `cells` (active, in
+    /// ascending order) see them: each one's stored partners and the cells
+    /// whose stored pairs name it, without the pairs of the other cells.
+    /// For a local relaxation, where the other cells are held still: the
+    /// cost follows `cells`, and [`Self::pair_forces`] on `cells` gives the
+    /// same bits as with the whole lists. Found with a uniform grid of the
+    /// largest reach whatever `build` would use (the same pairs either way).
+    pub fn build_for(x: &[DVec3], size: &[f64], active: &[bool], cells: &[u32], skin: f64) -> Self {
+        let n = x.len();
+        let factor = REACH + skin;
+        let dmax = cells.iter().map(|&i| size[i as usize]).chain(size.iter().copied()).fold(0.0, f64::max);
+        let grid = UniformGrid::build(x, 0.5 * factor * dmax);
+        let found: Vec<(Vec<u32>, Vec<u32>)> = cells
+            .par_iter()
+            .map(|&i| {
+                let i = i as usize;
+                let (mut own, mut from) = (Vec::with_capacity(48), Vec::with_capacity(48));
+                grid.for_each_candidate_within(x[i], factor * dmax, |j| {
+                    let j = j as usize;
+                    if j != i && x[i].distance_squared(x[j]) < (factor * size[i].max(size[j])).powi(2) {
+                        if !active[j] || j > i {
+                            own.push(j as u32);
+                        } else {
+                            from.push(j as u32);
+                        }
+                    }
+                });
+                own.sort_unstable();
+                from.sort_unstable();
+                (own, from)
+            })
+            .collect();
+        let (mut start, mut in_start) = (vec![0u32; n + 1], vec![0u32; n + 1]);
+        for (&i, (own, from)) in cells.iter().zip(&found) {
+            start[i as usize + 1] = own.len() as u32;
+            in_start[i as usize + 1] = from.len() as u32;
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+            in_start[i + 1] += in_start[i];
+        }
+        let (mut items, mut in_from) = (Vec::with_capacity(start[n] as usize), Vec::with_capacity(in_start[n] as usize));
+        for (own, from) in found {
+            items.extend(own);
+            in_from.extend(from);
+        }
+        NeighbourLists { start, items, in_start, in_pos: Vec::new(), in_from, anchor: x.to_vec(), skin, only: Some(cells.to_vec()) }
+    }
+
+    /// The cells the lists were built for by [`Self::build_for`], if so.
+    pub fn built_for(&self) -> Option<&[u32]> {
+        self.only.as_deref()
     }
 
     /// The partners of the pairs stored at cell `i`, ascending.
@@ -241,7 +298,8 @@ impl NeighbourLists {
         /// Cells per parallel work item of the evaluation.
         const BLOCK: usize = 256;
         let n = self.anchor.len();
-        if 2 * cells.len() < n {
+        if 2 * cells.len() < n || self.only.is_some() {
+            debug_assert!(self.only.as_ref().is_none_or(|o| cells.iter().all(|c| o.binary_search(c).is_ok())));
             // A few cells (a local relaxation): their pairs evaluated where
             // they are summed, without the all-pairs pass. The same terms in
             // the same order as below, so the same bits.

@@ -231,9 +231,9 @@ impl<'a> Sim<'a> {
         best * d
     }
 
-    /// Grows interior cells from every existing cell along +-u, +-v, +-w
-    /// (the initial seeding and the "add where sparse" step alike),
-    /// breadth first. A wave's candidate points depend only on their source
+    /// Grows interior cells from every existing cell (or those `sources`
+    /// flags) along +-u, +-v, +-w (the initial seeding and the "add where
+    /// sparse" step alike), breadth first. A wave's candidate points depend only on their source
     /// cells and the geometry, so they are found in parallel (the exact
     /// surface projection is the cost); they are then accepted one by one
     /// in queue order against the cells placed so far: the same cells in
@@ -242,11 +242,11 @@ impl<'a> Sim<'a> {
     /// too (cells are only added here), so it is refused before its
     /// projection: about half of the candidates of a lattice wave point
     /// back at the wave before.
-    pub(super) fn grow_interior(&mut self) -> usize {
+    pub(super) fn grow_interior(&mut self, sources: Option<&[bool]>) -> usize {
         let spacing = self.opts.interior_spacing;
         let mut prox = Proximity::new(self, self.max_size());
         let before = self.x.len();
-        let mut wave: Vec<u32> = (0..self.x.len() as u32).collect();
+        let mut wave: Vec<u32> = (0..self.x.len() as u32).filter(|&i| sources.is_none_or(|s| s[i as usize])).collect();
         while !wave.is_empty() {
             let found: Vec<[Option<(DVec3, f64, Metric)>; 6]> = {
                 let (sim, prox) = (&*self, &prox);

@@ -57,6 +57,13 @@ const POPULATION_FLOOR: f64 = 0.01;
 /// those push (benches/RESULTS.md, "Speed, fourth step").
 const LOCAL_REACH: f64 = 2.0 * REACH;
 
+/// The cells of a local relaxation where it began and where they are at
+/// the population pass that ends it.
+struct Moved {
+    start: Vec<DVec3>,
+    end: Vec<DVec3>,
+}
+
 /// Iterations of relaxation after each clean-up deletion.
 const CLEANUP_RELAX: u32 = 30;
 
@@ -166,7 +173,7 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
         let unread = |c: DVec3, r: f64| query.ball_is_outside(c, r + reach).is_some();
         sim.grid_field = Some(FieldGrid::sample_culled(field, bbox, 0.5 * field.size.min(), 1 << 24, unread));
     }
-    let seeded = sim.grow_interior();
+    let seeded = sim.grow_interior(None);
     sim.run_stage(PackStage::Interior, seeded, t.elapsed().as_secs_f64(), progress);
     Ok(sim.finish())
 }
@@ -240,14 +247,19 @@ impl<'a> Sim<'a> {
         UniformGrid::build(&self.x, REACH * dmax)
     }
 
-    /// Current pair lists of the stage's moving cells, rebuilt if cells
-    /// moved too far (or were added or removed, or the stage changed).
-    fn refresh_lists(&mut self, stage: PackStage) {
-        let fresh = self.lists_stage == Some(stage) && matches!(&self.lists, Some(l) if !l.stale(&self.x, &self.size));
+    /// Current pair lists of the stage's moving cells (of `only` of them,
+    /// in a local relaxation), rebuilt if cells moved too far (or were
+    /// added or removed, or the stage or `only` changed).
+    fn refresh_lists(&mut self, stage: PackStage, only: Option<&[u32]>) {
+        let fresh =
+            self.lists_stage == Some(stage) && matches!(&self.lists, Some(l) if l.built_for() == only && !l.stale(&self.x, &self.size));
         if !fresh {
             let kind = stage.kind();
             let active: Vec<bool> = self.kind.iter().map(|&k| k == kind).collect();
-            self.lists = Some(NeighbourLists::build(&self.x, &self.size, &active, self.opts.neighbours, self.opts.skin));
+            self.lists = Some(match only {
+                Some(cells) => NeighbourLists::build_for(&self.x, &self.size, &active, cells, self.opts.skin),
+                None => NeighbourLists::build(&self.x, &self.size, &active, self.opts.neighbours, self.opts.skin),
+            });
             self.lists_stage = Some(stage);
         }
     }
@@ -351,9 +363,9 @@ impl<'a> Sim<'a> {
 
     /// One iteration over the moving cells: gather forces, integrate,
     /// constrain, re-sample M. Returns the median relative speed.
-    fn iterate(&mut self, stage: PackStage, it: u32, mobile: &[u32], progress: &mut dyn FnMut(Progress)) -> f64 {
+    fn iterate(&mut self, stage: PackStage, it: u32, mobile: &[u32], local: bool, progress: &mut dyn FnMut(Progress)) -> f64 {
         let dt = self.opts.dynamics.dt;
-        self.refresh_lists(stage);
+        self.refresh_lists(stage, local.then_some(mobile));
         let lists = self.lists.as_ref().expect("lists were just built");
         // Spacing along a curve is a 1-D problem: a curve cell feels the main
         // bubbles of its own curve's cells and end corners only. Cells of other
@@ -463,6 +475,8 @@ impl<'a> Sim<'a> {
         // settled (`local`), those near the last population pass's changes.
         let mut moving = all.clone();
         let mut local = false;
+        // Where the cells of the current local relaxation started.
+        let mut local_start: Option<Vec<DVec3>> = None;
         let population_until = (opts.population_until * opts.max_iterations as f64) as u32;
         // Population control runs until a pass changes (almost) nothing.
         let mut population_settled = stage == PackStage::Edges;
@@ -471,19 +485,23 @@ impl<'a> Sim<'a> {
         let mut next_population = opts.population_interval;
         let mut last_changed = None;
         while it < main_cap && !moving.is_empty() {
-            let median_speed = self.iterate(stage, it + 1, &moving, progress);
+            let median_speed = self.iterate(stage, it + 1, &moving, local, progress);
             it += 1;
             if !population_settled && it >= next_population {
                 next_population = it + opts.population_interval;
                 local |= it >= opts.min_iterations && median_speed < opts.tolerance;
+                let moved = local_start.take().map(|start| Moved { start, end: moving.iter().map(|&i| self.x[i as usize]).collect() });
                 let mut changed = Vec::new();
-                let (added, removed) = self.population(stage, &mut changed);
+                let (added, removed) = self.population(stage, &mut changed, moved.as_ref());
                 report.added += added;
                 report.removed += removed;
                 if added + removed > 0 {
                     all = self.mobile(stage);
                 }
                 moving = if local { self.near(&all, &changed) } else { all.clone() };
+                if local {
+                    local_start = Some(moving.iter().map(|&i| self.x[i as usize]).collect());
+                }
                 population_settled = Self::population_quiet(added + removed, last_changed, all.len()) || it >= population_until;
                 last_changed = Some(added + removed);
             }
@@ -498,7 +516,7 @@ impl<'a> Sim<'a> {
         // after each deletion so the neighbours close the gap.
         for _ in 0..3 {
             let mut gone = Vec::new();
-            let removed = self.remove_crowded(stage.kind(), &mut gone);
+            let removed = self.remove_crowded(stage.kind(), &mut gone, None);
             report.removed += removed;
             if removed == 0 {
                 break;
@@ -510,11 +528,25 @@ impl<'a> Sim<'a> {
                     break;
                 }
                 it += 1;
-                self.iterate(stage, it, &moving, progress);
+                self.iterate(stage, it, &moving, local, progress);
             }
         }
-        report.removed += self.remove_crowded(stage.kind(), &mut Vec::new());
+        report.removed += self.remove_crowded(stage.kind(), &mut Vec::new(), None);
         report.iterations = it;
+    }
+
+    /// Flags the cells closer than `r` to one of `points`.
+    fn near_points(&self, points: &[DVec3], r: f64) -> Vec<bool> {
+        let mut flag = vec![false; self.x.len()];
+        let grid = UniformGrid::build(&self.x, r);
+        for p in points {
+            grid.for_each_candidate(*p, |j| {
+                if self.x[j as usize].distance_squared(*p) < r * r {
+                    flag[j as usize] = true;
+                }
+            });
+        }
+        flag
     }
 
     /// The cells of `cells` within [`LOCAL_REACH`] times the largest size
@@ -543,13 +575,15 @@ impl<'a> Sim<'a> {
     /// Deletes cells of `kind` that are closer than `crowd_spacing` times
     /// the mean size to an older cell or to a cell of an earlier stage.
     /// Returns how many were deleted.
-    fn remove_crowded(&mut self, kind: CellKind, gone: &mut Vec<DVec3>) -> usize {
+    /// With `suspects`, only the flagged cells are tested (the others are
+    /// known not to be crowded).
+    fn remove_crowded(&mut self, kind: CellKind, gone: &mut Vec<DVec3>, suspects: Option<&[bool]>) -> usize {
         let grid = self.neighbour_grid();
         let n = self.x.len();
         let mut alive = vec![true; n];
         let mut removed = 0;
         for i in 0..n {
-            if self.kind[i] != kind {
+            if self.kind[i] != kind || suspects.is_some_and(|s| !s[i]) {
                 continue;
             }
             let (xi, di) = (self.x[i], self.size[i]);
@@ -629,15 +663,31 @@ impl<'a> Sim<'a> {
     /// Deletes crowded cells of the stage's kind, then grows new ones where
     /// the packing is sparse. Returns (added, removed), and pushes where
     /// cells went and came onto `changed`.
-    fn population(&mut self, stage: PackStage, changed: &mut Vec<DVec3>) -> (usize, usize) {
-        let removed = self.remove_crowded(stage.kind(), changed);
+    ///
+    /// After a local relaxation (`moved`) the pass looks only where it can
+    /// find something new, with the same result as looking everywhere. The
+    /// pass before left no two cells crowded and every growth step refused;
+    /// since then only the relaxed cells moved. So a cell can be crowded
+    /// now only within the crowding distance of where a relaxed cell is,
+    /// and a cell can grow only where one of its lattice steps (d away)
+    /// meets, within the acceptance distance, a place a relaxed cell left
+    /// or reached or a cell this pass deleted.
+    fn population(&mut self, stage: PackStage, changed: &mut Vec<DVec3>, moved: Option<&Moved>) -> (usize, usize) {
+        let dmax = self.size.iter().copied().fold(self.field.size.max(), f64::max) * (1.0 + 1e-9);
+        let suspects = moved.map(|m| self.near_points(&m.end, self.opts.crowd_spacing * dmax));
+        let first_gone = changed.len();
+        let removed = self.remove_crowded(stage.kind(), changed, suspects.as_deref());
         let before = self.x.len();
         match stage {
             PackStage::Faces => {
                 self.grow_faces(false);
             }
             PackStage::Interior => {
-                self.grow_interior();
+                let sources = moved.map(|m| {
+                    let points: Vec<DVec3> = m.start.iter().chain(&m.end).chain(&changed[first_gone..]).copied().collect();
+                    self.near_points(&points, (1.0 + self.opts.interior_spacing) * dmax)
+                });
+                self.grow_interior(sources.as_deref());
             }
             PackStage::Edges => {}
         }
