@@ -245,7 +245,8 @@ impl NeighbourLists {
         let stored = &self.start;
         let owner_of = |k: u32| stored.partition_point(|&s| s <= k) as u32 - 1;
         let from = &self.in_from[self.in_start[i] as usize..self.in_start[i + 1] as usize];
-        assert!(self.incoming(i).iter().map(|&k| owner_of(k)).eq(from.iter().copied()));
+        // (Lists built for a few cells keep no positions.)
+        assert!(self.only.is_some() || self.incoming(i).iter().map(|&k| owner_of(k)).eq(from.iter().copied()));
         let mut all: Vec<u32> = from.iter().copied().chain(self.of(i).iter().copied()).collect();
         all.sort_unstable();
         all
@@ -442,16 +443,24 @@ mod tests {
             let want: DVec3 = lists.neighbours(i).iter().map(|&j| skew(i, j as usize)).sum();
             assert!((*f - want).length() < 1e-9 * (1.0 + want.length()), "cell {i}: {f} against {want}");
         }
-        // A few cells (the direct gather) get the same bits as all of them.
+        // A few cells get the same bits as all of them: by the direct
+        // gather from the whole lists, and from lists built for them only.
         let few: Vec<u32> = cells.iter().copied().filter(|&i| i % 7 == 3).collect();
+        let partial = NeighbourLists::build_for(&x, &size, &active, &few, 0.4);
+        assert_eq!(partial.built_for(), Some(few.as_slice()));
         for (antisymmetric, f) in [(true, &pair as &(dyn Fn(usize, usize) -> DVec3 + Sync)), (false, &skew)] {
             lists.pair_forces(&cells, antisymmetric, f, &mut scratch, &mut out);
             let all = out.clone();
-            lists.pair_forces(&few, antisymmetric, f, &mut scratch, &mut out);
-            for (&i, got) in few.iter().zip(&out) {
-                let want = all[cells.iter().position(|&c| c == i).unwrap()];
-                assert_eq!(got.to_array().map(f64::to_bits), want.to_array().map(f64::to_bits), "cell {i}");
+            for l in [&lists, &partial] {
+                l.pair_forces(&few, antisymmetric, f, &mut scratch, &mut out);
+                for (&i, got) in few.iter().zip(&out) {
+                    let want = all[cells.iter().position(|&c| c == i).unwrap()];
+                    assert_eq!(got.to_array().map(f64::to_bits), want.to_array().map(f64::to_bits), "cell {i}");
+                }
             }
+        }
+        for &i in &few {
+            assert_eq!(partial.neighbours(i as usize), lists.neighbours(i as usize), "cell {i}");
         }
     }
 }
