@@ -243,7 +243,9 @@ fn packing_structs_match_wgsl() {
             offset_of!(CrowdRecord, id),
             offset_of!(CrowdRecord, count),
             offset_of!(CrowdRecord, pad),
-            offset_of!(CrowdRecord, blockers)
+            offset_of!(CrowdRecord, blockers),
+            offset_of!(CrowdRecord, pos),
+            offset_of!(CrowdRecord, pad1)
         ]
         .map(|o| o as u32)
     );

@@ -12,7 +12,10 @@
 //    midpoint rule) that are inside by the distance grid and have no cell
 //    within accept x the mean size: where the packing is sparse;
 //  - mark_dead: cells the host deleted (sorted out of range by the next
-//    sort).
+//    sort);
+//  - hold_far: once the stage has settled, the cells farther than a reach
+//    from every point the host lists (a population pass's changes) are
+//    held still, the others move (src/packing/sim.rs, `near`).
 // Prepended: shared/cells.wgsl, shared/buckets.wgsl, shared/field_grid.wgsl,
 // shared/distance_grid.wgsl.
 
@@ -23,7 +26,7 @@ struct PopParams {
     slack: f32,       // candidates: allowance for the distance grid's error
     from_id: u32,     // crowding / candidates: only cells with ids in
     cap: u32,         // records the output buffer holds
-    count: u32,       // mark_dead: slots listed
+    count: u32,       // mark_dead: slots listed; hold_far: points listed
     to_id: u32,       // [from_id, to_id) are looked at
 }
 
@@ -33,6 +36,8 @@ struct CrowdRecord {
     count: u32,       // blockers found (only the first 8 are listed)
     pad: u32,
     blockers: array<u32, 8>,
+    pos: vec3<f32>,   // its centre
+    pad1: u32,
 }
 
 struct Candidate {
@@ -113,7 +118,8 @@ fn speed_stats(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
 @compute @workgroup_size(64)
 fn crowding(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = flat_index(gid, nwg);
-    if (i >= prm.n || cells[i].mobile != 1u || ids[i] < pop.from_id || ids[i] >= pop.to_id) {
+    let me_m = cells[i].mobile;
+    if (i >= prm.n || (me_m != 1u && me_m != HELD) || ids[i] < pop.from_id || ids[i] >= pop.to_id) {
         return;
     }
     let mp = pos[i];
@@ -123,6 +129,7 @@ fn crowding(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     rec.slot = i;
     rec.id = my_id;
     rec.count = 0u;
+    rec.pos = mp.xyz;
     for (var r = 0u; r < neighbourhood_rows(); r++) {
         let slots = row_slots(c, r);
         for (var j = slots.x; j < slots.y; j++) {
@@ -137,7 +144,7 @@ fn crowding(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
             }
             let other = ids[j];
             let m = cells[j].mobile;
-            if (m == 0u || (m == 1u && other < my_id)) {
+            if (m == 0u || ((m == 1u || m == HELD) && other < my_id)) {
                 if (rec.count < 8u) {
                     rec.blockers[rec.count] = other;
                 }
@@ -223,4 +230,30 @@ fn mark_dead(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
         return;
     }
     cells_rw[dead_slots[k]].mobile = DEAD;
+}
+
+@compute @workgroup_size(64)
+fn hold_far(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = flat_index(gid, nwg);
+    if (i >= prm.n) {
+        return;
+    }
+    let m = cells_rw[i].mobile;
+    if (m != 1u && m != HELD) {
+        return;
+    }
+    let p = pos[i].xyz;
+    let r2 = pop.spacing * pop.spacing;
+    var near = false;
+    for (var k = 0u; k < pop.count; k++) {
+        let d = cand_out[k].pos - p;
+        if (dot(d, d) < r2) {
+            near = true;
+            break;
+        }
+    }
+    cells_rw[i].mobile = select(HELD, 1u, near);
+    if (!near) {
+        cells_rw[i].vel = vec3<f32>(0.0);
+    }
 }

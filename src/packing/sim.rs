@@ -55,7 +55,7 @@ const POPULATION_FLOOR: f64 = 0.01;
 /// cells this many d (the largest size) from a cell it added or deleted:
 /// two interaction reaches, the cells the change pushes and the cells
 /// those push (benches/RESULTS.md, "Speed, fourth step").
-const LOCAL_REACH: f64 = 2.0 * REACH;
+pub(super) const LOCAL_REACH: f64 = 2.0 * REACH;
 
 /// The cells of a local relaxation where it began and where they are at
 /// the population pass that ends it.

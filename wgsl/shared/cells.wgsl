@@ -50,6 +50,9 @@ struct CellView {
 }
 
 const DEAD: u32 = 2u;
+// A moving cell held still by a local relaxation (hold_far): pushes like a
+// fixed one, deleted and grown from like a moving one.
+const HELD: u32 = 3u;
 
 // Interaction cut-off in units of max(d_a, d_b) (src/packing/model.rs,
 // REACH): no two cells farther apart interact.

@@ -196,10 +196,14 @@ pub const CANDIDATES: Kernel = {
 };
 pub const MARK_DEAD: Kernel =
     Kernel { module: Module::Population, entry: "mark_dead", bindings: &[population::POP, population::DEAD_SLOTS, population::CELLS_RW] };
+pub const HOLD_FAR: Kernel = {
+    use population::*;
+    Kernel { module: Module::Population, entry: "hold_far", bindings: &[PRM, POS, POP, CAND_OUT, CELLS_RW] }
+};
 
 /// Every packing kernel, with the group-1 table of those that sample the
 /// grids.
-pub const ALL: [(Kernel, Option<&[Binding<Res>]>); 18] = [
+pub const ALL: [(Kernel, Option<&[Binding<Res>]>); 19] = [
     (CELL_KEYS, None),
     (SCATTER_SLOTS, None),
     (BUCKET_ORDER, None),
@@ -218,6 +222,7 @@ pub const ALL: [(Kernel, Option<&[Binding<Res>]>); 18] = [
     (CROWDING, None),
     (CANDIDATES, Some(GRIDS)),
     (MARK_DEAD, None),
+    (HOLD_FAR, None),
 ];
 
 /// The compiled kernels (compiled once; buffers come and go).

@@ -163,6 +163,9 @@ pub struct CrowdRecord {
     pub count: u32,
     pub pad: u32,
     pub blockers: [u32; MAX_BLOCKERS],
+    /// Its centre.
+    pub pos: [f32; 3],
+    pub pad1: u32,
 }
 
 impl CrowdRecord {

@@ -12,6 +12,7 @@ use crate::gpu::dispatch::groups;
 use crate::gpu::resources::storage;
 use crate::gpu::GpuError;
 use bytemuck::Pod;
+use glam::DVec3;
 
 /// Quarter-octave bins of the relative-speed histogram (wgsl/population.wgsl).
 const HIST_BINS: usize = 160;
@@ -236,6 +237,23 @@ impl GpuStepper {
         self.sort_now();
         self.params.n = live - slots.len() as u32;
         self.write_params();
+        Ok(())
+    }
+
+    /// A local relaxation: the moving and held cells closer than `reach`
+    /// to one of `points` move, the others are held still (velocity zero)
+    /// until a later call takes them in again.
+    pub fn hold_far(&mut self, points: &[DVec3], reach: f64) -> Result<(), GpuError> {
+        let records: Vec<Candidate> =
+            points.iter().map(|p| Candidate { pos: [p.x as f32, p.y as f32, p.z as f32], ..Default::default() }).collect();
+        let cap = records.len().max(1) as u32;
+        if self.record_cap(Pop::Candidates) < cap {
+            self.grow_records(Pop::Candidates, cap);
+        }
+        let pop = self.res.pop.as_ref().expect("population buffers exist");
+        self.k.ctx.queue.write_buffer(&pop.cands, 0, bytemuck::cast_slice(&records));
+        let prm = PopParams { spacing: reach as f32, count: records.len() as u32, ..Default::default() };
+        self.run_pop(&kernels::HOLD_FAR, prm, self.params.n);
         Ok(())
     }
 

@@ -17,7 +17,7 @@ use super::{GpuCell, GpuStepper, Kernels, StepperSetup, MAX_BLOCKERS};
 use crate::geometry::DistanceGrid;
 use crate::gpu::{AdapterChoice, GpuContext, GpuError};
 use crate::packing::kernel::CellSet;
-use crate::packing::sim::{grid_reach, Constraint, Sim, WALL_MARGIN};
+use crate::packing::sim::{grid_reach, Constraint, Sim, LOCAL_REACH, WALL_MARGIN};
 use crate::packing::{CellKind, PackStage, Progress, StageReport};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -69,6 +69,8 @@ impl Sim<'_> {
         if moving == 0 {
             return Ok(());
         }
+        // The stage's cells, held ones included.
+        let mut total = moving;
         let ctx = GpuContext::new(AdapterChoice::Any)?;
         self.gpu_name = Some(ctx.describe());
         let setup = StepperSetup {
@@ -82,6 +84,10 @@ impl Sim<'_> {
         let batch = opts.gpu_batch.max(1);
         let population_until = (opts.population_until * opts.max_iterations as f64) as u32;
         let mut settled = false;
+        // Once the bulk has settled, passes relax only near their changes
+        // (the CPU's local relaxation, `run_stage_cpu`).
+        let mut local = false;
+        let reach = LOCAL_REACH * self.field.size.max();
         let main_cap = self.main_cap();
         let mut it = 0;
         let mut next_population = opts.population_interval;
@@ -95,12 +101,20 @@ impl Sim<'_> {
             self.record_speeds(stage, it, steps, moving, speeds.mean, speeds.median, progress);
             if !settled && it >= next_population {
                 next_population = it + opts.population_interval;
-                let removed = self.gpu_remove_crowded(&mut g)?;
-                let added = self.gpu_grow(&mut g, &distance)?;
+                local |= it >= opts.min_iterations && speeds.converged();
+                let mut changed = Vec::new();
+                let removed = self.gpu_remove_crowded(&mut g, &mut changed)?;
+                let added = self.gpu_grow(&mut g, &distance, &mut changed)?;
                 report.added += added;
                 report.removed += removed;
-                moving = moving + added - removed;
-                settled = Self::population_quiet(added + removed, last_changed, moving) || it >= population_until;
+                total = total + added - removed;
+                moving = if local {
+                    g.hold_far(&changed, reach)?;
+                    g.speed_stats(opts.tolerance)?.moving as usize
+                } else {
+                    total
+                };
+                settled = Self::population_quiet(added + removed, last_changed, total) || it >= population_until;
                 last_changed = Some(added + removed);
             }
             if it >= opts.min_iterations && settled && speeds.converged() {
@@ -108,11 +122,16 @@ impl Sim<'_> {
                 break;
             }
         }
+        report.converged |= local && moving == 0;
         for _ in 0..3 {
-            let removed = self.gpu_remove_crowded(&mut g)?;
+            let mut gone = Vec::new();
+            let removed = self.gpu_remove_crowded(&mut g, &mut gone)?;
             report.removed += removed;
             if removed == 0 {
                 break;
+            }
+            if local {
+                g.hold_far(&gone, reach)?;
             }
             let (mut relaxed, relax) = (0, self.cleanup_relax());
             while relaxed < relax {
@@ -124,7 +143,7 @@ impl Sim<'_> {
                 self.record_speeds(stage, it, steps, speeds.moving as usize, speeds.mean, speeds.median, progress);
             }
         }
-        report.removed += self.gpu_remove_crowded(&mut g)?;
+        report.removed += self.gpu_remove_crowded(&mut g, &mut Vec::new())?;
         report.iterations = it;
         self.take_back(&g, n0, &distance)
     }
@@ -133,7 +152,8 @@ impl Sim<'_> {
     /// `crowd_spacing` to a fixed or older live cell, in the CPU's order
     /// (`remove_crowded`): a flagged cell goes when any blocker is still
     /// there. Returns how many went.
-    fn gpu_remove_crowded(&mut self, g: &mut GpuStepper) -> Result<usize, GpuError> {
+    /// The deleted cells' centres go onto `gone`.
+    fn gpu_remove_crowded(&mut self, g: &mut GpuStepper, gone: &mut Vec<DVec3>) -> Result<usize, GpuError> {
         let mut records = g.crowded(self.opts.crowd_spacing)?;
         if records.is_empty() {
             return Ok(0);
@@ -152,6 +172,7 @@ impl Sim<'_> {
             if blocked {
                 state[r.id as usize] = Crowd::Deleted;
                 slots.push(r.slot);
+                gone.push(DVec3::new(r.pos[0] as f64, r.pos[1] as f64, r.pos[2] as f64));
             }
         }
         g.delete(&slots)?;
@@ -162,8 +183,8 @@ impl Sim<'_> {
     /// `grow_interior`: lattice steps along the frame axes, at least
     /// `GROW_CLEAR` d inside by the exact surface, no cell closer than
     /// `interior_spacing`), round after round from the cells just added.
-    /// Returns how many were added.
-    fn gpu_grow(&mut self, g: &mut GpuStepper, distance: &DistanceGrid) -> Result<usize, GpuError> {
+    /// Returns how many were added; their centres go onto `grown`.
+    fn gpu_grow(&mut self, g: &mut GpuStepper, distance: &DistanceGrid, grown: &mut Vec<DVec3>) -> Result<usize, GpuError> {
         let spacing = self.opts.interior_spacing;
         let slack = 0.5 * distance.spacing;
         let h = self.field.size.max();
@@ -212,6 +233,7 @@ impl Sim<'_> {
             if accepted.is_empty() {
                 break;
             }
+            grown.extend(accepted.iter().map(|(p, _)| *p));
             let cells: Vec<GpuCell> = accepted.iter().map(|(p, m)| GpuCell::new(*p, m, true)).collect();
             from = g.append(&cells)?;
             added += cells.len();
