@@ -578,7 +578,16 @@ impl<'a> Sim<'a> {
     /// With `suspects`, only the flagged cells are tested (the others are
     /// known not to be crowded).
     fn remove_crowded(&mut self, kind: CellKind, gone: &mut Vec<DVec3>, suspects: Option<&[bool]>) -> usize {
-        let grid = self.neighbour_grid();
+        // Buckets of the crowding distance, not of the interaction reach:
+        // the 27 around a cell still hold every cell close enough to crowd
+        // it, about (0.6 / REACH)^3 as many candidates. No smaller than
+        // eight buckets a cell over the cells' box (a sparse box would
+        // otherwise allocate mostly empty buckets).
+        let dmax = self.size.iter().copied().fold(0.0, f64::max);
+        let (lo, hi) = self.x.iter().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        let ext = (hi - lo).max(DVec3::ZERO);
+        let floor = (ext.x * ext.y * ext.z / (8.0 * self.x.len().max(1) as f64)).cbrt();
+        let grid = UniformGrid::build(&self.x, (self.opts.crowd_spacing * dmax * (1.0 + 1e-9)).max(floor));
         let n = self.x.len();
         let mut alive = vec![true; n];
         let mut removed = 0;
