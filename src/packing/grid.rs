@@ -20,7 +20,11 @@ pub struct UniformGrid {
 }
 
 impl UniformGrid {
-    /// Buckets `points` into cubes of side `h`.
+    /// Buckets `points` into cubes of side `h`, or larger where `h` would
+    /// give more than eight buckets a point over the points' box (a small
+    /// `h` over a sparse box would allocate mostly empty buckets). Larger
+    /// buckets keep every guarantee: the 27 around a point still hold all
+    /// points within `h` of it.
     pub fn build(points: &[DVec3], h: f64) -> Self {
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
@@ -31,7 +35,9 @@ impl UniformGrid {
         if lo.x > hi.x {
             return Self::default();
         }
-        let h = h.max(1e-12);
+        let ext = hi - lo;
+        let floor = (ext.x * ext.y * ext.z / (8.0 * points.len() as f64)).cbrt();
+        let h = h.max(floor).max(1e-12);
         let dims = [((hi.x - lo.x) / h).floor() as i64 + 1, ((hi.y - lo.y) / h).floor() as i64 + 1, ((hi.z - lo.z) / h).floor() as i64 + 1];
         let nb = (dims[0] * dims[1] * dims[2]) as usize;
         let mut grid = UniformGrid { origin: lo, h, dims, start: vec![0; nb + 1], items: Vec::new() };

@@ -188,7 +188,7 @@ impl NeighbourLists {
     pub fn build_for(x: &[DVec3], size: &[f64], active: &[bool], cells: &[u32], skin: f64) -> Self {
         let n = x.len();
         let factor = REACH + skin;
-        let dmax = cells.iter().map(|&i| size[i as usize]).chain(size.iter().copied()).fold(0.0, f64::max);
+        let dmax = size.iter().copied().fold(0.0, f64::max);
         let grid = UniformGrid::build(x, 0.5 * factor * dmax);
         let found: Vec<(Vec<u32>, Vec<u32>)> = cells
             .par_iter()

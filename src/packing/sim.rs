@@ -556,18 +556,10 @@ impl<'a> Sim<'a> {
     /// added and deleted, and only there does it need relaxing.
     fn near(&mut self, cells: &[u32], changed: &[DVec3]) -> Vec<u32> {
         let dmax = cells.iter().map(|&i| self.size[i as usize]).fold(0.0, f64::max);
-        let reach = LOCAL_REACH * dmax;
-        let grid = UniformGrid::build(changed, reach);
-        let mut near = Vec::new();
-        for &i in cells {
-            let xi = self.x[i as usize];
-            let mut hit = false;
-            grid.for_each_candidate(xi, |k| hit |= changed[k as usize].distance_squared(xi) < reach * reach);
-            if hit {
-                near.push(i);
-            } else {
-                self.v[i as usize] = DVec3::ZERO;
-            }
+        let flag = self.near_points(changed, LOCAL_REACH * dmax);
+        let (near, held): (Vec<u32>, Vec<u32>) = cells.iter().partition(|&&i| flag[i as usize]);
+        for i in held {
+            self.v[i as usize] = DVec3::ZERO;
         }
         near
     }
@@ -580,14 +572,9 @@ impl<'a> Sim<'a> {
     fn remove_crowded(&mut self, kind: CellKind, gone: &mut Vec<DVec3>, suspects: Option<&[bool]>) -> usize {
         // Buckets of the crowding distance, not of the interaction reach:
         // the 27 around a cell still hold every cell close enough to crowd
-        // it, about (0.6 / REACH)^3 as many candidates. No smaller than
-        // eight buckets a cell over the cells' box (a sparse box would
-        // otherwise allocate mostly empty buckets).
+        // it, about (0.6 / REACH)^3 as many candidates.
         let dmax = self.size.iter().copied().fold(0.0, f64::max);
-        let (lo, hi) = self.x.iter().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
-        let ext = (hi - lo).max(DVec3::ZERO);
-        let floor = (ext.x * ext.y * ext.z / (8.0 * self.x.len().max(1) as f64)).cbrt();
-        let grid = UniformGrid::build(&self.x, (self.opts.crowd_spacing * dmax * (1.0 + 1e-9)).max(floor));
+        let grid = UniformGrid::build(&self.x, self.opts.crowd_spacing * dmax * (1.0 + 1e-9));
         let n = self.x.len();
         let mut alive = vec![true; n];
         let mut removed = 0;
