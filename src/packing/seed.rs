@@ -233,8 +233,9 @@ impl<'a> Sim<'a> {
 
     /// Grows interior cells from every existing cell (or those `sources`
     /// flags) along +-u, +-v, +-w (the initial seeding and the "add where
-    /// sparse" step alike), breadth first. A wave's candidate points depend only on their source
-    /// cells and the geometry, so they are found in parallel (the exact
+    /// sparse" step alike), breadth first. A wave's candidate points depend
+    /// only on their source cells and the geometry, so they are found in
+    /// parallel (the exact
     /// surface projection is the cost); they are then accepted one by one
     /// in queue order against the cells placed so far: the same cells in
     /// the same order as one cell at a time. A candidate already crowded by
