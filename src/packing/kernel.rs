@@ -3,8 +3,9 @@
 //! backend implements and benchmarks against, and what the Warp reference
 //! kernels check; the staged CPU packing calls the same [`pair_forces`].
 
-use super::model::{pair_force, Dynamics, ForceModel};
-use super::neighbours::{NeighbourLists, NeighbourSearch, PairScratch};
+use super::lanes::{self, LaneCells};
+use super::model::{Dynamics, ForceModel};
+use super::neighbours::{NeighbourLists, NeighbourSearch, PairEval, PairScratch};
 use crate::field::Frame;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -62,8 +63,9 @@ impl CellSet {
 }
 
 /// Forces (divided by k) on `cells` from the pairs of `lists` that
-/// `accept(i, j)`: each pair's [`pair_force`] evaluated once where `model`
-/// is antisymmetric, summed in a fixed order (reproducible).
+/// `accept(i, j)`: each pair's force ([`lanes`], the f32 pair kernel)
+/// evaluated once where `model` is antisymmetric, summed in a fixed order
+/// (reproducible).
 #[allow(clippy::too_many_arguments)]
 pub fn pair_forces(
     lists: &NeighbourLists,
@@ -76,14 +78,25 @@ pub fn pair_forces(
     scratch: &mut PairScratch,
     out: &mut Vec<DVec3>,
 ) {
-    let pair = |i: usize, j: usize| {
-        if accept(i, j) {
-            pair_force(model, x[i], size[i], &frame[i], x[j], size[j], &frame[j])
-        } else {
-            DVec3::ZERO
-        }
-    };
-    lists.pair_forces(cells, model.antisymmetric(), pair, scratch, out);
+    let eval = LaneEval { cells: LaneCells::new(x, size, frame), model, accept };
+    lists.pair_forces(cells, model.antisymmetric(), &eval, scratch, out);
+}
+
+/// The pair kernel on one copy of the cells, as [`NeighbourLists::pair_forces`] asks for it.
+struct LaneEval<A> {
+    cells: LaneCells,
+    model: ForceModel,
+    accept: A,
+}
+
+impl<A: Fn(usize, usize) -> bool + Sync> PairEval for LaneEval<A> {
+    fn row(&self, i: usize, js: &[u32], out: &mut [DVec3]) {
+        lanes::row(&self.cells, self.model, i, js, &self.accept, out)
+    }
+
+    fn column(&self, from: &[u32], j: usize, out: &mut [DVec3]) {
+        lanes::column(&self.cells, self.model, from, j, &self.accept, out)
+    }
 }
 
 /// Steps a [`CellSet`] on the CPU, keeping Verlet neighbour lists.

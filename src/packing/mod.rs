@@ -20,6 +20,7 @@ mod curves;
 pub mod gpu;
 mod grid;
 pub mod kernel;
+mod lanes;
 pub mod metrics;
 pub mod model;
 mod neighbours;

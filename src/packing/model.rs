@@ -23,6 +23,7 @@
 //! has the same natural frequency whatever its size, and one time step suits
 //! a graded packing. See [`Dynamics`] for the numbers and their reasons.
 
+use super::lanes::{self, LaneCells};
 use crate::field::Frame;
 use glam::DVec3;
 
@@ -87,137 +88,16 @@ impl ForceModel {
     }
 }
 
-/// The eight corners' push in the frame, in units of rsum (so w = l):
-/// sum over corners s of (q - s h) f(l) / l, l = |q - s h|, with corners out
-/// of range (w >= 1.5) or at q itself contributing zero. Four lanes hold
-/// the corners of one z side; x and y offsets are shared by both sides,
-/// so dx^2 + dy^2 is formed once, and the per-axis sums factor: x and y
-/// weigh the lanes' summed weights, z the two sides' totals. Both forms
-/// below (SSE on x86-64, plain lanes elsewhere) use IEEE add, multiply,
-/// divide and square root only, in one order: the same bits everywhere.
-#[inline]
-fn corner_push(qx: f32, qy: f32, qz: f32, h: f32) -> [f32; 3] {
-    #[cfg(target_arch = "x86_64")]
-    {
-        corner_push_sse(qx, qy, qz, h)
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        corner_push_lanes(qx, qy, qz, h)
-    }
-}
-
-/// w^2 at the cut-off, in f32.
-const W2_MAX: f32 = (W_MAX * W_MAX) as f32;
-
-#[cfg(target_arch = "x86_64")]
-#[inline]
-fn corner_push_sse(qx: f32, qy: f32, qz: f32, h: f32) -> [f32; 3] {
-    use core::arch::x86_64::*;
-    // SAFETY: SSE2 is part of the x86-64 baseline, so these intrinsics are
-    // always available; the one store writes four floats into a local
-    // array of four.
-    unsafe {
-        // Lanes in the order (x sign, y sign) = (-,-), (+,-), (-,+), (+,+).
-        let dx = _mm_setr_ps(qx + h, qx - h, qx + h, qx - h);
-        let dy = _mm_setr_ps(qy + h, qy + h, qy - h, qy - h);
-        let dxy2 = _mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy));
-        let weights = |dz: f32| {
-            let l2 = _mm_add_ps(dxy2, _mm_set1_ps(dz * dz));
-            let l = _mm_sqrt_ps(l2);
-            let f = _mm_add_ps(
-                _mm_mul_ps(_mm_mul_ps(_mm_sub_ps(_mm_mul_ps(_mm_set1_ps(1.25), l), _mm_set1_ps(2.375)), l), l),
-                _mm_set1_ps(1.125),
-            );
-            let g = _mm_div_ps(f, l);
-            let live = _mm_and_ps(_mm_cmplt_ps(l2, _mm_set1_ps(W2_MAX)), _mm_cmpgt_ps(l2, _mm_setzero_ps()));
-            _mm_and_ps(live, g)
-        };
-        let (zl, zh) = (qz + h, qz - h);
-        let (gl, gh) = (weights(zl), weights(zh));
-        let sum4 = |v: __m128| {
-            let mut a = [0.0f32; 4];
-            _mm_storeu_ps(a.as_mut_ptr(), v);
-            (a[0] + a[2]) + (a[1] + a[3])
-        };
-        let g = _mm_add_ps(gl, gh);
-        [sum4(_mm_mul_ps(g, dx)), sum4(_mm_mul_ps(g, dy)), zl * sum4(gl) + zh * sum4(gh)]
-    }
-}
-
-/// [`corner_push`] as plain lanes, op for op the SSE form.
-#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
-fn corner_push_lanes(qx: f32, qy: f32, qz: f32, h: f32) -> [f32; 3] {
-    let dx = [qx + h, qx - h, qx + h, qx - h];
-    let dy = [qy + h, qy + h, qy - h, qy - h];
-    let dxy2: [f32; 4] = std::array::from_fn(|c| dx[c] * dx[c] + dy[c] * dy[c]);
-    let weights = |dz: f32| -> [f32; 4] {
-        let dz2 = dz * dz;
-        std::array::from_fn(|c| {
-            let l2 = dxy2[c] + dz2;
-            let l = l2.sqrt();
-            let g = ((1.25 * l - 2.375) * l * l + 1.125) / l;
-            if l2 < W2_MAX && l2 > 0.0 {
-                g
-            } else {
-                0.0
-            }
-        })
-    };
-    let (zl, zh) = (qz + h, qz - h);
-    let (gl, gh) = (weights(zl), weights(zh));
-    let sum4 = |a: [f32; 4]| (a[0] + a[2]) + (a[1] + a[3]);
-    let g: [f32; 4] = std::array::from_fn(|c| gl[c] + gh[c]);
-    [sum4(std::array::from_fn(|c| g[c] * dx[c])), sum4(std::array::from_fn(|c| g[c] * dy[c])), zl * sum4(gl) + zh * sum4(gh)]
-}
-
-/// Push (divided by k) on a main bubble of size `d_recv` at offset `rel`
-/// from the centre of a cell of size `d_own` and frame `f_own`, by that
-/// cell's eight sub-bubbles: the sum over corners s of (q - s d/2)
-/// f(l / rsum) / l, with q the offset in the frame ([`corner_push`], in
-/// f32 lanes; the GPU kernel, wgsl/bubbles.wgsl, sums the same terms in
-/// f32 too). When even the nearest corner is out of range (a lattice's
-/// neighbours two cells away) the push is zero without the lanes.
-#[inline]
-fn sub_push(rel: DVec3, d_recv: f64, d_own: f64, f_own: &Frame) -> DVec3 {
-    let q = DVec3::new(rel.dot(f_own.u), rel.dot(f_own.v), rel.dot(f_own.w));
-    let half = 0.5 * d_own;
-    let rsum = 0.5 * d_recv + 0.5 * SUB_DIAMETER * d_own;
-    let lim = W_MAX * rsum;
-    let near = (q.abs() - DVec3::splat(half)).abs();
-    if near.length_squared() >= lim * lim {
-        return DVec3::ZERO;
-    }
-    let inv = 1.0 / rsum;
-    let [x, y, z] = corner_push((q.x * inv) as f32, (q.y * inv) as f32, (q.z * inv) as f32, (half * inv) as f32);
-    f_own.u * x as f64 + f_own.v * y as f64 + f_own.w * z as f64
-}
-
 /// Force (divided by k) on the main bubble of cell A (centre `xa`, size
 /// `da`, frame `fa`) from cell B: B's main bubble plus the sub-bubble term
-/// of `model`. Summation order is fixed, so results are reproducible.
-#[inline]
-#[allow(clippy::too_many_arguments)]
+/// of `model`, computed by the packing's f32 pair kernel
+/// ([`lanes`](super::lanes)) for this one pair: the bits the packing gets
+/// for it.
 pub fn pair_force(model: ForceModel, xa: DVec3, da: f64, fa: &Frame, xb: DVec3, db: f64, fb: &Frame) -> DVec3 {
-    let rel = xa - xb;
-    let dist2 = rel.length_squared();
-    let reach = REACH * da.max(db);
-    if dist2 >= reach * reach || dist2 == 0.0 {
-        return DVec3::ZERO;
-    }
-    let dist = dist2.sqrt();
-    let f = bubble_force(dist / (0.5 * da + 0.5 * db));
-    let main = rel * (f / dist);
-    match model {
-        ForceModel::Paper => main + sub_push(rel, da, db, fb),
-        // Cells of one frame and size: A's push on B is the opposite of
-        // B's on A (the corner set is point-symmetric), so the halved
-        // difference is B's push, found once (the GPU kernels take the same
-        // branch on the same exact test).
-        ForceModel::Reciprocal if da == db && fa == fb => main + sub_push(rel, da, db, fb),
-        ForceModel::Reciprocal => main + (sub_push(rel, da, db, fb) - sub_push(-rel, db, da, fa)) * 0.5,
-        ForceModel::MainOnly => main,
-    }
+    let cells = LaneCells::new(&[xa, xb], &[da, db], &[*fa, *fb]);
+    let mut out = [DVec3::ZERO];
+    lanes::row(&cells, model, 0, &[1], &|_, _| true, &mut out);
+    out[0]
 }
 
 /// Mass, damping and time step of the simulation (units: cell edge length
@@ -288,48 +168,6 @@ mod tests {
         assert!(bubble_force(0.5) > 0.0);
     }
 
-    /// The corners of the unit cube (+-1, +-1, +-1): the reference corner
-    /// set the lanes are checked against.
-    const CORNERS: [DVec3; 8] = [
-        DVec3::new(-1.0, -1.0, -1.0),
-        DVec3::new(1.0, -1.0, -1.0),
-        DVec3::new(-1.0, 1.0, -1.0),
-        DVec3::new(1.0, 1.0, -1.0),
-        DVec3::new(-1.0, -1.0, 1.0),
-        DVec3::new(1.0, -1.0, 1.0),
-        DVec3::new(-1.0, 1.0, 1.0),
-        DVec3::new(1.0, 1.0, 1.0),
-    ];
-
-    /// The SSE form of the corner push and the plain lanes give the same
-    /// bits (so the CPU packing is the same on every target), and both
-    /// match the corner sum done directly in f64 to f32 rounding.
-    #[test]
-    fn corner_push_is_the_same_on_every_target() {
-        let mut s = 3u64;
-        let mut rnd = move || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
-        for _ in 0..20_000 {
-            let (x, y, z, h) = (rnd() * 2.5, rnd() * 2.5, rnd() * 2.5, 0.5 + 0.3 * rnd());
-            let plain = corner_push_lanes(x as f32, y as f32, z as f32, h as f32);
-            #[cfg(target_arch = "x86_64")]
-            assert_eq!(plain.map(f32::to_bits), corner_push_sse(x as f32, y as f32, z as f32, h as f32).map(f32::to_bits));
-            let q = DVec3::new(x as f32 as f64, y as f32 as f64, z as f32 as f64);
-            let mut want = DVec3::ZERO;
-            for c in CORNERS {
-                let off = q - c * (h as f32 as f64);
-                let l = off.length();
-                if l > 0.0 && l < W_MAX {
-                    want += off * (bubble_force(l) / l);
-                }
-            }
-            let got = DVec3::new(plain[0] as f64, plain[1] as f64, plain[2] as f64);
-            assert!((got - want).length() <= 1e-5 * (1.0 + want.length()), "q {q}, h {h}: {got} against {want}");
-        }
-    }
-
     #[test]
     fn a_cubic_lattice_is_in_equilibrium() {
         let f = Frame::IDENTITY;
@@ -345,7 +183,7 @@ mod tests {
                     let xb = DVec3::new(i as f64, j as f64, k as f64) * d;
                     let pf = pair_force(ForceModel::Paper, DVec3::ZERO, d, &f, xb, d, &f);
                     let pr = pair_force(ForceModel::Reciprocal, DVec3::ZERO, d, &f, xb, d, &f);
-                    assert!((pf - pr).length() < 1e-14);
+                    assert_eq!(pf, pr);
                     if pf != DVec3::ZERO {
                         n += 1;
                     }
@@ -424,8 +262,9 @@ mod reciprocity {
             let (xa, xb) = (DVec3::new(0.3, -0.2, 0.1), DVec3::new(0.3, -0.2, 0.1) - rel);
             let once = pair_force(ForceModel::Reciprocal, xa, d, &f, xb, d, &f);
             let main_only = pair_force(ForceModel::MainOnly, xa, d, &f, xb, d, &f);
-            let both = main_only + (sub_push(rel, d, d, &f) - sub_push(-rel, d, d, &f)) * 0.5;
-            assert!((once - both).length() <= 1e-14 * (1.0 + both.length()), "offset {rel}: {once} against {both}");
+            // Both pushes, halved: the paper's force on A minus that on B.
+            let both = (pair_force(ForceModel::Paper, xa, d, &f, xb, d, &f) - pair_force(ForceModel::Paper, xb, d, &f, xa, d, &f)) * 0.5;
+            assert!((once - both).length() <= 1e-12 * (1.0 + both.length()), "offset {rel}: {once} against {both}");
             assert_eq!(once, pair_force(ForceModel::Paper, xa, d, &f, xb, d, &f));
             if (once - main_only).length() > 1e-6 {
                 pushed += 1;

@@ -281,43 +281,46 @@ impl NeighbourLists {
         self.items.len()
     }
 
-    /// Evaluates `pair(i, j)`, the force on i from j, once for every stored
-    /// pair, in parallel, then gathers the total force on each cell of
-    /// `cells` into `out`: its own pairs in ascending partner order, then
-    /// the pairs stored at other cells, ascending. With `antisymmetric`
-    /// (Newton's third law: pair(j, i) = -pair(i, j)) the other side is the
-    /// negated evaluation; without, `pair(j, i)` is evaluated too. The
-    /// order is fixed, so the result does not depend on the threads.
-    pub fn pair_forces(
-        &self,
-        cells: &[u32],
-        antisymmetric: bool,
-        pair: impl Fn(usize, usize) -> DVec3 + Sync,
-        scratch: &mut PairScratch,
-        out: &mut Vec<DVec3>,
-    ) {
+    /// Evaluates the force on i from j once for every stored pair, in
+    /// parallel (`eval`'s rows: a cell and its stored partners), then
+    /// gathers the total force on each cell of `cells` into `out`: its own
+    /// pairs in ascending partner order, then the pairs stored at other
+    /// cells, ascending. With `antisymmetric` (Newton's third law: the
+    /// force on j from i is minus that on i from j) the other side is the
+    /// negated evaluation; without, it is evaluated too. The order is
+    /// fixed, so the result does not depend on the threads.
+    pub fn pair_forces(&self, cells: &[u32], antisymmetric: bool, eval: &impl PairEval, scratch: &mut PairScratch, out: &mut Vec<DVec3>) {
         /// Cells per parallel work item of the evaluation.
         const BLOCK: usize = 256;
         let n = self.anchor.len();
         if 2 * cells.len() < n || self.only.is_some() {
             debug_assert!(self.only.as_ref().is_none_or(|o| cells.iter().all(|c| o.binary_search(c).is_ok())));
             // A few cells (a local relaxation): their pairs evaluated where
-            // they are summed, without the all-pairs pass. The same terms in
-            // the same order as below, so the same bits.
+            // they are summed, without the all-pairs pass. The same pairs,
+            // evaluated the same way and summed in the same order as below,
+            // so the same bits.
             cells
                 .par_iter()
-                .map(|&i| {
+                .map_init(Vec::new, |buf, &i| {
                     let i = i as usize;
                     let mut f = DVec3::ZERO;
-                    for &j in self.of(i) {
-                        f += pair(i, j as usize);
+                    let own = self.of(i);
+                    buf.resize(own.len(), DVec3::ZERO);
+                    eval.row(i, own, buf);
+                    for p in buf.iter() {
+                        f += *p;
                     }
-                    let (lo, hi) = (self.in_start[i] as usize, self.in_start[i + 1] as usize);
-                    for &o in &self.in_from[lo..hi] {
-                        if antisymmetric {
-                            f -= pair(o as usize, i);
-                        } else {
-                            f += pair(i, o as usize);
+                    let from = &self.in_from[self.in_start[i] as usize..self.in_start[i + 1] as usize];
+                    buf.resize(from.len(), DVec3::ZERO);
+                    if antisymmetric {
+                        eval.column(from, i, buf);
+                        for p in buf.iter() {
+                            f -= *p;
+                        }
+                    } else {
+                        eval.row(i, from, buf);
+                        for p in buf.iter() {
+                            f += *p;
                         }
                     }
                     f
@@ -343,12 +346,10 @@ impl NeighbourLists {
         blocks.into_par_iter().for_each(|(b, forward, back)| {
             let base = self.start[b] as usize;
             for i in b..(b + BLOCK).min(n) {
-                let lo = self.start[i] as usize - base;
-                for (k, &j) in self.of(i).iter().enumerate() {
-                    forward[lo + k] = pair(i, j as usize);
-                    if !antisymmetric {
-                        back[lo + k] = pair(j as usize, i);
-                    }
+                let (lo, hi) = (self.start[i] as usize - base, self.start[i + 1] as usize - base);
+                eval.row(i, self.of(i), &mut forward[lo..hi]);
+                if !antisymmetric {
+                    eval.column(self.of(i), i, &mut back[lo..hi]);
                 }
             }
         });
@@ -371,6 +372,30 @@ impl NeighbourLists {
                 f
             })
             .collect_into_vec(out);
+    }
+}
+
+/// Pair forces evaluated a row at a time, for
+/// [`NeighbourLists::pair_forces`]: a plain `Fn(i, j)` (the force on i
+/// from j) is one, pair by pair.
+pub trait PairEval: Sync {
+    /// The force on cell `i` from each cell of `js`, into `out` (one each).
+    fn row(&self, i: usize, js: &[u32], out: &mut [DVec3]);
+    /// The force on each cell of `from` from cell `j`, into `out`.
+    fn column(&self, from: &[u32], j: usize, out: &mut [DVec3]);
+}
+
+impl<F: Fn(usize, usize) -> DVec3 + Sync> PairEval for F {
+    fn row(&self, i: usize, js: &[u32], out: &mut [DVec3]) {
+        for (o, &j) in out.iter_mut().zip(js) {
+            *o = self(i, j as usize);
+        }
+    }
+
+    fn column(&self, from: &[u32], j: usize, out: &mut [DVec3]) {
+        for (o, &i) in out.iter_mut().zip(from) {
+            *o = self(i as usize, j);
+        }
     }
 }
 
@@ -429,7 +454,7 @@ mod tests {
         let pair = |i: usize, j: usize| (x[i] - x[j]) * (1.0 + (i + j) as f64);
         let cells: Vec<u32> = (0..x.len() as u32).filter(|&i| active[i as usize]).collect();
         let (mut scratch, mut out) = (PairScratch::default(), Vec::new());
-        lists.pair_forces(&cells, true, pair, &mut scratch, &mut out);
+        lists.pair_forces(&cells, true, &pair, &mut scratch, &mut out);
         for (&i, f) in cells.iter().zip(&out) {
             let i = i as usize;
             let want: DVec3 = lists.neighbours(i).iter().map(|&j| pair(i, j as usize)).sum();
@@ -437,7 +462,7 @@ mod tests {
         }
         // Not antisymmetric: both sides evaluated.
         let skew = |i: usize, j: usize| x[j] * (1.0 + i as f64) - x[i];
-        lists.pair_forces(&cells, false, skew, &mut scratch, &mut out);
+        lists.pair_forces(&cells, false, &skew, &mut scratch, &mut out);
         for (&i, f) in cells.iter().zip(&out) {
             let i = i as usize;
             let want: DVec3 = lists.neighbours(i).iter().map(|&j| skew(i, j as usize)).sum();
@@ -449,10 +474,10 @@ mod tests {
         let partial = NeighbourLists::build_for(&x, &size, &active, &few, 0.4);
         assert_eq!(partial.built_for(), Some(few.as_slice()));
         for (antisymmetric, f) in [(true, &pair as &(dyn Fn(usize, usize) -> DVec3 + Sync)), (false, &skew)] {
-            lists.pair_forces(&cells, antisymmetric, f, &mut scratch, &mut out);
+            lists.pair_forces(&cells, antisymmetric, &f, &mut scratch, &mut out);
             let all = out.clone();
             for l in [&lists, &partial] {
-                l.pair_forces(&few, antisymmetric, f, &mut scratch, &mut out);
+                l.pair_forces(&few, antisymmetric, &f, &mut scratch, &mut out);
                 for (&i, got) in few.iter().zip(&out) {
                     let want = all[cells.iter().position(|&c| c == i).unwrap()];
                     assert_eq!(got.to_array().map(f64::to_bits), want.to_array().map(f64::to_bits), "cell {i}");
