@@ -13,9 +13,10 @@
 //    within accept x the mean size: where the packing is sparse;
 //  - mark_dead: cells the host deleted (sorted out of range by the next
 //    sort);
-//  - hold_far: once the stage has settled, the cells farther than a reach
-//    from every point the host lists (a population pass's changes) are
-//    held still, the others move (src/packing/sim.rs, `near`).
+//  - hold_all, release_near, zero_held: once the stage has settled, the
+//    cells farther than a reach from every point the host lists (a
+//    population pass's changes) are held still, the others move
+//    (src/packing/sim.rs, `near`).
 // Prepended: shared/cells.wgsl, shared/buckets.wgsl, shared/field_grid.wgsl,
 // shared/distance_grid.wgsl.
 
@@ -26,7 +27,7 @@ struct PopParams {
     slack: f32,       // candidates: allowance for the distance grid's error
     from_id: u32,     // crowding / candidates: only cells with ids in
     cap: u32,         // records the output buffer holds
-    count: u32,       // mark_dead: slots listed; hold_far: points listed
+    count: u32,       // mark_dead: slots listed; release_near: points listed
     to_id: u32,       // [from_id, to_id) are looked at
 }
 
@@ -232,28 +233,53 @@ fn mark_dead(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     cells_rw[dead_slots[k]].mobile = DEAD;
 }
 
+// A local relaxation in three passes, so the cost follows the points, not
+// cells times points: every moving cell is held (hold_all), the cells
+// within `spacing` (a reach, in world units) of a listed point are
+// released by a walk of the buckets around each point (release_near; the
+// buffer was sorted by the pass that made the points, so the buckets hold
+// the cells where they are), and the cells still held stop (zero_held).
+// Two points releasing one cell write the same value.
 @compute @workgroup_size(64)
-fn hold_far(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+fn hold_all(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = flat_index(gid, nwg);
-    if (i >= prm.n) {
+    if (i < prm.n && cells_rw[i].mobile == 1u) {
+        cells_rw[i].mobile = HELD;
+    }
+}
+
+@compute @workgroup_size(64)
+fn release_near(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let k = flat_index(gid, nwg);
+    if (k >= pop.count) {
         return;
     }
-    let m = cells_rw[i].mobile;
-    if (m != 1u && m != HELD) {
-        return;
-    }
-    let p = pos[i].xyz;
+    let p = cand_out[k].pos;
     let r2 = pop.spacing * pop.spacing;
-    var near = false;
-    for (var k = 0u; k < pop.count; k++) {
-        let d = cand_out[k].pos - p;
-        if (dot(d, d) < r2) {
-            near = true;
-            break;
+    // Buckets a side: the reach in bucket units, plus the one the point's
+    // clamping onto the grid can move it by.
+    let s = i32(ceil(pop.spacing / prm.h)) + 1;
+    let c = vec3<i32>(bucket_coords(p, prm));
+    let dims = vec3<i32>(prm.dims);
+    let x0 = u32(max(c.x - s, 0));
+    let x1 = u32(min(c.x + s, dims.x - 1));
+    for (var z = max(c.z - s, 0); z <= min(c.z + s, dims.z - 1); z++) {
+        for (var y = max(c.y - s, 0); y <= min(c.y + s, dims.y - 1); y++) {
+            let slots = run_slots(u32(y), u32(z), x0, x1);
+            for (var j = slots.x; j < slots.y; j++) {
+                let d = pos[j].xyz - p;
+                if (dot(d, d) < r2 && cells_rw[j].mobile == HELD) {
+                    cells_rw[j].mobile = 1u;
+                }
+            }
         }
     }
-    cells_rw[i].mobile = select(HELD, 1u, near);
-    if (!near) {
+}
+
+@compute @workgroup_size(64)
+fn zero_held(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = flat_index(gid, nwg);
+    if (i < prm.n && cells_rw[i].mobile == HELD) {
         cells_rw[i].vel = vec3<f32>(0.0);
     }
 }

@@ -196,14 +196,16 @@ pub const CANDIDATES: Kernel = {
 };
 pub const MARK_DEAD: Kernel =
     Kernel { module: Module::Population, entry: "mark_dead", bindings: &[population::POP, population::DEAD_SLOTS, population::CELLS_RW] };
-pub const HOLD_FAR: Kernel = {
+pub const HOLD_ALL: Kernel = Kernel { module: Module::Population, entry: "hold_all", bindings: &[population::PRM, population::CELLS_RW] };
+pub const RELEASE_NEAR: Kernel = {
     use population::*;
-    Kernel { module: Module::Population, entry: "hold_far", bindings: &[PRM, POS, POP, CAND_OUT, CELLS_RW] }
+    Kernel { module: Module::Population, entry: "release_near", bindings: &[PRM, STARTS, POS, POP, CAND_OUT, CELLS_RW] }
 };
+pub const ZERO_HELD: Kernel = Kernel { module: Module::Population, entry: "zero_held", bindings: &[population::PRM, population::CELLS_RW] };
 
 /// Every packing kernel, with the group-1 table of those that sample the
 /// grids.
-pub const ALL: [(Kernel, Option<&[Binding<Res>]>); 19] = [
+pub const ALL: [(Kernel, Option<&[Binding<Res>]>); 21] = [
     (CELL_KEYS, None),
     (SCATTER_SLOTS, None),
     (BUCKET_ORDER, None),
@@ -222,7 +224,9 @@ pub const ALL: [(Kernel, Option<&[Binding<Res>]>); 19] = [
     (CROWDING, None),
     (CANDIDATES, Some(GRIDS)),
     (MARK_DEAD, None),
-    (HOLD_FAR, None),
+    (HOLD_ALL, None),
+    (RELEASE_NEAR, None),
+    (ZERO_HELD, None),
 ];
 
 /// The compiled kernels (compiled once; buffers come and go).

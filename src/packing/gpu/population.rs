@@ -253,7 +253,9 @@ impl GpuStepper {
         let pop = self.res.pop.as_ref().expect("population buffers exist");
         self.k.ctx.queue.write_buffer(&pop.cands, 0, bytemuck::cast_slice(&records));
         let prm = PopParams { spacing: reach as f32, count: records.len() as u32, ..Default::default() };
-        self.run_pop(&kernels::HOLD_FAR, prm, self.params.n);
+        self.run_pop(&kernels::HOLD_ALL, prm, self.params.n);
+        self.run_pop(&kernels::RELEASE_NEAR, prm, records.len() as u32);
+        self.run_pop(&kernels::ZERO_HELD, prm, self.params.n);
         Ok(())
     }
 
