@@ -59,15 +59,6 @@ impl LaneCells {
             axis.extend(frame.iter().map(|f| [f.u, f.v, f.w][a / 3][a % 3]));
         }
     }
-
-    /// True when the pair (i, j) is within reach: the test the lanes take.
-    #[inline(always)]
-    fn within(&self, i: usize, j: usize) -> bool {
-        let (rx, ry, rz) = (self.x[i] - self.x[j], self.y[i] - self.y[j], self.z[i] - self.z[j]);
-        let dist2 = (rx * rx + ry * ry) + rz * rz;
-        let reach = REACH * max(self.d[i], self.d[j]);
-        (dist2 < reach * reach) & (dist2 > 0.0)
-    }
 }
 
 /// w^2 at the cut-off, in f32.
@@ -307,18 +298,32 @@ fn eval_impl<A: Fn(usize, usize) -> bool>(
     let mut idx = [fixed as u32; LANES];
     let mut slots = [0u32; LANES];
     let mut n = 0;
-    for (k, &j) in others.iter().enumerate() {
-        let ju = j as usize;
-        let (ia, ib) = if column { (ju, fixed) } else { (fixed, ju) };
-        out[k] = DVec3::ZERO;
+    for (c, chunk) in others.chunks(LANES).enumerate() {
+        // The reach test for eight partners at once (the offset's sign
+        // does not change its square, so rows and columns take the same).
+        let mut part = [fixed as u32; LANES];
+        part[..chunk.len()].copy_from_slice(chunk);
+        let (px, py, pz, pd) = (pick(&cells.x, &part), pick(&cells.y, &part), pick(&cells.z, &part), pick(&cells.d, &part));
+        let mut near = [false; LANES];
+        for l in 0..LANES {
+            let (rx, ry, rz) = (one.x[l] - px[l], one.y[l] - py[l], one.z[l] - pz[l]);
+            let dist2 = (rx * rx + ry * ry) + rz * rz;
+            let reach = REACH * max(one.d[l], pd[l]);
+            near[l] = (dist2 < reach * reach) & (dist2 > 0.0);
+        }
         // Compacted without a branch: half the listed pairs are beyond
         // reach, at random, which a branch would guess wrong.
-        idx[n] = j;
-        slots[n] = k as u32;
-        n += (cells.within(ia, ib) & accept(ia, ib)) as usize;
-        if n == LANES {
-            flush(cells, model, &one, column, &idx, &slots, out);
-            n = 0;
+        for (l, &j) in chunk.iter().enumerate() {
+            let k = c * LANES + l;
+            let (ia, ib) = if column { (j as usize, fixed) } else { (fixed, j as usize) };
+            out[k] = DVec3::ZERO;
+            idx[n] = j;
+            slots[n] = k as u32;
+            n += (near[l] & accept(ia, ib)) as usize;
+            if n == LANES {
+                flush(cells, model, &one, column, &idx, &slots, out);
+                n = 0;
+            }
         }
     }
     if n > 0 {
