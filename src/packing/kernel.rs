@@ -83,13 +83,13 @@ pub fn pair_forces(
 }
 
 /// The pair kernel on one copy of the cells, as [`NeighbourLists::pair_forces`] asks for it.
-struct LaneEval<A> {
-    cells: LaneCells,
+struct LaneEval<'a, A> {
+    cells: LaneCells<'a>,
     model: ForceModel,
     accept: A,
 }
 
-impl<A: Fn(usize, usize) -> bool + Sync> PairEval for LaneEval<A> {
+impl<A: Fn(usize, usize) -> bool + Sync> PairEval for LaneEval<'_, A> {
     fn row(&self, i: usize, js: &[u32], out: &mut [DVec3]) {
         lanes::row(&self.cells, self.model, i, js, &self.accept, out)
     }

@@ -1,8 +1,7 @@
 //! The pair force of [`model`](super::model) (paper Section 6), eight pairs
 //! at a time: what the CPU path evaluates for every pair.
 //!
-//! The cells are first copied into [`LaneCells`], structure-of-arrays. A
-//! row of pairs, one cell against its listed partners, is compacted
+//! A row of pairs, one cell against its listed partners, is compacted
 //! without a branch to the partners within reach and evaluated in lanes of
 //! eight: the main bubble in f64, and the eight corner sub-bubbles of each
 //! side in f32 (the offset to the pushing cell's centre, in its frame and
@@ -25,39 +24,20 @@ type D = [f64; LANES];
 /// A lane mask: all bits set where true.
 type M = [u64; LANES];
 
-/// The cells in the pair kernel's form.
-#[derive(Clone, Debug, Default)]
-pub struct LaneCells {
-    x: Vec<f64>,
-    y: Vec<f64>,
-    z: Vec<f64>,
-    /// Edge lengths d.
-    d: Vec<f64>,
-    /// Frame axes: u.x, u.y, u.z, v.x, ... w.z.
-    axes: [Vec<f64>; 9],
+/// The cells the pair kernel reads: centres, sizes and frames, borrowed
+/// (the lanes gather what they need of each cell, so no copy is made).
+#[derive(Clone, Copy, Debug)]
+pub struct LaneCells<'a> {
+    x: &'a [DVec3],
+    d: &'a [f64],
+    frame: &'a [Frame],
 }
 
-impl LaneCells {
-    /// The kernel's copy of the cells.
-    pub fn new(x: &[DVec3], size: &[f64], frame: &[Frame]) -> Self {
-        let mut cells = LaneCells::default();
-        cells.fill(x, size, frame);
-        cells
-    }
-
-    /// Refills the copy in place (its buffers are kept).
-    pub fn fill(&mut self, x: &[DVec3], size: &[f64], frame: &[Frame]) {
-        for v in [&mut self.x, &mut self.y, &mut self.z, &mut self.d] {
-            v.clear();
-        }
-        self.x.extend(x.iter().map(|p| p.x));
-        self.y.extend(x.iter().map(|p| p.y));
-        self.z.extend(x.iter().map(|p| p.z));
-        self.d.extend_from_slice(size);
-        for (a, axis) in self.axes.iter_mut().enumerate() {
-            axis.clear();
-            axis.extend(frame.iter().map(|f| [f.u, f.v, f.w][a / 3][a % 3]));
-        }
+impl<'a> LaneCells<'a> {
+    /// The kernel's view of the cells.
+    pub fn new(x: &'a [DVec3], size: &'a [f64], frame: &'a [Frame]) -> Self {
+        debug_assert!(x.len() == size.len() && x.len() == frame.len());
+        LaneCells { x, d: size, frame }
     }
 }
 
@@ -99,14 +79,22 @@ fn none(m: &M) -> bool {
     any == 0
 }
 
-/// The lanes' entries of `v`.
+/// The lanes' centres and sizes.
 #[inline(always)]
-fn pick(v: &[f64], idx: &[u32; LANES]) -> D {
-    let mut out = [0.0; LANES];
+fn pick_centres(cells: &LaneCells, idx: &[u32; LANES]) -> [D; 4] {
+    let mut out = [[0.0; LANES]; 4];
     for l in 0..LANES {
-        out[l] = v[idx[l] as usize];
+        let i = idx[l] as usize;
+        let p = cells.x[i];
+        (out[0][l], out[1][l], out[2][l], out[3][l]) = (p.x, p.y, p.z, cells.d[i]);
     }
     out
+}
+
+/// Component `a` (u.x, u.y, u.z, v.x, ... w.z) of a frame.
+#[inline(always)]
+fn axis(f: &Frame, a: usize) -> f64 {
+    [f.u, f.v, f.w][a / 3][a % 3]
 }
 
 /// One side of eight pairs: centre, size and frame axes per lane.
@@ -122,20 +110,25 @@ struct Side {
 impl Side {
     #[inline(always)]
     fn gather(cells: &LaneCells, idx: &[u32; LANES]) -> Side {
+        let [x, y, z, d] = pick_centres(cells, idx);
         let mut axes = [[0.0; LANES]; 9];
-        for (a, out) in axes.iter_mut().enumerate() {
-            *out = pick(&cells.axes[a], idx);
+        for l in 0..LANES {
+            let f = &cells.frame[idx[l] as usize];
+            for (a, out) in axes.iter_mut().enumerate() {
+                out[l] = axis(f, a);
+            }
         }
-        Side { x: pick(&cells.x, idx), y: pick(&cells.y, idx), z: pick(&cells.z, idx), d: pick(&cells.d, idx), axes }
+        Side { x, y, z, d, axes }
     }
 
     #[inline(always)]
     fn splat(cells: &LaneCells, i: usize) -> Side {
         let mut axes = [[0.0; LANES]; 9];
         for (a, out) in axes.iter_mut().enumerate() {
-            *out = [cells.axes[a][i]; LANES];
+            *out = [axis(&cells.frame[i], a); LANES];
         }
-        Side { x: [cells.x[i]; LANES], y: [cells.y[i]; LANES], z: [cells.z[i]; LANES], d: [cells.d[i]; LANES], axes }
+        let p = cells.x[i];
+        Side { x: [p.x; LANES], y: [p.y; LANES], z: [p.z; LANES], d: [cells.d[i]; LANES], axes }
     }
 }
 
@@ -303,7 +296,7 @@ fn eval_impl<A: Fn(usize, usize) -> bool>(
         // does not change its square, so rows and columns take the same).
         let mut part = [fixed as u32; LANES];
         part[..chunk.len()].copy_from_slice(chunk);
-        let (px, py, pz, pd) = (pick(&cells.x, &part), pick(&cells.y, &part), pick(&cells.z, &part), pick(&cells.d, &part));
+        let [px, py, pz, pd] = pick_centres(cells, &part);
         let mut near = [false; LANES];
         for l in 0..LANES {
             let (rx, ry, rz) = (one.x[l] - px[l], one.y[l] - py[l], one.z[l] - pz[l]);

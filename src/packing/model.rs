@@ -94,7 +94,8 @@ impl ForceModel {
 /// ([`lanes`](super::lanes)) for this one pair: the bits the packing gets
 /// for it.
 pub fn pair_force(model: ForceModel, xa: DVec3, da: f64, fa: &Frame, xb: DVec3, db: f64, fb: &Frame) -> DVec3 {
-    let cells = LaneCells::new(&[xa, xb], &[da, db], &[*fa, *fb]);
+    let (x, size, frame) = ([xa, xb], [da, db], [*fa, *fb]);
+    let cells = LaneCells::new(&x, &size, &frame);
     let mut out = [DVec3::ZERO];
     lanes::row(&cells, model, 0, &[1], &|_, _| true, &mut out);
     out[0]
