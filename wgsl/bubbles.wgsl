@@ -59,7 +59,7 @@ fn corner_push(l2: f32, inv_rsum: f32, lim2: f32) -> f32 {
     return select(0.0, g, l2 < lim2 && l2 > 0.0);
 }
 
-// The twin of src/packing/model.rs, sub_push, in the pushing cell's frame:
+// The twin of src/packing/lanes.rs, sub_push, in the pushing cell's frame:
 // the push, in the pushing cell's own frame, on a main bubble of size d_recv
 // at offset p (in that frame) from the centre of a cell of size d_own, by
 // that cell's 8 sub-bubbles. The offset to the corner with signs s is
@@ -166,7 +166,7 @@ fn total(own: Own, acc: Acc) -> vec3<f32> {
     return acc.world + quat_rotate(own.q, acc.local);
 }
 
-// The twin of src/packing/model.rs, pair_force (paper Section 6), added to
+// The twin of src/packing/lanes.rs, pair_lanes (paper Section 6), added to
 // `acc`: the force on `own` from a cell (centre and size op, frame qb)
 // already known to be within reach (dist2 > 0), main bubble f(w) plus the
 // sub-bubble term of the model.
@@ -182,7 +182,7 @@ fn pair_force(acc: ptr<function, Acc>, rel: vec3<f32>, dist2: f32, own: Own, op:
     let from_b = quat_rotate(qb, sub_push(quat_unrotate(qb, rel), da, db));
     // The paper's push; and the reciprocal model's between cells of one
     // frame and size, where A's push on B is the opposite of B's on A
-    // (src/packing/model.rs, pair_force).
+    // (src/packing/lanes.rs, pair_lanes).
     if (prm.model == 0u || (da == db && all(qb == own.q))) {
         (*acc).world += main + from_b;
         return;
