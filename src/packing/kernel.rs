@@ -63,7 +63,7 @@ impl CellSet {
 }
 
 /// Forces (divided by k) on `cells` from the pairs of `lists` that
-/// `accept(i, j)`: each pair's force ([`lanes`], the f32 pair kernel)
+/// `accept(i, j)`: each pair's force (the pair kernel of [`lanes`])
 /// evaluated once where `model` is antisymmetric, summed in a fixed order
 /// (reproducible).
 #[allow(clippy::too_many_arguments)]
@@ -82,7 +82,7 @@ pub fn pair_forces(
     lists.pair_forces(cells, model.antisymmetric(), &eval, scratch, out);
 }
 
-/// The pair kernel on one copy of the cells, as [`NeighbourLists::pair_forces`] asks for it.
+/// The pair kernel on the cells, as [`NeighbourLists::pair_forces`] asks for it.
 struct LaneEval<'a, A> {
     cells: LaneCells<'a>,
     model: ForceModel,

@@ -275,112 +275,104 @@ fn scatter(f: &[D; 3], slots: &[u32], out: &mut [DVec3]) {
     }
 }
 
-/// The pairs of one row: A fixed (`fixed`), B the listed cells, or the
-/// other way round (`column`).
-#[inline(always)]
-fn eval_impl<A: Fn(usize, usize) -> bool>(
-    cells: &LaneCells,
+/// One row of pairs: the cell `fixed` against the listed cells `others`,
+/// as A (the force on `fixed`) or, with `column`, as B (the force on
+/// each listed cell).
+struct Batch<'a, 'c, A> {
+    cells: &'a LaneCells<'c>,
     model: ForceModel,
     fixed: usize,
-    others: &[u32],
+    others: &'a [u32],
     column: bool,
-    accept: &A,
-    out: &mut [DVec3],
-) {
-    let one = Side::splat(cells, fixed);
-    let mut idx = [fixed as u32; LANES];
-    let mut slots = [0u32; LANES];
-    let mut n = 0;
-    for (c, chunk) in others.chunks(LANES).enumerate() {
-        // The reach test for eight partners at once (the offset's sign
-        // does not change its square, so rows and columns take the same).
-        let mut part = [fixed as u32; LANES];
-        part[..chunk.len()].copy_from_slice(chunk);
-        let [px, py, pz, pd] = pick_centres(cells, &part);
-        let mut near = [false; LANES];
-        for l in 0..LANES {
-            let (rx, ry, rz) = (one.x[l] - px[l], one.y[l] - py[l], one.z[l] - pz[l]);
-            let dist2 = (rx * rx + ry * ry) + rz * rz;
-            let reach = REACH * max(one.d[l], pd[l]);
-            near[l] = (dist2 < reach * reach) & (dist2 > 0.0);
-        }
-        // Compacted without a branch: half the listed pairs are beyond
-        // reach, at random, which a branch would guess wrong.
-        for (l, &j) in chunk.iter().enumerate() {
-            let k = c * LANES + l;
-            let (ia, ib) = if column { (j as usize, fixed) } else { (fixed, j as usize) };
-            out[k] = DVec3::ZERO;
-            idx[n] = j;
-            slots[n] = k as u32;
-            n += (near[l] & accept(ia, ib)) as usize;
-            if n == LANES {
-                flush(cells, model, &one, column, &idx, &slots, out);
-                n = 0;
+    accept: &'a A,
+}
+
+impl<A: Fn(usize, usize) -> bool> Batch<'_, '_, A> {
+    /// The forces into `out` (one a listed cell): the pairs within reach
+    /// and accepted, eight at a time, and zero for the others.
+    #[inline(always)]
+    fn eval_impl(&self, out: &mut [DVec3]) {
+        let (cells, fixed) = (self.cells, self.fixed);
+        let one = Side::splat(cells, fixed);
+        let mut idx = [fixed as u32; LANES];
+        let mut slots = [0u32; LANES];
+        let mut n = 0;
+        for (c, chunk) in self.others.chunks(LANES).enumerate() {
+            // The reach test for eight partners at once (the offset's sign
+            // does not change its square, so rows and columns take the same).
+            let mut part = [fixed as u32; LANES];
+            part[..chunk.len()].copy_from_slice(chunk);
+            let [px, py, pz, pd] = pick_centres(cells, &part);
+            let mut near = [false; LANES];
+            for l in 0..LANES {
+                let (rx, ry, rz) = (one.x[l] - px[l], one.y[l] - py[l], one.z[l] - pz[l]);
+                let dist2 = (rx * rx + ry * ry) + rz * rz;
+                let reach = REACH * max(one.d[l], pd[l]);
+                near[l] = (dist2 < reach * reach) & (dist2 > 0.0);
+            }
+            // Compacted without a branch: half the listed pairs are beyond
+            // reach, at random, which a branch would guess wrong.
+            for (l, &j) in chunk.iter().enumerate() {
+                let k = c * LANES + l;
+                let (ia, ib) = if self.column { (j as usize, fixed) } else { (fixed, j as usize) };
+                out[k] = DVec3::ZERO;
+                idx[n] = j;
+                slots[n] = k as u32;
+                n += (near[l] & (self.accept)(ia, ib)) as usize;
+                if n == LANES {
+                    self.flush(&one, &idx, &slots, out);
+                    n = 0;
+                }
             }
         }
-    }
-    if n > 0 {
-        for s in idx.iter_mut().skip(n) {
-            *s = fixed as u32;
+        if n > 0 {
+            for s in idx.iter_mut().skip(n) {
+                *s = fixed as u32;
+            }
+            self.flush(&one, &idx, &slots[..n], out);
         }
-        flush(cells, model, &one, column, &idx, &slots[..n], out);
     }
-}
 
-/// Evaluates the gathered lanes `idx` against `one` and writes the first
-/// `slots.len()` results to their slots of `out`.
-#[inline(always)]
-fn flush(cells: &LaneCells, model: ForceModel, one: &Side, column: bool, idx: &[u32; LANES], slots: &[u32], out: &mut [DVec3]) {
-    let many = Side::gather(cells, idx);
-    let mut live = [0u64; LANES];
-    for (l, b) in live.iter_mut().enumerate() {
-        *b = mask(l < slots.len());
+    /// Evaluates the gathered lanes `idx` against `one` and writes the
+    /// first `slots.len()` results to their slots of `out`.
+    #[inline(always)]
+    fn flush(&self, one: &Side, idx: &[u32; LANES], slots: &[u32], out: &mut [DVec3]) {
+        let many = Side::gather(self.cells, idx);
+        let mut live = [0u64; LANES];
+        for (l, b) in live.iter_mut().enumerate() {
+            *b = mask(l < slots.len());
+        }
+        let f = if self.column { pair_lanes(self.model, &many, one, live) } else { pair_lanes(self.model, one, &many, live) };
+        scatter(&f, slots, out);
     }
-    let f = if column { pair_lanes(model, &many, one, live) } else { pair_lanes(model, one, &many, live) };
-    scatter(&f, slots, out);
-}
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn eval_avx2<A: Fn(usize, usize) -> bool>(
-    cells: &LaneCells,
-    model: ForceModel,
-    fixed: usize,
-    others: &[u32],
-    column: bool,
-    accept: &A,
-    out: &mut [DVec3],
-) {
-    eval_impl(cells, model, fixed, others, column, accept, out)
-}
-
-fn eval<A: Fn(usize, usize) -> bool>(
-    cells: &LaneCells,
-    model: ForceModel,
-    fixed: usize,
-    others: &[u32],
-    column: bool,
-    accept: &A,
-    out: &mut [DVec3],
-) {
-    debug_assert_eq!(others.len(), out.len());
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has AVX2 (checked just above).
-        return unsafe { eval_avx2(cells, model, fixed, others, column, accept, out) };
+    #[target_feature(enable = "avx2")]
+    fn eval_avx2(&self, out: &mut [DVec3]) {
+        self.eval_impl(out)
     }
-    eval_impl(cells, model, fixed, others, column, accept, out)
+
+    /// [`Self::eval_impl`] in AVX2 registers where the processor has them.
+    fn eval(&self, out: &mut [DVec3]) {
+        debug_assert_eq!(self.others.len(), out.len());
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            return unsafe { self.eval_avx2(out) };
+        }
+        self.eval_impl(out)
+    }
 }
 
 /// Force on cell `i` from each cell of `js` into `out` (one each): zero
 /// beyond reach and where `accept(i, j)` is false.
 pub fn row<A: Fn(usize, usize) -> bool>(cells: &LaneCells, model: ForceModel, i: usize, js: &[u32], accept: &A, out: &mut [DVec3]) {
-    eval(cells, model, i, js, false, accept, out)
+    Batch { cells, model, fixed: i, others: js, column: false, accept }.eval(out)
 }
 
 /// Force on each cell of `from` from cell `j` into `out` (one each).
 pub fn column<A: Fn(usize, usize) -> bool>(cells: &LaneCells, model: ForceModel, from: &[u32], j: usize, accept: &A, out: &mut [DVec3]) {
-    eval(cells, model, j, from, true, accept, out)
+    Batch { cells, model, fixed: j, others: from, column: true, accept }.eval(out)
 }
 
 #[cfg(test)]
@@ -420,10 +412,10 @@ mod tests {
         for model in [ForceModel::Paper, ForceModel::Reciprocal, ForceModel::MainOnly] {
             for i in 0..40 {
                 let (mut a, mut b) = (vec![DVec3::ZERO; 300], vec![DVec3::ZERO; 300]);
-                eval_impl(&cells, model, i, &all, false, &accept, &mut a);
+                Batch { cells: &cells, model, fixed: i, others: &all, column: false, accept: &accept }.eval_impl(&mut a);
                 row(&cells, model, i, &all, &accept, &mut b);
                 assert_eq!(a, b);
-                eval_impl(&cells, model, i, &all, true, &accept, &mut a);
+                Batch { cells: &cells, model, fixed: i, others: &all, column: true, accept: &accept }.eval_impl(&mut a);
                 column(&cells, model, &all, i, &accept, &mut b);
                 assert_eq!(a, b);
                 nonzero += a.iter().filter(|f| **f != DVec3::ZERO).count();

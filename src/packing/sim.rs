@@ -538,6 +538,9 @@ impl<'a> Sim<'a> {
     /// Flags the cells closer than `r` to one of `points`.
     fn near_points(&self, points: &[DVec3], r: f64) -> Vec<bool> {
         let mut flag = vec![false; self.x.len()];
+        if points.is_empty() {
+            return flag;
+        }
         let grid = UniformGrid::build(&self.x, r);
         for p in points {
             grid.for_each_candidate(*p, |j| {
