@@ -11,35 +11,70 @@
 
 use super::sim::{Constraint, Sim};
 use super::CellKind;
-use crate::fasthash::FastMap;
 use crate::field::Metric;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::collections::VecDeque;
 
-/// A spatial hash for proximity tests while cells are being added.
+/// Bucket lists for proximity tests while cells are being added: a dense
+/// grid of cubes of side `h` over the part's box (and the cells'), each
+/// bucket a linked list through `next`. Insertion and lookup are array
+/// reads, not hashing; a test asks whether any cell qualifies, so the
+/// order within a bucket does not matter.
 struct Proximity {
     h: f64,
-    buckets: FastMap<[i64; 3], Vec<u32>>,
+    origin: DVec3,
+    dims: [i64; 3],
+    /// First cell of each bucket (`NONE` when empty).
+    head: Vec<u32>,
+    /// The next cell in the same bucket, by cell index.
+    next: Vec<u32>,
 }
+
+/// End of a bucket list.
+const NONE: u32 = u32::MAX;
+
+/// The most buckets a proximity grid allocates; a coarser grid keeps every
+/// guarantee (a walk covers the buckets a ball meets at any side).
+const MAX_BUCKETS: f64 = (1u64 << 24) as f64;
 
 impl Proximity {
     fn new(sim: &Sim, h: f64) -> Self {
-        let mut p = Proximity { h, buckets: FastMap::default() };
+        let mut bounds = sim.geometry.surface.bbox();
+        for &x in &sim.x {
+            bounds.min = bounds.min.min(x);
+            bounds.max = bounds.max.max(x);
+        }
+        let ext = bounds.max - bounds.min;
+        let h = h.max((ext.x * ext.y * ext.z / MAX_BUCKETS).cbrt()).max(1e-12);
+        let dims = [ext.x, ext.y, ext.z].map(|e| (e / h).floor() as i64 + 1);
+        let buckets = (dims[0] * dims[1] * dims[2]) as usize;
+        let mut p = Proximity { h, origin: bounds.min, dims, head: vec![NONE; buckets], next: Vec::with_capacity(sim.x.len()) };
         for i in 0..sim.x.len() {
             p.insert(sim.x[i], i as u32);
         }
         p
     }
 
+    /// The bucket coordinates of `x`, clamped to the grid: a cell just
+    /// outside it goes to a border bucket, which a walk around any point
+    /// within reach of it also visits (clamping keeps the order).
     fn key(&self, x: DVec3) -> [i64; 3] {
-        let c = (x / self.h).floor();
-        [c.x as i64, c.y as i64, c.z as i64]
+        let c = ((x - self.origin) / self.h).floor();
+        let k = |v: f64, n: i64| (v.max(0.0).min((n - 1) as f64) as i64).clamp(0, n - 1);
+        [k(c.x, self.dims[0]), k(c.y, self.dims[1]), k(c.z, self.dims[2])]
     }
 
+    fn bucket(&self, k: [i64; 3]) -> usize {
+        (k[0] + self.dims[0] * (k[1] + self.dims[1] * k[2])) as usize
+    }
+
+    /// Adds cell `i` (the next index) at `x`.
     fn insert(&mut self, x: DVec3, i: u32) {
-        let k = self.key(x);
-        self.buckets.entry(k).or_default().push(i);
+        debug_assert_eq!(i as usize, self.next.len());
+        let b = self.bucket(self.key(x));
+        self.next.push(self.head[b]);
+        self.head[b] = i;
     }
 
     /// True when a cell accepted by `blocks` is closer to `x` than `spacing`
@@ -53,13 +88,13 @@ impl Proximity {
         for kz in lo[2]..=hi[2] {
             for ky in lo[1]..=hi[1] {
                 for kx in lo[0]..=hi[0] {
-                    if let Some(list) = self.buckets.get(&[kx, ky, kz]) {
-                        for &j in list {
-                            let j = j as usize;
-                            if x.distance(sim.x[j]) < spacing * 0.5 * (size + sim.size[j]) && blocks(j) {
-                                return true;
-                            }
+                    let mut j = self.head[self.bucket([kx, ky, kz])];
+                    while j != NONE {
+                        let ju = j as usize;
+                        if x.distance(sim.x[ju]) < spacing * 0.5 * (size + sim.size[ju]) && blocks(ju) {
+                            return true;
                         }
+                        j = self.next[ju];
                     }
                 }
             }
