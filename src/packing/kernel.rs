@@ -117,7 +117,7 @@ impl CpuStepper {
     }
 
     fn refresh(&mut self, cells: &CellSet) {
-        let fresh = matches!(&self.lists, Some(l) if !l.stale(&cells.x, &cells.size));
+        let fresh = matches!(&self.lists, Some(l) if l.complete(&cells.x, &cells.size));
         if !fresh {
             self.lists = Some(NeighbourLists::build(&cells.x, &cells.size, &cells.mobile, self.search, self.skin));
             self.builds += 1;

@@ -75,7 +75,17 @@ pub struct NeighbourLists {
     /// Built for these cells only ([`Self::build_for`]), or for every
     /// active cell.
     only: Option<Vec<u32>>,
+    /// Which cells were active (moving) at the build.
+    active: Vec<bool>,
+    /// The anchors bucketed (none for the k-d tree's lists), for
+    /// [`Self::complete`]'s check around the cells that moved far.
+    grid: Option<UniformGrid>,
 }
+
+/// The largest share of cells past half the skin that
+/// [`NeighbourLists::complete`] checks one by one; beyond it the lists are
+/// rebuilt.
+const ESCAPED_SHARE: usize = 50;
 
 impl NeighbourLists {
     /// Builds the pairs with |xi - xj| < (REACH + skin) max(di, dj) and at
@@ -88,11 +98,12 @@ impl NeighbourLists {
         // Where the pair (i, j) is stored: at i when i moves and j is fixed
         // or higher.
         let stored_at_i = |i: usize, j: usize| active[i] && (!active[j] || j > i);
+        let mut kept_grid = None;
         let mut lists: Vec<Vec<u32>> = match search.resolve(size) {
             NeighbourSearch::Grid => {
                 let dmax = size.iter().copied().fold(0.0, f64::max);
                 // Buckets of half the reach: fewer candidates than 27 of the reach.
-                let grid = UniformGrid::build(x, 0.5 * factor * dmax);
+                let grid = kept_grid.insert(UniformGrid::build(x, 0.5 * factor * dmax));
                 (0..n)
                     .into_par_iter()
                     .map(|i| {
@@ -175,7 +186,18 @@ impl NeighbourLists {
                 }
             }
         }
-        NeighbourLists { start, items, in_start, in_pos, in_from, anchor: x.to_vec(), skin, only: None }
+        NeighbourLists {
+            start,
+            items,
+            in_start,
+            in_pos,
+            in_from,
+            anchor: x.to_vec(),
+            skin,
+            only: None,
+            active: active.to_vec(),
+            grid: kept_grid,
+        }
     }
 
     /// The lists [`Self::build`] gives, as far as `cells` (active, in
@@ -224,7 +246,18 @@ impl NeighbourLists {
             items.extend(own);
             in_from.extend(from);
         }
-        NeighbourLists { start, items, in_start, in_pos: Vec::new(), in_from, anchor: x.to_vec(), skin, only: Some(cells.to_vec()) }
+        NeighbourLists {
+            start,
+            items,
+            in_start,
+            in_pos: Vec::new(),
+            in_from,
+            anchor: x.to_vec(),
+            skin,
+            only: Some(cells.to_vec()),
+            active: active.to_vec(),
+            grid: Some(grid),
+        }
     }
 
     /// The cells the lists were built for by [`Self::build_for`], if so.
@@ -274,6 +307,68 @@ impl NeighbourLists {
             return true;
         }
         x.par_iter().zip(&self.anchor).zip(size).any(|((p, a), d)| p.distance_squared(*a) >= (0.5 * self.skin * d).powi(2))
+    }
+
+    /// True when the lists hold every pair that can interact now (centres
+    /// closer than [`REACH`] max(di, dj)): the pairs of two cells that
+    /// moved less than half the skin are held by the skin's argument
+    /// ([`Self::stale`]), and the pairs of each of the few cells that moved
+    /// farther are checked one by one. Lists built for the same cells hold
+    /// the same pairs within reach whenever they hold them all, so keeping
+    /// them gives the same forces to the bit as rebuilding (the pairs
+    /// beyond reach add nothing); what it saves is the build, which late in
+    /// a stage a few fast cells (new ones settling) would trigger every few
+    /// iterations. A cell that did not move by more than half the skin has
+    /// its anchor within that of its centre, so the cells near an escaped
+    /// one are found by the build's grid of anchors, and the escaped ones
+    /// among themselves.
+    pub fn complete(&self, x: &[DVec3], size: &[f64]) -> bool {
+        let n = self.anchor.len();
+        if x.len() != n || size.len() != n {
+            return false;
+        }
+        let half = 0.5 * self.skin;
+        let escaped: Vec<u32> = (0..n as u32)
+            .into_par_iter()
+            .filter(|&i| x[i as usize].distance_squared(self.anchor[i as usize]) >= (half * size[i as usize]).powi(2))
+            .collect();
+        if escaped.is_empty() {
+            return true;
+        }
+        let Some(grid) = &self.grid else { return false };
+        if escaped.len() * ESCAPED_SHARE > n {
+            return false;
+        }
+        // Only moving cells move, and lists built for a few cells hold
+        // only their pairs.
+        if escaped.iter().any(|&e| !self.active[e as usize] || self.only.as_ref().is_some_and(|o| o.binary_search(&e).is_err())) {
+            return false;
+        }
+        let dmax = size.par_iter().copied().reduce(|| 0.0, f64::max);
+        let radius = (REACH + half) * dmax * (1.0 + 1e-9);
+        let needed = |e: usize, j: usize| j != e && x[e].distance_squared(x[j]) < (REACH * (1.0 + 1e-9) * size[e].max(size[j])).powi(2);
+        escaped.par_iter().all(|&e| {
+            let e = e as usize;
+            let mut held = true;
+            grid.for_each_candidate_within(x[e], radius, |j| {
+                let j = j as usize;
+                if held && needed(e, j) && !self.holds(e, j) {
+                    held = false;
+                }
+            });
+            held && escaped.iter().all(|&f| !needed(e, f as usize) || self.holds(e, f as usize))
+        })
+    }
+
+    /// Whether the pair of moving cell `e` and cell `j` is in the lists.
+    fn holds(&self, e: usize, j: usize) -> bool {
+        let mine = !self.active[j] || j > e;
+        match &self.only {
+            None if mine => self.of(e).binary_search(&(j as u32)).is_ok(),
+            None => self.of(j).binary_search(&(e as u32)).is_ok(),
+            Some(_) if mine => self.of(e).binary_search(&(j as u32)).is_ok(),
+            Some(_) => self.in_from[self.in_start[e] as usize..self.in_start[e + 1] as usize].binary_search(&(j as u32)).is_ok(),
+        }
     }
 
     /// Number of stored pairs.
@@ -442,6 +537,57 @@ mod tests {
         let mut moved = x.clone();
         moved[7].x += 0.2 * size[7];
         assert!(g.stale(&moved, &size));
+    }
+
+    /// `complete` never keeps lists that miss a pair within reach, and it
+    /// keeps them where a few cells moved past half the skin without
+    /// meeting a new partner; for whole lists and for lists built for a
+    /// few cells.
+    #[test]
+    fn complete_lists_hold_every_pair_within_reach() {
+        let mut s = 5u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // A jittered lattice of spacing 1, sizes 1, a quarter of the cells fixed.
+        let x: Vec<DVec3> = (0..1000).map(|i| DVec3::new((i % 10) as f64, ((i / 10) % 10) as f64, (i / 100) as f64)).collect();
+        let x: Vec<DVec3> = x.into_iter().map(|p| p + DVec3::new(rnd(), rnd(), rnd()) * 0.2).collect();
+        let size = vec![1.0; x.len()];
+        let active: Vec<bool> = (0..x.len()).map(|i| i % 4 != 0).collect();
+        let skin = 0.6;
+        let few: Vec<u32> = (0..x.len() as u32).filter(|&i| active[i as usize] && i % 3 == 0).collect();
+        let whole = NeighbourLists::build(&x, &size, &active, NeighbourSearch::Grid, skin);
+        let partial = NeighbourLists::build_for(&x, &size, &active, &few, skin);
+        let (mut kept, mut refused) = (0, 0);
+        for trial in 0..200 {
+            // Move 1-5 moving cells of `few` by up to 0.9 (half the skin is 0.3).
+            let mut moved = x.clone();
+            for _ in 0..1 + trial % 5 {
+                let i = few[(rnd() * few.len() as f64) as usize] as usize;
+                let dir = DVec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize_or_zero();
+                moved[i] += dir * (0.9 * rnd());
+            }
+            for lists in [&whole, &partial] {
+                let cells: &[u32] = lists.built_for().unwrap_or(&[]);
+                let complete = lists.complete(&moved, &size);
+                let missing =
+                    (0..x.len()).filter(|&i| active[i] && (cells.is_empty() || cells.binary_search(&(i as u32)).is_ok())).any(|i| {
+                        let held = lists.neighbours(i);
+                        (0..x.len()).any(|j| j != i && moved[i].distance(moved[j]) < REACH && held.binary_search(&(j as u32)).is_err())
+                    });
+                assert!(!(complete && missing), "trial {trial}: kept lists that miss a pair");
+                if complete && lists.stale(&moved, &size) {
+                    kept += 1;
+                } else if !complete {
+                    refused += 1;
+                }
+            }
+        }
+        assert!(kept > 50 && refused > 5, "kept {kept} stale lists, refused {refused}");
+        // Too many cells moved: rebuilt without a check.
+        let all_moved: Vec<DVec3> = x.iter().map(|p| *p + DVec3::X * 0.35).collect();
+        assert!(!whole.complete(&all_moved, &size));
     }
 
     #[test]

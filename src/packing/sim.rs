@@ -252,7 +252,7 @@ impl<'a> Sim<'a> {
     /// added or removed, or the stage or `only` changed).
     fn refresh_lists(&mut self, stage: PackStage, only: Option<&[u32]>) {
         let fresh =
-            self.lists_stage == Some(stage) && matches!(&self.lists, Some(l) if l.built_for() == only && !l.stale(&self.x, &self.size));
+            self.lists_stage == Some(stage) && matches!(&self.lists, Some(l) if l.built_for() == only && l.complete(&self.x, &self.size));
         if !fresh {
             let kind = stage.kind();
             let active: Vec<bool> = self.kind.iter().map(|&k| k == kind).collect();
