@@ -14,7 +14,6 @@ use super::CellKind;
 use crate::field::Metric;
 use glam::DVec3;
 use rayon::prelude::*;
-use std::collections::VecDeque;
 
 /// Bucket lists for proximity tests while cells are being added: a dense
 /// grid of cubes of side `h` over the part's box (and the cells'), each
@@ -29,6 +28,17 @@ struct Proximity {
     head: Vec<u32>,
     /// The next cell in the same bucket, by cell index.
     next: Vec<u32>,
+}
+
+/// A face cell that growth may add: its point on the patch, the size the
+/// crowding test takes (the size field there), the patch normal and the
+/// metric the cell gets.
+#[derive(Clone, Copy)]
+struct FaceCandidate {
+    x: DVec3,
+    size: f64,
+    normal: DVec3,
+    metric: Metric,
 }
 
 /// End of a bucket list.
@@ -186,6 +196,16 @@ impl<'a> Sim<'a> {
     /// Grows face cells from the corner, edge and face cells on each patch.
     /// With `initial`, a patch with no boundary cells (a sphere) is started
     /// from the centroid of its largest triangle.
+    ///
+    /// Breadth first, one wave at a time (as [`Self::grow_interior`]): a
+    /// wave's candidates depend only on their source cells and the
+    /// geometry (the projections onto the patch and the field's samples
+    /// are the cost), so they are found in parallel, and accepted one by
+    /// one in queue order against the cells placed so far: the cells a
+    /// first-in first-out queue of single cells gives, in its order. A
+    /// candidate already crowded by the cells before its wave is refused
+    /// before its normal and metric are looked up (cells are only added,
+    /// so it would be refused at its turn too).
     pub(super) fn grow_faces(&mut self, initial: bool) -> usize {
         let spacing = self.opts.accept_spacing;
         let mut prox = Proximity::new(self, self.max_size());
@@ -198,8 +218,8 @@ impl<'a> Sim<'a> {
         }
         let before = self.x.len();
         for patch in 0..npatches as u32 {
-            let mut queue: VecDeque<u32> = sources[patch as usize].iter().copied().collect();
-            if initial && queue.is_empty() {
+            let mut wave = std::mem::take(&mut sources[patch as usize]);
+            if initial && wave.is_empty() {
                 let s = &self.geometry.surface;
                 let tris = &self.geometry.features.patches[patch as usize].triangles;
                 let area = |t: u32| {
@@ -212,43 +232,65 @@ impl<'a> Sim<'a> {
                 let (x, normal) = (sp.point, self.query.normal(&sp));
                 let i = self.push(x, CellKind::Face, Constraint::Face { patch, normal }, patch);
                 prox.insert(x, i);
-                queue.push_back(i);
+                wave.push(i);
             }
-            while let Some(i) = queue.pop_front() {
-                let iu = i as usize;
-                let (xi, di, fi) = (self.x[iu], self.size[iu], self.frame[iu]);
-                let n = self.query.normal(&self.query.closest_in_patch(xi, patch));
-                let mut axes = [fi.u, fi.v, fi.w];
-                axes.sort_by(|a, b| a.dot(n).abs().total_cmp(&b.dot(n).abs()));
-                for axis in &axes[..2] {
-                    let t = (*axis - n * axis.dot(n)).normalize_or_zero();
-                    if t == DVec3::ZERO {
+            // Only this patch's cells and its boundary block: the other
+            // side of a thin wall keeps its own nodes.
+            while !wave.is_empty() {
+                let found: Vec<[Option<FaceCandidate>; 4]> = {
+                    let (sim, prox) = (&*self, &prox);
+                    let blocks = |j: usize| sim.kind[j] == CellKind::Interior || sim.on_patch(j, patch);
+                    wave.par_iter().map(|&i| sim.face_candidates(i, patch, |x, d| prox.crowded(sim, x, d, spacing, blocks))).collect()
+                };
+                let mut next = Vec::new();
+                for c in found.into_iter().flatten().flatten() {
+                    let blocks = |j: usize| self.kind[j] == CellKind::Interior || self.on_patch(j, patch);
+                    if prox.crowded(self, c.x, c.size, spacing, blocks) {
                         continue;
                     }
-                    for dir in [t, -t] {
-                        let step = self.midpoint_step(xi, dir, di, CellKind::Face);
-                        let step = (step - n * step.dot(n)).normalize_or_zero() * di;
-                        let sp = self.query.closest_in_patch(xi + step, patch);
-                        if self.query.on_feature(&sp) || sp.distance > 0.5 * di {
-                            continue;
-                        }
-                        let x = sp.point;
-                        let d = self.field.size.at(x);
-                        // Only this patch's cells and its boundary block: the
-                        // other side of a thin wall keeps its own nodes.
-                        let blocks = |j: usize| self.kind[j] == CellKind::Interior || self.on_patch(j, patch);
-                        if prox.crowded(self, x, d, spacing, blocks) {
-                            continue;
-                        }
-                        let normal = self.query.normal(&sp);
-                        let j = self.push(x, CellKind::Face, Constraint::Face { patch, normal }, patch);
-                        prox.insert(x, j);
-                        queue.push_back(j);
-                    }
+                    let j = self.push_with(c.x, CellKind::Face, Constraint::Face { patch, normal: c.normal }, patch, c.metric);
+                    prox.insert(c.x, j);
+                    next.push(j);
                 }
+                wave = next;
             }
         }
         self.x.len() - before
+    }
+
+    /// The lattice steps from face cell (or boundary cell) `i` along the
+    /// two frame axes most tangent to `patch`, both ways, projected onto
+    /// the patch: the points not on a feature, within 0.5 d of the step's
+    /// end and not `crowded` (given the point and its size), in step
+    /// order.
+    fn face_candidates(&self, i: u32, patch: u32, crowded: impl Fn(DVec3, f64) -> bool) -> [Option<FaceCandidate>; 4] {
+        let mut out = [None; 4];
+        let iu = i as usize;
+        let (xi, di, fi) = (self.x[iu], self.size[iu], self.frame[iu]);
+        let n = self.query.normal(&self.query.closest_in_patch(xi, patch));
+        let mut axes = [fi.u, fi.v, fi.w];
+        axes.sort_by(|a, b| a.dot(n).abs().total_cmp(&b.dot(n).abs()));
+        for (k, axis) in axes[..2].iter().enumerate() {
+            let t = (*axis - n * axis.dot(n)).normalize_or_zero();
+            if t == DVec3::ZERO {
+                continue;
+            }
+            for (s, dir) in [t, -t].into_iter().enumerate() {
+                let step = self.midpoint_step(xi, dir, di, CellKind::Face);
+                let step = (step - n * step.dot(n)).normalize_or_zero() * di;
+                let sp = self.query.closest_in_patch(xi + step, patch);
+                if self.query.on_feature(&sp) || sp.distance > 0.5 * di {
+                    continue;
+                }
+                let x = sp.point;
+                let size = self.field.size.at(x);
+                if crowded(x, size) {
+                    continue;
+                }
+                out[2 * k + s] = Some(FaceCandidate { x, size, normal: self.query.normal(&sp), metric: self.metric(x, CellKind::Face) });
+            }
+        }
+        out
     }
 
     /// A lattice step of length `d` from `x` roughly along `dir`, taken along
