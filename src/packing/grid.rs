@@ -93,6 +93,30 @@ impl UniformGrid {
         }
     }
 
+    /// Number of buckets.
+    pub fn bucket_count(&self) -> usize {
+        self.start.len().saturating_sub(1)
+    }
+
+    /// The cells of bucket `b`, ascending.
+    pub fn bucket(&self, b: usize) -> &[u32] {
+        &self.items[self.start[b] as usize..self.start[b + 1] as usize]
+    }
+
+    /// Appends to `out` the cells of the (up to) 27 buckets around bucket
+    /// `b`, itself included: every cell within `h` of a point of bucket `b`.
+    pub fn around_bucket(&self, b: usize, out: &mut Vec<u32>) {
+        let (nx, ny) = (self.dims[0] as usize, self.dims[1] as usize);
+        let c = [(b % nx) as i64, ((b / nx) % ny) as i64, (b / (nx * ny)) as i64];
+        for z in (c[2] - 1).max(0)..=(c[2] + 1).min(self.dims[2] - 1) {
+            for y in (c[1] - 1).max(0)..=(c[1] + 1).min(self.dims[1] - 1) {
+                let row = self.dims[0] * (y + self.dims[1] * z);
+                let (b0, b1) = ((row + (c[0] - 1).max(0)) as usize, (row + (c[0] + 1).min(self.dims[0] - 1)) as usize);
+                out.extend_from_slice(&self.items[self.start[b0] as usize..self.start[b1 + 1] as usize]);
+            }
+        }
+    }
+
     /// Calls `visit(j)` for every bucketed cell in the buckets that meet
     /// the cube of half-side `r` around `p` (a superset of the cells within
     /// `r` of `p`), in a fixed order. With buckets of half the reach this

@@ -102,25 +102,52 @@ impl NeighbourLists {
         let mut lists: Vec<Vec<u32>> = match search.resolve(size) {
             NeighbourSearch::Grid => {
                 let dmax = size.iter().copied().fold(0.0, f64::max);
-                // Buckets of half the reach: fewer candidates than 27 of the reach.
-                let grid = kept_grid.insert(UniformGrid::build(x, 0.5 * factor * dmax));
-                (0..n)
+                // Buckets of the reach, taken a bucket at a time: the cells
+                // of the 27 buckets around it, sorted once and copied
+                // together, serve every cell of the bucket, and a row is
+                // those that pass, already in ascending order. (A cell at a
+                // time, the candidates' centres were loaded from all over
+                // memory for each cell and every row sorted.)
+                let grid = kept_grid.insert(UniformGrid::build(x, factor * dmax));
+                let rows: Vec<Vec<(u32, Vec<u32>)>> = (0..grid.bucket_count())
                     .into_par_iter()
-                    .map(|i| {
-                        if !active[i] {
-                            return Vec::new();
-                        }
-                        let mut l = Vec::with_capacity(48);
-                        grid.for_each_candidate_within(x[i], factor * dmax, |j| {
-                            let j = j as usize;
-                            if j != i && stored_at_i(i, j) && within(i, j) {
-                                l.push(j as u32);
+                    .map_init(
+                        || (Vec::new(), Vec::new()),
+                        |(around, near): &mut (Vec<u32>, Vec<(u32, DVec3)>), b| {
+                            let cells = grid.bucket(b);
+                            if !cells.iter().any(|&i| active[i as usize]) {
+                                return Vec::new();
                             }
-                        });
-                        l.sort_unstable();
-                        l
-                    })
-                    .collect()
+                            around.clear();
+                            grid.around_bucket(b, around);
+                            around.sort_unstable();
+                            near.clear();
+                            near.extend(around.iter().map(|&j| (j, x[j as usize])));
+                            cells
+                                .iter()
+                                .filter(|&&i| active[i as usize])
+                                .map(|&i| {
+                                    let iu = i as usize;
+                                    let (xi, di) = (x[iu], size[iu]);
+                                    let mut l = Vec::with_capacity(48);
+                                    for &(j, xj) in near.iter() {
+                                        let ju = j as usize;
+                                        if ju != iu && stored_at_i(iu, ju) && xi.distance_squared(xj) < (factor * di.max(size[ju])).powi(2)
+                                        {
+                                            l.push(j);
+                                        }
+                                    }
+                                    (i, l)
+                                })
+                                .collect()
+                        },
+                    )
+                    .collect();
+                let mut lists: Vec<Vec<u32>> = vec![Vec::new(); n];
+                for (i, l) in rows.into_iter().flatten() {
+                    lists[i as usize] = l;
+                }
+                lists
             }
             NeighbourSearch::KdTree | NeighbourSearch::Auto => {
                 let pts: Vec<[f64; 3]> = x.iter().map(|p| p.to_array()).collect();
