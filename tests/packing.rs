@@ -204,3 +204,49 @@ fn a_small_iteration_cap_holds_for_every_stage() {
         }
     }
 }
+
+/// Interior seeding grows one lattice per region (Sec. 3.2's third stage):
+/// every region of the part gets one, also a region no lattice can reach
+/// from another (disjoint bodies, and lobes joined by a neck too thin for
+/// an interior cell), and seeding leaves little to population control.
+#[test]
+fn every_region_gets_an_interior_lattice() {
+    use glam::DVec2;
+    // Two 4 x 4 x 4 lobes joined by a 2 x 4 x 0.5 neck: at d = 1 no interior
+    // cell fits in the neck (0.45 d clear of both walls).
+    let p = |x: f64, z: f64| DVec2::new(x, z);
+    let profile = [
+        p(0.0, 0.0),
+        p(4.0, 0.0),
+        p(4.0, 1.75),
+        p(6.0, 1.75),
+        p(6.0, 0.0),
+        p(10.0, 0.0),
+        p(10.0, 4.0),
+        p(6.0, 4.0),
+        p(6.0, 2.25),
+        p(4.0, 2.25),
+        p(4.0, 4.0),
+        p(0.0, 4.0),
+    ];
+    let dumbbell = shapes::extrude_xz("<dumbbell>", &profile, 0.0, 4.0);
+    let mut two_bodies = shapes::cuboid(DVec3::ZERO, DVec3::splat(4.0));
+    let far = shapes::cuboid(DVec3::new(10.0, 0.0, 0.0), DVec3::new(14.0, 4.0, 4.0));
+    two_bodies.corners.extend(far.corners);
+    two_bodies.sources.extend(far.sources);
+    for soup in [dumbbell, two_bodies] {
+        let (g, p, m) = run(&soup, DirectionSpec::Boundary, SizeSpec::Uniform(1.0));
+        assert_common(&g, &p, &m);
+        let interior = |lo: f64, hi: f64| p.cells.iter().filter(|c| c.kind == CellKind::Interior && (lo..hi).contains(&c.x.x)).count();
+        let (left, right) = (interior(0.0, 4.0), interior(6.0, 14.0));
+        assert!(left >= 20 && right >= 20, "{}: interior cells per region {left} / {right}", soup.name);
+        assert!(left.abs_diff(right) * 10 <= left.max(right), "{}: the two equal regions differ: {left} / {right}", soup.name);
+        let stage = p.stages.iter().find(|s| s.stage == hexpack::packing::PackStage::Interior).expect("interior stage");
+        let kept = p.cells.iter().filter(|c| c.kind == CellKind::Interior).count();
+        // A lattice out of phase with the far walls leaves a layer to
+        // population control (the dumbbell: 36 seeded of 54); one region
+        // left unseeded would leave half.
+        let (lo, hi) = (kept * 6 / 10, kept * 11 / 10);
+        assert!((lo..=hi).contains(&stage.seeded), "{}: seeded {} for {kept} kept", soup.name, stage.seeded);
+    }
+}

@@ -41,6 +41,22 @@ struct FaceCandidate {
     metric: Metric,
 }
 
+/// An interior cell that growth may add: its point, its distance to the
+/// surface and the metric there.
+#[derive(Clone, Copy)]
+struct InteriorCandidate {
+    x: DVec3,
+    clearance: f64,
+    metric: Metric,
+}
+
+/// A seeding candidate starts a new interior lattice only when no interior
+/// cell is closer than this times the mean size: a lattice that fills its
+/// region leaves every boundary cell's inward step within about 0.9 d of
+/// one of its cells, while a second lattice admitted closer would fill the
+/// first one's body centres (0.87 d from its cells), doubling the count.
+const REGION_GAP: f64 = 2.0;
+
 /// End of a bucket list.
 const NONE: u32 = u32::MAX;
 
@@ -308,56 +324,102 @@ impl<'a> Sim<'a> {
         best * d
     }
 
-    /// Grows interior cells from every existing cell (or those `sources`
-    /// flags) along +-u, +-v, +-w (the initial seeding and the "add where
-    /// sparse" step alike), breadth first. A wave's candidate points depend
-    /// only on their source cells and the geometry, so they are found in
-    /// parallel (the exact
-    /// surface projection is the cost); they are then accepted one by one
-    /// in queue order against the cells placed so far: the same cells in
-    /// the same order as one cell at a time. A candidate already crowded by
-    /// the cells placed before its wave would be refused in that order
-    /// too (cells are only added here), so it is refused before its
-    /// projection: about half of the candidates of a lattice wave point
-    /// back at the wave before.
-    pub(super) fn grow_interior(&mut self, sources: Option<&[bool]>) -> usize {
-        let spacing = self.opts.interior_spacing;
+    /// Seeds the interior (Sec. 3.2, the third stage): one lattice per
+    /// region, each grown from a single cell. The candidates a step inside
+    /// from the boundary cells are taken in cell order (a corner's or a
+    /// curve's step lands on a face, so the first start is a step in from
+    /// a face cell of the first patch that has one); the first starts a
+    /// lattice that grows breadth first to exhaustion, and a later
+    /// candidate starts another only where no interior cell is within
+    /// [`REGION_GAP`] sizes of it: a region or a large pocket the lattices
+    /// so far never reached. Growing from every boundary cell at once
+    /// instead lets lattices from opposite walls interpenetrate, out of
+    /// phase where they meet: about 40 % more cells than are kept, which
+    /// population control then has to delete, over many more iterations.
+    /// A single lattice is in phase with the walls near its start only;
+    /// the layers it misses or crowds at the other walls are population
+    /// control's to fix.
+    pub(super) fn seed_interior(&mut self) -> usize {
         let mut prox = Proximity::new(self, self.max_size());
         let before = self.x.len();
-        let mut wave: Vec<u32> = (0..self.x.len() as u32).filter(|&i| sources.is_none_or(|s| s[i as usize])).collect();
-        while !wave.is_empty() {
-            let found: Vec<[Option<(DVec3, f64, Metric)>; 6]> = {
-                let (sim, prox) = (&*self, &prox);
-                wave.par_iter()
-                    .map(|&i| {
-                        let iu = i as usize;
-                        let (xi, di, fi) = (sim.x[iu], sim.size[iu], sim.frame[iu]);
-                        let dirs = [fi.u, -fi.u, fi.v, -fi.v, fi.w, -fi.w];
-                        dirs.map(|dir| {
-                            let x = xi + sim.midpoint_step(xi, dir, di, CellKind::Interior);
-                            let m = sim.metric(x, CellKind::Interior);
-                            if prox.crowded(sim, x, m.size, spacing, |_| true) {
-                                return None;
-                            }
-                            let (sp, inside) = sim.query.project(x);
-                            (inside && sp.distance >= 0.45 * di).then_some((x, sp.distance, m))
-                        })
-                    })
-                    .collect()
+        let boundary: Vec<u32> = (0..self.x.len() as u32).collect();
+        for start in self.interior_candidates(&prox, &boundary) {
+            let reached = {
+                let kind = &self.kind;
+                prox.crowded(self, start.x, start.metric.size, REGION_GAP, |j| kind[j] == CellKind::Interior)
             };
-            let mut next = Vec::new();
-            for (x, clearance, m) in found.into_iter().flatten().flatten() {
-                if prox.crowded(self, x, m.size, spacing, |_| true) {
-                    continue;
-                }
-                let j = self.push_with(x, CellKind::Interior, Constraint::Interior, 0, m);
-                self.clearance[j as usize] = clearance;
-                self.travel[j as usize] = 0.0;
-                prox.insert(x, j);
-                next.push(j);
+            if reached {
+                continue;
             }
-            wave = next;
+            if let Some(j) = self.accept_interior(&mut prox, start) {
+                self.grow_interior_waves(&mut prox, vec![j]);
+            }
         }
         self.x.len() - before
+    }
+
+    /// Grows interior cells from every cell (or those `sources` flags)
+    /// along +-u, +-v, +-w, breadth first: the "add where sparse" step of
+    /// population control (Sec. 3.3).
+    pub(super) fn grow_interior(&mut self, sources: Option<&[bool]>) -> usize {
+        let mut prox = Proximity::new(self, self.max_size());
+        let before = self.x.len();
+        let wave: Vec<u32> = (0..self.x.len() as u32).filter(|&i| sources.is_none_or(|s| s[i as usize])).collect();
+        self.grow_interior_waves(&mut prox, wave);
+        self.x.len() - before
+    }
+
+    /// Breadth-first growth from `wave` until a wave adds nothing. A wave's
+    /// candidate points depend only on their source cells and the geometry,
+    /// so they are found in parallel (the exact surface projection is the
+    /// cost); they are then accepted one by one in queue order against the
+    /// cells placed so far: the same cells in the same order as one cell at
+    /// a time.
+    fn grow_interior_waves(&mut self, prox: &mut Proximity, mut wave: Vec<u32>) {
+        while !wave.is_empty() {
+            let found = self.interior_candidates(prox, &wave);
+            wave = found.into_iter().filter_map(|c| self.accept_interior(prox, c)).collect();
+        }
+    }
+
+    /// The interior cells the cells of `wave` propose, in wave order (six
+    /// per cell, one lattice step along each frame axis), that lie at least
+    /// 0.45 d inside. A candidate already crowded by the cells placed before
+    /// its wave would be refused when accepted too (cells are only added
+    /// here), so it is dropped before its projection: about half of the
+    /// candidates of a lattice wave point back at the wave before.
+    fn interior_candidates(&self, prox: &Proximity, wave: &[u32]) -> Vec<InteriorCandidate> {
+        let spacing = self.opts.interior_spacing;
+        let found: Vec<[Option<InteriorCandidate>; 6]> = wave
+            .par_iter()
+            .map(|&i| {
+                let iu = i as usize;
+                let (xi, di, fi) = (self.x[iu], self.size[iu], self.frame[iu]);
+                let dirs = [fi.u, -fi.u, fi.v, -fi.v, fi.w, -fi.w];
+                dirs.map(|dir| {
+                    let x = xi + self.midpoint_step(xi, dir, di, CellKind::Interior);
+                    let metric = self.metric(x, CellKind::Interior);
+                    if prox.crowded(self, x, metric.size, spacing, |_| true) {
+                        return None;
+                    }
+                    let (sp, inside) = self.query.project(x);
+                    (inside && sp.distance >= 0.45 * di).then_some(InteriorCandidate { x, clearance: sp.distance, metric })
+                })
+            })
+            .collect();
+        found.into_iter().flatten().flatten().collect()
+    }
+
+    /// Adds `c` as an interior cell unless the cells placed so far crowd it;
+    /// returns its index.
+    fn accept_interior(&mut self, prox: &mut Proximity, c: InteriorCandidate) -> Option<u32> {
+        if prox.crowded(self, c.x, c.metric.size, self.opts.interior_spacing, |_| true) {
+            return None;
+        }
+        let j = self.push_with(c.x, CellKind::Interior, Constraint::Interior, 0, c.metric);
+        self.clearance[j as usize] = c.clearance;
+        self.travel[j as usize] = 0.0;
+        prox.insert(c.x, j);
+        Some(j)
     }
 }

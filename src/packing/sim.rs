@@ -173,7 +173,7 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
         let unread = |c: DVec3, r: f64| query.ball_is_outside(c, r + reach).is_some();
         sim.grid_field = Some(FieldGrid::sample_culled(field, bbox, 0.5 * field.size.min(), 1 << 24, unread));
     }
-    let seeded = sim.grow_interior(None);
+    let seeded = sim.seed_interior();
     sim.run_stage(PackStage::Interior, seeded, t.elapsed().as_secs_f64(), progress);
     Ok(sim.finish())
 }
