@@ -57,6 +57,25 @@ struct InteriorCandidate {
 /// first one's body centres (0.87 d from its cells), doubling the count.
 const REGION_GAP: f64 = 2.0;
 
+/// When growth takes an interior candidate to be crowded.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Crowding {
+    /// Closer than `interior_spacing` times the mean size to any cell: the
+    /// population control's growth, on both backends (the GPU's rule).
+    Ball,
+    /// Inside some cell's frame box of half-side [`SEED_BOX`] times the
+    /// mean size: the seeding. It refuses the body centre of another
+    /// lattice ((0.5, 0.5, 0.5) d away, 0.87 d, which the ball of 0.8
+    /// takes) and takes every lattice neighbour (d away on one axis), so
+    /// where a lattice meets cells out of its phase (a boundary layer, the
+    /// seam where a curving lattice meets itself) it stops instead of
+    /// filling the gaps at body-centre distance.
+    FrameBox,
+}
+
+/// Half-side of the seeding's crowding box, times the mean size.
+const SEED_BOX: f64 = 0.7;
+
 /// End of a bucket list.
 const NONE: u32 = u32::MAX;
 
@@ -118,6 +137,31 @@ impl Proximity {
                     while j != NONE {
                         let ju = j as usize;
                         if x.distance(sim.x[ju]) < spacing * 0.5 * (size + sim.size[ju]) && blocks(ju) {
+                            return true;
+                        }
+                        j = self.next[ju];
+                    }
+                }
+            }
+        }
+        false
+    }
+
+    /// True when some cell's frame box holds `x`: |R_j^T (x - x_j)| below
+    /// `half` times the mean of the sizes on all three of cell j's axes.
+    /// Walks the buckets the box's circumscribed ball meets.
+    fn boxed(&self, sim: &Sim, x: DVec3, size: f64, half: f64) -> bool {
+        let r = 3f64.sqrt() * half * 0.5 * (size + self.h) * (1.0 + 1e-5);
+        let (lo, hi) = (self.key(x - DVec3::splat(r)), self.key(x + DVec3::splat(r)));
+        for kz in lo[2]..=hi[2] {
+            for ky in lo[1]..=hi[1] {
+                for kx in lo[0]..=hi[0] {
+                    let mut j = self.head[self.bucket([kx, ky, kz])];
+                    while j != NONE {
+                        let ju = j as usize;
+                        let (d, f) = (x - sim.x[ju], sim.frame[ju]);
+                        let lim = half * 0.5 * (size + sim.size[ju]);
+                        if d.dot(f.u).abs() < lim && d.dot(f.v).abs() < lim && d.dot(f.w).abs() < lim {
                             return true;
                         }
                         j = self.next[ju];
@@ -338,12 +382,13 @@ impl<'a> Sim<'a> {
     /// population control then has to delete, over many more iterations.
     /// A single lattice is in phase with the walls near its start only;
     /// the layers it misses or crowds at the other walls are population
-    /// control's to fix.
+    /// control's to fix. Seeding tests crowding with the frame box
+    /// ([`Crowding::FrameBox`]).
     pub(super) fn seed_interior(&mut self) -> usize {
         let mut prox = Proximity::new(self, self.max_size());
         let before = self.x.len();
         let boundary: Vec<u32> = (0..self.x.len() as u32).collect();
-        for start in self.interior_candidates(&prox, &boundary) {
+        for start in self.interior_candidates(&prox, &boundary, Crowding::FrameBox) {
             let reached = {
                 let kind = &self.kind;
                 prox.crowded(self, start.x, start.metric.size, REGION_GAP, |j| kind[j] == CellKind::Interior)
@@ -351,8 +396,8 @@ impl<'a> Sim<'a> {
             if reached {
                 continue;
             }
-            if let Some(j) = self.accept_interior(&mut prox, start) {
-                self.grow_interior_waves(&mut prox, vec![j]);
+            if let Some(j) = self.accept_interior(&mut prox, start, Crowding::FrameBox) {
+                self.grow_interior_waves(&mut prox, vec![j], Crowding::FrameBox);
             }
         }
         self.x.len() - before
@@ -365,7 +410,7 @@ impl<'a> Sim<'a> {
         let mut prox = Proximity::new(self, self.max_size());
         let before = self.x.len();
         let wave: Vec<u32> = (0..self.x.len() as u32).filter(|&i| sources.is_none_or(|s| s[i as usize])).collect();
-        self.grow_interior_waves(&mut prox, wave);
+        self.grow_interior_waves(&mut prox, wave, Crowding::Ball);
         self.x.len() - before
     }
 
@@ -375,10 +420,10 @@ impl<'a> Sim<'a> {
     /// cost); they are then accepted one by one in queue order against the
     /// cells placed so far: the same cells in the same order as one cell at
     /// a time.
-    fn grow_interior_waves(&mut self, prox: &mut Proximity, mut wave: Vec<u32>) {
+    fn grow_interior_waves(&mut self, prox: &mut Proximity, mut wave: Vec<u32>, rule: Crowding) {
         while !wave.is_empty() {
-            let found = self.interior_candidates(prox, &wave);
-            wave = found.into_iter().filter_map(|c| self.accept_interior(prox, c)).collect();
+            let found = self.interior_candidates(prox, &wave, rule);
+            wave = found.into_iter().filter_map(|c| self.accept_interior(prox, c, rule)).collect();
         }
     }
 
@@ -388,8 +433,7 @@ impl<'a> Sim<'a> {
     /// its wave would be refused when accepted too (cells are only added
     /// here), so it is dropped before its projection: about half of the
     /// candidates of a lattice wave point back at the wave before.
-    fn interior_candidates(&self, prox: &Proximity, wave: &[u32]) -> Vec<InteriorCandidate> {
-        let spacing = self.opts.interior_spacing;
+    fn interior_candidates(&self, prox: &Proximity, wave: &[u32], rule: Crowding) -> Vec<InteriorCandidate> {
         let found: Vec<[Option<InteriorCandidate>; 6]> = wave
             .par_iter()
             .map(|&i| {
@@ -399,7 +443,7 @@ impl<'a> Sim<'a> {
                 dirs.map(|dir| {
                     let x = xi + self.midpoint_step(xi, dir, di, CellKind::Interior);
                     let metric = self.metric(x, CellKind::Interior);
-                    if prox.crowded(self, x, metric.size, spacing, |_| true) {
+                    if self.interior_crowded(prox, x, metric.size, rule) {
                         return None;
                     }
                     let (sp, inside) = self.query.project(x);
@@ -410,10 +454,17 @@ impl<'a> Sim<'a> {
         found.into_iter().flatten().flatten().collect()
     }
 
+    fn interior_crowded(&self, prox: &Proximity, x: DVec3, size: f64, rule: Crowding) -> bool {
+        match rule {
+            Crowding::Ball => prox.crowded(self, x, size, self.opts.interior_spacing, |_| true),
+            Crowding::FrameBox => prox.boxed(self, x, size, SEED_BOX),
+        }
+    }
+
     /// Adds `c` as an interior cell unless the cells placed so far crowd it;
     /// returns its index.
-    fn accept_interior(&mut self, prox: &mut Proximity, c: InteriorCandidate) -> Option<u32> {
-        if prox.crowded(self, c.x, c.metric.size, self.opts.interior_spacing, |_| true) {
+    fn accept_interior(&mut self, prox: &mut Proximity, c: InteriorCandidate, rule: Crowding) -> Option<u32> {
+        if self.interior_crowded(prox, c.x, c.metric.size, rule) {
             return None;
         }
         let j = self.push_with(c.x, CellKind::Interior, Constraint::Interior, 0, c.metric);
