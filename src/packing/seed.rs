@@ -41,8 +41,9 @@ struct FaceCandidate {
     metric: Metric,
 }
 
-/// An interior cell that growth may add: its point, its distance to the
-/// surface and the metric there.
+/// An interior cell that growth may add: its point, a lower bound on its
+/// distance to the surface (exact where it was queried) and the metric
+/// there.
 #[derive(Clone, Copy)]
 struct InteriorCandidate {
     x: DVec3,
@@ -439,12 +440,22 @@ impl<'a> Sim<'a> {
             .map(|&i| {
                 let iu = i as usize;
                 let (xi, di, fi) = (self.x[iu], self.size[iu], self.frame[iu]);
+                // A lower bound on the source's distance to the surface:
+                // its clearance less its travel since (boundary cells: 0).
+                let source_clear = if self.kind[iu] == CellKind::Interior { (self.clearance[iu] - self.travel[iu]).max(0.0) } else { 0.0 };
                 let dirs = [fi.u, -fi.u, fi.v, -fi.v, fi.w, -fi.w];
                 dirs.map(|dir| {
                     let x = xi + self.midpoint_step(xi, dir, di, CellKind::Interior);
                     let metric = self.metric(x, CellKind::Interior);
                     if self.interior_crowded(prox, x, metric.size, rule) {
                         return None;
+                    }
+                    // The distance is 1-Lipschitz: a candidate inside the
+                    // source's empty ball is inside, at least this clear, and
+                    // needs no closest-point query when that is enough.
+                    let bound = source_clear - x.distance(xi);
+                    if bound >= 0.45 * di {
+                        return Some(InteriorCandidate { x, clearance: bound, metric });
                     }
                     let (sp, inside) = self.query.project(x);
                     (inside && sp.distance >= 0.45 * di).then_some(InteriorCandidate { x, clearance: sp.distance, metric })
