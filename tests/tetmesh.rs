@@ -311,24 +311,40 @@ fn sphere_that_needed_backtracking_meshes_by_gift_wrapping() {
     assert_eq!((m.stats.backtracked_tets, m.stats.inserted_nodes), (0, 0), "{:?}", m.stats);
 }
 
-/// The mechanical part with `interior_spacing` 1.0, which leaves the
-/// interior nearly empty (about 5 100 nodes, almost all on the boundary;
-/// found 2026-12-15 while trying the option away from its default). The
-/// front used to stall: inside the boss on the plate, the Delaunay tets
-/// from the rim of the boss's base (curve 12, a circle in the plate's
-/// plane z = 5.5) down to the bottom face have faces of three rim nodes.
-/// Those lie in the plate's plane, so the test against faces lying on
-/// the boundary refused them, though they cross the boss beside the
-/// plate's triangles; the test now asks for an overlap with the coplanar
-/// boundary triangle, not only the plane.
+/// The mechanical part with a nearly empty interior: its boundary nodes at
+/// about 20 000 nodes and one interior node in 30 (found 2026-12-15 with
+/// `interior_spacing` 1.0, which then left about 5 100 nodes, almost all
+/// on the boundary; the seeding no longer reads that option). The front
+/// used to stall: inside the boss on the plate, the Delaunay tets from the
+/// rim of the boss's base (curve 12, a circle in the plate's plane z = 5.5)
+/// down to the bottom face have faces of three rim nodes. Those lie in the
+/// plate's plane, so the test against faces lying on the boundary refused
+/// them, though they cross the boss beside the plate's triangles; the test
+/// now asks for an overlap with the coplanar boundary triangle, not only
+/// the plane.
 #[test]
 fn nearly_empty_interior_meshes_validly() {
     let g = Geometry::from_soup(&shapes::MechanicalPart::default().soup(), &GeometryOptions::default()).unwrap();
     let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Auto { nodes: 20000 });
-    let p = pack(&g, &field, &PackOptions { interior_spacing: 1.0, ..PackOptions::default() }, &mut |_| {}).unwrap();
-    let nodes = MeshNodes::from_packing(&p);
+    let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap();
+    let all = MeshNodes::from_packing(&p);
+    let mut seen = 0;
+    let keep: Vec<usize> = (0..all.x.len())
+        .filter(|&i| {
+            if all.place[i] != NodePlace::Interior {
+                return true;
+            }
+            seen += 1;
+            seen % 30 == 0
+        })
+        .collect();
+    let nodes = MeshNodes {
+        x: keep.iter().map(|&i| all.x[i]).collect(),
+        size: keep.iter().map(|&i| all.size[i]).collect(),
+        place: keep.iter().map(|&i| all.place[i]).collect(),
+    };
     let interior = nodes.place.iter().filter(|p| **p == NodePlace::Interior).count();
-    assert!(interior * 10 < nodes.x.len(), "{interior} interior nodes of {}", nodes.x.len());
+    assert!(interior > 0 && interior * 10 < nodes.x.len(), "{interior} interior nodes of {}", nodes.x.len());
     let m = tetrahedralize(&g, &nodes, &TetOptions::default()).unwrap();
     check("nearly empty interior", &nodes, &m, 1.0);
 }
