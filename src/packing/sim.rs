@@ -173,7 +173,9 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
         let unread = |c: DVec3, r: f64| query.ball_is_outside(c, r + reach).is_some();
         sim.grid_field = Some(FieldGrid::sample_culled(field, bbox, 0.5 * field.size.min(), 1 << 24, unread));
     }
+    let first = sim.x.len();
     let seeded = sim.seed_interior();
+    sim.morton_order(first);
     sim.run_stage(PackStage::Interior, seeded, t.elapsed().as_secs_f64(), progress);
     Ok(sim.finish())
 }
@@ -692,6 +694,38 @@ impl<'a> Sim<'a> {
         }
         changed.extend_from_slice(&self.x[before..]);
         (self.x.len() - before, removed)
+    }
+
+    /// Puts the cells from `first` on in Morton order of their centres (on
+    /// a grid of the largest size; ties in index order), so that cells
+    /// near in space are near in memory: breadth-first growth leaves them
+    /// in shells spread over the whole part, and the pair gathers then
+    /// miss the caches.
+    pub(super) fn morton_order(&mut self, first: usize) {
+        let h = self.size[first..].iter().copied().fold(self.field.size.max(), f64::max);
+        let origin = self.x[first..].iter().fold(DVec3::splat(f64::INFINITY), |m, &x| m.min(x));
+        let code = |x: DVec3| {
+            let c = ((x - origin) / h).floor();
+            let spread = |v: f64| {
+                let mut b = (v.max(0.0) as u64).min((1 << 21) - 1);
+                b = (b | (b << 32)) & 0x1f00000000ffff;
+                b = (b | (b << 16)) & 0x1f0000ff0000ff;
+                b = (b | (b << 8)) & 0x100f00f00f00f00f;
+                b = (b | (b << 4)) & 0x10c30c30c30c30c3;
+                (b | (b << 2)) & 0x1249249249249249
+            };
+            spread(c.x) | (spread(c.y) << 1) | (spread(c.z) << 2)
+        };
+        let mut order: Vec<(u64, usize)> = (first..self.x.len()).map(|i| (code(self.x[i]), i)).collect();
+        order.sort_unstable();
+        let index: Vec<usize> = (0..first).chain(order.into_iter().map(|(_, i)| i)).collect();
+        macro_rules! permute {
+            ($($f:ident),*) => {$(
+                self.$f = index.iter().map(|&i| self.$f[i]).collect();
+            )*};
+        }
+        permute!(x, v, frame, size, kind, con, owner, clearance, travel, sampled);
+        self.lists = None;
     }
 
     pub(super) fn retain(&mut self, alive: &[bool]) {
