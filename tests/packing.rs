@@ -205,10 +205,11 @@ fn a_small_iteration_cap_holds_for_every_stage() {
     }
 }
 
-/// Interior seeding grows one lattice per region (Sec. 3.2's third stage):
-/// every region of the part gets one, also a region no lattice can reach
-/// from another (disjoint bodies, and lobes joined by a neck too thin for
-/// an interior cell), and seeding leaves little to population control.
+/// Interior seeding (Sec. 3.2's third stage) gives every region of the
+/// part its lattice, also a region no lattice can reach from another
+/// (disjoint bodies, and lobes joined by a neck too thin for an interior
+/// cell), and seeds about what is kept: lattices from different walls do
+/// not interpenetrate, and none is left for population control to grow.
 #[test]
 fn every_region_gets_an_interior_lattice() {
     use glam::DVec2;
@@ -243,10 +244,7 @@ fn every_region_gets_an_interior_lattice() {
         assert!(left.abs_diff(right) * 10 <= left.max(right), "{}: the two equal regions differ: {left} / {right}", soup.name);
         let stage = p.stages.iter().find(|s| s.stage == hexpack::packing::PackStage::Interior).expect("interior stage");
         let kept = p.cells.iter().filter(|c| c.kind == CellKind::Interior).count();
-        // A lattice out of phase with the far walls leaves a layer to
-        // population control (the dumbbell: 36 seeded of 54); one region
-        // left unseeded would leave half.
-        let (lo, hi) = (kept * 6 / 10, kept * 11 / 10);
+        let (lo, hi) = (kept * 9 / 10, kept * 11 / 10);
         assert!((lo..=hi).contains(&stage.seeded), "{}: seeded {} for {kept} kept", soup.name, stage.seeded);
     }
 }

@@ -51,13 +51,6 @@ struct InteriorCandidate {
     metric: Metric,
 }
 
-/// A seeding candidate starts a new interior lattice only when no interior
-/// cell is closer than this times the mean size: a lattice that fills its
-/// region leaves every boundary cell's inward step within about 0.9 d of
-/// one of its cells, while a second lattice admitted closer would fill the
-/// first one's body centres (0.87 d from its cells), doubling the count.
-const REGION_GAP: f64 = 2.0;
-
 /// When growth takes an interior candidate to be crowded.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Crowding {
@@ -68,9 +61,8 @@ enum Crowding {
     /// mean size: the seeding. It refuses the body centre of another
     /// lattice ((0.5, 0.5, 0.5) d away, 0.87 d, which the ball of 0.8
     /// takes) and takes every lattice neighbour (d away on one axis), so
-    /// where a lattice meets cells out of its phase (a boundary layer, the
-    /// seam where a curving lattice meets itself) it stops instead of
-    /// filling the gaps at body-centre distance.
+    /// where lattices grown from different walls meet out of phase they
+    /// stop instead of filling each other's gaps.
     FrameBox,
 }
 
@@ -369,38 +361,25 @@ impl<'a> Sim<'a> {
         best * d
     }
 
-    /// Seeds the interior (Sec. 3.2, the third stage): one lattice per
-    /// region, each grown from a single cell. The candidates a step inside
-    /// from the boundary cells are taken in cell order (a corner's or a
-    /// curve's step lands on a face, so the first start is a step in from
-    /// a face cell of the first patch that has one); the first starts a
-    /// lattice that grows breadth first to exhaustion, and a later
-    /// candidate starts another only where no interior cell is within
-    /// [`REGION_GAP`] sizes of it: a region or a large pocket the lattices
-    /// so far never reached. Growing from every boundary cell at once
-    /// instead lets lattices from opposite walls interpenetrate, out of
-    /// phase where they meet: about 40 % more cells than are kept, which
-    /// population control then has to delete, over many more iterations.
-    /// A single lattice is in phase with the walls near its start only;
-    /// the layers it misses or crowds at the other walls are population
-    /// control's to fix. Seeding tests crowding with the frame box
-    /// ([`Crowding::FrameBox`]).
+    /// Seeds the interior (Sec. 3.2, the third stage): lattices grown
+    /// breadth first from every boundary cell at once, each in phase with
+    /// its wall, tested for crowding with the frame box
+    /// ([`Crowding::FrameBox`]). Where the fronts from different walls
+    /// meet out of phase, the ball test of `interior_spacing` (0.8) took a
+    /// step landing at the body centre of the other lattice's cube (0.87 d
+    /// from its cells): the lattices interpenetrated, and at some sizes
+    /// the interior was seeded far denser than it settles (19 666 cells
+    /// for 13 528 at 20k on the mechanical part), which population control
+    /// deleted over many iterations. The box refuses that step and takes
+    /// every lattice neighbour. (A single lattice grown from one start
+    /// seeds no surplus either, but it is out of phase with most walls and
+    /// strained by a turning frame, and relaxes far slower on large parts:
+    /// benches/RESULTS.md.)
     pub(super) fn seed_interior(&mut self) -> usize {
         let mut prox = Proximity::new(self, self.max_size());
         let before = self.x.len();
         let boundary: Vec<u32> = (0..self.x.len() as u32).collect();
-        for start in self.interior_candidates(&prox, &boundary, Crowding::FrameBox) {
-            let reached = {
-                let kind = &self.kind;
-                prox.crowded(self, start.x, start.metric.size, REGION_GAP, |j| kind[j] == CellKind::Interior)
-            };
-            if reached {
-                continue;
-            }
-            if let Some(j) = self.accept_interior(&mut prox, start, Crowding::FrameBox) {
-                self.grow_interior_waves(&mut prox, vec![j], Crowding::FrameBox);
-            }
-        }
+        self.grow_interior_waves(&mut prox, boundary, Crowding::FrameBox);
         self.x.len() - before
     }
 
