@@ -58,11 +58,12 @@ enum Crowding {
     /// population control's growth, on both backends (the GPU's rule).
     Ball,
     /// Inside some cell's frame box of half-side [`SEED_BOX`] times the
-    /// mean size: the seeding. It refuses the body centre of another
-    /// lattice ((0.5, 0.5, 0.5) d away, 0.87 d, which the ball of 0.8
-    /// takes) and takes every lattice neighbour (d away on one axis), so
-    /// where lattices grown from different walls meet out of phase they
-    /// stop instead of filling each other's gaps.
+    /// mean size, or inside the ball: the seeding. The box refuses the
+    /// body centre of another lattice ((0.5, 0.5, 0.5) d away, 0.87 d,
+    /// which the ball of 0.8 takes), the ball a cell offset along one axis
+    /// (0.7-0.8 d, which the box takes), and neither a lattice neighbour
+    /// (d away on one axis), so where lattices grown from different walls
+    /// meet out of phase they stop instead of filling each other's gaps.
     FrameBox,
 }
 
@@ -363,7 +364,7 @@ impl<'a> Sim<'a> {
 
     /// Seeds the interior (Sec. 3.2, the third stage): lattices grown
     /// breadth first from every boundary cell at once, each in phase with
-    /// its wall, tested for crowding with the frame box
+    /// its wall, tested for crowding with the frame box and the ball
     /// ([`Crowding::FrameBox`]). Where the fronts from different walls
     /// meet out of phase, the ball test of `interior_spacing` (0.8) took a
     /// step landing at the body centre of the other lattice's cube (0.87 d
@@ -447,7 +448,7 @@ impl<'a> Sim<'a> {
     fn interior_crowded(&self, prox: &Proximity, x: DVec3, size: f64, rule: Crowding) -> bool {
         match rule {
             Crowding::Ball => prox.crowded(self, x, size, self.opts.interior_spacing, |_| true),
-            Crowding::FrameBox => prox.boxed(self, x, size, SEED_BOX),
+            Crowding::FrameBox => prox.boxed(self, x, size, SEED_BOX) || prox.crowded(self, x, size, self.opts.interior_spacing, |_| true),
         }
     }
 
