@@ -175,13 +175,13 @@ pub struct PackOptions {
     /// A new cell is grown only where no cell is closer than this times the
     /// mean of the two sizes.
     pub accept_spacing: f64,
-    /// The same for interior cells grown along the frame axes by population
-    /// control (the seeding tests crowding with a frame box instead, see
-    /// `seed.rs`). Below sqrt(3)/2 = 0.866 a lattice step from one cell can
-    /// land on the body centre of another lattice's cube. A wider spacing
-    /// (0.9) converges faster but raises the non-conforming gap volume on
-    /// coarse curved parts, so it is not the default (benches/RESULTS.md,
-    /// "Design figures").
+    /// The same for interior cells grown along the frame axes (the seeding
+    /// refuses a frame box around each cell as well, see `seed.rs`). Below
+    /// sqrt(3)/2 = 0.866 a lattice step from one cell can land on the body
+    /// centre of another lattice's cube. A wider spacing (0.9) converges
+    /// faster but raises the non-conforming gap volume on coarse curved
+    /// parts, so it is not the default (benches/RESULTS.md, "Design
+    /// figures").
     pub interior_spacing: f64,
     /// Cells closer than this times the mean of their sizes are crowded: one
     /// of them is deleted.
