@@ -116,24 +116,19 @@ impl Proximity {
         self.head[b] = i;
     }
 
-    /// True when a cell accepted by `blocks` is closer to `x` than `spacing`
-    /// times the mean of the sizes (`size` for the candidate). Walks only
-    /// the buckets the largest such ball meets (the other size at most
-    /// `h`, with room for the f32 rounding of grid-sampled sizes): two or
-    /// three a side instead of always three, and any spacing.
-    fn crowded(&self, sim: &Sim, x: DVec3, size: f64, spacing: f64, blocks: impl Fn(usize) -> bool) -> bool {
-        let r = spacing * 0.5 * (size + self.h) * (1.0 + 1e-5);
+    /// True when `hit` holds for some cell in the buckets that the cube of
+    /// half-side `r` around `x` meets.
+    fn any_within(&self, x: DVec3, r: f64, mut hit: impl FnMut(usize) -> bool) -> bool {
         let (lo, hi) = (self.key(x - DVec3::splat(r)), self.key(x + DVec3::splat(r)));
         for kz in lo[2]..=hi[2] {
             for ky in lo[1]..=hi[1] {
                 for kx in lo[0]..=hi[0] {
                     let mut j = self.head[self.bucket([kx, ky, kz])];
                     while j != NONE {
-                        let ju = j as usize;
-                        if x.distance(sim.x[ju]) < spacing * 0.5 * (size + sim.size[ju]) && blocks(ju) {
+                        if hit(j as usize) {
                             return true;
                         }
-                        j = self.next[ju];
+                        j = self.next[j as usize];
                     }
                 }
             }
@@ -141,30 +136,41 @@ impl Proximity {
         false
     }
 
-    /// True when some cell's frame box holds `x`: |R_j^T (x - x_j)| below
-    /// `half` times the mean of the sizes on all three of cell j's axes.
-    /// Walks the buckets the box's circumscribed ball meets.
-    fn boxed(&self, sim: &Sim, x: DVec3, size: f64, half: f64) -> bool {
-        let r = 3f64.sqrt() * half * 0.5 * (size + self.h) * (1.0 + 1e-5);
-        let (lo, hi) = (self.key(x - DVec3::splat(r)), self.key(x + DVec3::splat(r)));
-        for kz in lo[2]..=hi[2] {
-            for ky in lo[1]..=hi[1] {
-                for kx in lo[0]..=hi[0] {
-                    let mut j = self.head[self.bucket([kx, ky, kz])];
-                    while j != NONE {
-                        let ju = j as usize;
-                        let (d, f) = (x - sim.x[ju], sim.frame[ju]);
-                        let lim = half * 0.5 * (size + sim.size[ju]);
-                        if d.dot(f.u).abs() < lim && d.dot(f.v).abs() < lim && d.dot(f.w).abs() < lim {
-                            return true;
-                        }
-                        j = self.next[ju];
-                    }
-                }
-            }
-        }
-        false
+    /// How far a test reaches whose range is `factor` times the mean of
+    /// the candidate's `size` and a cell's (at most `h`, with room for the
+    /// f32 rounding of grid-sampled sizes): two or three buckets a side
+    /// instead of always three, and any factor.
+    fn reach(&self, size: f64, factor: f64) -> f64 {
+        factor * 0.5 * (size + self.h) * (1.0 + 1e-5)
     }
+
+    /// True when a cell accepted by `blocks` is closer to `x` than `spacing`
+    /// times the mean of the sizes (`size` for the candidate).
+    fn crowded(&self, sim: &Sim, x: DVec3, size: f64, spacing: f64, blocks: impl Fn(usize) -> bool) -> bool {
+        self.any_within(x, self.reach(size, spacing), |j| in_ball(sim, x, size, spacing, j) && blocks(j))
+    }
+
+    /// True when some cell's frame box of half-side `half` (times the mean
+    /// of the sizes) holds `x`, or some cell is within `spacing` of it as
+    /// in [`Self::crowded`]: one walk of the buckets the larger test meets.
+    fn boxed_or_crowded(&self, sim: &Sim, x: DVec3, size: f64, half: f64, spacing: f64) -> bool {
+        let r = self.reach(size, (3f64.sqrt() * half).max(spacing));
+        self.any_within(x, r, |j| in_box(sim, x, size, half, j) || in_ball(sim, x, size, spacing, j))
+    }
+}
+
+/// Whether cell `j` is closer to `x` than `spacing` times the mean of the
+/// sizes (`size` for the candidate).
+fn in_ball(sim: &Sim, x: DVec3, size: f64, spacing: f64, j: usize) -> bool {
+    x.distance(sim.x[j]) < spacing * 0.5 * (size + sim.size[j])
+}
+
+/// Whether `x` lies in cell `j`'s frame box: |R_j^T (x - x_j)| below `half`
+/// times the mean of the sizes on all three of its axes.
+fn in_box(sim: &Sim, x: DVec3, size: f64, half: f64, j: usize) -> bool {
+    let (d, f) = (x - sim.x[j], sim.frame[j]);
+    let lim = half * 0.5 * (size + sim.size[j]);
+    d.dot(f.u).abs() < lim && d.dot(f.v).abs() < lim && d.dot(f.w).abs() < lim
 }
 
 impl<'a> Sim<'a> {
@@ -448,7 +454,7 @@ impl<'a> Sim<'a> {
     fn interior_crowded(&self, prox: &Proximity, x: DVec3, size: f64, rule: Crowding) -> bool {
         match rule {
             Crowding::Ball => prox.crowded(self, x, size, self.opts.interior_spacing, |_| true),
-            Crowding::FrameBox => prox.boxed(self, x, size, SEED_BOX) || prox.crowded(self, x, size, self.opts.interior_spacing, |_| true),
+            Crowding::FrameBox => prox.boxed_or_crowded(self, x, size, SEED_BOX, self.opts.interior_spacing),
         }
     }
 
