@@ -152,17 +152,24 @@ impl UniformGrid {
     }
 }
 
+/// Seeded numbers in [0, 1) for the tests' point sets: a 64-bit linear
+/// congruential generator (Knuth's MMIX constants), top 53 bits.
+#[cfg(test)]
+pub(super) fn unit_random(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn candidates_cover_all_neighbours() {
-        let mut s = 3u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = unit_random(3);
         let pts: Vec<DVec3> = (0..3000).map(|_| DVec3::new(rnd(), rnd(), rnd()) * 10.0 - 5.0).collect();
         let h = 0.9;
         let grid = UniformGrid::build(&pts, h);

@@ -530,15 +530,12 @@ pub struct PairScratch {
 
 #[cfg(test)]
 mod tests {
+    use super::super::grid::unit_random;
     use super::*;
 
     #[test]
     fn grid_and_kd_tree_give_the_same_pairs_as_brute_force() {
-        let mut s = 11u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = unit_random(11);
         let x: Vec<DVec3> = (0..1500).map(|_| DVec3::new(rnd(), rnd(), rnd()) * 12.0).collect();
         // Strongly graded sizes: 0.4 .. 1.6 along x; a third of the cells fixed.
         let size: Vec<f64> = x.iter().map(|p| 0.4 + 0.1 * p.x).collect();
@@ -572,11 +569,7 @@ mod tests {
     /// few cells.
     #[test]
     fn complete_lists_hold_every_pair_within_reach() {
-        let mut s = 5u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = unit_random(5);
         // A jittered lattice of spacing 1, sizes 1, a quarter of the cells fixed.
         let x: Vec<DVec3> = (0..1000).map(|i| DVec3::new((i % 10) as f64, ((i / 10) % 10) as f64, (i / 100) as f64)).collect();
         let x: Vec<DVec3> = x.into_iter().map(|p| p + DVec3::new(rnd(), rnd(), rnd()) * 0.2).collect();
