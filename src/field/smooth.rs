@@ -207,6 +207,15 @@ struct Level {
     side: Vec<Side>,
 }
 
+/// A movable node's part of one Jacobi iteration: its movable neighbours
+/// (positions in the compact array of movable nodes) and the normal it is
+/// held to, if any.
+struct Stencil {
+    neighbours: [u32; 6],
+    count: u8,
+    normal: Option<DVec3>,
+}
+
 /// A grid node's distance bound and side of the surface.
 #[derive(Clone, Copy, Debug)]
 struct Side {
@@ -302,54 +311,86 @@ impl Level {
     }
 
     /// Jacobi iterations to convergence or the cap; returns the count.
-    /// Only the movable nodes are visited; the convergence test compares
-    /// the cosine form of each turn (`turn_cos`) with cos(TOLERANCE), as
-    /// acos is decreasing.
+    /// Only the movable nodes are visited, held compactly with their
+    /// stencils (see [`Stencil`]) so an iteration streams through one
+    /// array; the convergence test compares the cosine form of each turn
+    /// (`turn_cos`) with cos(TOLERANCE), as acos is decreasing.
     fn smooth(&mut self) -> usize {
+        let (movable, stencils) = self.stencils();
+        let mut frames: Vec<DQuat> = movable.iter().map(|&i| self.frames[i as usize]).collect();
+        let mut next = frames.clone();
+        let cos_tolerance = TOLERANCE.cos();
+        let mut iterations = MAX_ITERATIONS;
+        for it in 0..MAX_ITERATIONS {
+            let current = &frames;
+            let least = next
+                .par_iter_mut()
+                .zip(&stencils)
+                .enumerate()
+                .map(|(k, (out, s))| {
+                    let r = current[k];
+                    let mut sum = DVec4::from(r);
+                    for &j in &s.neighbours[..s.count as usize] {
+                        sum += DVec4::from(align(r, current[j as usize]));
+                    }
+                    let mut m = mean(sum, r);
+                    if let Some(n) = s.normal {
+                        m = snap_quat(m, n);
+                    }
+                    *out = m;
+                    turn_cos(r, m)
+                })
+                .reduce(|| 1.0f64, f64::min);
+            std::mem::swap(&mut frames, &mut next);
+            if least > cos_tolerance {
+                iterations = it + 1;
+                break;
+            }
+        }
+        for (&i, f) in movable.iter().zip(frames) {
+            self.frames[i as usize] = f;
+        }
+        iterations
+    }
+
+    /// The movable nodes in index order, and for each its stencil: the
+    /// positions (in that order) of its movable neighbours along -x, +x,
+    /// -y, +y, -z, +z, the order in which the average sums them.
+    fn stencils(&self) -> (Vec<u32>, Vec<Stencil>) {
         let dims = self.dims;
         let strides = [1isize, dims[0] as isize, (dims[0] * dims[1]) as isize];
         let movable: Vec<u32> = (0..self.frames.len() as u32).filter(|&i| self.constraint[i as usize] != Constraint::Inactive).collect();
-        let cos_tolerance = TOLERANCE.cos();
-        let mut updated: Vec<(DQuat, f64)> = Vec::with_capacity(movable.len());
-        for it in 0..MAX_ITERATIONS {
-            let frames = &self.frames;
-            let constraint = &self.constraint;
-            movable
-                .par_iter()
-                .map(|&i| {
-                    let i = i as usize;
-                    let r = frames[i];
-                    let coords = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
-                    let mut sum = DVec4::from(r);
-                    for axis in 0..3 {
-                        for dir in [-1isize, 1] {
-                            let c2 = coords[axis] as isize + dir;
-                            if c2 < 0 || c2 >= dims[axis] as isize {
-                                continue;
-                            }
-                            let j = (i as isize + dir * strides[axis]) as usize;
-                            if constraint[j] != Constraint::Inactive {
-                                sum += DVec4::from(align(r, frames[j]));
-                            }
+        // Compact position of each node (u32::MAX for an inactive one).
+        let mut position = vec![u32::MAX; self.frames.len()];
+        for (k, &i) in movable.iter().enumerate() {
+            position[i as usize] = k as u32;
+        }
+        let stencils = movable
+            .par_iter()
+            .map(|&i| {
+                let i = i as usize;
+                let coords = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
+                let mut s = Stencil { neighbours: [0; 6], count: 0, normal: None };
+                for axis in 0..3 {
+                    for dir in [-1isize, 1] {
+                        let c2 = coords[axis] as isize + dir;
+                        if c2 < 0 || c2 >= dims[axis] as isize {
+                            continue;
+                        }
+                        let k = position[(i as isize + dir * strides[axis]) as usize];
+                        if k != u32::MAX {
+                            s.neighbours[s.count as usize] = k;
+                            s.count += 1;
                         }
                     }
-                    let mut next = mean(sum, r);
-                    if let Constraint::Normal(n) = constraint[i] {
-                        next = snap_quat(next, n);
-                    }
-                    (next, turn_cos(r, next))
-                })
-                .collect_into_vec(&mut updated);
-            let mut least = 1.0f64;
-            for (&i, &(m, c)) in movable.iter().zip(&updated) {
-                self.frames[i as usize] = m;
-                least = least.min(c);
-            }
-            if least > cos_tolerance {
-                return it + 1;
-            }
-        }
-        MAX_ITERATIONS
+                }
+                if let Constraint::Normal(n) = self.constraint[i] {
+                    s.normal = Some(n);
+                }
+                s
+            })
+            .collect();
+        (movable, stencils)
     }
 
     fn into_grid(self, iterations: Vec<usize>) -> (FrameGrid, Vec<Side>) {
