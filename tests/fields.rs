@@ -290,3 +290,35 @@ fn culled_grids_are_exact_within_reach() {
     let total = exact.nodes.len();
     assert!(differ * 10 > total, "culled {differ} of {total} nodes ({near} within reach)");
 }
+
+/// The lazily sampled grid (the CPU packing's) gives the sampled grid's M
+/// at every point, nodes of culled blocks included, for a uniform and a
+/// graded size, and samples only the nodes its lookups read.
+#[test]
+fn lazy_grid_matches_the_sampled_one() {
+    use hexpack::field::LazyFieldGrid;
+    let g = geometry(shapes::MechanicalPart::default().soup());
+    let q = g.query();
+    let reach = 2.0;
+    let bbox = g.surface.bbox().expanded(1.0);
+    let unread = |c: DVec3, r: f64| q.ball_is_outside(c, r + reach).is_some();
+    let graded = SizeSpec::Graded { from: DVec3::new(-10.0, 0.0, 0.0), from_size: 0.6, to: DVec3::new(10.0, 0.0, 8.0), to_size: 1.4 };
+    for size in [SizeSpec::Uniform(1.0), graded] {
+        let field = Field::from_specs(&g, &DirectionSpec::Boundary, &size);
+        let sampled = FieldGrid::sample_culled(&field, bbox, 0.3, 1 << 20, unread);
+        let lazy = LazyFieldGrid::new(&field, bbox, 0.3, 1 << 20);
+        assert_eq!(lazy.sampled(), 0);
+        // Points all over the box and beyond it, on and off the nodes.
+        let ext = bbox.extent();
+        let mut reads = 0;
+        for k in 0..4000u32 {
+            let t = DVec3::new((k as f64 * 0.618_034).fract(), (k as f64 * 0.414_214).fract(), (k as f64 * 0.732_051).fract());
+            let p = bbox.min - 0.1 * ext + 1.2 * t * ext;
+            let (a, b) = (sampled.at(p), lazy.at(p, unread));
+            assert_eq!((a.frame, a.size), (b.frame, b.size), "{size:?} at {p}");
+            reads += 1;
+        }
+        let total = sampled.nodes.len();
+        assert!(lazy.sampled() <= 8 * reads && lazy.sampled() < total, "{} of {total} nodes sampled", lazy.sampled());
+    }
+}

@@ -12,7 +12,7 @@ mod smooth;
 mod spec;
 
 pub use boundary::BoundaryDirection;
-pub use grid::{FieldGrid, GridNode};
+pub use grid::{FieldGrid, GridNode, LazyFieldGrid};
 pub use smooth::FrameGrid;
 pub use spec::{DirectionSpec, SizeSpec, SpecError};
 

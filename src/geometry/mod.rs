@@ -134,12 +134,8 @@ impl Aabb {
         let fills: Vec<Option<T>> = (0..blocks[0] as usize * blocks[1] as usize * blocks[2] as usize)
             .into_par_iter()
             .map(|b| {
-                let b = b as u32;
-                let lo = [b % blocks[0], (b / blocks[0]) % blocks[1], b / (blocks[0] * blocks[1])].map(|c| c * CULL_BLOCK);
-                let hi = [0, 1, 2].map(|k| (lo[k] + CULL_BLOCK).min(dims[k]) - 1);
-                let lo = DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64);
-                let hi = DVec3::new(hi[0] as f64, hi[1] as f64, hi[2] as f64);
-                skip(self.min + 0.5 * (lo + hi) * h, 0.5 * (hi - lo).length() * h)
+                let (centre, radius) = self.cull_block_ball(h, dims, b as u32);
+                skip(centre, radius)
             })
             .collect();
         let values = (0..dims[0] as usize * dims[1] as usize * dims[2] as usize)
@@ -148,14 +144,25 @@ impl Aabb {
                 let x = i as u32 % dims[0];
                 let y = (i as u32 / dims[0]) % dims[1];
                 let z = i as u32 / (dims[0] * dims[1]);
-                let b = x / CULL_BLOCK + blocks[0] * (y / CULL_BLOCK + blocks[1] * (z / CULL_BLOCK));
-                match &fills[b as usize] {
+                match &fills[cull_block(dims, [x, y, z]) as usize] {
                     Some(v) => v.clone(),
                     None => f(self.min + DVec3::new(x as f64, y as f64, z as f64) * h),
                 }
             })
             .collect();
         (h, dims, values)
+    }
+
+    /// The ball holding the nodes of block `b` of a culled grid of spacing
+    /// `h` and `dims` nodes over this box ([`Aabb::sample_grid_culled`]):
+    /// its centre and radius.
+    pub fn cull_block_ball(&self, h: f64, dims: [u32; 3], b: u32) -> (DVec3, f64) {
+        let blocks = dims.map(|n| n.div_ceil(CULL_BLOCK));
+        let lo = [b % blocks[0], (b / blocks[0]) % blocks[1], b / (blocks[0] * blocks[1])].map(|c| c * CULL_BLOCK);
+        let hi = [0, 1, 2].map(|k| (lo[k] + CULL_BLOCK).min(dims[k]) - 1);
+        let lo = DVec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64);
+        let hi = DVec3::new(hi[0] as f64, hi[1] as f64, hi[2] as f64);
+        (self.min + 0.5 * (lo + hi) * h, 0.5 * (hi - lo).length() * h)
     }
 
     /// The box grown by `margin` on every side.
@@ -167,6 +174,13 @@ impl Aabb {
 /// Nodes per side of the blocks that [`Aabb::sample_grid_culled`] tests
 /// at once (one query a block: 1/64 of a query a node).
 pub const CULL_BLOCK: u32 = 4;
+
+/// The block of [`Aabb::sample_grid_culled`] holding the node at grid
+/// coordinates `node` of a grid of `dims` nodes.
+pub fn cull_block(dims: [u32; 3], node: [u32; 3]) -> u32 {
+    let blocks = dims.map(|n| n.div_ceil(CULL_BLOCK));
+    node[0] / CULL_BLOCK + blocks[0] * (node[1] / CULL_BLOCK + blocks[1] * (node[2] / CULL_BLOCK))
+}
 
 /// Options of the whole geometry stage.
 #[derive(Clone, Copy, Debug, Default)]

@@ -7,7 +7,7 @@ use super::kernel::pair_forces;
 use super::model::{ForceModel, REACH};
 use super::neighbours::{NeighbourLists, PairScratch};
 use super::{Cell, CellKind, InteriorField, IterationStat, PackError, PackOptions, PackStage, Packing, Progress, StageReport};
-use crate::field::{lattice_nodes, Field, FieldGrid, Frame, Metric};
+use crate::field::{lattice_nodes, Field, FieldGrid, Frame, LazyFieldGrid, Metric};
 use crate::geometry::{Geometry, SurfaceQuery};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -73,13 +73,24 @@ const CLEANUP_RELAX: u32 = 30;
 /// step. The stage ends with an exact sample of every face cell.
 const FACE_RESAMPLE: f64 = 0.02;
 
+/// Most nodes of the interior stage's field grid.
+const GRID_NODES: usize = 1 << 24;
+
+/// The field grid interior cells read M from: every node sampled for the
+/// GPU, which uploads them, or each node when first read on the CPU (the
+/// same values; the cells read one node each of about eight a cell).
+pub(super) enum InteriorGrid<'a> {
+    Sampled(FieldGrid),
+    Lazy(LazyFieldGrid<'a>),
+}
+
 /// Interior cells are kept at least this fraction of d inside the surface.
 pub(super) const WALL_MARGIN: f64 = 0.1;
 
 pub(super) struct Sim<'a> {
     pub(super) geometry: &'a Geometry,
     pub(super) field: &'a Field,
-    pub(super) grid_field: Option<FieldGrid>,
+    pub(super) grid_field: Option<InteriorGrid<'a>>,
     pub(super) query: SurfaceQuery,
     pub(super) paths: Vec<CurvePath>,
     pub(super) opts: PackOptions,
@@ -169,9 +180,14 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
     // has one (and the CPU parts of that stage read it too).
     if opts.interior_field == InteriorField::Grid || sim.opts.backend == super::Backend::Gpu {
         let bbox = geometry.surface.bbox().expanded(field.size.max());
-        let (query, reach) = (&sim.query, grid_reach(field));
-        let unread = |c: DVec3, r: f64| query.ball_is_outside(c, r + reach).is_some();
-        sim.grid_field = Some(FieldGrid::sample_culled(field, bbox, 0.5 * field.size.min(), 1 << 24, unread));
+        let spacing = 0.5 * field.size.min();
+        sim.grid_field = Some(if sim.opts.backend == super::Backend::Gpu {
+            let (query, reach) = (&sim.query, grid_reach(field));
+            let unread = |c: DVec3, r: f64| query.ball_is_outside(c, r + reach).is_some();
+            InteriorGrid::Sampled(FieldGrid::sample_culled(field, bbox, spacing, GRID_NODES, unread))
+        } else {
+            InteriorGrid::Lazy(LazyFieldGrid::new(field, bbox, spacing, GRID_NODES))
+        });
     }
     let first = sim.x.len();
     let seeded = sim.seed_interior();
@@ -213,7 +229,11 @@ fn corner_patches(geometry: &Geometry) -> HashMap<u32, Vec<u32>> {
 impl<'a> Sim<'a> {
     pub(super) fn metric(&self, p: DVec3, kind: CellKind) -> Metric {
         match (&self.grid_field, kind) {
-            (Some(g), CellKind::Interior) => g.at(p),
+            (Some(InteriorGrid::Sampled(g)), CellKind::Interior) => g.at(p),
+            (Some(InteriorGrid::Lazy(g)), CellKind::Interior) => {
+                let reach = grid_reach(self.field);
+                g.at(p, |c, r| self.query.ball_is_outside(c, r + reach).is_some())
+            }
             _ => self.field.at(p),
         }
     }

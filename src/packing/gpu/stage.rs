@@ -17,7 +17,7 @@ use super::{GpuCell, GpuStepper, Kernels, StepperSetup, MAX_BLOCKERS};
 use crate::geometry::DistanceGrid;
 use crate::gpu::{AdapterChoice, GpuContext, GpuError};
 use crate::packing::kernel::CellSet;
-use crate::packing::sim::{grid_reach, Constraint, Sim, LOCAL_REACH, WALL_MARGIN};
+use crate::packing::sim::{grid_reach, Constraint, InteriorGrid, Sim, LOCAL_REACH, WALL_MARGIN};
 use crate::packing::{CellKind, PackStage, Progress, StageReport};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -53,7 +53,9 @@ impl Sim<'_> {
     ) -> Result<(), GpuError> {
         let stage = PackStage::Interior;
         let opts = self.opts;
-        let field = self.grid_field.as_ref().ok_or_else(|| GpuError::Execution("the GPU stage needs the field grid".into()))?;
+        let Some(InteriorGrid::Sampled(field)) = self.grid_field.as_ref() else {
+            return Err(GpuError::Execution("the GPU stage needs the sampled field grid".into()));
+        };
         let bbox = self.geometry.surface.bbox().expanded(self.field.size.max());
         let distance =
             DistanceGrid::sample_near(&self.query, bbox, DISTANCE_SPACING * self.field.size.min(), DISTANCE_NODES, grid_reach(self.field));
