@@ -61,6 +61,10 @@ const MAX_NODES: f64 = 120_000.0;
 const MAX_ITERATIONS: usize = 300;
 /// A level has converged when no frame turned more than this (radians).
 const TOLERANCE: f64 = 0.05 * std::f64::consts::PI / 180.0;
+/// A node that, with its neighbours, turned less than this in an
+/// iteration is settled and skipped until a neighbour turns more
+/// (radians; 1/20 of [`TOLERANCE`]).
+const SETTLED: f64 = TOLERANCE / 20.0;
 
 /// The paper's zeroth-order frame at `x` (Section 5, rules 1 and 2).
 pub(super) fn zeroth_order(surface: &SurfaceQuery, edges: &SegmentIndex, x: DVec3) -> Frame {
@@ -312,23 +316,34 @@ impl Level {
 
     /// Jacobi iterations to convergence or the cap; returns the count.
     /// Only the movable nodes are visited, held compactly with their
-    /// stencils (see [`Stencil`]) so an iteration streams through one
-    /// array; the convergence test compares the cosine form of each turn
-    /// (`turn_cos`) with cos(TOLERANCE), as acos is decreasing.
+    /// stencils (see [`Stencil`]); the convergence test compares the cosine
+    /// form of each turn (`turn_cos`) with cos(TOLERANCE), as acos is
+    /// decreasing.
+    ///
+    /// After the first iteration only the active nodes are updated: those
+    /// that turned more than [`SETTLED`] in the last one and their
+    /// neighbours. A node whose own turn and whose neighbours' turns were
+    /// all below it keeps its frame until a neighbour turns more; most of a
+    /// level settles in a few iterations while the turns near the
+    /// constrained band die out slowly (on the mechanical part's finest
+    /// level 17 % of the nodes still turn more than 0.005 degrees an
+    /// iteration; benches/RESULTS.md).
     fn smooth(&mut self) -> usize {
         let (movable, stencils) = self.stencils();
         let mut frames: Vec<DQuat> = movable.iter().map(|&i| self.frames[i as usize]).collect();
-        let mut next = frames.clone();
         let cos_tolerance = TOLERANCE.cos();
+        let cos_settled = SETTLED.cos();
+        let mut active: Vec<u32> = (0..movable.len() as u32).collect();
+        let mut mark = vec![false; movable.len()];
+        let mut updated: Vec<(DQuat, f64)> = Vec::with_capacity(movable.len());
         let mut iterations = MAX_ITERATIONS;
         for it in 0..MAX_ITERATIONS {
             let current = &frames;
-            let least = next
-                .par_iter_mut()
-                .zip(&stencils)
-                .enumerate()
-                .map(|(k, (out, s))| {
-                    let r = current[k];
+            active
+                .par_iter()
+                .map(|&k| {
+                    let s = &stencils[k as usize];
+                    let r = current[k as usize];
                     let mut sum = DVec4::from(r);
                     for &j in &s.neighbours[..s.count as usize] {
                         sum += DVec4::from(align(r, current[j as usize]));
@@ -337,14 +352,31 @@ impl Level {
                     if let Some(n) = s.normal {
                         m = snap_quat(m, n);
                     }
-                    *out = m;
-                    turn_cos(r, m)
+                    (m, turn_cos(r, m))
                 })
-                .reduce(|| 1.0f64, f64::min);
-            std::mem::swap(&mut frames, &mut next);
+                .collect_into_vec(&mut updated);
+            let mut least = 1.0f64;
+            for (&k, &(m, c)) in active.iter().zip(&updated) {
+                frames[k as usize] = m;
+                least = least.min(c);
+                if c < cos_settled {
+                    let s = &stencils[k as usize];
+                    mark[k as usize] = true;
+                    for &j in &s.neighbours[..s.count as usize] {
+                        mark[j as usize] = true;
+                    }
+                }
+            }
             if least > cos_tolerance {
                 iterations = it + 1;
                 break;
+            }
+            // The next active set, in index order.
+            active.clear();
+            for (k, m) in mark.iter_mut().enumerate() {
+                if std::mem::take(m) {
+                    active.push(k as u32);
+                }
             }
         }
         for (&i, f) in movable.iter().zip(frames) {
