@@ -71,3 +71,32 @@ fn built_in_shapes_are_valid_closed_surfaces() {
     let torus = Geometry::from_soup(&shapes::torus(4.0, 1.5, 48, 24), &GeometryOptions::default()).unwrap();
     assert_eq!(torus.features.patches.len(), 1);
 }
+
+/// A search started with a radius gives the unbounded search's point
+/// (triangle, location, distance), whether the radius is tight (a point
+/// just moved off its projection), loose, or too small (it falls back).
+#[test]
+fn bounded_closest_point_searches_match_the_unbounded_ones() {
+    for soup in parts() {
+        let g = Geometry::from_soup(&soup, &GeometryOptions::default()).unwrap();
+        let q = g.query();
+        let bbox = g.surface.bbox().expanded(0.5);
+        let scale = bbox.diagonal();
+        for k in 0..600u32 {
+            let t = DVec3::new((k as f64 * 0.618_034).fract(), (k as f64 * 0.414_214).fract(), (k as f64 * 0.732_051).fract());
+            let p = bbox.min + t * bbox.extent();
+            let exact = q.closest(p);
+            // On a patch, then nudged as a face cell moves in one step.
+            let patch = q.patch(&exact);
+            let on = q.closest_in_patch(exact.point, patch);
+            let moved = on.point + DVec3::new(0.3, -0.2, 0.1) * (1e-3 * scale) * (k % 7) as f64;
+            let want = q.closest_in_patch(moved, patch);
+            let got = q.closest_in_patch_near(moved, patch, moved.distance(on.point));
+            assert_eq!((got.triangle, got.point, got.distance), (want.triangle, want.point, want.distance), "patch {patch} at {moved}");
+            for bound in [exact.distance, 2.0 * exact.distance + 0.01 * scale, 0.5 * exact.distance, 0.0] {
+                let got = q.closest_near(p, bound);
+                assert_eq!((got.triangle, got.point, got.distance), (exact.triangle, exact.point, exact.distance), "bound {bound} at {p}");
+            }
+        }
+    }
+}

@@ -117,19 +117,47 @@ impl SurfaceQuery {
         self.closest_where(p, Some(patch))
     }
 
+    /// [`Self::closest_in_patch`] for a point known to be within `bound` of
+    /// the patch (e.g. a point moved by `bound` from its last projection):
+    /// the search starts with that radius, so it skips the boxes beyond it
+    /// from the first step. The same point as without the bound (the boxes
+    /// skipped hold no triangle as close as the closest; the bound is
+    /// widened past rounding), and an unbounded search where none is
+    /// within it.
+    pub fn closest_in_patch_near(&self, p: DVec3, patch: u32, bound: f64) -> SurfacePoint {
+        let r = bound * (1.0 + 1e-6) + 1e-9 * self.bbox.diagonal();
+        self.closest_within(p, Some(patch), r * r).unwrap_or_else(|| self.closest_where(p, Some(patch)))
+    }
+
+    /// [`Self::closest`] for a point known to be within `bound` of the
+    /// surface (see [`Self::closest_in_patch_near`]).
+    pub fn closest_near(&self, p: DVec3, bound: f64) -> SurfacePoint {
+        let r = bound * (1.0 + 1e-6) + 1e-9 * self.bbox.diagonal();
+        self.closest_within(p, None, r * r).unwrap_or_else(|| self.closest_where(p, None))
+    }
+
     fn closest_where(&self, p: DVec3, patch: Option<u32>) -> SurfacePoint {
-        let hit = self
-            .bvh
-            .nearest(p, f64::INFINITY, |t| {
-                if patch.is_some_and(|id| self.patch_of[t as usize] != id) {
-                    return None;
-                }
-                let [a, b, c] = self.corners(t);
-                let r = closest_on_triangle(p, a, b, c);
-                Some((r.point.distance_squared(p), r))
-            })
-            .expect("a validated surface, and each of its patches, has triangles");
-        SurfacePoint { point: hit.data.point, triangle: hit.prim, bary: hit.data.bary, region: hit.data.region, distance: hit.dist2.sqrt() }
+        self.closest_within(p, patch, f64::INFINITY).expect("a validated surface, and each of its patches, has triangles")
+    }
+
+    /// The closest point on the surface (or one patch) to `p` among those
+    /// closer than sqrt(`max_dist2`).
+    fn closest_within(&self, p: DVec3, patch: Option<u32>, max_dist2: f64) -> Option<SurfacePoint> {
+        let hit = self.bvh.nearest(p, max_dist2, |t| {
+            if patch.is_some_and(|id| self.patch_of[t as usize] != id) {
+                return None;
+            }
+            let [a, b, c] = self.corners(t);
+            let r = closest_on_triangle(p, a, b, c);
+            Some((r.point.distance_squared(p), r))
+        })?;
+        Some(SurfacePoint {
+            point: hit.data.point,
+            triangle: hit.prim,
+            bary: hit.data.bary,
+            region: hit.data.region,
+            distance: hit.dist2.sqrt(),
+        })
     }
 
     /// True when a surface point lies on a feature edge or feature vertex,

@@ -306,7 +306,8 @@ impl<'a> Sim<'a> {
                 let ft = force - n * force.dot(n);
                 let vt = v - n * v.dot(n);
                 let (x1, v1) = dynamics.step(x, vt, ft, d);
-                let sp = self.query.closest_in_patch(x1, patch);
+                // x was on the patch: x1 is within |x1 - x| of it.
+                let sp = self.query.closest_in_patch_near(x1, patch, x1.distance(x));
                 let n1 = self.query.normal(&sp);
                 (sp.point, v1 - n1 * v1.dot(n1), Constraint::Face { patch, normal: n1 }, 0.0, 0.0)
             }
@@ -317,7 +318,9 @@ impl<'a> Sim<'a> {
                 let mut clearance = self.clearance[iu];
                 let mut moved = travel;
                 if travel >= clearance - margin {
-                    (x1, v1, clearance) = self.keep_inside(x1, v1, margin);
+                    // The surface was `clearance` away where last checked
+                    // and the cell has gone `travel` since.
+                    (x1, v1, clearance) = self.keep_inside_near(x1, v1, margin, clearance + travel);
                     moved = 0.0;
                 }
                 (x1, v1, Constraint::Interior, clearance, moved)
@@ -330,7 +333,14 @@ impl<'a> Sim<'a> {
     /// point less `margin` along the normal and loses its outward velocity.
     /// Returns the position, velocity and exact clearance.
     pub(super) fn keep_inside(&self, x: DVec3, v: DVec3, margin: f64) -> (DVec3, DVec3, f64) {
-        let (sp, inside) = self.query.project(x);
+        self.keep_inside_near(x, v, margin, f64::INFINITY)
+    }
+
+    /// [`Self::keep_inside`] for a cell known to be within `bound` of the
+    /// surface (the closest-point search starts with that radius).
+    fn keep_inside_near(&self, x: DVec3, v: DVec3, margin: f64, bound: f64) -> (DVec3, DVec3, f64) {
+        let sp = if bound.is_finite() { self.query.closest_near(x, bound) } else { self.query.closest(x) };
+        let inside = self.query.is_inside_from(x, &sp);
         if !inside || sp.distance < margin {
             let n = self.query.normal(&sp);
             (sp.point - n * margin, v - n * v.dot(n).max(0.0), margin)
