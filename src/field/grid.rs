@@ -66,10 +66,12 @@ impl Lattice {
         ((p - self.origin) / self.spacing).clamp(DVec3::ZERO, self.max())
     }
 
-    /// The index of the node nearest to `p`.
+    /// The index of the node nearest to `p`. (The coordinates are at
+    /// least 0, so truncation is the floor.)
     fn nearest(&self, p: DVec3) -> usize {
-        let c = (self.coords(p) + DVec3::splat(0.5)).floor().min(self.max());
-        self.index(c.x as u32, c.y as u32, c.z as u32)
+        let c = self.coords(p) + DVec3::splat(0.5);
+        let [nx, ny, nz] = self.dims.map(|n| n - 1);
+        self.index((c.x as u32).min(nx), (c.y as u32).min(ny), (c.z as u32).min(nz))
     }
 
     /// M at `p` from the nodes `node` returns: the nearest node's frame and
@@ -83,9 +85,8 @@ impl Lattice {
 
     fn trilinear_size(&self, p: DVec3, node: impl Fn(usize) -> GridNode) -> f64 {
         let c = self.coords(p);
-        let base = c.floor();
-        let f = c - base;
-        let (x0, y0, z0) = (base.x as u32, base.y as u32, base.z as u32);
+        let (x0, y0, z0) = (c.x as u32, c.y as u32, c.z as u32);
+        let f = c - DVec3::new(x0 as f64, y0 as f64, z0 as f64);
         let x1 = (x0 + 1).min(self.dims[0] - 1);
         let y1 = (y0 + 1).min(self.dims[1] - 1);
         let z1 = (z0 + 1).min(self.dims[2] - 1);
@@ -140,6 +141,12 @@ impl FieldGrid {
     /// M at `p`: the nearest node's frame and the trilinear size.
     pub fn at(&self, p: DVec3) -> Metric {
         self.lattice().metric(p, self.uniform_size, |i| self.nodes[i])
+    }
+
+    /// The index of the node nearest to `p`: the node [`Self::at`] takes
+    /// the frame from.
+    pub fn node_of(&self, p: DVec3) -> u32 {
+        self.lattice().nearest(p) as u32
     }
 
     /// Trilinearly interpolated edge length at `p`.
@@ -211,6 +218,16 @@ impl<'f> LazyFieldGrid<'f> {
     /// the grid stands for (the same on every call).
     pub fn at(&self, p: DVec3, unread: impl Fn(DVec3, f64) -> bool) -> Metric {
         self.lattice.metric(p, self.uniform_size, |i| self.node(i, &unread))
+    }
+
+    /// The index of the node nearest to `p` (see [`FieldGrid::node_of`]).
+    pub fn node_of(&self, p: DVec3) -> u32 {
+        self.lattice.nearest(p) as u32
+    }
+
+    /// The trilinear size at `p`, as [`Self::at`] gives it.
+    pub fn size_at(&self, p: DVec3, unread: impl Fn(DVec3, f64) -> bool) -> f64 {
+        self.uniform_size.unwrap_or_else(|| self.lattice.trilinear_size(p, |i| self.node(i, &unread)))
     }
 
     /// Nodes sampled so far.

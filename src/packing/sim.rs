@@ -84,6 +84,18 @@ pub(super) enum InteriorGrid<'a> {
     Lazy(LazyFieldGrid<'a>),
 }
 
+/// A field-grid node and its frame (see `Sim::node_frame`).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct NodeFrame {
+    node: u32,
+    frame: Frame,
+}
+
+impl NodeFrame {
+    /// No node read yet.
+    const NONE: NodeFrame = NodeFrame { node: u32::MAX, frame: Frame::IDENTITY };
+}
+
 /// Interior cells are kept at least this fraction of d inside the surface.
 pub(super) const WALL_MARGIN: f64 = 0.1;
 
@@ -109,6 +121,10 @@ pub(super) struct Sim<'a> {
     /// Where each cell's M was last sampled (face cells re-sample the
     /// exact field only after moving [`FACE_RESAMPLE`] d from there).
     pub(super) sampled: Vec<DVec3>,
+    /// Interior cells: the field-grid node the frame was last read from,
+    /// and its frame (a cell that stays nearest to the same node keeps it
+    /// without a lookup; [`Sim::interior_metric`]).
+    pub(super) node_frame: Vec<NodeFrame>,
     /// Patches around each corner vertex.
     pub(super) corner_patches: HashMap<u32, Vec<u32>>,
     /// Neighbour lists, rebuilt when stale or when cells are added/removed.
@@ -158,6 +174,7 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
         clearance: Vec::new(),
         travel: Vec::new(),
         sampled: Vec::new(),
+        node_frame: Vec::new(),
         corner_patches: corner_patches(geometry),
         lists: None,
         lists_stage: None,
@@ -238,6 +255,27 @@ impl<'a> Sim<'a> {
         }
     }
 
+    /// M for interior cell `i` at `p`, and the grid node its frame is
+    /// from: the frame kept when `p`'s nearest node is the one it was last
+    /// read from (the same frame a lookup gives), the size looked up.
+    fn interior_metric(&self, i: usize, p: DVec3) -> (Metric, NodeFrame) {
+        let reach = grid_reach(self.field);
+        let unread = |c: DVec3, r: f64| self.query.ball_is_outside(c, r + reach).is_some();
+        let last = self.node_frame[i];
+        let (node, m) = match &self.grid_field {
+            Some(InteriorGrid::Sampled(g)) => {
+                let node = g.node_of(p);
+                (node, if node == last.node { Metric { frame: last.frame, size: g.size_at(p) } } else { g.at(p) })
+            }
+            Some(InteriorGrid::Lazy(g)) => {
+                let node = g.node_of(p);
+                (node, if node == last.node { Metric { frame: last.frame, size: g.size_at(p, unread) } } else { g.at(p, unread) })
+            }
+            None => return (self.field.at(p), NodeFrame::NONE),
+        };
+        (m, NodeFrame { node, frame: m.frame })
+    }
+
     pub(super) fn push(&mut self, x: DVec3, kind: CellKind, con: Constraint, owner: u32) -> u32 {
         let m = self.metric(x, kind);
         self.push_with(x, kind, con, owner, m)
@@ -255,6 +293,7 @@ impl<'a> Sim<'a> {
         self.clearance.push(0.0);
         self.travel.push(f64::INFINITY);
         self.sampled.push(x);
+        self.node_frame.push(NodeFrame::NONE);
         self.lists = None;
         self.x.len() as u32 - 1
     }
@@ -418,7 +457,11 @@ impl<'a> Sim<'a> {
                 let iu = i as usize;
                 let kind = self.kind[iu];
                 let stay = kind == CellKind::Face && x.distance_squared(self.sampled[iu]) < (FACE_RESAMPLE * self.size[iu]).powi(2);
-                (x, v, c, clear, travel, (!stay).then(|| self.metric(x, kind)))
+                let m = match kind {
+                    CellKind::Interior => Some(self.interior_metric(iu, x)),
+                    _ => (!stay).then(|| (self.metric(x, kind), NodeFrame::NONE)),
+                };
+                (x, v, c, clear, travel, m)
             })
             .collect();
         let mut speeds = Vec::with_capacity(mobile.len());
@@ -429,10 +472,11 @@ impl<'a> Sim<'a> {
             self.con[i] = c;
             self.clearance[i] = clear;
             self.travel[i] = travel;
-            if let Some(m) = m {
+            if let Some((m, node)) = m {
                 self.frame[i] = m.frame;
                 self.size[i] = m.size;
                 self.sampled[i] = x;
+                self.node_frame[i] = node;
             }
             let rel = v.length() * dt / self.size[i];
             speeds.push(rel);
@@ -754,7 +798,7 @@ impl<'a> Sim<'a> {
                 self.$f = index.iter().map(|&i| self.$f[i]).collect();
             )*};
         }
-        permute!(x, v, frame, size, kind, con, owner, clearance, travel, sampled);
+        permute!(x, v, frame, size, kind, con, owner, clearance, travel, sampled, node_frame);
         self.lists = None;
     }
 
@@ -765,7 +809,7 @@ impl<'a> Sim<'a> {
                 self.$f.retain(|_| *k.next().unwrap());
             )*};
         }
-        keep!(x, v, frame, size, kind, con, owner, clearance, travel, sampled);
+        keep!(x, v, frame, size, kind, con, owner, clearance, travel, sampled, node_frame);
         self.lists = None;
     }
 
