@@ -39,19 +39,27 @@ pub(super) fn pattern1(tet: [u32; 4], x: &[DVec3], g: &Graph, min_q: f64, out: &
     let c = corners[best];
     let (a, b, cc, d) = (tet[c[0]], tet[c[1]], tet[c[2]], tet[c[3]]);
     let j = |n: u32, m1: u32, m2: u32, m3: u32| corner_jacobian(x[n as usize], x[m1 as usize], x[m2 as usize], x[m3 as usize]);
-    for p5 in g.common(b, d) {
+    // The common-neighbour rows, merged once each rather than once per
+    // enclosing loop turn (the same nodes in the same order).
+    let (mut c5, mut c2, mut c7, mut c6) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    c5.extend(g.common(b, d));
+    c2.extend(g.common(b, cc));
+    c7.extend(g.common(cc, d));
+    for &p5 in &c5 {
         if [a, cc].contains(&p5) {
             continue;
         }
-        for p2 in g.common(b, cc) {
+        for &p2 in &c2 {
             if [a, d, p5].contains(&p2) || j(b, p2, a, p5) <= min_q {
                 continue;
             }
-            for p7 in g.common(cc, d) {
+            c6.clear();
+            c6.extend(g.common(p5, p2));
+            for &p7 in &c7 {
                 if [a, b, p5, p2].contains(&p7) || j(cc, a, p2, p7) <= min_q || j(d, p7, p5, a) <= min_q {
                     continue;
                 }
-                for p6 in g.common(p5, p2) {
+                for &p6 in &c6 {
                     if !g.connected(p6, p7) {
                         continue;
                     }
