@@ -1,6 +1,6 @@
 """hexpack against Gmsh on one part, back to back (issue 31).
 
-    .venv/bin/python benches/vs_gmsh.py [PART.stl] [NODES,...] [--hexdom]
+    .venv/bin/python benches/vs_gmsh.py [PART.stl] [NODES,...] [--hexdom] [--repeat=N]
 
 For each node count: hexpack's whole `mesh --backend cpu` (file written),
 then Gmsh 4's HXT tet mesh (`Mesh.Algorithm3D = 10`, two threads) of the
@@ -13,7 +13,10 @@ Every tool runs in its own process, timed from start to file written
 
 Gmsh's element size is calibrated before the timed runs (two untimed
 HXT runs, scaling the size by the cube root of the node-count ratio).
-The ratio printed is hexpack's time over Gmsh's, from the same run.
+Each tool then runs N times (`--repeat`, default 3), interleaved, and each
+is timed by its fastest run: on a shared machine the other tenants only
+ever add time, so the minimum is the figure least moved by them. The ratio
+printed is hexpack's time over Gmsh's, from the same session.
 """
 
 import json
@@ -92,7 +95,7 @@ def run_gmsh(stl, h, algo=10, hexdom=False):
             # that is a JSON object.
             report = next((line for line in reversed(r.stdout.splitlines()) if line.startswith("{")), None)
             if r.returncode == 0 and report is not None:
-                return json.loads(report)
+                return {**json.loads(report), "h": h * factor}
     print(f"Gmsh failed {len(factors)} times near size {h}", file=sys.stderr)
     return None
 
@@ -126,6 +129,7 @@ def calibrate(stl, nodes, volume, algo=10, hexdom=False, tries=2):
 def main():
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     hexdom = "--hexdom" in sys.argv
+    repeat = next((int(a.split("=")[1]) for a in sys.argv if a.startswith("--repeat=")), 3)
     stl = os.path.abspath(args[0]) if args else os.path.join(ROOT, "..", "shared", "geometry", "mechanical_part.stl")
     counts = [int(n) for n in args[1].split(",")] if len(args) > 1 else [20000]
     exe = os.path.join(ROOT, "target", "release", "hexpack")
@@ -133,16 +137,28 @@ def main():
         subprocess.run(["cargo", "build", "--release", "--quiet"], cwd=ROOT, check=True)
     # The part's volume, from hexpack's own report of the input.
     volume = run_hexpack(exe, stl, 1000)["volume"]
-    print(f"part {stl} (volume {volume}); hexpack --backend cpu vs Gmsh {'HXT and hex-dominant' if hexdom else 'HXT'}, {os.cpu_count()} cores")
+    print(f"part {stl} (volume {volume}); hexpack --backend cpu vs Gmsh {'HXT and hex-dominant' if hexdom else 'HXT'}, {os.cpu_count()} cores, fastest of {repeat}")
+
+    def fastest(runs):
+        runs = [r for r in runs if r is not None]
+        return min(runs, key=lambda r: r["seconds"]) if runs else None
+
     for n in counts:
         h = calibrate(stl, n, volume)
-        hp = run_hexpack(exe, stl, n)
-        g = run_gmsh(stl, h)
+        hh = calibrate(stl, n, volume, algo=9, hexdom=True, tries=1) if hexdom else None
+        hps, gs, ghs = [], [], []
+        for _ in range(repeat):
+            hps.append(run_hexpack(exe, stl, n))
+            gs.append(run_gmsh(stl, h))
+            if hh:
+                # The size that ran (a crash may have moved it) for the
+                # next repeats, so they time the same mesh.
+                ghs.append(run_gmsh(stl, hh, algo=9, hexdom=True))
+                hh = ghs[-1]["h"] if ghs[-1] else hh
+        hp, g, gh = fastest(hps), fastest(gs), fastest(ghs)
         line = (f"{n:>8} asked: hexpack {hp['nodes']} nodes {hp['seconds']:.2f} s (hex volume {hp['hex_volume']} %; {hp['stages']}) | "
                 f"Gmsh HXT {g['nodes']} nodes {g['seconds']:.2f} s | hexpack / HXT {hp['seconds'] / g['seconds']:.2f}")
         if hexdom:
-            hh = calibrate(stl, n, volume, algo=9, hexdom=True, tries=1)
-            gh = hh and run_gmsh(stl, hh, algo=9, hexdom=True)
             if gh is None:
                 print(line + " | Gmsh hex-dominant crashed", flush=True)
                 continue
