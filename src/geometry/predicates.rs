@@ -13,6 +13,14 @@ fn c3(p: DVec3) -> Coord3D<f64> {
 /// (exact). Positive when `d` is below the plane, with `abc` counter-clockwise
 /// seen from above (Shewchuk's convention).
 pub fn orient3d(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> i8 {
+    // Four points with one coordinate in common lie in an axis-aligned
+    // plane: the determinant has a zero column, so it is exactly 0. Parts
+    // are full of such planes, and there the adaptive arithmetic below
+    // would work through every expansion to find the zero.
+    let equal = (a.cmpeq(b) & a.cmpeq(c) & a.cmpeq(d)).bitmask();
+    if equal != 0 {
+        return 0;
+    }
     let v = robust::orient3d(c3(a), c3(b), c3(c), c3(d));
     (v > 0.0) as i8 - (v < 0.0) as i8
 }
