@@ -13,6 +13,7 @@ use super::io::TriangleSoup;
 use super::predicates::{triangles_cross_at_vertex, triangles_intersect};
 use super::Aabb;
 use glam::DVec3;
+use crate::fasthash::FastMap;
 use std::collections::HashMap;
 
 /// Options of surface validation.
@@ -279,7 +280,7 @@ impl Surface {
             let tris = if h0.forward { [h0.tri, h1.tri] } else { [h1.tri, h0.tri] };
             edges.push(Edge { v: h0.key, tris });
         }
-        let index: HashMap<[u32; 2], u32> = edges.iter().enumerate().map(|(i, e)| (e.v, i as u32)).collect();
+        let index: FastMap<[u32; 2], u32> = edges.iter().enumerate().map(|(i, e)| (e.v, i as u32)).collect();
         self.tri_edges = self
             .triangles
             .iter()
@@ -508,8 +509,8 @@ impl Surface {
 /// Welds corners closer than `tol` (exactly equal ones when `tol == 0`).
 /// Returns vertices, triangles and the number of welds that were not exact.
 fn weld(corners: &[[DVec3; 3]], tol: f64) -> (Vec<DVec3>, Vec<[u32; 3]>, usize) {
-    let mut exact: HashMap<[u64; 3], u32> = HashMap::new();
-    let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+    let mut exact: FastMap<[u64; 3], u32> = FastMap::default();
+    let mut grid: FastMap<[i64; 3], Vec<u32>> = FastMap::default();
     let mut vertices: Vec<DVec3> = Vec::new();
     let mut inexact = 0;
     let key = |p: DVec3| {
