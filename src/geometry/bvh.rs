@@ -156,9 +156,12 @@ impl Bvh {
         if self.nodes.is_empty() {
             return;
         }
-        let mut stack = vec![0u32];
-        while let Some(n) = stack.pop() {
-            let node = self.nodes[n as usize];
+        // As in `nearest`: 64 entries hold any tree this build makes.
+        let mut stack = [0u32; 64];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let node = self.nodes[stack[top] as usize];
             if !node.bounds.overlaps(query) {
                 continue;
             }
@@ -170,8 +173,9 @@ impl Bvh {
                     }
                 }
             } else {
-                stack.push(node.first + 1);
-                stack.push(node.first);
+                stack[top] = node.first + 1;
+                stack[top + 1] = node.first;
+                top += 2;
             }
         }
     }

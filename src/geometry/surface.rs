@@ -376,10 +376,19 @@ impl Surface {
                         return;
                     }
                     let tj = self.triangles[j as usize];
-                    let shared: Vec<(usize, usize)> =
-                        (0..3).flat_map(|a| (0..3).filter(move |&b| ti[a] == tj[b]).map(move |b| (a, b))).collect();
+                    // The shared corners (at most three): (index in i, in j).
+                    let mut shared = [(0usize, 0usize); 3];
+                    let mut count = 0;
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            if ti[a] == tj[b] && count < 3 {
+                                shared[count] = (a, b);
+                                count += 1;
+                            }
+                        }
+                    }
                     let cj = self.corners(j);
-                    let meet = match shared.as_slice() {
+                    let meet = match &shared[..count] {
                         [] => triangles_intersect(&ci, &cj),
                         [(ka, kb)] => triangles_cross_at_vertex(&ci, *ka, &cj, *kb),
                         _ => false,
