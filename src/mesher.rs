@@ -238,7 +238,7 @@ fn run_timed(g: &Geometry, opts: &MeshOptions, geometry_seconds: f64, progress: 
     progress(Event::Backend(choice.description));
     let packing =
         timed(Stage::Packing, &mut times.packing, progress, |progress| pack(g, &field, &pack_opts, &mut |p| progress(Event::Packing(p))))?;
-    let packing_metrics = PackingMetrics::measure(&packing, &g.query());
+    let packing_metrics = PackingMetrics::measure(&packing, g.query());
     let mut run = Run { domain: g.surface.bbox(), field, packing, packing_metrics, tets: None, hexdom: None, seconds: times };
     let finish = |mut run: Run| {
         run.seconds.total = geometry_seconds + t0.elapsed().as_secs_f64();

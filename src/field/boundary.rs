@@ -27,11 +27,12 @@ use super::smooth::{self, FrameGrid};
 use super::Frame;
 use crate::geometry::{Geometry, SegmentIndex, SurfaceQuery};
 use glam::DVec3;
+use std::sync::Arc;
 
 /// Samples the boundary-aligned frame; owns its query structures.
 #[derive(Clone, Debug)]
 pub struct BoundaryDirection {
-    surface: SurfaceQuery,
+    surface: Arc<SurfaceQuery>,
     edges: SegmentIndex,
     smooth: Option<FrameGrid>,
 }
@@ -39,7 +40,7 @@ pub struct BoundaryDirection {
 impl BoundaryDirection {
     /// The boundary-aligned field with a smooth interior (the default).
     pub fn new(geometry: &Geometry) -> Self {
-        let surface = geometry.query();
+        let surface = geometry.shared_query().clone();
         let edges = geometry.segment_index();
         // Triangle centroids weighted by area, at most about 20 000 of them.
         let tris = &geometry.surface.triangles;
@@ -57,7 +58,7 @@ impl BoundaryDirection {
 
     /// The paper's zeroth-order rule everywhere.
     pub fn zeroth_order(geometry: &Geometry) -> Self {
-        Self { surface: geometry.query(), edges: geometry.segment_index(), smooth: None }
+        Self { surface: geometry.shared_query().clone(), edges: geometry.segment_index(), smooth: None }
     }
 
     /// The smoothing grid, if this field has one.

@@ -29,6 +29,7 @@ pub use surface::{Edge, Shell, Surface, SurfaceOptions};
 
 use glam::DVec3;
 use std::path::Path;
+use std::sync::{Arc, OnceLock};
 
 /// An axis-aligned bounding box.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -194,6 +195,9 @@ pub struct GeometryOptions {
 pub struct Geometry {
     pub surface: Surface,
     pub features: Features,
+    /// The query structure, built on first use and shared by the later
+    /// stages (the field, the packing and the tet mesh each asked for one).
+    query: OnceLock<Arc<SurfaceQuery>>,
 }
 
 impl Geometry {
@@ -201,7 +205,7 @@ impl Geometry {
     pub fn from_soup(soup: &TriangleSoup, opts: &GeometryOptions) -> Result<Self, SurfaceError> {
         let surface = Surface::from_soup(soup, &opts.surface)?;
         let features = Features::detect(&surface, opts.features);
-        Ok(Self { surface, features })
+        Ok(Self { surface, features, query: OnceLock::new() })
     }
 
     /// Reads, validates and analyses a surface file.
@@ -209,9 +213,15 @@ impl Geometry {
         Self::from_soup(&read_surface(path)?, opts)
     }
 
-    /// Builds the query structure for later stages.
-    pub fn query(&self) -> SurfaceQuery {
-        SurfaceQuery::new(&self.surface, &self.features)
+    /// The query structure for later stages (built once).
+    pub fn query(&self) -> &SurfaceQuery {
+        self.shared_query()
+    }
+
+    /// [`Self::query`], for a stage that keeps it beyond the geometry's
+    /// borrow.
+    pub fn shared_query(&self) -> &Arc<SurfaceQuery> {
+        self.query.get_or_init(|| Arc::new(SurfaceQuery::new(&self.surface, &self.features)))
     }
 
     /// Builds the nearest-feature-edge index for later stages.

@@ -12,8 +12,8 @@ use super::error::{DegenerateReport, EdgeReport, Pt, SurfaceError, TriSource};
 use super::io::TriangleSoup;
 use super::predicates::{triangles_cross_at_vertex, triangles_intersect};
 use super::Aabb;
-use glam::DVec3;
 use crate::fasthash::FastMap;
+use glam::DVec3;
 use std::collections::HashMap;
 
 /// Options of surface validation.

@@ -103,7 +103,7 @@ pub(super) struct Sim<'a> {
     pub(super) geometry: &'a Geometry,
     pub(super) field: &'a Field,
     pub(super) grid_field: Option<InteriorGrid<'a>>,
-    pub(super) query: SurfaceQuery,
+    pub(super) query: &'a SurfaceQuery,
     pub(super) paths: Vec<CurvePath>,
     pub(super) opts: PackOptions,
     pub(super) x: Vec<DVec3>,
