@@ -266,8 +266,8 @@ fn culled_grids_are_exact_within_reach() {
     let unread = |c: DVec3, r: f64| q.ball_is_outside(c, r + reach).is_some();
     let exact = FieldGrid::sample(&field, bbox, 0.25, 1 << 20);
     let culled = FieldGrid::sample_culled(&field, bbox, 0.25, 1 << 20, unread);
-    let exact_d = DistanceGrid::sample(&q, bbox, 0.25, 1 << 20);
-    let culled_d = DistanceGrid::sample_near(&q, bbox, 0.25, 1 << 20, reach);
+    let exact_d = DistanceGrid::sample(q, bbox, 0.25, 1 << 20);
+    let culled_d = DistanceGrid::sample_near(q, bbox, 0.25, 1 << 20, reach);
     assert_eq!((exact.dims, exact.spacing), (culled.dims, culled.spacing));
     assert_eq!((exact_d.dims, exact_d.spacing), (culled_d.dims, culled_d.spacing));
     let (mut near, mut differ) = (0usize, 0usize);

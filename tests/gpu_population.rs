@@ -26,7 +26,7 @@ fn distance_grid_keeps_cells_inside_like_the_exact_projection() {
     let Some(ctx) = device() else { return };
     let g = cube(6.0);
     let q = g.query();
-    let distance = DistanceGrid::sample(&q, g.surface.bbox().expanded(1.0), 0.25, 1 << 20);
+    let distance = DistanceGrid::sample(q, g.surface.bbox().expanded(1.0), 0.25, 1 << 20);
     let mut cells = CellSet::jittered_lattice(5, 1.0, 0.1, 4);
     let dynamics = Dynamics::default();
     let limit = dynamics.max_step / dynamics.dt;
@@ -186,7 +186,7 @@ fn candidates_and_appended_cells_match_brute_force() {
         Field::from_specs(&g, &DirectionSpec::Cylindrical { point: DVec3::new(-9.0, 0.0, 0.0), axis: DVec3::Z }, &SizeSpec::Uniform(1.0));
     let bbox = g.surface.bbox().expanded(1.0);
     let grid = FieldGrid::sample(&field, bbox, 0.5, 1 << 20);
-    let distance = DistanceGrid::sample(&q, bbox, 0.25, 1 << 20);
+    let distance = DistanceGrid::sample(q, bbox, 0.25, 1 << 20);
     let full = test_cells(11, 9, 2.8);
     // Holes: every 9th cell taken out.
     let keep: Vec<usize> = (0..full.len()).filter(|i| i % 9 != 4).collect();

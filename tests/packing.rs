@@ -12,7 +12,7 @@ fn run(soup: &TriangleSoup, direction: DirectionSpec, size: SizeSpec) -> (Geomet
     let g = Geometry::from_soup(soup, &GeometryOptions::default()).unwrap();
     let field = Field::from_specs(&g, &direction, &size);
     let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap();
-    let m = PackingMetrics::measure(&p, &g.query());
+    let m = PackingMetrics::measure(&p, g.query());
     eprintln!("{}: {m:?}", soup.name);
     for s in &p.stages {
         eprintln!("  {s:?}");
@@ -141,7 +141,7 @@ mod properties {
             let g = Geometry::from_soup(&soup, &GeometryOptions::default()).unwrap();
             let field = Field::from_specs(&g, &direction, &SizeSpec::Uniform(d));
             let p = pack(&g, &field, &PackOptions::default(), &mut |_| {}).unwrap();
-            let m = PackingMetrics::measure(&p, &g.query());
+            let m = PackingMetrics::measure(&p, g.query());
             prop_assert_eq!(m.interior_outside, 0);
             prop_assert!(m.max_surface_offset <= 1e-6 * g.surface.bbox().diagonal());
             prop_assert!(m.min_pair >= 0.5, "closest pair {}", m.min_pair);

@@ -98,7 +98,7 @@ mod tests {
     fn distance_grid_is_exact_near_flat_walls_and_within_its_bound_elsewhere() {
         let g = Geometry::from_soup(&shapes::cuboid(DVec3::ZERO, DVec3::new(2.0, 1.0, 1.0)), &GeometryOptions::default()).unwrap();
         let q = g.query();
-        let grid = DistanceGrid::sample(&q, g.surface.bbox().expanded(0.2), 0.05, 1 << 20);
+        let grid = DistanceGrid::sample(q, g.surface.bbox().expanded(0.2), 0.05, 1 << 20);
         let bound = grid.error_bound();
         let mut worst_flat: f64 = 0.0;
         for i in 0..2000 {

@@ -379,9 +379,9 @@ impl Surface {
                     // The shared corners (at most three): (index in i, in j).
                     let mut shared = [(0usize, 0usize); 3];
                     let mut count = 0;
-                    for a in 0..3 {
-                        for b in 0..3 {
-                            if ti[a] == tj[b] && count < 3 {
+                    for (a, va) in ti.iter().enumerate() {
+                        for (b, vb) in tj.iter().enumerate() {
+                            if va == vb && count < 3 {
                                 shared[count] = (a, b);
                                 count += 1;
                             }

@@ -58,7 +58,7 @@ impl Sim<'_> {
         };
         let bbox = self.geometry.surface.bbox().expanded(self.field.size.max());
         let distance =
-            DistanceGrid::sample_near(&self.query, bbox, DISTANCE_SPACING * self.field.size.min(), DISTANCE_NODES, grid_reach(self.field));
+            DistanceGrid::sample_near(self.query, bbox, DISTANCE_SPACING * self.field.size.min(), DISTANCE_NODES, grid_reach(self.field));
         let n0 = self.x.len();
         let cells = CellSet {
             x: self.x.clone(),
