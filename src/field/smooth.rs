@@ -234,21 +234,30 @@ struct Coarser<'a> {
 }
 
 impl Coarser<'_> {
-    /// The side of `p` where the nearest coarse node proves it: a coarse
-    /// node c at least D from the surface, and |p - c| < D - `band`, put p
-    /// on c's side (the segment from c to p is within D of c, so it meets no
-    /// surface) and more than `band` from the surface (the distance is
-    /// 1-Lipschitz), with D - |p - c| as p's bound.
+    /// The side of `p` where a coarse node proves it: a coarse node c at
+    /// least D from the surface, and |p - c| < D - `band`, put p on c's side
+    /// (the segment from c to p is within D of c, so it meets no surface)
+    /// and more than `band` from the surface (the distance is 1-Lipschitz),
+    /// with D - |p - c| as p's bound: the largest such bound of the eight
+    /// corners of the coarse cell around p (the nearest corner's alone
+    /// left twice as many nodes to query as lie within `band`).
     fn side_of(&self, p: DVec3, band: f64) -> Option<Side> {
         let g = self.grid;
-        let c = ((p - g.origin) / g.spacing).round();
+        let c = ((p - g.origin) / g.spacing).floor();
         let clamp = |v: f64, n: usize| (v.max(0.0) as usize).min(n - 1);
-        let (x, y, z) = (clamp(c.x, g.dims[0]), clamp(c.y, g.dims[1]), clamp(c.z, g.dims[2]));
-        let node = g.node(x, y, z);
-        let at = g.origin + DVec3::new(x as f64, y as f64, z as f64) * g.spacing;
-        let s = self.side[node];
-        let distance = s.distance - p.distance(at);
-        (distance > band).then_some(Side { distance, inside: s.inside })
+        let mut best: Option<Side> = None;
+        for k in 0..8 {
+            let x = clamp(c.x + (k & 1) as f64, g.dims[0]);
+            let y = clamp(c.y + ((k >> 1) & 1) as f64, g.dims[1]);
+            let z = clamp(c.z + ((k >> 2) & 1) as f64, g.dims[2]);
+            let at = g.origin + DVec3::new(x as f64, y as f64, z as f64) * g.spacing;
+            let s = self.side[g.node(x, y, z)];
+            let distance = s.distance - p.distance(at);
+            if distance > band && best.is_none_or(|b| distance > b.distance) {
+                best = Some(Side { distance, inside: s.inside });
+            }
+        }
+        best
     }
 }
 
