@@ -7,8 +7,9 @@
 //!
 //! [`FieldGrid`] samples every node up front (the GPU uploads them all);
 //! [`LazyFieldGrid`] samples a node the first time it is read, with the
-//! same value, for the CPU, whose cells read one node each of a grid that
-//! has about eight per cell and more outside the domain.
+//! same value, for the CPU, whose cells read the nearest node of a grid
+//! that has about eight per cell and more outside the domain (with the
+//! seeding's lookups, about one node in five is ever read).
 
 use super::{Field, Frame, Metric};
 use crate::geometry::{cull_block, Aabb};

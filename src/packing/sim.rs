@@ -78,7 +78,8 @@ const GRID_NODES: usize = 1 << 24;
 
 /// The field grid interior cells read M from: every node sampled for the
 /// GPU, which uploads them, or each node when first read on the CPU (the
-/// same values; the cells read one node each of about eight a cell).
+/// same values; the cells and their seeding read about one node in
+/// five: 10 395 of about 46 000 at 2k on the mechanical part).
 pub(super) enum InteriorGrid<'a> {
     Sampled(FieldGrid),
     Lazy(LazyFieldGrid<'a>),
