@@ -24,6 +24,7 @@ mod lanes;
 pub mod metrics;
 pub mod model;
 mod neighbours;
+mod population;
 mod seed;
 mod sim;
 
