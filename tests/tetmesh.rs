@@ -379,8 +379,12 @@ fn delaunay_kernel_makes_the_fronts_mesh() {
         shapes::torus(4.0, 1.5, 48, 24),
         shapes::plate_with_hole(5.0, 2.0, 2.0, 32),
     ];
+    // Three sizes: which packings leave boundary triangles out of the
+    // Delaunay mesh moves with every change to the packing (at 67238bf none
+    // of 300 and 2 000 nodes did; at 700 the torus and the plate do), and
+    // the cavities must be exercised.
     for soup in &parts {
-        for nodes in [300, 2000] {
+        for nodes in [300, 700, 2000] {
             let (g, n) = packed(soup, DirectionSpec::Boundary, SizeSpec::Auto { nodes });
             cases.push((format!("{} {nodes}", soup.name), g, n));
         }
