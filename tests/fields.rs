@@ -322,3 +322,25 @@ fn lazy_grid_matches_the_sampled_one() {
         assert!(lazy.sampled() <= 8 * reads && lazy.sampled() < total, "{} of {total} nodes sampled", lazy.sampled());
     }
 }
+
+/// The boundary-aligned field sampled with a known distance bound (what
+/// the packing passes for cells on the surface and steps off it) gives the
+/// unbounded sample's frame, on the surface, near it, and with a bound too
+/// small (the search then falls back).
+#[test]
+fn field_samples_with_a_distance_bound_match_the_unbounded_ones() {
+    let g = geometry(shapes::MechanicalPart::default().soup());
+    let field = Field::from_specs(&g, &DirectionSpec::Boundary, &SizeSpec::Uniform(1.0));
+    let q = g.query();
+    let bbox = g.surface.bbox();
+    for k in 0..500u32 {
+        let t = DVec3::new((k as f64 * 0.618_034).fract(), (k as f64 * 0.414_214).fract(), (k as f64 * 0.732_051).fract());
+        let on = q.closest(bbox.min + t * bbox.extent()).point;
+        let off = on + DVec3::new(0.2, -0.3, 0.1) * ((k % 5) as f64 * 0.1);
+        let cases = [(on, 0.0), (off, off.distance(on)), (off, 0.0)];
+        for (p, bound) in cases {
+            let (a, b) = (field.at(p), field.at_near(p, bound));
+            assert_eq!((a.frame, a.size), (b.frame, b.size), "at {p} within {bound}");
+        }
+    }
+}

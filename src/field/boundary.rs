@@ -73,7 +73,14 @@ impl BoundaryDirection {
     /// within one grid spacing of the surface for the smoothed field (deep
     /// inside, the smoothed frame needs only the closest normal).
     pub fn at(&self, x: DVec3) -> Frame {
-        let sp = self.surface.closest(x);
+        self.at_near(x, f64::INFINITY)
+    }
+
+    /// [`Self::at`] for a point known to be within `bound` of the surface
+    /// (a cell on it, a step off it): the closest-point search starts with
+    /// that radius ([`SurfaceQuery::closest_near`]); the same frame.
+    pub fn at_near(&self, x: DVec3, bound: f64) -> Frame {
+        let sp = if bound.is_finite() { self.surface.closest_near(x, bound) } else { self.surface.closest(x) };
         let n = self.surface.normal(&sp);
         let literal = || smooth::frame_from_edge(n, smooth::qualifying_edge(&self.edges, x, n));
         let Some(grid) = &self.smooth else {

@@ -162,6 +162,13 @@ impl Size {
 impl Direction {
     /// R at `x`.
     pub fn at(&self, x: DVec3) -> Frame {
+        self.at_near(x, f64::INFINITY)
+    }
+
+    /// R at `x`, known to be within `bound` of the part's surface (what a
+    /// boundary-aligned field's closest-point search may start from; the
+    /// same R).
+    pub fn at_near(&self, x: DVec3, bound: f64) -> Frame {
         match self {
             Direction::Global(f) => *f,
             Direction::Cylindrical { point, axis } => {
@@ -178,7 +185,7 @@ impl Direction {
                 let v = axis.cross(u);
                 Frame { u, v, w: u.cross(v) }
             }
-            Direction::Boundary(b) => b.at(x),
+            Direction::Boundary(b) => b.at_near(x, bound),
         }
     }
 }
@@ -194,6 +201,12 @@ impl Field {
     /// M at `x`.
     pub fn at(&self, x: DVec3) -> Metric {
         Metric { frame: self.direction.at(x), size: self.size.at(x) }
+    }
+
+    /// M at `x`, known to be within `bound` of the part's surface
+    /// ([`Direction::at_near`]).
+    pub fn at_near(&self, x: DVec3, bound: f64) -> Metric {
+        Metric { frame: self.direction.at_near(x, bound), size: self.size.at(x) }
     }
 
     /// Builds a field from user specifications for a part.

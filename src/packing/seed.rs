@@ -327,7 +327,9 @@ impl<'a> Sim<'a> {
         let mut out = [None; 4];
         let iu = i as usize;
         let (xi, di, fi) = (self.x[iu], self.size[iu], self.frame[iu]);
-        let n = self.query.normal(&self.query.closest_in_patch(xi, patch));
+        // The source is on the patch (or its boundary), the steps one step
+        // off it: the searches start from those radii.
+        let n = self.query.normal(&self.query.closest_in_patch_near(xi, patch, 0.0));
         let mut axes = [fi.u, fi.v, fi.w];
         axes.sort_by(|a, b| a.dot(n).abs().total_cmp(&b.dot(n).abs()));
         for (k, axis) in axes[..2].iter().enumerate() {
@@ -338,7 +340,7 @@ impl<'a> Sim<'a> {
             for (s, dir) in [t, -t].into_iter().enumerate() {
                 let step = self.midpoint_step(xi, dir, di, CellKind::Face);
                 let step = (step - n * step.dot(n)).normalize_or_zero() * di;
-                let sp = self.query.closest_in_patch(xi + step, patch);
+                let sp = self.query.closest_in_patch_near(xi + step, patch, step.length());
                 if self.query.on_feature(&sp) || sp.distance > 0.5 * di {
                     continue;
                 }
@@ -359,7 +361,9 @@ impl<'a> Sim<'a> {
     /// cylinder, successive steps follow the rotation and close into rings
     /// instead of drifting off tangentially).
     fn midpoint_step(&self, x: DVec3, dir: DVec3, d: f64, kind: CellKind) -> DVec3 {
-        let m = self.metric(x + dir * (0.5 * d), kind).frame;
+        // A boundary cell's midpoint is within half a step of the surface.
+        let bound = if kind == CellKind::Interior { f64::INFINITY } else { 0.5 * d };
+        let m = self.metric_near(x + dir * (0.5 * d), kind, bound).frame;
         let best = [m.u, m.v, m.w]
             .into_iter()
             .map(|a| if a.dot(dir) < 0.0 { -a } else { a })

@@ -220,14 +220,25 @@ fn corner_patches(geometry: &Geometry) -> HashMap<u32, Vec<u32>> {
 }
 
 impl<'a> Sim<'a> {
+    /// M for a cell of `kind` at `p`: an interior cell's from the field
+    /// grid, a boundary cell's (on the surface) from the exact field.
     pub(super) fn metric(&self, p: DVec3, kind: CellKind) -> Metric {
+        let on_surface = if kind == CellKind::Interior { f64::INFINITY } else { 0.0 };
+        self.metric_near(p, kind, on_surface)
+    }
+
+    /// [`Self::metric`] at `p`, known to be within `bound` of the surface
+    /// (0 for a boundary cell, half a step for a step's midpoint): the
+    /// exact field's closest-point search starts from that radius, with
+    /// the same result.
+    pub(super) fn metric_near(&self, p: DVec3, kind: CellKind, bound: f64) -> Metric {
         match (&self.grid_field, kind) {
             (Some(InteriorGrid::Sampled(g)), CellKind::Interior) => g.at(p),
             (Some(InteriorGrid::Lazy(g)), CellKind::Interior) => {
                 let reach = grid_reach(self.field);
                 g.at(p, |c, r| self.query.ball_is_outside(c, r + reach).is_some())
             }
-            _ => self.field.at(p),
+            _ => self.field.at_near(p, bound),
         }
     }
 
