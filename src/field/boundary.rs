@@ -80,7 +80,7 @@ impl BoundaryDirection {
     /// (a cell on it, a step off it): the closest-point search starts with
     /// that radius ([`SurfaceQuery::closest_near`]); the same frame.
     pub fn at_near(&self, x: DVec3, bound: f64) -> Frame {
-        let sp = if bound.is_finite() { self.surface.closest_near(x, bound) } else { self.surface.closest(x) };
+        let sp = self.surface.closest_near(x, bound);
         let n = self.surface.normal(&sp);
         let literal = || smooth::frame_from_edge(n, smooth::qualifying_edge(&self.edges, x, n));
         let Some(grid) = &self.smooth else {

@@ -125,19 +125,28 @@ impl SurfaceQuery {
     /// widened past rounding), and an unbounded search where none is
     /// within it.
     pub fn closest_in_patch_near(&self, p: DVec3, patch: u32, bound: f64) -> SurfacePoint {
-        let r = bound * (1.0 + 1e-6) + 1e-9 * self.bbox.diagonal();
-        self.closest_within(p, Some(patch), r * r).unwrap_or_else(|| self.closest_where(p, Some(patch)))
+        self.closest_from(p, Some(patch), bound)
     }
 
     /// [`Self::closest`] for a point known to be within `bound` of the
-    /// surface (see [`Self::closest_in_patch_near`]).
+    /// surface (see [`Self::closest_in_patch_near`]; an infinite bound is
+    /// the unbounded search).
     pub fn closest_near(&self, p: DVec3, bound: f64) -> SurfacePoint {
-        let r = bound * (1.0 + 1e-6) + 1e-9 * self.bbox.diagonal();
-        self.closest_within(p, None, r * r).unwrap_or_else(|| self.closest_where(p, None))
+        self.closest_from(p, None, bound)
     }
 
     fn closest_where(&self, p: DVec3, patch: Option<u32>) -> SurfacePoint {
-        self.closest_within(p, patch, f64::INFINITY).expect("a validated surface, and each of its patches, has triangles")
+        self.closest_from(p, patch, f64::INFINITY)
+    }
+
+    /// The closest point to `p` on the surface (or one patch), the search
+    /// started with radius `bound` (widened past rounding), again without
+    /// it where nothing lies within.
+    fn closest_from(&self, p: DVec3, patch: Option<u32>, bound: f64) -> SurfacePoint {
+        let r = bound * (1.0 + 1e-6) + 1e-9 * self.bbox.diagonal();
+        self.closest_within(p, patch, r * r)
+            .or_else(|| self.closest_within(p, patch, f64::INFINITY))
+            .expect("a validated surface, and each of its patches, has triangles")
     }
 
     /// The closest point on the surface (or one patch) to `p` among those

@@ -365,7 +365,7 @@ impl<'a> Sim<'a> {
     /// [`Self::keep_inside`] for a cell known to be within `bound` of the
     /// surface (the closest-point search starts with that radius).
     fn keep_inside_near(&self, x: DVec3, v: DVec3, margin: f64, bound: f64) -> (DVec3, DVec3, f64) {
-        let sp = if bound.is_finite() { self.query.closest_near(x, bound) } else { self.query.closest(x) };
+        let sp = self.query.closest_near(x, bound);
         let inside = self.query.is_inside_from(x, &sp);
         if !inside || sp.distance < margin {
             let n = self.query.normal(&sp);
