@@ -67,6 +67,32 @@ pub(super) struct NodeFrame {
     frame: Frame,
 }
 
+impl InteriorGrid<'_> {
+    /// M at `p` ([`FieldGrid::at`]); `unread` is the lazy grid's cull test.
+    fn at(&self, p: DVec3, unread: impl Fn(DVec3, f64) -> bool) -> Metric {
+        match self {
+            InteriorGrid::Sampled(g) => g.at(p),
+            InteriorGrid::Lazy(g) => g.at(p, unread),
+        }
+    }
+
+    /// The node [`Self::at`] takes `p`'s frame from.
+    fn node_of(&self, p: DVec3) -> u32 {
+        match self {
+            InteriorGrid::Sampled(g) => g.node_of(p),
+            InteriorGrid::Lazy(g) => g.node_of(p),
+        }
+    }
+
+    /// The size [`Self::at`] gives at `p`.
+    fn size_at(&self, p: DVec3, unread: impl Fn(DVec3, f64) -> bool) -> f64 {
+        match self {
+            InteriorGrid::Sampled(g) => g.size_at(p),
+            InteriorGrid::Lazy(g) => g.size_at(p, unread),
+        }
+    }
+}
+
 impl NodeFrame {
     /// No node read yet.
     const NONE: NodeFrame = NodeFrame { node: u32::MAX, frame: Frame::IDENTITY };
@@ -175,9 +201,7 @@ pub fn pack(geometry: &Geometry, field: &Field, opts: &PackOptions, progress: &m
         let bbox = geometry.surface.bbox().expanded(field.size.max());
         let spacing = 0.5 * field.size.min();
         sim.grid_field = Some(if sim.opts.backend == super::Backend::Gpu {
-            let (query, reach) = (&sim.query, grid_reach(field));
-            let unread = |c: DVec3, r: f64| query.ball_is_outside(c, r + reach).is_some();
-            InteriorGrid::Sampled(FieldGrid::sample_culled(field, bbox, spacing, GRID_NODES, unread))
+            InteriorGrid::Sampled(FieldGrid::sample_culled(field, bbox, spacing, GRID_NODES, |c, r| sim.grid_unread(c, r)))
         } else {
             InteriorGrid::Lazy(LazyFieldGrid::new(field, bbox, spacing, GRID_NODES))
         });
@@ -233,33 +257,28 @@ impl<'a> Sim<'a> {
     /// the same result.
     pub(super) fn metric_near(&self, p: DVec3, kind: CellKind, bound: f64) -> Metric {
         match (&self.grid_field, kind) {
-            (Some(InteriorGrid::Sampled(g)), CellKind::Interior) => g.at(p),
-            (Some(InteriorGrid::Lazy(g)), CellKind::Interior) => {
-                let reach = grid_reach(self.field);
-                g.at(p, |c, r| self.query.ball_is_outside(c, r + reach).is_some())
-            }
+            (Some(g), CellKind::Interior) => g.at(p, |c, r| self.grid_unread(c, r)),
             _ => self.field.at_near(p, bound),
         }
+    }
+
+    /// The field grid's cull test: whether the ball about `c` of radius `r`
+    /// lies farther than [`grid_reach`] outside the domain, where no cell
+    /// reads the grid (its nodes then take M at the ball's centre).
+    fn grid_unread(&self, c: DVec3, r: f64) -> bool {
+        self.query.ball_is_outside(c, r + grid_reach(self.field)).is_some()
     }
 
     /// M for interior cell `i` at `p`, and the grid node its frame is
     /// from: the frame kept when `p`'s nearest node is the one it was last
     /// read from (the same frame a lookup gives), the size looked up.
     fn interior_metric(&self, i: usize, p: DVec3) -> (Metric, NodeFrame) {
-        let reach = grid_reach(self.field);
-        let unread = |c: DVec3, r: f64| self.query.ball_is_outside(c, r + reach).is_some();
-        let last = self.node_frame[i];
-        let (node, m) = match &self.grid_field {
-            Some(InteriorGrid::Sampled(g)) => {
-                let node = g.node_of(p);
-                (node, if node == last.node { Metric { frame: last.frame, size: g.size_at(p) } } else { g.at(p) })
-            }
-            Some(InteriorGrid::Lazy(g)) => {
-                let node = g.node_of(p);
-                (node, if node == last.node { Metric { frame: last.frame, size: g.size_at(p, unread) } } else { g.at(p, unread) })
-            }
-            None => return (self.field.at(p), NodeFrame::NONE),
+        let Some(g) = &self.grid_field else {
+            return (self.field.at(p), NodeFrame::NONE);
         };
+        let unread = |c: DVec3, r: f64| self.grid_unread(c, r);
+        let (node, last) = (g.node_of(p), self.node_frame[i]);
+        let m = if node == last.node { Metric { frame: last.frame, size: g.size_at(p, unread) } } else { g.at(p, unread) };
         (m, NodeFrame { node, frame: m.frame })
     }
 
