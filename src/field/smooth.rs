@@ -220,6 +220,13 @@ struct Stencil {
     normal: Option<DVec3>,
 }
 
+impl Stencil {
+    /// The movable neighbours, in summation order.
+    fn neighbours(&self) -> &[u32] {
+        &self.neighbours[..self.count as usize]
+    }
+}
+
 /// A grid node's distance bound and side of the surface.
 #[derive(Clone, Copy, Debug)]
 struct Side {
@@ -354,7 +361,7 @@ impl Level {
                     let s = &stencils[k as usize];
                     let r = current[k as usize];
                     let mut sum = DVec4::from(r);
-                    for &j in &s.neighbours[..s.count as usize] {
+                    for &j in s.neighbours() {
                         sum += DVec4::from(align(r, current[j as usize]));
                     }
                     let mut m = mean(sum, r);
@@ -371,7 +378,7 @@ impl Level {
                 if c < cos_settled {
                     let s = &stencils[k as usize];
                     mark[k as usize] = true;
-                    for &j in &s.neighbours[..s.count as usize] {
+                    for &j in s.neighbours() {
                         mark[j as usize] = true;
                     }
                 }
